@@ -1,0 +1,44 @@
+//! Core types shared by every phantom-rs crate.
+//!
+//! * [`Vec3`]: double-precision 3-vectors (`glam::DVec3`); phantom-rs is 3D only,
+//!   and 1D/2D problems run in thin periodic boxes, as PHANTOM does.
+//! * [`Domain`]: a cuboid whose axes are each periodic or open, with
+//!   minimum-image separations and wrapping.
+//! * [`Particles`]: structure-of-arrays particle storage. Field groups that a
+//!   scene does not need ([`FieldGroups`]) are never allocated.
+//! * [`rng`]: a portable, seedable generator (xoshiro256**) whose state fits in a restart.
+//! * [`units`]: code units (mu0 = 1, so magnetic pressure is B^2/2) and their
+//!   conversion to cgs.
+//! * [`CoreError`]: typed errors for everything above.
+//!
+//! ```
+//! use sph_core::{Domain, FieldGroups, Particles, Vec3};
+//!
+//! // A unit periodic box centred on the origin, as PHANTOM's turbulence setup uses.
+//! let domain = Domain::periodic_cube(-0.5, 0.5).unwrap();
+//! let a = Vec3::new(0.45, 0.0, 0.0);
+//! let b = Vec3::new(-0.45, 0.0, 0.0);
+//! // The nearest periodic image of b lies just across the +x face.
+//! let dx = domain.separation(a, b);
+//! assert!((dx.x + 0.1).abs() < 1e-15);
+//!
+//! // Hydro-only, isothermal particles: no thermal-energy or magnetic arrays exist.
+//! let particles = Particles::new(8, FieldGroups::default());
+//! assert!(particles.thermal().is_none());
+//! assert!(particles.magnetic().is_none());
+//! ```
+
+mod domain;
+mod error;
+mod particles;
+pub mod rng;
+pub mod units;
+
+pub use domain::{Axis, Boundary, Domain};
+pub use error::CoreError;
+pub use particles::{
+    CleaningFields, FieldGroups, MagneticFields, Particles, ThermalFields, ViscositySwitchFields,
+};
+
+/// The vector type of phantom-rs: three `f64` components.
+pub type Vec3 = glam::DVec3;

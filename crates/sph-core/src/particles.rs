@@ -1,0 +1,276 @@
+//! Structure-of-arrays particle storage with optional field groups.
+
+use crate::{CoreError, Vec3};
+
+/// Which optional field groups exist. A group a scene does not enable is never
+/// allocated, so it costs neither memory nor time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct FieldGroups {
+    /// Specific internal energy and its rate (adiabatic equation of state).
+    pub thermal: bool,
+    /// Per-particle artificial-viscosity parameter (a viscosity switch).
+    pub viscosity_switch: bool,
+    /// Magnetic field, evolved as B/rho (Price 2012 Eq. 4).
+    pub magnetic: bool,
+    /// Divergence-cleaning scalar psi/c_h (Tricco, Price & Bate 2016); needs `magnetic`.
+    pub cleaning: bool,
+}
+
+/// Specific internal energy `u` and `du/dt`.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ThermalFields {
+    /// Specific internal energy u.
+    pub internal_energy: Vec<f64>,
+    /// du/dt from the last force evaluation.
+    pub internal_energy_rate: Vec<f64>,
+}
+
+/// Per-particle artificial-viscosity coefficient alpha.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ViscositySwitchFields {
+    /// alpha_a, between the switch's alpha_min and alpha_max.
+    pub alpha: Vec<f64>,
+}
+
+/// Magnetic field per unit density, B/rho, and its rate of change.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct MagneticFields {
+    /// B/rho (the evolved variable).
+    pub b_over_rho: Vec<Vec3>,
+    /// d(B/rho)/dt from the last force evaluation.
+    pub b_over_rho_rate: Vec<Vec3>,
+}
+
+/// Divergence-cleaning scalar psi/c_h and its rate of change.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct CleaningFields {
+    /// psi/c_h (the evolved variable).
+    pub psi_over_ch: Vec<f64>,
+    /// d(psi/c_h)/dt from the last force evaluation.
+    pub psi_over_ch_rate: Vec<f64>,
+}
+
+/// Particle storage as structure of arrays.
+///
+/// The always-present arrays are public fields so that a loop can borrow
+/// several of them at once; the optional groups are reached through accessors
+/// that return `None` when the group was not enabled.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Particles {
+    /// Positions.
+    pub position: Vec<Vec3>,
+    /// Velocities.
+    pub velocity: Vec<Vec3>,
+    /// Masses.
+    pub mass: Vec<f64>,
+    /// Smoothing lengths h (the kernel support is `radius * h`).
+    pub smoothing_length: Vec<f64>,
+    /// Densities from the last density evaluation.
+    pub density: Vec<f64>,
+    /// Accelerations from the last force evaluation.
+    pub acceleration: Vec<Vec3>,
+    thermal: Option<ThermalFields>,
+    viscosity_switch: Option<ViscositySwitchFields>,
+    magnetic: Option<MagneticFields>,
+    cleaning: Option<CleaningFields>,
+}
+
+impl Particles {
+    /// `n` particles at the origin with zero mass, velocity and h, and the
+    /// requested optional groups allocated (zero-filled).
+    pub fn new(n: usize, groups: FieldGroups) -> Self {
+        Self {
+            position: vec![Vec3::ZERO; n],
+            velocity: vec![Vec3::ZERO; n],
+            mass: vec![0.0; n],
+            smoothing_length: vec![0.0; n],
+            density: vec![0.0; n],
+            acceleration: vec![Vec3::ZERO; n],
+            thermal: groups.thermal.then(|| ThermalFields {
+                internal_energy: vec![0.0; n],
+                internal_energy_rate: vec![0.0; n],
+            }),
+            viscosity_switch: groups.viscosity_switch.then(|| ViscositySwitchFields {
+                alpha: vec![0.0; n],
+            }),
+            magnetic: groups.magnetic.then(|| MagneticFields {
+                b_over_rho: vec![Vec3::ZERO; n],
+                b_over_rho_rate: vec![Vec3::ZERO; n],
+            }),
+            cleaning: groups.cleaning.then(|| CleaningFields {
+                psi_over_ch: vec![0.0; n],
+                psi_over_ch_rate: vec![0.0; n],
+            }),
+        }
+    }
+
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.position.len()
+    }
+
+    /// Whether there are no particles.
+    pub fn is_empty(&self) -> bool {
+        self.position.is_empty()
+    }
+
+    /// Which optional groups are allocated.
+    pub fn groups(&self) -> FieldGroups {
+        FieldGroups {
+            thermal: self.thermal.is_some(),
+            viscosity_switch: self.viscosity_switch.is_some(),
+            magnetic: self.magnetic.is_some(),
+            cleaning: self.cleaning.is_some(),
+        }
+    }
+
+    /// Thermal fields, if the scene evolves internal energy.
+    pub fn thermal(&self) -> Option<&ThermalFields> {
+        self.thermal.as_ref()
+    }
+    /// Mutable thermal fields.
+    pub fn thermal_mut(&mut self) -> Option<&mut ThermalFields> {
+        self.thermal.as_mut()
+    }
+    /// Viscosity-switch fields, if alpha varies per particle.
+    pub fn viscosity_switch(&self) -> Option<&ViscositySwitchFields> {
+        self.viscosity_switch.as_ref()
+    }
+    /// Mutable viscosity-switch fields.
+    pub fn viscosity_switch_mut(&mut self) -> Option<&mut ViscositySwitchFields> {
+        self.viscosity_switch.as_mut()
+    }
+    /// Magnetic fields, if the scene has MHD.
+    pub fn magnetic(&self) -> Option<&MagneticFields> {
+        self.magnetic.as_ref()
+    }
+    /// Mutable magnetic fields.
+    pub fn magnetic_mut(&mut self) -> Option<&mut MagneticFields> {
+        self.magnetic.as_mut()
+    }
+    /// Cleaning fields, if the scene cleans div B.
+    pub fn cleaning(&self) -> Option<&CleaningFields> {
+        self.cleaning.as_ref()
+    }
+    /// Mutable cleaning fields.
+    pub fn cleaning_mut(&mut self) -> Option<&mut CleaningFields> {
+        self.cleaning.as_mut()
+    }
+
+    /// Check that every allocated array has one entry per particle and that
+    /// every position is finite; the error names the field or the particle.
+    pub fn validate(&self) -> Result<(), CoreError> {
+        let n = self.len();
+        let check = |field: &'static str, found: usize| {
+            if found == n {
+                Ok(())
+            } else {
+                Err(CoreError::LengthMismatch {
+                    field,
+                    expected: n,
+                    found,
+                })
+            }
+        };
+        check("velocity", self.velocity.len())?;
+        check("mass", self.mass.len())?;
+        check("smoothing_length", self.smoothing_length.len())?;
+        check("density", self.density.len())?;
+        check("acceleration", self.acceleration.len())?;
+        if let Some(t) = &self.thermal {
+            check("internal_energy", t.internal_energy.len())?;
+            check("internal_energy_rate", t.internal_energy_rate.len())?;
+        }
+        if let Some(v) = &self.viscosity_switch {
+            check("alpha", v.alpha.len())?;
+        }
+        if let Some(m) = &self.magnetic {
+            check("b_over_rho", m.b_over_rho.len())?;
+            check("b_over_rho_rate", m.b_over_rho_rate.len())?;
+        }
+        if let Some(c) = &self.cleaning {
+            check("psi_over_ch", c.psi_over_ch.len())?;
+            check("psi_over_ch_rate", c.psi_over_ch_rate.len())?;
+        }
+        if let Some(index) = self.position.iter().position(|x| !x.is_finite()) {
+            return Err(CoreError::NonFinitePosition {
+                index,
+                value: format!("{:?}", self.position[index]),
+            });
+        }
+        Ok(())
+    }
+
+    /// Bytes held by the particle arrays (capacity, not length), for the
+    /// memory-per-particle figures of the benchmarks.
+    pub fn heap_bytes(&self) -> usize {
+        fn b<T>(v: &Vec<T>) -> usize {
+            v.capacity() * std::mem::size_of::<T>()
+        }
+        let mut total = b(&self.position)
+            + b(&self.velocity)
+            + b(&self.mass)
+            + b(&self.smoothing_length)
+            + b(&self.density)
+            + b(&self.acceleration);
+        if let Some(t) = &self.thermal {
+            total += b(&t.internal_energy) + b(&t.internal_energy_rate);
+        }
+        if let Some(v) = &self.viscosity_switch {
+            total += b(&v.alpha);
+        }
+        if let Some(m) = &self.magnetic {
+            total += b(&m.b_over_rho) + b(&m.b_over_rho_rate);
+        }
+        if let Some(c) = &self.cleaning {
+            total += b(&c.psi_over_ch) + b(&c.psi_over_ch_rate);
+        }
+        total
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn only_requested_groups_are_allocated() {
+        let hydro = Particles::new(100, FieldGroups::default());
+        let mhd = Particles::new(
+            100,
+            FieldGroups {
+                thermal: true,
+                magnetic: true,
+                cleaning: true,
+                viscosity_switch: true,
+            },
+        );
+        assert_eq!(hydro.groups(), FieldGroups::default());
+        assert!(hydro.magnetic().is_none() && hydro.cleaning().is_none());
+        assert_eq!(mhd.magnetic().unwrap().b_over_rho.len(), 100);
+        // 6 always-present arrays: 3 Vec3 + 3 f64 = 96 bytes per particle.
+        assert_eq!(hydro.heap_bytes(), 100 * 96);
+        assert!(mhd.heap_bytes() > hydro.heap_bytes());
+        hydro.validate().unwrap();
+        mhd.validate().unwrap();
+    }
+
+    #[test]
+    fn validate_names_the_culprit() {
+        let mut p = Particles::new(4, FieldGroups::default());
+        p.mass.pop();
+        assert_eq!(
+            p.validate(),
+            Err(CoreError::LengthMismatch {
+                field: "mass",
+                expected: 4,
+                found: 3
+            })
+        );
+        let mut p = Particles::new(4, FieldGroups::default());
+        p.position[2].y = f64::NAN;
+        let err = p.validate().unwrap_err();
+        assert!(matches!(err, CoreError::NonFinitePosition { index: 2, .. }));
+        assert!(err.to_string().contains("particle 2"));
+    }
+}

@@ -1,0 +1,524 @@
+//! The fixed cell grid and its per-cell trial lists.
+
+use crate::{Criterion, Neighbour, NeighbourError, check_radii};
+use rayon::prelude::*;
+use sph_core::{Axis, Domain, Vec3};
+
+/// Cells are made this much wider than the search radius, so that a particle
+/// binned into a cell by a rounded division can never have a neighbour two
+/// cells away.
+const CELL_WIDTH_SAFETY: f64 = 1.0 + 1e-10;
+
+/// At most this many cells per particle (plus a floor), so a tiny radius in a
+/// large open domain cannot allocate an enormous empty grid. Coarser cells
+/// are always correct, only slower.
+const MAX_CELLS_PER_PARTICLE: usize = 4;
+const MIN_CELL_CAP: usize = 64;
+
+/// Particles binned into a fixed grid of cells, each at least as wide as the
+/// search radius the grid was built for (Price 2012, §III.B, design choice 1).
+///
+/// The grid keeps the particles' positions, wrapped into the periodic box, in
+/// cell order, so a cell's particles and their trial candidates are read from
+/// contiguous memory.
+#[derive(Debug, Clone)]
+pub struct NeighbourGrid {
+    periodic: [bool; 3],
+    box_length: Vec3,
+    origin: Vec3,
+    inverse_width: Vec3,
+    cells: [usize; 3],
+    radius: f64,
+    /// `cell_start[c]..cell_start[c + 1]` are the slots of cell `c`.
+    cell_start: Vec<u32>,
+    /// Original particle index of each slot.
+    order: Vec<u32>,
+    /// Wrapped position of each slot.
+    position: Vec<Vec3>,
+    /// Bounding box (lower, upper) of each cell's particles.
+    bounds: Vec<[Vec3; 2]>,
+}
+
+/// Candidate neighbours shared by all particles of one cell (Price 2012,
+/// §III.B, design choice 3): indices and periodic-image positions, stored
+/// as separate coordinate arrays so distance tests stream and vectorise.
+#[derive(Debug, Clone, Default)]
+pub struct TrialList {
+    /// Original index of each candidate.
+    pub index: Vec<u32>,
+    /// x of each candidate's image.
+    pub x: Vec<f64>,
+    /// y of each candidate's image.
+    pub y: Vec<f64>,
+    /// z of each candidate's image.
+    pub z: Vec<f64>,
+}
+
+impl TrialList {
+    /// An empty list.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Number of candidates.
+    pub fn len(&self) -> usize {
+        self.index.len()
+    }
+
+    /// Whether there are no candidates.
+    pub fn is_empty(&self) -> bool {
+        self.index.is_empty()
+    }
+
+    /// Remove all candidates, keeping the allocation.
+    pub fn clear(&mut self) {
+        self.index.clear();
+        self.x.clear();
+        self.y.clear();
+        self.z.clear();
+    }
+
+    #[inline]
+    fn push(&mut self, index: u32, p: Vec3) {
+        self.index.push(index);
+        self.x.push(p.x);
+        self.y.push(p.y);
+        self.z.push(p.z);
+    }
+
+    /// Image position of candidate `k`.
+    #[inline]
+    pub fn position(&self, k: usize) -> Vec3 {
+        Vec3::new(self.x[k], self.y[k], self.z[k])
+    }
+
+    /// Append to `out` every candidate strictly within `radius` of `x`
+    /// (`x` must be the wrapped position of a particle of the cell).
+    pub fn neighbours_within(&self, x: Vec3, radius: f64, out: &mut Vec<Neighbour>) {
+        let r2_max = radius * radius;
+        for k in 0..self.len() {
+            let dx = x - self.position(k);
+            if dx.length_squared() < r2_max {
+                out.push(Neighbour {
+                    index: self.index[k],
+                    separation: dx,
+                });
+            }
+        }
+    }
+}
+
+/// Counts from a search, for benchmarks and diagnostics.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct SearchCounts {
+    /// Neighbour pairs found (each ordered pair a->b once, self included).
+    pub neighbours: u64,
+    /// Candidate distances tested.
+    pub candidates: u64,
+}
+
+impl NeighbourGrid {
+    /// Bin `positions` into cells at least `radius` wide.
+    ///
+    /// Every later query must use search radii no larger than `radius`. On a
+    /// periodic axis `radius` must be below half the box length.
+    pub fn build(domain: &Domain, positions: &[Vec3], radius: f64) -> Result<Self, NeighbourError> {
+        let n = positions.len();
+        if n >= u32::MAX as usize {
+            return Err(NeighbourError::TooManyParticles { count: n });
+        }
+        if !(radius.is_finite() && radius > 0.0) {
+            return Err(NeighbourError::InvalidGridRadius { radius });
+        }
+        check_box(domain, radius)?;
+
+        let mut wrapped = Vec::with_capacity(n);
+        let mut lo = Vec3::splat(f64::INFINITY);
+        let mut hi = Vec3::splat(f64::NEG_INFINITY);
+        for (index, &x) in positions.iter().enumerate() {
+            if !x.is_finite() {
+                return Err(NeighbourError::NonFinitePosition {
+                    index,
+                    x: x.x,
+                    y: x.y,
+                    z: x.z,
+                });
+            }
+            let w = domain.wrap(x);
+            lo = lo.min(w);
+            hi = hi.max(w);
+            wrapped.push(w);
+        }
+
+        let periodic = Axis::ALL.map(|a| domain.is_periodic(a));
+        let mut origin = Vec3::ZERO;
+        let mut extent = Vec3::ZERO;
+        for i in 0..3 {
+            if periodic[i] {
+                origin[i] = domain.min()[i];
+                extent[i] = domain.lengths()[i];
+            } else if n > 0 {
+                origin[i] = lo[i];
+                extent[i] = hi[i] - lo[i];
+            }
+        }
+        let min_width = radius * CELL_WIDTH_SAFETY;
+        let mut cells = [0usize; 3];
+        for i in 0..3 {
+            // floor keeps every cell at least min_width wide.
+            cells[i] = ((extent[i] / min_width).floor() as usize).max(1);
+        }
+        let cap = (MAX_CELLS_PER_PARTICLE * n).max(MIN_CELL_CAP);
+        while cells.iter().product::<usize>() > cap {
+            let largest = (0..3).max_by_key(|&i| cells[i]).unwrap_or(0);
+            cells[largest] = cells[largest].div_ceil(2);
+        }
+        let inverse_width = Vec3::from_array(std::array::from_fn(|i| {
+            if extent[i] > 0.0 {
+                cells[i] as f64 / extent[i]
+            } else {
+                0.0
+            }
+        }));
+
+        let mut grid = Self {
+            periodic,
+            box_length: domain.lengths(),
+            origin,
+            inverse_width,
+            cells,
+            radius,
+            cell_start: Vec::new(),
+            order: Vec::new(),
+            position: Vec::new(),
+            bounds: Vec::new(),
+        };
+        grid.bin(&wrapped);
+        Ok(grid)
+    }
+
+    /// Counting sort of the particles into cells (stable, so deterministic).
+    fn bin(&mut self, wrapped: &[Vec3]) {
+        let n_cells = self.n_cells();
+        let cell_of: Vec<u32> = wrapped.iter().map(|&x| self.cell_of(x) as u32).collect();
+        let mut count = vec![0u32; n_cells + 1];
+        for &c in &cell_of {
+            count[c as usize + 1] += 1;
+        }
+        for c in 0..n_cells {
+            count[c + 1] += count[c];
+        }
+        self.cell_start = count.clone();
+        let mut next = count;
+        self.order = vec![0; wrapped.len()];
+        self.position = vec![Vec3::ZERO; wrapped.len()];
+        for (index, &c) in cell_of.iter().enumerate() {
+            let slot = next[c as usize] as usize;
+            next[c as usize] += 1;
+            self.order[slot] = index as u32;
+            self.position[slot] = wrapped[index];
+        }
+        self.bounds = (0..n_cells)
+            .map(|c| {
+                let slots = self.slots(c);
+                let mut lo = Vec3::splat(f64::INFINITY);
+                let mut hi = Vec3::splat(f64::NEG_INFINITY);
+                for p in &self.position[slots] {
+                    lo = lo.min(*p);
+                    hi = hi.max(*p);
+                }
+                [lo, hi]
+            })
+            .collect();
+    }
+
+    #[inline]
+    fn cell_of(&self, x: Vec3) -> usize {
+        let mut c = [0usize; 3];
+        for i in 0..3 {
+            let f = ((x[i] - self.origin[i]) * self.inverse_width[i]).floor();
+            // Clamp: positions on the upper face (open axes) or rounding at a face.
+            c[i] = if f > 0.0 {
+                (f as usize).min(self.cells[i] - 1)
+            } else {
+                0
+            };
+        }
+        c[0] + self.cells[0] * (c[1] + self.cells[1] * c[2])
+    }
+
+    #[inline]
+    fn slots(&self, cell: usize) -> std::ops::Range<usize> {
+        self.cell_start[cell] as usize..self.cell_start[cell + 1] as usize
+    }
+
+    /// The largest search radius this grid supports.
+    pub fn radius(&self) -> f64 {
+        self.radius
+    }
+
+    /// Number of cells along each axis.
+    pub fn cells_per_axis(&self) -> [usize; 3] {
+        self.cells
+    }
+
+    /// Total number of cells.
+    pub fn n_cells(&self) -> usize {
+        self.cells.iter().product()
+    }
+
+    /// Number of particles binned.
+    pub fn n_particles(&self) -> usize {
+        self.order.len()
+    }
+
+    /// Indices of the cells that hold at least one particle, in cell order.
+    pub fn occupied_cells(&self) -> Vec<usize> {
+        (0..self.n_cells())
+            .filter(|&c| self.cell_start[c] < self.cell_start[c + 1])
+            .collect()
+    }
+
+    /// Original indices of the particles in `cell`.
+    pub fn cell_particles(&self, cell: usize) -> &[u32] {
+        &self.order[self.slots(cell)]
+    }
+
+    /// Wrapped positions of the particles in `cell`, in the order of
+    /// [`NeighbourGrid::cell_particles`].
+    pub fn cell_positions(&self, cell: usize) -> &[Vec3] {
+        &self.position[self.slots(cell)]
+    }
+
+    /// Fill `out` with the trial neighbours of `cell`: every particle image
+    /// within `gather_radius` of the cell's particles' bounding box, and, when
+    /// `scatter_radii` is given, every image within its own `scatter_radii[b]`
+    /// of that box (what the symmetric force sum needs).
+    ///
+    /// Each candidate is tested once against the box, so the per-particle
+    /// distance loops that follow see only nearby images.
+    pub fn trial_list(
+        &self,
+        cell: usize,
+        gather_radius: f64,
+        scatter_radii: Option<&[f64]>,
+        out: &mut TrialList,
+    ) -> Result<(), NeighbourError> {
+        out.clear();
+        if !(gather_radius.is_finite() && gather_radius >= 0.0) {
+            return Err(NeighbourError::InvalidGridRadius {
+                radius: gather_radius,
+            });
+        }
+        if gather_radius > self.radius {
+            return Err(NeighbourError::RadiusExceedsGrid {
+                radius: gather_radius,
+                grid_radius: self.radius,
+            });
+        }
+        if let Some(s) = scatter_radii
+            && s.len() != self.n_particles()
+        {
+            return Err(NeighbourError::LengthMismatch {
+                what: "scatter_radii",
+                expected: self.n_particles(),
+                found: s.len(),
+            });
+        }
+        let slots = self.slots(cell);
+        if slots.is_empty() {
+            return Ok(());
+        }
+        let [lo, hi] = self.bounds[cell];
+        let centre = [
+            cell % self.cells[0],
+            (cell / self.cells[0]) % self.cells[1],
+            cell / (self.cells[0] * self.cells[1]),
+        ];
+        let mut too_large = None;
+        for dk in -1i64..=1 {
+            let Some((k, shift_z)) = self.neighbour_coordinate(2, centre[2], dk) else {
+                continue;
+            };
+            for dj in -1i64..=1 {
+                let Some((j, shift_y)) = self.neighbour_coordinate(1, centre[1], dj) else {
+                    continue;
+                };
+                for di in -1i64..=1 {
+                    let Some((i, shift_x)) = self.neighbour_coordinate(0, centre[0], di) else {
+                        continue;
+                    };
+                    let shift = Vec3::new(shift_x, shift_y, shift_z);
+                    let other = i + self.cells[0] * (j + self.cells[1] * k);
+                    for slot in self.slots(other) {
+                        let y = self.position[slot] + shift;
+                        let gap = (lo - y).max(y - hi).max(Vec3::ZERO);
+                        let b = self.order[slot];
+                        let reach = match scatter_radii {
+                            Some(s) => {
+                                let rb = s[b as usize];
+                                if rb > self.radius || rb.is_nan() {
+                                    too_large = Some(rb);
+                                }
+                                gather_radius.max(rb)
+                            }
+                            None => gather_radius,
+                        };
+                        if gap.length_squared() < reach * reach {
+                            out.push(b, y);
+                        }
+                    }
+                }
+            }
+        }
+        match too_large {
+            Some(radius) => Err(NeighbourError::RadiusExceedsGrid {
+                radius,
+                grid_radius: self.radius,
+            }),
+            None => Ok(()),
+        }
+    }
+
+    /// Coordinate of the neighbouring cell `centre + delta` along `axis` and
+    /// the periodic shift to add to its particles' positions; `None` past an
+    /// open edge.
+    #[inline]
+    fn neighbour_coordinate(&self, axis: usize, centre: usize, delta: i64) -> Option<(usize, f64)> {
+        let n = self.cells[axis] as i64;
+        let c = centre as i64 + delta;
+        if self.periodic[axis] {
+            let wraps = c.div_euclid(n);
+            Some((
+                (c - wraps * n) as usize,
+                wraps as f64 * self.box_length[axis],
+            ))
+        } else if (0..n).contains(&c) {
+            Some((c as usize, 0.0))
+        } else {
+            None
+        }
+    }
+
+    /// The neighbour list of every particle (self included), indexed like the
+    /// input; within each list the order is the grid's (deterministic).
+    /// `radii[a]` is particle a's search radius (e.g. R h_a); all must be at
+    /// most [`NeighbourGrid::radius`].
+    pub fn neighbour_lists(
+        &self,
+        radii: &[f64],
+        criterion: Criterion,
+    ) -> Result<Vec<Vec<Neighbour>>, NeighbourError> {
+        let per_cell = self.map_cells(
+            radii,
+            criterion,
+            |trial, x, ra, out: &mut Vec<Neighbour>| {
+                for k in 0..trial.len() {
+                    let dx = x - trial.position(k);
+                    let b = trial.index[k];
+                    if criterion.includes(dx.length_squared(), ra, radii[b as usize]) {
+                        out.push(Neighbour {
+                            index: b,
+                            separation: dx,
+                        });
+                    }
+                }
+            },
+        )?;
+        let mut lists = vec![Vec::new(); self.n_particles()];
+        for (cell, cell_lists) in per_cell {
+            for (&a, list) in self.cell_particles(cell).iter().zip(cell_lists) {
+                lists[a as usize] = list;
+            }
+        }
+        Ok(lists)
+    }
+
+    /// Count neighbours and candidate tests without storing lists (the cost of
+    /// the search itself, for benchmarks).
+    pub fn count_neighbours(
+        &self,
+        radii: &[f64],
+        criterion: Criterion,
+    ) -> Result<SearchCounts, NeighbourError> {
+        let per_cell =
+            self.map_cells(radii, criterion, |trial, x, ra, out: &mut SearchCounts| {
+                out.candidates += trial.len() as u64;
+                for k in 0..trial.len() {
+                    let dx = x - trial.position(k);
+                    let b = trial.index[k];
+                    if criterion.includes(dx.length_squared(), ra, radii[b as usize]) {
+                        out.neighbours += 1;
+                    }
+                }
+            })?;
+        Ok(per_cell.into_iter().flat_map(|(_, counts)| counts).fold(
+            SearchCounts::default(),
+            |acc, c| SearchCounts {
+                neighbours: acc.neighbours + c.neighbours,
+                candidates: acc.candidates + c.candidates,
+            },
+        ))
+    }
+
+    /// Run `visit` for every particle of every occupied cell (cells in
+    /// parallel) with the cell's trial list; returns one `T` per particle,
+    /// grouped by cell.
+    fn map_cells<T, F>(
+        &self,
+        radii: &[f64],
+        criterion: Criterion,
+        visit: F,
+    ) -> Result<Vec<(usize, Vec<T>)>, NeighbourError>
+    where
+        T: Default + Send,
+        F: Fn(&TrialList, Vec3, f64, &mut T) + Sync,
+    {
+        let largest = check_radii(radii, self.n_particles())?;
+        if largest > self.radius {
+            return Err(NeighbourError::RadiusExceedsGrid {
+                radius: largest,
+                grid_radius: self.radius,
+            });
+        }
+        let scatter = (criterion == Criterion::Symmetric).then_some(radii);
+        self.occupied_cells()
+            .into_par_iter()
+            .map_init(TrialList::new, |trial, cell| {
+                let members = self.cell_particles(cell);
+                let gather = members
+                    .iter()
+                    .map(|&a| radii[a as usize])
+                    .fold(0.0, f64::max);
+                self.trial_list(cell, gather, scatter, trial)?;
+                let results = members
+                    .iter()
+                    .zip(self.cell_positions(cell))
+                    .map(|(&a, &x)| {
+                        let mut out = T::default();
+                        visit(trial, x, radii[a as usize], &mut out);
+                        out
+                    })
+                    .collect();
+                Ok((cell, results))
+            })
+            .collect()
+    }
+}
+
+/// A radius of half a periodic box or more is refused.
+pub(crate) fn check_box(domain: &Domain, radius: f64) -> Result<(), NeighbourError> {
+    for axis in Axis::ALL {
+        if domain.is_periodic(axis) {
+            let half_length = 0.5 * domain.lengths()[axis.index()];
+            if radius >= half_length {
+                return Err(NeighbourError::RadiusTooLargeForBox {
+                    radius,
+                    axis: axis.name(),
+                    half_length,
+                });
+            }
+        }
+    }
+    Ok(())
+}

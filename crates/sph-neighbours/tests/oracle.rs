@@ -1,0 +1,275 @@
+//! The grid against the brute-force oracle (issue: foundation).
+//!
+//! Random particle sets (1 to 5000 particles; uniform or clustered; with
+//! particles placed exactly on cell faces and on the box edges), random
+//! per-particle radii up to just under half the box, periodic, open and mixed
+//! boundaries, gather and symmetric criteria: the grid must find exactly the
+//! oracle's neighbour set of every particle, with bit-identical periodic-image
+//! separations. Radii of half the box or more must be refused by both.
+
+use proptest::prelude::*;
+use sph_core::{Boundary, Domain, Vec3};
+use sph_neighbours::{Criterion, Neighbour, NeighbourError, NeighbourGrid, brute_force};
+
+#[derive(Debug, Clone)]
+struct Case {
+    domain: Domain,
+    positions: Vec<Vec3>,
+    radii: Vec<f64>,
+}
+
+/// A small deterministic generator so that one proptest seed gives a whole
+/// particle set without thousands of shrinkable values.
+struct SplitMix(u64);
+impl SplitMix {
+    fn next(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn normal(&mut self) -> f64 {
+        let (u, v) = (self.next().max(1e-300), self.next());
+        (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+    }
+}
+
+fn make_case(
+    seed: u64,
+    n: usize,
+    boundaries: [Boundary; 3],
+    clustered: bool,
+    radius_fraction: f64,
+) -> Case {
+    let mut rng = SplitMix(seed);
+    let min = Vec3::new(-0.5, 0.0, 2.0);
+    let lengths = Vec3::new(1.0, 0.75 + 0.5 * rng.next(), 1.3);
+    let domain = Domain::new(min, min + lengths, boundaries).unwrap();
+    let shortest = lengths.min_element();
+    let radius_max = radius_fraction * 0.5 * shortest;
+
+    // Keep the total pair count bounded: the oracle is O(N^2) in time and the
+    // lists are O(pairs) in memory.
+    let volume_fraction = (4.0 / 3.0 * std::f64::consts::PI * radius_max.powi(3) / domain.volume())
+        .min(1.0)
+        * if clustered { 8.0 } else { 1.0 };
+    let n = n.min(((2.0e6 / volume_fraction).sqrt() as usize).max(1));
+
+    let centres: Vec<Vec3> = (0..4)
+        .map(|_| min + lengths * Vec3::new(rng.next(), rng.next(), rng.next()))
+        .collect();
+    let mut positions: Vec<Vec3> = (0..n)
+        .map(|i| {
+            if clustered && i % 4 != 0 {
+                let c = centres[i % centres.len()];
+                c + 0.05 * lengths * Vec3::new(rng.normal(), rng.normal(), rng.normal())
+            } else {
+                min + lengths * Vec3::new(rng.next(), rng.next(), rng.next())
+            }
+        })
+        .collect();
+    // Particles exactly on the box faces and corners (min and max are the same
+    // place on a periodic axis), and on interior cell faces of the grid that
+    // this radius will produce.
+    let specials = [
+        min,
+        min + lengths,
+        Vec3::new(min.x + lengths.x, min.y, min.z + 0.5 * lengths.z),
+        Vec3::new(min.x, min.y + lengths.y, min.z + lengths.z),
+    ];
+    for (slot, special) in positions.iter_mut().step_by(7).zip(specials) {
+        *slot = special;
+    }
+    if let Ok(grid) = NeighbourGrid::build(&domain, &positions, radius_max) {
+        let cells = grid.cells_per_axis();
+        for (k, slot) in positions.iter_mut().skip(3).step_by(11).take(8).enumerate() {
+            let face = |axis: usize| {
+                let n_axis = cells[axis].max(2);
+                min[axis] + lengths[axis] * ((k % (n_axis - 1)) + 1) as f64 / n_axis as f64
+            };
+            *slot = Vec3::new(face(0), face(1), slot.z);
+        }
+    }
+    let radii = (0..positions.len())
+        .map(|_| radius_max * (0.3 + 0.7 * rng.next()))
+        .collect();
+    Case {
+        domain,
+        positions,
+        radii,
+    }
+}
+
+fn sorted(mut list: Vec<Neighbour>) -> Vec<Neighbour> {
+    list.sort_by_key(|n| n.index);
+    list
+}
+
+fn check_against_oracle(case: &Case, criterion: Criterion) -> Result<(), TestCaseError> {
+    let largest = case.radii.iter().copied().fold(0.0, f64::max);
+    // Build for a slightly larger radius than needed, as the engine does.
+    let grid = NeighbourGrid::build(&case.domain, &case.positions, largest * 1.05)
+        .or_else(|_| NeighbourGrid::build(&case.domain, &case.positions, largest))
+        .map_err(|e| TestCaseError::fail(e.to_string()))?;
+    let fast = grid
+        .neighbour_lists(&case.radii, criterion)
+        .map_err(|e| TestCaseError::fail(e.to_string()))?;
+    let slow = brute_force::neighbour_lists(&case.domain, &case.positions, &case.radii, criterion)
+        .map_err(|e| TestCaseError::fail(e.to_string()))?;
+    prop_assert_eq!(fast.len(), slow.len());
+    for (a, (f, s)) in fast.into_iter().zip(slow).enumerate() {
+        let f = sorted(f);
+        prop_assert!(
+            f == s,
+            "particle {a} at {:?}: grid found {} neighbours, oracle {}",
+            case.positions[a],
+            f.len(),
+            s.len()
+        );
+    }
+    let counts = grid.count_neighbours(&case.radii, criterion).unwrap();
+    prop_assert!(counts.candidates >= counts.neighbours);
+    Ok(())
+}
+
+fn boundary_set(code: u8) -> [Boundary; 3] {
+    std::array::from_fn(|i| {
+        if code & (1 << i) != 0 {
+            Boundary::Periodic
+        } else {
+            Boundary::Open
+        }
+    })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 48, failure_persistence: None, ..ProptestConfig::default() })]
+
+    #[test]
+    fn grid_matches_brute_force(
+        seed in any::<u64>(),
+        n in 1usize..=5000,
+        boundaries in 0u8..8,
+        clustered in any::<bool>(),
+        radius_fraction in prop_oneof![0.001f64..0.05, 0.05f64..0.5, 0.5f64..0.999],
+        symmetric in any::<bool>(),
+    ) {
+        let case = make_case(seed, n, boundary_set(boundaries), clustered, radius_fraction);
+        let criterion = if symmetric { Criterion::Symmetric } else { Criterion::Gather };
+        check_against_oracle(&case, criterion)?;
+    }
+
+    #[test]
+    fn radius_of_half_a_periodic_box_is_refused(
+        seed in any::<u64>(),
+        excess in 1.0f64..3.0,
+        boundaries in 1u8..8,
+    ) {
+        let mut case = make_case(seed, 50, boundary_set(boundaries), false, 0.5);
+        let lengths = case.domain.lengths();
+        let half = (0..3)
+            .filter(|&i| case.domain.boundaries()[i] == Boundary::Periodic)
+            .map(|i| 0.5 * lengths[i])
+            .fold(f64::INFINITY, f64::min);
+        let radius = half * excess;
+        case.radii[0] = radius;
+        let grid = NeighbourGrid::build(&case.domain, &case.positions, radius);
+        let refused = matches!(grid, Err(NeighbourError::RadiusTooLargeForBox { .. }));
+        prop_assert!(refused, "{:?}", grid);
+        let oracle = brute_force::neighbour_lists(&case.domain, &case.positions, &case.radii, Criterion::Gather);
+        let refused = matches!(oracle, Err(NeighbourError::RadiusTooLargeForBox { .. }));
+        prop_assert!(refused);
+    }
+}
+
+#[test]
+fn error_messages_name_the_culprit() {
+    let domain = Domain::periodic_cube(0.0, 1.0).unwrap();
+    let mut positions = vec![Vec3::splat(0.25), Vec3::splat(0.75)];
+    let err = NeighbourGrid::build(&domain, &positions, 0.5).unwrap_err();
+    assert!(
+        err.to_string().contains("half the periodic box along x"),
+        "{err}"
+    );
+
+    positions[1].y = f64::NAN;
+    let err = NeighbourGrid::build(&domain, &positions, 0.1).unwrap_err();
+    assert!(
+        matches!(err, NeighbourError::NonFinitePosition { index: 1, .. }),
+        "{err}"
+    );
+    assert!(err.to_string().contains("particle 1"));
+
+    positions[1].y = 0.75;
+    let grid = NeighbourGrid::build(&domain, &positions, 0.1).unwrap();
+    let err = grid
+        .neighbour_lists(&[0.1, 0.2], Criterion::Gather)
+        .unwrap_err();
+    assert!(
+        matches!(err, NeighbourError::RadiusExceedsGrid { .. }),
+        "{err}"
+    );
+    let err = grid
+        .neighbour_lists(&[0.1, -1.0], Criterion::Gather)
+        .unwrap_err();
+    assert!(
+        matches!(err, NeighbourError::InvalidRadius { index: 1, .. }),
+        "{err}"
+    );
+    let err = grid.neighbour_lists(&[0.1], Criterion::Gather).unwrap_err();
+    assert!(
+        matches!(err, NeighbourError::LengthMismatch { .. }),
+        "{err}"
+    );
+    assert!(NeighbourGrid::build(&domain, &positions, f64::NAN).is_err());
+    assert!(NeighbourGrid::build(&domain, &positions, 0.0).is_err());
+}
+
+#[test]
+fn empty_and_single_particle_sets() {
+    let domain = Domain::periodic_cube(0.0, 1.0).unwrap();
+    let grid = NeighbourGrid::build(&domain, &[], 0.2).unwrap();
+    assert!(
+        grid.neighbour_lists(&[], Criterion::Gather)
+            .unwrap()
+            .is_empty()
+    );
+    let one = [Vec3::splat(1.0)]; // on the upper corner: wraps to the origin
+    let grid = NeighbourGrid::build(&domain, &one, 0.2).unwrap();
+    let lists = grid.neighbour_lists(&[0.2], Criterion::Symmetric).unwrap();
+    assert_eq!(
+        lists,
+        vec![vec![Neighbour {
+            index: 0,
+            separation: Vec3::ZERO
+        }]]
+    );
+    let open = NeighbourGrid::build(&Domain::open(), &one, 0.2).unwrap();
+    assert_eq!(open.n_cells(), 1);
+}
+
+/// A tiny box (fewer than three cells per axis) must not double-count images.
+#[test]
+fn small_periodic_boxes() {
+    for n in 1..=4 {
+        let domain = Domain::periodic_cube(0.0, 1.0).unwrap();
+        let positions: Vec<Vec3> = (0..n * n * n)
+            .map(|i| {
+                Vec3::new((i % n) as f64, ((i / n) % n) as f64, (i / (n * n)) as f64) / n as f64
+                    + 0.01
+            })
+            .collect();
+        let radii = vec![0.49; positions.len()];
+        let grid = NeighbourGrid::build(&domain, &positions, 0.49).unwrap();
+        let fast: Vec<_> = grid
+            .neighbour_lists(&radii, Criterion::Gather)
+            .unwrap()
+            .into_iter()
+            .map(sorted)
+            .collect();
+        let slow =
+            brute_force::neighbour_lists(&domain, &positions, &radii, Criterion::Gather).unwrap();
+        assert_eq!(fast, slow, "{n}^3 lattice");
+    }
+}

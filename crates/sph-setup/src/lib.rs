@@ -1,0 +1,204 @@
+//! Initial conditions for phantom-rs.
+//!
+//! This first part holds the particle lattices every problem starts from:
+//! a cubic lattice and a face-centred-cubic (close-packed) one, both placed so
+//! that the periodic tiling is seamless (no pair of particles across a
+//! periodic face is closer than inside the box), and a seeded random
+//! perturbation that turns either into a glass-like, irregular distribution.
+//! The standard problems (shock tubes, Sedov, turbulence, ...) arrive with the
+//! engine.
+//!
+//! ```
+//! use sph_core::Domain;
+//! use sph_setup::{LatticeKind, lattice};
+//!
+//! let domain = Domain::periodic_cube(-0.5, 0.5).unwrap();
+//! let cubic = lattice(&domain, LatticeKind::Cubic, 16).unwrap();
+//! assert_eq!(cubic.positions.len(), 16 * 16 * 16);
+//! assert!((cubic.spacing - 1.0 / 16.0).abs() < 1e-15);
+//!
+//! // Close-packed: 4 particles per cubic cell, 8 cells across.
+//! let fcc = lattice(&domain, LatticeKind::ClosePacked, 8).unwrap();
+//! assert_eq!(fcc.positions.len(), 4 * 8 * 8 * 8);
+//! ```
+
+use sph_core::rng::Xoshiro256StarStar;
+use sph_core::{Axis, Domain, Vec3};
+use thiserror::Error;
+
+/// Errors in setting up initial conditions; each names the parameter.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum SetupError {
+    /// A parameter outside its valid range.
+    #[error("invalid `{parameter}`: {reason}")]
+    InvalidParameter {
+        /// Parameter name.
+        parameter: &'static str,
+        /// What is wrong with it.
+        reason: String,
+    },
+}
+
+/// The arrangement of particles in a lattice.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LatticeKind {
+    /// Simple cubic: one particle per cell.
+    #[default]
+    Cubic,
+    /// Face-centred cubic (close-packed): four particles per cubic cell.
+    ClosePacked,
+}
+
+/// Particle positions on a lattice, with the mean inter-particle spacing.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Lattice {
+    /// Positions, all inside the domain.
+    pub positions: Vec<Vec3>,
+    /// Mean spacing (volume per particle)^(1/3); h = hfact * spacing for equal masses.
+    pub spacing: f64,
+}
+
+/// A lattice filling the (finite) domain, with `cells_along_x` cells along x.
+///
+/// Along y and z the number of cells is chosen so that the cells are cubic;
+/// the domain's y and z lengths must therefore be whole multiples of the cell
+/// size (to 1e-9 relative), or the error says which axis does not fit.
+pub fn lattice(
+    domain: &Domain,
+    kind: LatticeKind,
+    cells_along_x: usize,
+) -> Result<Lattice, SetupError> {
+    if cells_along_x == 0 {
+        return Err(SetupError::InvalidParameter {
+            parameter: "cells_along_x",
+            reason: "must be at least 1".into(),
+        });
+    }
+    let lengths = domain.lengths();
+    if !lengths.is_finite() {
+        return Err(SetupError::InvalidParameter {
+            parameter: "domain",
+            reason: "a lattice needs finite bounds on every axis".into(),
+        });
+    }
+    let cell = lengths.x / cells_along_x as f64;
+    let mut cells = [cells_along_x; 3];
+    for axis in [Axis::Y, Axis::Z] {
+        let i = axis.index();
+        let count = (lengths[i] / cell).round();
+        if count < 1.0 || (count * cell - lengths[i]).abs() > 1e-9 * lengths[i] {
+            return Err(SetupError::InvalidParameter {
+                parameter: "domain",
+                reason: format!(
+                    "the {} length {} is not a whole number of lattice cells of size {cell}",
+                    axis.name(),
+                    lengths[i]
+                ),
+            });
+        }
+        cells[i] = count as usize;
+    }
+    let basis: &[Vec3] = match kind {
+        // Offsets by a quarter or half cell keep every particle off the faces,
+        // so the periodic images tile without overlap.
+        LatticeKind::Cubic => &[Vec3::new(0.5, 0.5, 0.5)],
+        LatticeKind::ClosePacked => &[
+            Vec3::new(0.25, 0.25, 0.25),
+            Vec3::new(0.75, 0.75, 0.25),
+            Vec3::new(0.75, 0.25, 0.75),
+            Vec3::new(0.25, 0.75, 0.75),
+        ],
+    };
+    let min = domain.min();
+    let mut positions = Vec::with_capacity(cells.iter().product::<usize>() * basis.len());
+    for k in 0..cells[2] {
+        for j in 0..cells[1] {
+            for i in 0..cells[0] {
+                let corner = Vec3::new(i as f64, j as f64, k as f64);
+                for b in basis {
+                    positions.push(min + (corner + *b) * cell);
+                }
+            }
+        }
+    }
+    let spacing = cell / (basis.len() as f64).cbrt();
+    Ok(Lattice { positions, spacing })
+}
+
+/// Displace every particle by an independent uniform random offset of up to
+/// `amplitude` (in length units) per axis, then wrap into the domain: a
+/// glass-like irregular distribution for tests and benchmarks. The same seed
+/// gives the same positions on every machine.
+pub fn perturb(positions: &mut [Vec3], domain: &Domain, amplitude: f64, seed: u64) {
+    let mut rng = Xoshiro256StarStar::seed_from_u64(seed);
+    for x in positions.iter_mut() {
+        let offset = Vec3::new(
+            rng.uniform(-amplitude, amplitude),
+            rng.uniform(-amplitude, amplitude),
+            rng.uniform(-amplitude, amplitude),
+        );
+        *x = domain.wrap(*x + offset);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use sph_neighbours::{Criterion, NeighbourGrid};
+
+    /// The smallest separation between any two particles, periodic images included.
+    fn closest_pair(domain: &Domain, positions: &[Vec3], radius: f64) -> f64 {
+        let grid = NeighbourGrid::build(domain, positions, radius).unwrap();
+        let lists = grid
+            .neighbour_lists(&vec![radius; positions.len()], Criterion::Gather)
+            .unwrap();
+        lists
+            .iter()
+            .flatten()
+            .map(|n| n.separation.length())
+            .filter(|&r| r > 0.0)
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    #[test]
+    fn periodic_tiling_is_seamless() {
+        let domain =
+            Domain::periodic(Vec3::new(-0.5, 0.0, 0.0), Vec3::new(0.5, 0.25, 0.5)).unwrap();
+        let cubic = lattice(&domain, LatticeKind::Cubic, 12).unwrap();
+        assert_eq!(cubic.positions.len(), 12 * 3 * 6);
+        let dx = 1.0 / 12.0;
+        assert!((closest_pair(&domain, &cubic.positions, 0.12) - dx).abs() < 1e-12);
+        let fcc = lattice(&domain, LatticeKind::ClosePacked, 8).unwrap();
+        // Nearest-neighbour distance of fcc: cell / sqrt(2), across faces too.
+        let nn = closest_pair(&domain, &fcc.positions, 0.12);
+        assert!((nn - 0.125 / 2f64.sqrt()).abs() < 1e-12, "{nn}");
+        assert!((fcc.spacing.powi(3) * fcc.positions.len() as f64 - domain.volume()).abs() < 1e-12);
+        for x in fcc.positions.iter().chain(&cubic.positions) {
+            assert_eq!(domain.wrap(*x), *x);
+        }
+    }
+
+    #[test]
+    fn bad_parameters_are_named() {
+        let domain = Domain::periodic(Vec3::ZERO, Vec3::new(1.0, 0.3, 1.0)).unwrap();
+        let err = lattice(&domain, LatticeKind::Cubic, 8).unwrap_err();
+        assert!(err.to_string().contains("the y length"), "{err}");
+        assert!(lattice(&domain, LatticeKind::Cubic, 0).is_err());
+        assert!(lattice(&Domain::open(), LatticeKind::Cubic, 4).is_err());
+    }
+
+    #[test]
+    fn perturbation_is_seeded() {
+        let domain = Domain::periodic_cube(0.0, 1.0).unwrap();
+        let base = lattice(&domain, LatticeKind::Cubic, 6).unwrap().positions;
+        let (mut a, mut b) = (base.clone(), base.clone());
+        perturb(&mut a, &domain, 0.05, 3);
+        perturb(&mut b, &domain, 0.05, 3);
+        assert_eq!(a, b);
+        let moved = a
+            .iter()
+            .zip(&base)
+            .map(|(p, q)| domain.separation(*p, *q).abs().max_element());
+        assert!(moved.clone().all(|d| d <= 0.05) && moved.clone().any(|d| d > 0.01));
+    }
+}
