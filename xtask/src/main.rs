@@ -184,7 +184,14 @@ fn bench(args: &[String]) -> Result<()> {
     let quick = args.iter().any(|a| a == "--quick");
     let filters: Vec<&String> = args.iter().filter(|a| !a.starts_with("--")).collect();
     let mut command = cargo();
-    command.args(["bench", "--locked", "-p", "phantom-rs-benchmarks", "--"]);
+    command.args([
+        "bench",
+        "--locked",
+        "-p",
+        "phantom-rs-benchmarks",
+        "--benches",
+        "--",
+    ]);
     if quick {
         command.args([
             "--warm-up-time",
