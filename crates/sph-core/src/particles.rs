@@ -14,6 +14,8 @@ pub struct FieldGroups {
     pub magnetic: bool,
     /// Divergence-cleaning scalar psi/c_h (Tricco, Price & Bate 2016); needs `magnetic`.
     pub cleaning: bool,
+    /// A per-particle flag for fixed boundary particles (e.g. the walls of a shock tube).
+    pub boundary: bool,
 }
 
 /// Specific internal energy `u` and `du/dt`.
@@ -50,6 +52,14 @@ pub struct CleaningFields {
     pub psi_over_ch_rate: Vec<f64>,
 }
 
+/// Which particles are fixed boundary particles: they take part in every
+/// sum as neighbours but are neither kicked nor drifted.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct BoundaryFields {
+    /// `true` for a fixed particle.
+    pub fixed: Vec<bool>,
+}
+
 /// Particle storage as structure of arrays.
 ///
 /// The always-present arrays are public fields so that a loop can borrow
@@ -69,10 +79,13 @@ pub struct Particles {
     pub density: Vec<f64>,
     /// Accelerations from the last force evaluation.
     pub acceleration: Vec<Vec3>,
+    /// Persistent particle identifiers (storage order may change; ids do not).
+    pub id: Vec<u64>,
     thermal: Option<ThermalFields>,
     viscosity_switch: Option<ViscositySwitchFields>,
     magnetic: Option<MagneticFields>,
     cleaning: Option<CleaningFields>,
+    boundary: Option<BoundaryFields>,
 }
 
 impl Particles {
@@ -86,6 +99,7 @@ impl Particles {
             smoothing_length: vec![0.0; n],
             density: vec![0.0; n],
             acceleration: vec![Vec3::ZERO; n],
+            id: (0..n as u64).collect(),
             thermal: groups.thermal.then(|| ThermalFields {
                 internal_energy: vec![0.0; n],
                 internal_energy_rate: vec![0.0; n],
@@ -101,7 +115,44 @@ impl Particles {
                 psi_over_ch: vec![0.0; n],
                 psi_over_ch_rate: vec![0.0; n],
             }),
+            boundary: groups.boundary.then(|| BoundaryFields {
+                fixed: vec![false; n],
+            }),
         }
+    }
+
+    /// The same particles with exactly the groups in `groups`: missing groups
+    /// are allocated zero-filled, groups not asked for are dropped.
+    pub fn with_groups(mut self, groups: FieldGroups) -> Self {
+        let fresh = Particles::new(self.len(), groups);
+        let keep = |have: bool, want: bool| have && want;
+        let current = self.groups();
+        self.thermal = if keep(current.thermal, groups.thermal) {
+            self.thermal
+        } else {
+            fresh.thermal
+        };
+        self.viscosity_switch = if keep(current.viscosity_switch, groups.viscosity_switch) {
+            self.viscosity_switch
+        } else {
+            fresh.viscosity_switch
+        };
+        self.magnetic = if keep(current.magnetic, groups.magnetic) {
+            self.magnetic
+        } else {
+            fresh.magnetic
+        };
+        self.cleaning = if keep(current.cleaning, groups.cleaning) {
+            self.cleaning
+        } else {
+            fresh.cleaning
+        };
+        self.boundary = if keep(current.boundary, groups.boundary) {
+            self.boundary
+        } else {
+            fresh.boundary
+        };
+        self
     }
 
     /// Number of particles.
@@ -121,6 +172,7 @@ impl Particles {
             viscosity_switch: self.viscosity_switch.is_some(),
             magnetic: self.magnetic.is_some(),
             cleaning: self.cleaning.is_some(),
+            boundary: self.boundary.is_some(),
         }
     }
 
@@ -157,6 +209,57 @@ impl Particles {
         self.cleaning.as_mut()
     }
 
+    /// Boundary flags, if the scene has fixed particles.
+    pub fn boundary(&self) -> Option<&BoundaryFields> {
+        self.boundary.as_ref()
+    }
+    /// Mutable boundary flags.
+    pub fn boundary_mut(&mut self) -> Option<&mut BoundaryFields> {
+        self.boundary.as_mut()
+    }
+
+    /// Whether particle `i` is a fixed boundary particle.
+    #[inline]
+    pub fn is_fixed(&self, i: usize) -> bool {
+        self.boundary.as_ref().is_some_and(|b| b.fixed[i])
+    }
+
+    /// Reorder every array so that new index `k` holds old index `order[k]`
+    /// (`order` must be a permutation of `0..len`). Used to keep particles in
+    /// neighbour-grid cell order, so each cell's particles are contiguous.
+    pub fn permute(&mut self, order: &[u32]) {
+        fn apply<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
+            let permuted: Vec<T> = order.iter().map(|&i| v[i as usize]).collect();
+            *v = permuted;
+        }
+        debug_assert_eq!(order.len(), self.len());
+        apply(&mut self.position, order);
+        apply(&mut self.velocity, order);
+        apply(&mut self.mass, order);
+        apply(&mut self.smoothing_length, order);
+        apply(&mut self.density, order);
+        apply(&mut self.acceleration, order);
+        apply(&mut self.id, order);
+        if let Some(t) = &mut self.thermal {
+            apply(&mut t.internal_energy, order);
+            apply(&mut t.internal_energy_rate, order);
+        }
+        if let Some(v) = &mut self.viscosity_switch {
+            apply(&mut v.alpha, order);
+        }
+        if let Some(m) = &mut self.magnetic {
+            apply(&mut m.b_over_rho, order);
+            apply(&mut m.b_over_rho_rate, order);
+        }
+        if let Some(c) = &mut self.cleaning {
+            apply(&mut c.psi_over_ch, order);
+            apply(&mut c.psi_over_ch_rate, order);
+        }
+        if let Some(b) = &mut self.boundary {
+            apply(&mut b.fixed, order);
+        }
+    }
+
     /// Check that every allocated array has one entry per particle and that
     /// every position is finite; the error names the field or the particle.
     pub fn validate(&self) -> Result<(), CoreError> {
@@ -177,6 +280,7 @@ impl Particles {
         check("smoothing_length", self.smoothing_length.len())?;
         check("density", self.density.len())?;
         check("acceleration", self.acceleration.len())?;
+        check("id", self.id.len())?;
         if let Some(t) = &self.thermal {
             check("internal_energy", t.internal_energy.len())?;
             check("internal_energy_rate", t.internal_energy_rate.len())?;
@@ -191,6 +295,9 @@ impl Particles {
         if let Some(c) = &self.cleaning {
             check("psi_over_ch", c.psi_over_ch.len())?;
             check("psi_over_ch_rate", c.psi_over_ch_rate.len())?;
+        }
+        if let Some(b) = &self.boundary {
+            check("fixed", b.fixed.len())?;
         }
         if let Some(index) = self.position.iter().position(|x| !x.is_finite()) {
             return Err(CoreError::NonFinitePosition {
@@ -212,7 +319,8 @@ impl Particles {
             + b(&self.mass)
             + b(&self.smoothing_length)
             + b(&self.density)
-            + b(&self.acceleration);
+            + b(&self.acceleration)
+            + b(&self.id);
         if let Some(t) = &self.thermal {
             total += b(&t.internal_energy) + b(&t.internal_energy_rate);
         }
@@ -224,6 +332,9 @@ impl Particles {
         }
         if let Some(c) = &self.cleaning {
             total += b(&c.psi_over_ch) + b(&c.psi_over_ch_rate);
+        }
+        if let Some(f) = &self.boundary {
+            total += b(&f.fixed);
         }
         total
     }
@@ -243,16 +354,44 @@ mod tests {
                 magnetic: true,
                 cleaning: true,
                 viscosity_switch: true,
+                boundary: false,
             },
         );
         assert_eq!(hydro.groups(), FieldGroups::default());
         assert!(hydro.magnetic().is_none() && hydro.cleaning().is_none());
         assert_eq!(mhd.magnetic().unwrap().b_over_rho.len(), 100);
-        // 6 always-present arrays: 3 Vec3 + 3 f64 = 96 bytes per particle.
-        assert_eq!(hydro.heap_bytes(), 100 * 96);
+        // 7 always-present arrays: 3 Vec3 + 3 f64 + a u64 id = 104 bytes per particle.
+        assert_eq!(hydro.heap_bytes(), 100 * 104);
         assert!(mhd.heap_bytes() > hydro.heap_bytes());
         hydro.validate().unwrap();
         mhd.validate().unwrap();
+    }
+
+    #[test]
+    fn permute_moves_every_group_together() {
+        let groups = FieldGroups {
+            thermal: true,
+            boundary: true,
+            ..FieldGroups::default()
+        };
+        let mut p = Particles::new(3, groups);
+        for i in 0..3 {
+            p.position[i] = Vec3::splat(i as f64);
+            p.thermal_mut().unwrap().internal_energy[i] = 10.0 * i as f64;
+        }
+        p.boundary_mut().unwrap().fixed[2] = true;
+        p.permute(&[2, 0, 1]);
+        assert_eq!(p.id, vec![2, 0, 1]);
+        assert_eq!(p.position[0], Vec3::splat(2.0));
+        assert_eq!(p.thermal().unwrap().internal_energy, vec![20.0, 0.0, 10.0]);
+        assert!(p.is_fixed(0) && !p.is_fixed(1));
+        let q = p.with_groups(FieldGroups {
+            viscosity_switch: true,
+            boundary: true,
+            ..FieldGroups::default()
+        });
+        assert!(q.thermal().is_none() && q.is_fixed(0));
+        assert_eq!(q.viscosity_switch().unwrap().alpha.len(), 3);
     }
 
     #[test]

@@ -124,7 +124,23 @@ impl SmoothingLengthSolver {
                 hi_checked = true;
             }
             let newton = h - f / df;
-            let h_new = if df > 0.0 && newton > lo && newton < hi {
+            let newton_valid = df > 0.0 && newton.is_finite();
+            // Converged when the Newton correction is small; it is then
+            // accurate to about its own square, so it is accepted even if
+            // round-off puts it an ulp outside the bracket.
+            if newton_valid && (newton - h).abs() < self.tolerance * h {
+                return HSolveOutcome::Converged {
+                    h: newton,
+                    evaluations,
+                };
+            }
+            if hi_checked && hi - lo < self.tolerance * h {
+                return HSolveOutcome::Converged {
+                    h: 0.5 * (lo + hi),
+                    evaluations,
+                };
+            }
+            h = if newton_valid && newton > lo && newton < hi {
                 newton
             } else if hi_checked {
                 0.5 * (lo + hi)
@@ -132,13 +148,6 @@ impl SmoothingLengthSolver {
                 // No upper bracket yet: try the largest h the list allows.
                 h_max
             };
-            if (h_new - h).abs() < self.tolerance * h {
-                return HSolveOutcome::Converged {
-                    h: h_new,
-                    evaluations,
-                };
-            }
-            h = h_new;
         }
         HSolveOutcome::NotConverged { h }
     }

@@ -50,7 +50,12 @@ proptest! {
         // Energy: kinetic work + PdV + viscous heating cancel for the pair.
         let work = m_a * m_b * (a.velocity.dot(on_a.acceleration) + b.velocity.dot(on_b.acceleration));
         let thermal = m_a * m_b * (on_a.du_pdv + on_a.du_viscous + on_b.du_pdv + on_b.du_viscous);
-        let energy_scale = work.abs() + thermal.abs() + 1e-300;
+        // Scale: the individual terms, which cancel against each other.
+        let energy_scale = m_a * m_b
+            * (a.velocity.length() * on_a.acceleration.length()
+                + b.velocity.length() * on_b.acceleration.length()
+                + on_a.du_pdv.abs() + on_a.du_viscous.abs() + on_b.du_pdv.abs() + on_b.du_viscous.abs())
+            + 1e-300;
         prop_assert!((work + thermal).abs() <= 1e-13 * energy_scale, "work {work} thermal {thermal}");
         // Dissipation is positive definite.
         prop_assert!(on_a.du_viscous >= 0.0 && on_b.du_viscous >= 0.0);

@@ -252,6 +252,23 @@ impl NeighbourGrid {
         self.cell_start[cell] as usize..self.cell_start[cell + 1] as usize
     }
 
+    /// Renumber the particles in cell order: returns `order` such that the
+    /// particle now at index `k` is the one that was at `order[k]`, and from
+    /// then on the grid names particles by their new indices (cell `c` holds
+    /// exactly the indices [`NeighbourGrid::cell_range`]`(c)`). The caller
+    /// must permute its own arrays with the same `order` (e.g. with
+    /// `sph_core::Particles::permute`).
+    pub fn renumber_to_cell_order(&mut self) -> Vec<u32> {
+        let identity: Vec<u32> = (0..self.order.len() as u32).collect();
+        std::mem::replace(&mut self.order, identity)
+    }
+
+    /// The slots of `cell`: after [`NeighbourGrid::renumber_to_cell_order`],
+    /// these are the indices of its particles.
+    pub fn cell_range(&self, cell: usize) -> std::ops::Range<usize> {
+        self.slots(cell)
+    }
+
     /// The largest search radius this grid supports.
     pub fn radius(&self) -> f64 {
         self.radius

@@ -273,3 +273,31 @@ fn small_periodic_boxes() {
         assert_eq!(fast, slow, "{n}^3 lattice");
     }
 }
+
+/// After renumbering into cell order, the grid's lists (in new indices) are
+/// the oracle's lists of the permuted positions.
+#[test]
+fn renumbering_keeps_the_neighbour_sets() {
+    let case = make_case(11, 2000, [Boundary::Periodic; 3], true, 0.2);
+    let radius = case.radii.iter().copied().fold(0.0, f64::max);
+    let mut grid = NeighbourGrid::build(&case.domain, &case.positions, radius).unwrap();
+    let order = grid.renumber_to_cell_order();
+    let positions: Vec<Vec3> = order.iter().map(|&i| case.positions[i as usize]).collect();
+    let radii: Vec<f64> = order.iter().map(|&i| case.radii[i as usize]).collect();
+    for cell in grid.occupied_cells() {
+        let range = grid.cell_range(cell);
+        assert_eq!(
+            grid.cell_particles(cell),
+            &(range.start as u32..range.end as u32).collect::<Vec<_>>()[..]
+        );
+    }
+    let fast: Vec<_> = grid
+        .neighbour_lists(&radii, Criterion::Symmetric)
+        .unwrap()
+        .into_iter()
+        .map(sorted)
+        .collect();
+    let slow = brute_force::neighbour_lists(&case.domain, &positions, &radii, Criterion::Symmetric)
+        .unwrap();
+    assert_eq!(fast, slow);
+}

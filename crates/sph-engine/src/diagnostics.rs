@@ -1,0 +1,83 @@
+//! Global diagnostics: energies, momenta, switch statistics.
+
+use sph_core::Vec3;
+
+/// Conserved quantities and statistics after a step, summed serially in
+/// particle order so that they are identical for any thread count.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Diagnostics {
+    /// Simulation time.
+    pub time: f64,
+    /// Steps taken.
+    pub step: u64,
+    /// The timestep just taken (0 before the first).
+    pub dt: f64,
+    /// sum 1/2 m v^2.
+    pub kinetic_energy: f64,
+    /// sum m u (zero for an isothermal gas, which has no energy equation).
+    pub thermal_energy: f64,
+    /// kinetic + thermal.
+    pub total_energy: f64,
+    /// sum m v.
+    pub linear_momentum: Vec3,
+    /// sum m x cross v (about the origin; not conserved in periodic boxes).
+    pub angular_momentum: Vec3,
+    /// Largest artificial-viscosity alpha.
+    pub alpha_max: f64,
+    /// Mean alpha.
+    pub alpha_mean: f64,
+    /// Mean density evaluations per particle in the last h solve.
+    pub h_evaluations_mean: f64,
+    /// Largest number of density evaluations for one particle.
+    pub h_evaluations_max: u32,
+    /// Mean neighbours per particle (self included).
+    pub neighbours_mean: f64,
+    /// Largest density.
+    pub density_max: f64,
+}
+
+impl Diagnostics {
+    /// Column names of the `.ev` time series, in [`Diagnostics::columns`] order.
+    pub const COLUMN_NAMES: [&'static str; 17] = [
+        "time",
+        "step",
+        "dt",
+        "ekin",
+        "etherm",
+        "etot",
+        "px",
+        "py",
+        "pz",
+        "Lx",
+        "Ly",
+        "Lz",
+        "alphamax",
+        "alphamean",
+        "h_evals_mean",
+        "h_evals_max",
+        "rhomax",
+    ];
+
+    /// The values of one `.ev` row.
+    pub fn columns(&self) -> [f64; 17] {
+        [
+            self.time,
+            self.step as f64,
+            self.dt,
+            self.kinetic_energy,
+            self.thermal_energy,
+            self.total_energy,
+            self.linear_momentum.x,
+            self.linear_momentum.y,
+            self.linear_momentum.z,
+            self.angular_momentum.x,
+            self.angular_momentum.y,
+            self.angular_momentum.z,
+            self.alpha_max,
+            self.alpha_mean,
+            self.h_evaluations_mean,
+            self.h_evaluations_max as f64,
+            self.density_max,
+        ]
+    }
+}

@@ -1,0 +1,497 @@
+//! The loops over cells, particles and neighbours: the only ones in phantom-rs.
+//!
+//! Particles are kept in neighbour-grid cell order, so each cell's particles
+//! are a contiguous index range and every pass writes disjoint slices: no
+//! atomics, no locks, no unsafe. Each cell builds ONE trial list shared by its
+//! particles (Price 2012, §III.B, design choice 3); each particle first copies
+//! the candidates inside its reach into a short local list, so the
+//! Newton-Raphson iterations for h touch only those.
+
+use rayon::prelude::*;
+use sph_core::Vec3;
+use sph_hydro::density::{
+    DensitySums, HSolveOutcome, SmoothingLengthSolver, VelocityDerivatives, VelocityGradientSums,
+    density_from_h, omega,
+};
+use sph_hydro::eos::{EquationOfState, ThermoState};
+use sph_hydro::force::{ForceParams, ForceParticle, PairGeometry, half_pair, pair_force};
+use sph_hydro::switches::ViscositySwitch;
+use sph_kernels::Kernel;
+use sph_neighbours::{NeighbourError, NeighbourGrid, TrialList};
+
+/// The trial list reaches this much beyond the current kernel support, so h
+/// can grow during the iteration without a new neighbour search (Price 2012,
+/// §III.B: "search to a slightly larger radius than strictly necessary").
+pub(crate) const TRIAL_HEADROOM: f64 = 1.05;
+
+/// Per-particle results of the density pass.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct DensityResult {
+    pub h: f64,
+    pub rho: f64,
+    pub omega: f64,
+    pub derivatives: VelocityDerivatives,
+    pub evaluations: u32,
+    pub neighbours: u32,
+}
+
+/// Per-particle results of the force pass.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct ForceResult {
+    pub acceleration: Vec3,
+    pub du_pdv: f64,
+    pub du_viscous: f64,
+    pub du_conductive: f64,
+    pub signal_speed: f64,
+}
+
+impl ForceResult {
+    pub fn du_dt(&self) -> f64 {
+        self.du_pdv + self.du_viscous + self.du_conductive
+    }
+}
+
+/// Why a pass stopped.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) enum PassFailure {
+    /// Particle `index` needs more neighbours than the grid's cells can hold.
+    NeedsLargerGrid {
+        index: usize,
+    },
+    /// The h iteration failed for particle `index`.
+    SmoothingLength {
+        index: usize,
+        h: f64,
+    },
+    Neighbours(NeighbourError),
+}
+
+impl From<NeighbourError> for PassFailure {
+    fn from(e: NeighbourError) -> Self {
+        PassFailure::Neighbours(e)
+    }
+}
+
+/// Everything a pass reads, in cell order.
+pub(crate) struct PassInputs<'a> {
+    pub mass: &'a [f64],
+    /// h from the previous step: the starting guess.
+    pub h: &'a [f64],
+    /// Predicted velocities.
+    pub velocity: &'a [Vec3],
+    /// Accelerations from the previous force evaluation (for d(div v)/dt).
+    pub acceleration: &'a [Vec3],
+    /// Predicted internal energies (zero when isothermal).
+    pub internal_energy: &'a [f64],
+    /// alpha before this step's switch update.
+    pub alpha: AlphaSource<'a>,
+}
+
+/// Where alpha comes from: one constant, or a per-particle array.
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum AlphaSource<'a> {
+    Constant(f64),
+    PerParticle(&'a [f64]),
+}
+
+impl AlphaSource<'_> {
+    #[inline]
+    fn get(&self, i: usize) -> f64 {
+        match self {
+            AlphaSource::Constant(alpha) => *alpha,
+            AlphaSource::PerParticle(alpha) => alpha[i],
+        }
+    }
+}
+
+/// The physics a pass applies.
+pub(crate) struct PassPhysics<'a> {
+    pub solver: SmoothingLengthSolver,
+    pub eos: &'a EquationOfState,
+    pub viscosity: &'a ViscositySwitch,
+    pub force: &'a ForceParams,
+    /// The step over which the switch evolves alpha.
+    pub switch_dt: f64,
+}
+
+impl PassPhysics<'_> {
+    /// Thermodynamic state, updated alpha and force inputs of one particle
+    /// from its density-pass result.
+    #[inline]
+    pub fn finish_particle(
+        &self,
+        inputs: &PassInputs<'_>,
+        a: usize,
+        d: &DensityResult,
+    ) -> (ThermoState, f64, ForceParticle) {
+        let u = inputs.internal_energy[a];
+        let thermo = self.eos.state(d.rho, u);
+        let alpha = self.viscosity.update(
+            inputs.alpha.get(a),
+            &d.derivatives,
+            d.h,
+            thermo.sound_speed,
+            self.switch_dt,
+        );
+        let particle =
+            ForceParticle::new(inputs.velocity[a], d.h, d.rho, d.omega, thermo, alpha, u);
+        (thermo, alpha, particle)
+    }
+}
+
+/// A candidate close enough to matter for one particle.
+#[derive(Debug, Clone, Copy)]
+struct Local {
+    index: u32,
+    separation: Vec3,
+    r: f64,
+}
+
+#[derive(Default)]
+struct Scratch {
+    trial: TrialList,
+    local: Vec<Local>,
+}
+
+/// Split `data` (in cell order) into one mutable slice per cell of `groups`
+/// (each group a run of consecutive occupied cells).
+fn split_by_groups<'a, T>(
+    mut data: &'a mut [T],
+    grid: &NeighbourGrid,
+    groups: &[Vec<usize>],
+) -> Vec<&'a mut [T]> {
+    let mut out = Vec::with_capacity(groups.len());
+    for group in groups {
+        let len: usize = group.iter().map(|&c| grid.cell_range(c).len()).sum();
+        let (head, tail) = data.split_at_mut(len);
+        out.push(head);
+        data = tail;
+    }
+    out
+}
+
+/// The candidates of `trial` within `reach` of `x`.
+#[inline]
+fn collect_local(trial: &TrialList, x: Vec3, reach: f64, out: &mut Vec<Local>) {
+    out.clear();
+    let reach2 = reach * reach;
+    for k in 0..trial.len() {
+        let separation = x - trial.position(k);
+        let r2 = separation.length_squared();
+        if r2 < reach2 {
+            out.push(Local {
+                index: trial.index[k],
+                separation,
+                r: r2.sqrt(),
+            });
+        }
+    }
+}
+
+/// What the density of one cell reads.
+#[derive(Clone, Copy)]
+pub(crate) struct DensityContext<'a> {
+    pub grid: &'a NeighbourGrid,
+    pub inputs: &'a PassInputs<'a>,
+    pub physics: &'a PassPhysics<'a>,
+}
+
+/// What the force pass reads per particle, in cell order.
+#[derive(Clone, Copy)]
+pub(crate) struct ForceInputs<'a> {
+    pub particles: &'a [ForceParticle],
+    pub mass: &'a [f64],
+    /// Kernel support R h.
+    pub support: &'a [f64],
+}
+
+/// Largest h among a cell's particles.
+fn cell_h_max(grid: &NeighbourGrid, cell: usize, h: &[f64]) -> f64 {
+    grid.cell_range(cell).map(|a| h[a]).fold(0.0, f64::max)
+}
+
+/// Solve h and rho for every particle of one cell; fills `out` (the cell's
+/// slice) and leaves each particle's final local list to `visit`.
+fn density_cell<K: Kernel>(
+    kernel: K,
+    context: &DensityContext<'_>,
+    cell: usize,
+    scratch: &mut Scratch,
+    out: &mut [DensityResult],
+    mut visit: impl FnMut(usize, &DensityResult, &[Local]),
+) -> Result<(), PassFailure> {
+    let DensityContext {
+        grid,
+        inputs,
+        physics,
+    } = *context;
+    let range = grid.cell_range(cell);
+    let positions = grid.cell_positions(cell);
+    let mut reach =
+        (kernel.support(cell_h_max(grid, cell, inputs.h)) * TRIAL_HEADROOM).min(grid.radius());
+    grid.trial_list(cell, reach, None, &mut scratch.trial)?;
+    for (k, a) in range.enumerate() {
+        let m_a = inputs.mass[a];
+        let (h, evaluations) = loop {
+            collect_local(&scratch.trial, positions[k], reach, &mut scratch.local);
+            let local = &scratch.local;
+            let sums = |h: f64| {
+                let support = kernel.support(h);
+                let mut s = DensitySums::default();
+                for n in local {
+                    if n.r < support {
+                        s.add(inputs.mass[n.index as usize], kernel.evaluate(n.r, h));
+                    }
+                }
+                s
+            };
+            match physics
+                .solver
+                .solve(m_a, inputs.h[a], reach / K::RADIUS, sums)
+            {
+                HSolveOutcome::Converged { h, evaluations } => break (h, evaluations),
+                HSolveOutcome::NeedsLargerRadius { .. } => {
+                    if reach >= grid.radius() {
+                        return Err(PassFailure::NeedsLargerGrid { index: a });
+                    }
+                    reach = (reach * 1.25).min(grid.radius());
+                    grid.trial_list(cell, reach, None, &mut scratch.trial)?;
+                }
+                HSolveOutcome::NotConverged { h } => {
+                    return Err(PassFailure::SmoothingLength { index: a, h });
+                }
+            }
+        };
+        // Final sums at the converged h: Omega and the velocity derivatives.
+        let support = kernel.support(h);
+        let (v_a, acc_a) = (inputs.velocity[a], inputs.acceleration[a]);
+        let mut sums = DensitySums::default();
+        let mut gradients = VelocityGradientSums::default();
+        scratch.local.retain(|n| n.r < support);
+        for n in &scratch.local {
+            let b = n.index as usize;
+            let kv = kernel.evaluate(n.r, h);
+            sums.add(inputs.mass[b], kv);
+            if n.r > 0.0 {
+                let grad_w = n.separation * (kv.dw_dr / n.r);
+                gradients.add(
+                    inputs.mass[b],
+                    v_a - inputs.velocity[b],
+                    acc_a - inputs.acceleration[b],
+                    grad_w,
+                );
+            }
+        }
+        let rho = density_from_h(m_a, h, physics.solver.hfact);
+        let om = omega(h, rho, sums.drho_dh);
+        out[k] = DensityResult {
+            h,
+            rho,
+            omega: om,
+            derivatives: gradients.finish(om, rho),
+            evaluations: evaluations + 1,
+            neighbours: sums.neighbours,
+        };
+        visit(a, &out[k], &scratch.local);
+    }
+    Ok(())
+}
+
+/// The density pass of the two-pass form, in parallel over cells.
+pub(crate) fn density_pass<K: Kernel>(
+    kernel: K,
+    context: &DensityContext<'_>,
+    cells: &[usize],
+    out: &mut [DensityResult],
+) -> Result<(), PassFailure> {
+    let grid = context.grid;
+    let groups: Vec<Vec<usize>> = cells.iter().map(|&c| vec![c]).collect();
+    let slices = split_by_groups(out, grid, &groups);
+    cells
+        .par_iter()
+        .zip(slices)
+        .map_init(Scratch::default, |scratch, (&cell, slice)| {
+            density_cell(kernel, context, cell, scratch, slice, |_, _, _| {})
+        })
+        .collect::<Result<(), PassFailure>>()
+}
+
+/// The force pass of the two-pass form: every particle gathers both halves
+/// of each pair with r < max(R h_a, R h_b).
+pub(crate) fn force_pass<K: Kernel>(
+    kernel: K,
+    grid: &NeighbourGrid,
+    cells: &[usize],
+    inputs: &ForceInputs<'_>,
+    params: &ForceParams,
+    out: &mut [ForceResult],
+) -> Result<(), PassFailure> {
+    let ForceInputs {
+        particles: force_particles,
+        mass,
+        support,
+    } = *inputs;
+    let groups: Vec<Vec<usize>> = cells.iter().map(|&c| vec![c]).collect();
+    let slices = split_by_groups(out, grid, &groups);
+    cells
+        .par_iter()
+        .zip(slices)
+        .map_init(
+            || (TrialList::new(), Vec::<(Vec3, u32)>::new()),
+            |(trial, candidates), (&cell, slice)| {
+                let range = grid.cell_range(cell);
+                let gather = range.clone().map(|a| support[a]).fold(0.0, f64::max);
+                grid.trial_list(cell, gather, Some(support), trial)?;
+                candidates.clear();
+                candidates.extend((0..trial.len()).map(|k| (trial.position(k), trial.index[k])));
+                for (k, a) in range.enumerate() {
+                    let x_a = grid.cell_positions(cell)[k];
+                    let p_a = &force_particles[a];
+                    let s_a = support[a];
+                    let mut result = ForceResult {
+                        signal_speed: p_a.sound_speed,
+                        ..ForceResult::default()
+                    };
+                    for &(y, b) in candidates.iter() {
+                        let b = b as usize;
+                        let separation = x_a - y;
+                        let r2 = separation.length_squared();
+                        let s_b = support[b];
+                        let reach = s_a.max(s_b);
+                        if r2 >= reach * reach || r2 == 0.0 {
+                            continue;
+                        }
+                        let r = r2.sqrt();
+                        let p_b = &force_particles[b];
+                        let f_a = if r < s_a {
+                            kernel.dw_dr(r, p_a.smoothing_length)
+                        } else {
+                            0.0
+                        };
+                        let f_b = if r < s_b {
+                            kernel.dw_dr(r, p_b.smoothing_length)
+                        } else {
+                            0.0
+                        };
+                        let pair =
+                            pair_force(p_a, p_b, &PairGeometry::new(separation, f_a, f_b), params);
+                        let m_b = mass[b];
+                        result.acceleration += m_b * pair.acceleration;
+                        result.du_pdv += m_b * pair.du_pdv;
+                        result.du_viscous += m_b * pair.du_viscous;
+                        result.du_conductive += m_b * pair.du_conductive;
+                        if r < s_a {
+                            result.signal_speed = result.signal_speed.max(pair.signal_speed);
+                        }
+                    }
+                    slice[k] = result;
+                }
+                Ok(())
+            },
+        )
+        .collect::<Result<(), PassFailure>>()
+}
+
+/// Per-particle outputs of an evaluation (either loop form), in cell order.
+pub(crate) struct PassOutputs<'a> {
+    pub density: &'a mut [DensityResult],
+    pub force: &'a mut [ForceResult],
+    pub thermo: &'a mut [ThermoState],
+    pub alpha: &'a mut [f64],
+}
+
+/// The seed's single global loop (Price 2012, §III.B): per cell, the density
+/// of each particle on the cached trial list, then its half of every pair
+/// force, kept for itself and given (as a reaction) to its neighbour.
+///
+/// Cells are split into `groups` of consecutive cells, one per thread, each
+/// with its own buffers for the reactions it gives; the buffers are then
+/// added in group order, so the result is deterministic for a given number of
+/// groups but not independent of it.
+pub(crate) fn single_loop<K: Kernel>(
+    kernel: K,
+    context: &DensityContext<'_>,
+    groups: &[Vec<usize>],
+    outputs: PassOutputs<'_>,
+) -> Result<(), PassFailure> {
+    let DensityContext {
+        grid,
+        inputs,
+        physics,
+    } = *context;
+    let n = inputs.mass.len();
+    let PassOutputs {
+        density,
+        force: force_out,
+        thermo,
+        alpha,
+    } = outputs;
+    let density = split_by_groups(density, grid, groups);
+    let force = split_by_groups(&mut *force_out, grid, groups);
+    let thermo = split_by_groups(thermo, grid, groups);
+    let alpha = split_by_groups(alpha, grid, groups);
+    let given: Vec<Vec<Vec3>> = groups
+        .par_iter()
+        .zip(density)
+        .zip(force)
+        .zip(thermo)
+        .zip(alpha)
+        .map(|((((cells, density), force), thermo), alpha)| {
+            let mut scratch = Scratch::default();
+            let mut received = vec![Vec3::ZERO; n];
+            let first = cells.first().map_or(0, |&c| grid.cell_range(c).start);
+            let mut offset = 0;
+            for &cell in cells {
+                let len = grid.cell_range(cell).len();
+                let cell_density = &mut density[offset..offset + len];
+                density_cell(
+                    kernel,
+                    context,
+                    cell,
+                    &mut scratch,
+                    cell_density,
+                    |a, d, local| {
+                        let (state, new_alpha, p_a) = physics.finish_particle(inputs, a, d);
+                        let slot = a - first;
+                        thermo[slot] = state;
+                        alpha[slot] = new_alpha;
+                        let m_a = inputs.mass[a];
+                        let mut result = ForceResult {
+                            signal_speed: p_a.sound_speed,
+                            ..ForceResult::default()
+                        };
+                        for nb in local {
+                            if nb.r == 0.0 {
+                                continue;
+                            }
+                            let b = nb.index as usize;
+                            let r_hat = nb.separation / nb.r;
+                            let v_dot_r = (p_a.velocity - inputs.velocity[b]).dot(r_hat);
+                            let half =
+                                half_pair(&p_a, v_dot_r, kernel.dw_dr(nb.r, d.h), physics.force);
+                            let m_b = inputs.mass[b];
+                            result.acceleration -= (m_b * half.momentum) * r_hat;
+                            received[b] += (m_a * half.momentum) * r_hat;
+                            result.du_pdv += m_b * half.du_pdv;
+                            result.du_viscous += m_b * half.du_viscous;
+                            result.signal_speed = result.signal_speed.max(half.signal_speed);
+                        }
+                        force[slot] = result;
+                    },
+                )?;
+                offset += len;
+            }
+            Ok(received)
+        })
+        .collect::<Result<Vec<_>, PassFailure>>()?;
+    // Reactions, added in group order for every particle.
+    force_out
+        .par_iter_mut()
+        .enumerate()
+        .for_each(|(i, result)| {
+            for received in &given {
+                result.acceleration += received[i];
+            }
+        });
+    Ok(())
+}

@@ -1,0 +1,124 @@
+//! The physics a simulation evolves, chosen once when it is built.
+
+use crate::EngineError;
+use serde::{Deserialize, Serialize};
+use sph_hydro::eos::EquationOfState;
+use sph_hydro::force::ForceParams;
+use sph_hydro::switches::ViscositySwitch;
+use sph_hydro::timestep::TimestepFactors;
+use sph_kernels::KernelChoice;
+
+/// How the density and force sums are organised (Price 2012, §III.B).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LoopForm {
+    /// A density pass, then a force pass; each particle sums its own terms
+    /// (every pair is visited from both sides). Bit-identical for any thread
+    /// count.
+    #[default]
+    TwoPass,
+    /// The seed paper's single global loop: per cell, the density of a on the
+    /// cached trial list, then a's half of each pair force kept and its
+    /// reaction given to the neighbour. One neighbour search per step; the
+    /// reactions are summed per thread, so results depend on the thread
+    /// count at round-off level. Needs nothing of a neighbour's density, so
+    /// artificial conductivity (whose signal speed uses P_b) is not available.
+    SingleLoop,
+}
+
+/// Everything that decides the equations a simulation solves.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Physics {
+    /// Smoothing kernel.
+    pub kernel: KernelChoice,
+    /// h = hfact (m/rho)^(1/3).
+    pub hfact: f64,
+    /// Relative tolerance of the h-rho iteration.
+    pub h_tolerance: f64,
+    /// Equation of state.
+    pub eos: EquationOfState,
+    /// Artificial viscosity alpha and its switch.
+    pub viscosity: ViscositySwitch,
+    /// beta, the signal-speed form and conductivity.
+    pub force: ForceParams,
+    /// Courant and force timestep factors.
+    pub timestep: TimestepFactors,
+    /// Two-pass or single-loop.
+    pub loop_form: LoopForm,
+}
+
+impl Physics {
+    /// PHANTOM's defaults for the given kernel and equation of state:
+    /// the kernel's hfact, tolh = 1e-4, alpha = 1, beta = 2, conductivity
+    /// alpha_u = 1 when adiabatic, C_cour = 0.3, C_force = 0.25, two-pass loop.
+    pub fn new(kernel: KernelChoice, eos: EquationOfState) -> Self {
+        Self {
+            kernel,
+            hfact: kernel.default_hfact(),
+            h_tolerance: 1e-4,
+            eos,
+            viscosity: ViscositySwitch::default(),
+            force: ForceParams {
+                conductivity: eos.evolves_energy().then_some(1.0),
+                ..ForceParams::default()
+            },
+            timestep: TimestepFactors::default(),
+            loop_form: LoopForm::default(),
+        }
+    }
+
+    /// Check every parameter; the error names the first bad one.
+    pub fn validate(&self) -> Result<(), EngineError> {
+        let invalid =
+            |parameter, reason: String| Err(EngineError::InvalidParameter { parameter, reason });
+        if !(self.hfact.is_finite() && (0.8..=3.0).contains(&self.hfact)) {
+            return invalid("hfact", format!("{} is outside [0.8, 3.0]", self.hfact));
+        }
+        if !(self.h_tolerance > 0.0 && self.h_tolerance < 0.1) {
+            return invalid(
+                "h_tolerance",
+                format!("{} is outside (0, 0.1)", self.h_tolerance),
+            );
+        }
+        if let Some(reason) = self.eos.invalid_reason() {
+            return invalid("eos", reason);
+        }
+        if let Some(reason) = self.viscosity.invalid_reason() {
+            return invalid("viscosity", reason);
+        }
+        if !(self.force.beta.is_finite() && self.force.beta >= 0.0) {
+            return invalid(
+                "beta",
+                format!("{} must be finite and non-negative", self.force.beta),
+            );
+        }
+        if let Some(alpha_u) = self.force.conductivity {
+            if !(alpha_u.is_finite() && alpha_u >= 0.0) {
+                return invalid(
+                    "conductivity",
+                    format!("alpha_u = {alpha_u} must be finite and non-negative"),
+                );
+            }
+            if !self.eos.evolves_energy() {
+                return invalid(
+                    "conductivity",
+                    "artificial conductivity needs an energy equation; the isothermal EOS has none"
+                        .into(),
+                );
+            }
+            if self.loop_form == LoopForm::SingleLoop {
+                return invalid(
+                    "loop",
+                    "the single-loop form cannot evaluate conductivity (its signal speed needs the \
+                     neighbour's pressure before that is known); use loop = \"two-pass\" or turn \
+                     conductivity off"
+                        .into(),
+                );
+            }
+        }
+        if let Some(reason) = self.timestep.invalid_reason() {
+            return invalid("timestep", reason);
+        }
+        Ok(())
+    }
+}

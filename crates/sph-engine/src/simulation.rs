@@ -1,0 +1,525 @@
+//! The simulation state and the kick-drift-kick leapfrog.
+
+use crate::passes::{
+    AlphaSource, DensityContext, DensityResult, ForceInputs, ForceResult, PassFailure, PassInputs,
+    PassOutputs, PassPhysics, TRIAL_HEADROOM, density_pass, force_pass, single_loop,
+};
+use crate::{Diagnostics, EngineError, LoopForm, Physics};
+use rayon::prelude::*;
+use sph_core::{Domain, FieldGroups, Particles, Vec3};
+use sph_hydro::density::SmoothingLengthSolver;
+use sph_hydro::eos::ThermoState;
+use sph_hydro::force::ForceParticle;
+use sph_kernels::{Kernel, with_kernel};
+use sph_neighbours::NeighbourGrid;
+
+/// The grid is built for this much more than the largest trial reach; a
+/// particle that needs more makes the grid grow by [`GRID_GROWTH_STEP`].
+const GRID_MARGIN: f64 = 1.1;
+const GRID_GROWTH_STEP: f64 = 1.3;
+
+/// The parts of du/dt of one particle from the last force evaluation.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ParticleRates {
+    /// PdV work.
+    pub du_pdv: f64,
+    /// Viscous heating (>= 0).
+    pub du_viscous: f64,
+    /// Artificial conductivity (sums to zero over all particles).
+    pub du_conductive: f64,
+    /// 1/Omega (PHANTOM's gradh).
+    pub inverse_omega: f64,
+    /// Density evaluations in the last h solve.
+    pub h_evaluations: u32,
+}
+
+/// A running SPH simulation: particles in cell order, the domain, the
+/// physics, and the time integration state.
+#[derive(Debug, Clone)]
+pub struct Simulation {
+    physics: Physics,
+    domain: Domain,
+    particles: Particles,
+    thermo: Vec<ThermoState>,
+    density: Vec<DensityResult>,
+    force: Vec<ForceResult>,
+    time: f64,
+    steps: u64,
+    last_dt: f64,
+    dt_next: f64,
+    max_dt: f64,
+    grid_growth: f64,
+}
+
+impl Simulation {
+    /// Build a simulation and evaluate the initial derivatives. The particle
+    /// groups are made to match the physics exactly (internal energy only
+    /// for an adiabatic EOS, alpha only with a switch); alpha starts at the
+    /// switch's initial value.
+    pub fn new(
+        domain: Domain,
+        particles: Particles,
+        physics: Physics,
+    ) -> Result<Self, EngineError> {
+        physics.validate()?;
+        let groups = FieldGroups {
+            thermal: physics.eos.evolves_energy(),
+            viscosity_switch: physics.viscosity.per_particle(),
+            boundary: particles.groups().boundary,
+            ..FieldGroups::default()
+        };
+        let mut particles = particles.with_groups(groups);
+        particles.validate()?;
+        for i in 0..particles.len() {
+            let (m, h) = (particles.mass[i], particles.smoothing_length[i]);
+            if !(m.is_finite() && m > 0.0) {
+                return Err(EngineError::NonFinite {
+                    id: particles.id[i],
+                    step: 0,
+                    quantity: "mass (must be positive)",
+                    value: m,
+                });
+            }
+            if !(h.is_finite() && h > 0.0) {
+                return Err(EngineError::NonFinite {
+                    id: particles.id[i],
+                    step: 0,
+                    quantity: "smoothing length (must be positive)",
+                    value: h,
+                });
+            }
+            particles.position[i] = domain.wrap(particles.position[i]);
+        }
+        let initial_alpha = physics.viscosity.initial_alpha();
+        if let Some(v) = particles.viscosity_switch_mut() {
+            v.alpha.fill(initial_alpha);
+        }
+        let n = particles.len();
+        let mut sim = Self {
+            physics,
+            domain,
+            particles,
+            thermo: vec![ThermoState::default(); n],
+            density: vec![DensityResult::default(); n],
+            force: vec![ForceResult::default(); n],
+            time: 0.0,
+            steps: 0,
+            last_dt: 0.0,
+            dt_next: f64::INFINITY,
+            max_dt: f64::INFINITY,
+            grid_growth: GRID_MARGIN,
+        };
+        sim.evaluate(0.0, 0.0)?;
+        Ok(sim)
+    }
+
+    /// The physics being solved.
+    pub fn physics(&self) -> &Physics {
+        &self.physics
+    }
+
+    /// The domain.
+    pub fn domain(&self) -> &Domain {
+        &self.domain
+    }
+
+    /// The particles (in the engine's cell order; use `id` to identify them).
+    pub fn particles(&self) -> &Particles {
+        &self.particles
+    }
+
+    /// Simulation time.
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// Steps taken.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// The timestep the limits allow next (before `max_dt`).
+    pub fn dt_next(&self) -> f64 {
+        self.dt_next
+    }
+
+    /// Cap every step at `max_dt` (PHANTOM's dtmax).
+    pub fn set_max_dt(&mut self, max_dt: f64) {
+        self.max_dt = max_dt;
+    }
+
+    /// Per-particle parts of du/dt and the grad-h term from the last evaluation.
+    pub fn rates(&self) -> Vec<ParticleRates> {
+        self.force
+            .iter()
+            .zip(&self.density)
+            .map(|(f, d)| ParticleRates {
+                du_pdv: f.du_pdv,
+                du_viscous: f.du_viscous,
+                du_conductive: f.du_conductive,
+                inverse_omega: 1.0 / d.omega,
+                h_evaluations: d.evaluations,
+            })
+            .collect()
+    }
+
+    /// Pressure and sound speed of every particle from the last evaluation.
+    pub fn thermo(&self) -> &[ThermoState] {
+        &self.thermo
+    }
+
+    /// Take one step with the timestep the limits allow (capped by `max_dt`).
+    pub fn step(&mut self) -> Result<Diagnostics, EngineError> {
+        self.step_with_dt(self.dt_next.min(self.max_dt))
+    }
+
+    /// Advance to `t_end` exactly (the last step is shortened), calling
+    /// `on_step` after every step.
+    pub fn advance_to(
+        &mut self,
+        t_end: f64,
+        mut on_step: impl FnMut(&Diagnostics),
+    ) -> Result<Diagnostics, EngineError> {
+        let mut last = self.diagnostics();
+        // Steps shorter than this fraction of dt are merged into the previous one.
+        while self.time < t_end * (1.0 - 1e-12) {
+            let dt = self.dt_next.min(self.max_dt).min(t_end - self.time);
+            last = self.step_with_dt(dt)?;
+            on_step(&last);
+        }
+        Ok(last)
+    }
+
+    /// One kick-drift-kick step of length `dt`:
+    /// v += dt/2 a; x += dt v; evaluate a, du/dt at the new positions with the
+    /// predicted v + dt/2 a; v += dt/2 a (and the same for u).
+    pub fn step_with_dt(&mut self, dt: f64) -> Result<Diagnostics, EngineError> {
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(EngineError::InvalidParameter {
+                parameter: "dt",
+                reason: format!(
+                    "timestep {dt} at step {} must be finite and positive",
+                    self.steps
+                ),
+            });
+        }
+        let half = 0.5 * dt;
+        self.kick(half);
+        let domain = self.domain;
+        let p = &mut self.particles;
+        for i in 0..p.len() {
+            if !p.is_fixed(i) {
+                p.position[i] = domain.wrap(p.position[i] + dt * p.velocity[i]);
+            }
+        }
+        self.steps += 1;
+        self.evaluate(half, dt)?;
+        self.kick(half);
+        self.time += dt;
+        self.last_dt = dt;
+        self.check_finite()?;
+        Ok(self.diagnostics())
+    }
+
+    fn kick(&mut self, dt: f64) {
+        let p = &mut self.particles;
+        for i in 0..p.len() {
+            if p.is_fixed(i) {
+                continue;
+            }
+            p.velocity[i] += dt * p.acceleration[i];
+        }
+        let fixed: Vec<bool> = (0..p.len()).map(|i| p.is_fixed(i)).collect();
+        if let Some(t) = p.thermal_mut() {
+            for (i, (u, du)) in t
+                .internal_energy
+                .iter_mut()
+                .zip(&t.internal_energy_rate)
+                .enumerate()
+            {
+                if !fixed[i] {
+                    *u += dt * du;
+                }
+            }
+        }
+    }
+
+    /// Rebuild the grid, renumber the particles into cell order, and compute
+    /// density, h, Omega, switches, accelerations, du/dt and the next dt.
+    /// Velocities and energies are predicted `predict_dt` ahead; the switch
+    /// evolves alpha over `switch_dt`.
+    fn evaluate(&mut self, predict_dt: f64, switch_dt: f64) -> Result<(), EngineError> {
+        let kernel = self.physics.kernel;
+        let n = self.particles.len();
+        loop {
+            let max_h = self
+                .particles
+                .smoothing_length
+                .iter()
+                .copied()
+                .fold(0.0, f64::max);
+            let radius = kernel.radius() * max_h * TRIAL_HEADROOM * self.grid_growth;
+            let mut grid = NeighbourGrid::build(&self.domain, &self.particles.position, radius)?;
+            let order = grid.renumber_to_cell_order();
+            self.particles.permute(&order);
+            let cells = grid.occupied_cells();
+
+            let p = &self.particles;
+            let velocity: Vec<Vec3> = (0..n)
+                .map(|i| {
+                    if p.is_fixed(i) {
+                        p.velocity[i]
+                    } else {
+                        p.velocity[i] + predict_dt * p.acceleration[i]
+                    }
+                })
+                .collect();
+            let internal_energy: Vec<f64> = match p.thermal() {
+                Some(t) => (0..n)
+                    .map(|i| {
+                        let u = t.internal_energy[i];
+                        if p.is_fixed(i) {
+                            u
+                        } else {
+                            u + predict_dt * t.internal_energy_rate[i]
+                        }
+                    })
+                    .collect(),
+                None => vec![0.0; n],
+            };
+            let alpha = match (p.viscosity_switch(), self.physics.viscosity.initial_alpha()) {
+                (Some(v), _) => AlphaSource::PerParticle(&v.alpha),
+                (None, alpha) => AlphaSource::Constant(alpha),
+            };
+            let inputs = PassInputs {
+                mass: &p.mass,
+                h: &p.smoothing_length,
+                velocity: &velocity,
+                acceleration: &p.acceleration,
+                internal_energy: &internal_energy,
+                alpha,
+            };
+            let physics = PassPhysics {
+                solver: SmoothingLengthSolver {
+                    hfact: self.physics.hfact,
+                    tolerance: self.physics.h_tolerance,
+                    max_iterations: 100,
+                },
+                eos: &self.physics.eos,
+                viscosity: &self.physics.viscosity,
+                force: &self.physics.force,
+                switch_dt,
+            };
+            let mut thermo = vec![ThermoState::default(); n];
+            let mut new_alpha = vec![0.0; n];
+            let context = DensityContext {
+                grid: &grid,
+                inputs: &inputs,
+                physics: &physics,
+            };
+            let outputs = PassOutputs {
+                density: &mut self.density,
+                force: &mut self.force,
+                thermo: &mut thermo,
+                alpha: &mut new_alpha,
+            };
+            let outcome = match self.physics.loop_form {
+                LoopForm::TwoPass => {
+                    with_kernel!(kernel, |k| two_pass(k, &context, &cells, outputs))
+                }
+                LoopForm::SingleLoop => {
+                    let groups = thread_groups(&grid, &cells, rayon::current_num_threads());
+                    with_kernel!(kernel, |k| single_loop(k, &context, &groups, outputs))
+                }
+            };
+            match outcome {
+                Ok(()) => {
+                    self.grid_growth = (self.grid_growth * 0.99).max(GRID_MARGIN);
+                    self.thermo = thermo;
+                    self.store(new_alpha);
+                    return Ok(());
+                }
+                Err(PassFailure::NeedsLargerGrid { .. }) => self.grid_growth *= GRID_GROWTH_STEP,
+                Err(PassFailure::SmoothingLength { index, h }) => {
+                    return Err(EngineError::SmoothingLength {
+                        id: self.particles.id[index],
+                        step: self.steps,
+                        h,
+                        reason: "did not converge",
+                    });
+                }
+                Err(PassFailure::Neighbours(e)) => return Err(e.into()),
+            }
+        }
+    }
+
+    /// Copy the pass results into the particles and find the next timestep.
+    fn store(&mut self, new_alpha: Vec<f64>) {
+        let p = &mut self.particles;
+        let mut dt_next = f64::INFINITY;
+        for i in 0..p.len() {
+            let d = &self.density[i];
+            p.smoothing_length[i] = d.h;
+            p.density[i] = d.rho;
+            if p.is_fixed(i) {
+                p.acceleration[i] = Vec3::ZERO;
+                continue;
+            }
+            let f = &self.force[i];
+            p.acceleration[i] = f.acceleration;
+            let limit = self
+                .physics
+                .timestep
+                .limit(d.h, f.signal_speed, f.acceleration.length());
+            dt_next = dt_next.min(limit);
+        }
+        let fixed: Vec<bool> = (0..p.len()).map(|i| p.is_fixed(i)).collect();
+        if let Some(t) = p.thermal_mut() {
+            for (i, rate) in t.internal_energy_rate.iter_mut().enumerate() {
+                *rate = if fixed[i] { 0.0 } else { self.force[i].du_dt() };
+            }
+        }
+        if let Some(v) = p.viscosity_switch_mut() {
+            v.alpha = new_alpha;
+        }
+        self.dt_next = dt_next;
+    }
+
+    fn check_finite(&self) -> Result<(), EngineError> {
+        let p = &self.particles;
+        let bad = |quantity: &'static str, i: usize, value: f64| EngineError::NonFinite {
+            id: p.id[i],
+            step: self.steps,
+            quantity,
+            value,
+        };
+        for i in 0..p.len() {
+            let checks = [
+                ("position", p.position[i].max_element()),
+                ("velocity", p.velocity[i].length()),
+                ("acceleration", p.acceleration[i].length()),
+                ("density", p.density[i]),
+                ("smoothing length", p.smoothing_length[i]),
+            ];
+            for (quantity, value) in checks {
+                if !value.is_finite() {
+                    return Err(bad(quantity, i, value));
+                }
+            }
+            if let Some(t) = p.thermal() {
+                let (u, du) = (t.internal_energy[i], t.internal_energy_rate[i]);
+                if !u.is_finite() {
+                    return Err(bad("internal energy", i, u));
+                }
+                if !du.is_finite() {
+                    return Err(bad("du/dt", i, du));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Energies, momenta and statistics of the current state, summed in
+    /// particle order.
+    pub fn diagnostics(&self) -> Diagnostics {
+        let p = &self.particles;
+        let mut d = Diagnostics {
+            time: self.time,
+            step: self.steps,
+            dt: self.last_dt,
+            ..Diagnostics::default()
+        };
+        let mut evaluations = 0u64;
+        let mut neighbours = 0u64;
+        for i in 0..p.len() {
+            let (m, x, v) = (p.mass[i], p.position[i], p.velocity[i]);
+            d.kinetic_energy += 0.5 * m * v.length_squared();
+            d.linear_momentum += m * v;
+            d.angular_momentum += m * x.cross(v);
+            d.density_max = d.density_max.max(p.density[i]);
+            evaluations += u64::from(self.density[i].evaluations);
+            neighbours += u64::from(self.density[i].neighbours);
+            d.h_evaluations_max = d.h_evaluations_max.max(self.density[i].evaluations);
+        }
+        if let Some(t) = p.thermal() {
+            d.thermal_energy = p
+                .mass
+                .iter()
+                .zip(&t.internal_energy)
+                .map(|(m, u)| m * u)
+                .sum();
+        }
+        d.total_energy = d.kinetic_energy + d.thermal_energy;
+        let count = p.len().max(1) as f64;
+        match p.viscosity_switch() {
+            Some(v) => {
+                d.alpha_max = v.alpha.iter().copied().fold(0.0, f64::max);
+                d.alpha_mean = v.alpha.iter().sum::<f64>() / count;
+            }
+            None => {
+                d.alpha_max = self.physics.viscosity.initial_alpha();
+                d.alpha_mean = d.alpha_max;
+            }
+        }
+        d.h_evaluations_mean = evaluations as f64 / count;
+        d.neighbours_mean = neighbours as f64 / count;
+        d
+    }
+}
+
+/// Both passes of the two-pass form.
+fn two_pass<K: Kernel>(
+    kernel: K,
+    context: &DensityContext<'_>,
+    cells: &[usize],
+    outputs: PassOutputs<'_>,
+) -> Result<(), PassFailure> {
+    let PassOutputs {
+        density,
+        force,
+        thermo,
+        alpha,
+    } = outputs;
+    density_pass(kernel, context, cells, density)?;
+    let (inputs, physics) = (context.inputs, context.physics);
+    let finished: Vec<(ThermoState, f64, ForceParticle)> = (0..density.len())
+        .into_par_iter()
+        .map(|a| physics.finish_particle(inputs, a, &density[a]))
+        .collect();
+    let mut particles = Vec::with_capacity(finished.len());
+    for (a, (state, new_alpha, particle)) in finished.into_iter().enumerate() {
+        thermo[a] = state;
+        alpha[a] = new_alpha;
+        particles.push(particle);
+    }
+    let support: Vec<f64> = density.iter().map(|d| kernel.support(d.h)).collect();
+    let force_inputs = ForceInputs {
+        particles: &particles,
+        mass: inputs.mass,
+        support: &support,
+    };
+    force_pass(
+        kernel,
+        context.grid,
+        cells,
+        &force_inputs,
+        physics.force,
+        force,
+    )
+}
+
+/// Occupied cells split into `threads` runs of consecutive cells with about
+/// equal numbers of particles (deterministic for a given thread count).
+fn thread_groups(grid: &NeighbourGrid, cells: &[usize], threads: usize) -> Vec<Vec<usize>> {
+    let total = grid.n_particles().max(1);
+    let threads = threads.max(1);
+    let mut groups = vec![Vec::new(); threads];
+    let mut seen = 0usize;
+    for &cell in cells {
+        let group = (seen * threads / total).min(threads - 1);
+        groups[group].push(cell);
+        seen += grid.cell_range(cell).len();
+    }
+    groups.retain(|g| !g.is_empty());
+    groups
+}
