@@ -16,3 +16,38 @@ pub fn perturbed_lattice(n: usize) -> (Domain, Vec<Vec3>, f64) {
     perturb(&mut grid.positions, &domain, 0.2 * grid.spacing, 2012);
     (domain, grid.positions, grid.spacing)
 }
+
+use sph_core::rng::Xoshiro256StarStar;
+use sph_core::{FieldGroups, Particles};
+use sph_engine::{LoopForm, Physics, Simulation};
+use sph_hydro::eos::EquationOfState;
+use sph_hydro::switches::ViscositySwitch;
+use sph_kernels::KernelChoice;
+
+/// A stirred isothermal box like the turbulence problem's: the glass-like
+/// `n^3` set of [`perturbed_lattice`], unit density, c_s = 1, random
+/// velocities of rms Mach `mach` (seeded), Cullen-Dehnen viscosity switch,
+/// M4 kernel; built with the given loop form.
+pub fn stirred_box(n: usize, mach: f64, loop_form: LoopForm) -> Simulation {
+    let (domain, positions, spacing) = perturbed_lattice(n);
+    let mut particles = Particles::new(positions.len(), FieldGroups::default());
+    let count = positions.len() as f64;
+    particles.position = positions;
+    particles.mass.fill(1.0 / count);
+    particles.smoothing_length.fill(1.2 * spacing);
+    let mut rng = Xoshiro256StarStar::seed_from_u64(10);
+    let sigma = mach / 3f64.sqrt();
+    for v in &mut particles.velocity {
+        *v = Vec3::new(rng.normal(), rng.normal(), rng.normal()) * sigma;
+    }
+    let mut physics = Physics::new(
+        KernelChoice::CubicM4,
+        EquationOfState::Isothermal { sound_speed: 1.0 },
+    );
+    physics.viscosity = ViscositySwitch::CullenDehnen {
+        alpha_min: 0.0,
+        alpha_max: 1.0,
+    };
+    physics.loop_form = loop_form;
+    Simulation::new(domain, particles, physics).expect("a valid stirred box")
+}

@@ -308,18 +308,20 @@ fn two_pass_is_bit_identical_for_any_thread_count() {
 }
 
 #[test]
-fn single_loop_is_deterministic_per_thread_count() {
-    let a = run_with_threads(2, LoopForm::SingleLoop, 5);
-    let b = run_with_threads(2, LoopForm::SingleLoop, 5);
-    assert_eq!(a, b);
-    // Across thread counts only round-off differs: measure the spread.
-    let c = run_with_threads(1, LoopForm::SingleLoop, 5);
-    let (xa, xc) = (by_id(&a, &a.position), by_id(&c, &c.position));
-    let spread = xa
+fn single_loop_is_bit_identical_up_to_four_threads() {
+    let one = run_with_threads(1, LoopForm::SingleLoop, 5);
+    let two = run_with_threads(2, LoopForm::SingleLoop, 5);
+    let four = run_with_threads(4, LoopForm::SingleLoop, 5);
+    assert_eq!(one, two);
+    assert_eq!(one, four);
+    // With 8 threads the reactions are summed in 8 groups: round-off differs.
+    let eight = run_with_threads(8, LoopForm::SingleLoop, 5);
+    let (x1, x8) = (by_id(&one, &one.position), by_id(&eight, &eight.position));
+    let spread = x1
         .iter()
-        .zip(&xc)
+        .zip(&x8)
         .map(|(p, q)| (*p - *q).length())
         .fold(0.0, f64::max);
-    eprintln!("single loop: max position difference 1 vs 2 threads after 5 steps = {spread:e}");
+    eprintln!("single loop: max position difference 4 vs 8 groups after 5 steps = {spread:e}");
     assert!(spread < 1e-12, "{spread}");
 }

@@ -19,11 +19,26 @@ pub enum LoopForm {
     TwoPass,
     /// The seed paper's single global loop: per cell, the density of a on the
     /// cached trial list, then a's half of each pair force kept and its
-    /// reaction given to the neighbour. One neighbour search per step; the
-    /// reactions are summed per thread, so results depend on the thread
-    /// count at round-off level. Needs nothing of a neighbour's density, so
-    /// artificial conductivity (whose signal speed uses P_b) is not available.
+    /// reaction given to the neighbour. One neighbour search and one kernel
+    /// evaluation per pair per step (about 1.5x faster than the two-pass
+    /// form; `cargo xtask bench`). The reactions are summed in a fixed number
+    /// of cell groups (4 up to 4 threads), so results are bit-identical for
+    /// any thread count up to 4 and differ at round-off level beyond. Needs
+    /// nothing of a neighbour's density, so artificial conductivity (whose
+    /// signal speed uses P_b) is not available.
     SingleLoop,
+}
+
+impl LoopForm {
+    /// The faster form that the physics allows: the single loop, unless
+    /// artificial conductivity is on (it needs the two-pass form).
+    pub fn preferred(conductivity: bool) -> Self {
+        if conductivity {
+            LoopForm::TwoPass
+        } else {
+            LoopForm::SingleLoop
+        }
+    }
 }
 
 /// Everything that decides the equations a simulation solves.
@@ -50,7 +65,8 @@ pub struct Physics {
 impl Physics {
     /// PHANTOM's defaults for the given kernel and equation of state:
     /// the kernel's hfact, tolh = 1e-4, alpha = 1, beta = 2, conductivity
-    /// alpha_u = 1 when adiabatic, C_cour = 0.3, C_force = 0.25, two-pass loop.
+    /// alpha_u = 1 when adiabatic, C_cour = 0.3, C_force = 0.25; and the
+    /// faster loop form the physics allows ([`LoopForm::preferred`]).
     pub fn new(kernel: KernelChoice, eos: EquationOfState) -> Self {
         Self {
             kernel,
@@ -63,7 +79,7 @@ impl Physics {
                 ..ForceParams::default()
             },
             timestep: TimestepFactors::default(),
-            loop_form: LoopForm::default(),
+            loop_form: LoopForm::preferred(eos.evolves_energy()),
         }
     }
 

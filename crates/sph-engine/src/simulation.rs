@@ -328,7 +328,7 @@ impl Simulation {
                     with_kernel!(kernel, |k| two_pass(k, &context, &cells, outputs))
                 }
                 LoopForm::SingleLoop => {
-                    let groups = thread_groups(&grid, &cells, rayon::current_num_threads());
+                    let groups = cell_groups(&grid, &cells, single_loop_groups());
                     with_kernel!(kernel, |k| single_loop(k, &context, &groups, outputs))
                 }
             };
@@ -508,15 +508,30 @@ fn two_pass<K: Kernel>(
     )
 }
 
-/// Occupied cells split into `threads` runs of consecutive cells with about
-/// equal numbers of particles (deterministic for a given thread count).
-fn thread_groups(grid: &NeighbourGrid, cells: &[usize], threads: usize) -> Vec<Vec<usize>> {
+/// The number of cell groups of the single loop: at least
+/// [`MIN_SINGLE_LOOP_GROUPS`], more (a power of two) only with more threads.
+/// The reactions are summed group by group, so the result depends on the
+/// number of groups, not on the number of threads: any thread count up to
+/// `MIN_SINGLE_LOOP_GROUPS` gives bit-identical results.
+fn single_loop_groups() -> usize {
+    rayon::current_num_threads()
+        .next_power_of_two()
+        .max(MIN_SINGLE_LOOP_GROUPS)
+}
+
+/// See [`single_loop_groups`]. Each group holds a reaction buffer of 24 bytes
+/// per particle while the loop runs.
+pub const MIN_SINGLE_LOOP_GROUPS: usize = 4;
+
+/// Occupied cells split into `count` runs of consecutive cells with about
+/// equal numbers of particles (deterministic for a given count).
+fn cell_groups(grid: &NeighbourGrid, cells: &[usize], count: usize) -> Vec<Vec<usize>> {
     let total = grid.n_particles().max(1);
-    let threads = threads.max(1);
-    let mut groups = vec![Vec::new(); threads];
+    let count = count.max(1);
+    let mut groups = vec![Vec::new(); count];
     let mut seen = 0usize;
     for &cell in cells {
-        let group = (seen * threads / total).min(threads - 1);
+        let group = (seen * count / total).min(count - 1);
         groups[group].push(cell);
         seen += grid.cell_range(cell).len();
     }
