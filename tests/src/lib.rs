@@ -1,4 +1,18 @@
 //! Workspace-level validation for phantom-rs: tests that span several crates
-//! (kernels + neighbour search + lattices today; exact Riemann solvers and the
-//! shock-tube, Sedov and MHD suites as the engine lands). The tests live in
-//! `tests/tests/*.rs` and run in the optimised test profile.
+//! (kernels, neighbour search, lattices, the engine) and the exact solutions
+//! they are measured against. The tests live in `tests/tests/*.rs` and run in
+//! the optimised test profile.
+
+pub mod riemann;
+
+/// Mean absolute difference between `values` and `exact` (the particle-averaged
+/// L1 norm of PHYSICS_REFERENCE §2).
+pub fn l1_error(values: &[f64], exact: &[f64]) -> f64 {
+    let n = values.len().max(1) as f64;
+    values
+        .iter()
+        .zip(exact)
+        .map(|(v, e)| (v - e).abs())
+        .sum::<f64>()
+        / n
+}

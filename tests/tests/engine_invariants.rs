@@ -325,3 +325,64 @@ fn single_loop_is_bit_identical_up_to_four_threads() {
     eprintln!("single loop: max position difference 4 vs 8 groups after 5 steps = {spread:e}");
     assert!(spread < 1e-12, "{spread}");
 }
+
+/// The SPH force is the exact gradient of the potential energy: for an
+/// isothermal gas E = sum_b m_b c_s^2 ln rho_b, so m_a a_a = -dE/dx_a with the
+/// densities (and h) re-solved at each displaced position (Price 2012, Eq. 6
+/// follows from the variational principle; PHYSICS_REFERENCE §15).
+#[test]
+fn force_is_the_gradient_of_the_energy() {
+    let (domain, p) = random_state(21);
+    let mut p = p.with_groups(FieldGroups::default());
+    p.velocity.fill(Vec3::ZERO);
+    let mut physics = Physics::new(
+        KernelChoice::CubicM4,
+        EquationOfState::Isothermal { sound_speed: 1.0 },
+    );
+    physics.viscosity = ViscositySwitch::Constant { alpha: 0.0 };
+    physics.force.beta = 0.0;
+    physics.h_tolerance = 1e-12;
+    let energy = |p: &Particles| -> (f64, Simulation) {
+        let sim = Simulation::new(domain, p.clone(), physics.clone()).unwrap();
+        let q = sim.particles();
+        let e = q
+            .mass
+            .iter()
+            .zip(&q.density)
+            .map(|(m, rho)| m * rho.ln())
+            .sum();
+        (e, sim)
+    };
+    let (_, sim) = energy(&p);
+    let q = sim.particles();
+    for target in [0u64, 17, 99] {
+        let a = q.id.iter().position(|&id| id == target).unwrap();
+        for axis in 0..3 {
+            let delta = 1e-6 * q.smoothing_length[a];
+            let mut plus = p.clone();
+            plus.position[target as usize][axis] += delta;
+            let mut minus = p.clone();
+            minus.position[target as usize][axis] -= delta;
+            let gradient = (energy(&plus).0 - energy(&minus).0) / (2.0 * delta);
+            let force = q.mass[a] * q.acceleration[a][axis];
+            assert!(
+                (force + gradient).abs() < 1e-5 * force.abs().max(1e-8),
+                "particle {target} axis {axis}: m a = {force:e}, -dE/dx = {:e}",
+                -gradient
+            );
+        }
+    }
+}
+
+#[test]
+fn non_finite_input_names_the_particle() {
+    let (domain, mut p) = random_state(3);
+    p.velocity[42].y = f64::NAN;
+    let physics = Physics::new(KernelChoice::CubicM4, ADIABATIC);
+    let err = Simulation::new(domain, p, physics).unwrap_err();
+    let text = err.to_string();
+    assert!(
+        text.contains("particle 42") && text.contains("velocity"),
+        "{text}"
+    );
+}

@@ -85,6 +85,9 @@ pub(crate) struct PassInputs<'a> {
     pub internal_energy: &'a [f64],
     /// alpha before this step's switch update.
     pub alpha: AlphaSource<'a>,
+    /// Fixed boundary particles keep the h and density they were given
+    /// (Omega = 1): they continue the lattice beyond a wall exactly.
+    pub fixed: Option<&'a [bool]>,
 }
 
 /// Where alpha comes from: one constant, or a per-particle array.
@@ -232,6 +235,23 @@ fn density_cell<K: Kernel>(
     grid.trial_list(cell, reach, None, &mut scratch.trial)?;
     for (k, a) in range.enumerate() {
         let m_a = inputs.mass[a];
+        if inputs.fixed.is_some_and(|fixed| fixed[a]) {
+            let h = inputs.h[a];
+            collect_local(
+                &scratch.trial,
+                positions[k],
+                kernel.support(h),
+                &mut scratch.local,
+            );
+            out[k] = DensityResult {
+                h,
+                rho: density_from_h(m_a, h, physics.solver.hfact),
+                omega: 1.0,
+                ..DensityResult::default()
+            };
+            visit(a, &out[k], &scratch.local);
+            continue;
+        }
         let (h, evaluations) = loop {
             collect_local(&scratch.trial, positions[k], reach, &mut scratch.local);
             let local = &scratch.local;

@@ -2,6 +2,7 @@
 
 use crate::EngineError;
 use serde::{Deserialize, Serialize};
+use sph_hydro::density::{H_TOLERANCE_RANGE, HFACT_RANGE};
 use sph_hydro::eos::EquationOfState;
 use sph_hydro::force::ForceParams;
 use sph_hydro::switches::ViscositySwitch;
@@ -87,10 +88,10 @@ impl Physics {
     pub fn validate(&self) -> Result<(), EngineError> {
         let invalid =
             |parameter, reason: String| Err(EngineError::InvalidParameter { parameter, reason });
-        if !(self.hfact.is_finite() && (0.8..=3.0).contains(&self.hfact)) {
+        if !HFACT_RANGE.contains(&self.hfact) {
             return invalid("hfact", format!("{} is outside [0.8, 3.0]", self.hfact));
         }
-        if !(self.h_tolerance > 0.0 && self.h_tolerance < 0.1) {
+        if !(self.h_tolerance > H_TOLERANCE_RANGE.0 && self.h_tolerance < H_TOLERANCE_RANGE.1) {
             return invalid(
                 "h_tolerance",
                 format!("{} is outside (0, 0.1)", self.h_tolerance),

@@ -88,6 +88,24 @@ impl Simulation {
                     value: h,
                 });
             }
+            if !particles.velocity[i].is_finite() {
+                return Err(EngineError::NonFinite {
+                    id: particles.id[i],
+                    step: 0,
+                    quantity: "velocity",
+                    value: particles.velocity[i].length(),
+                });
+            }
+            if let Some(u) = particles.thermal().map(|t| t.internal_energy[i])
+                && !(u.is_finite() && u >= 0.0)
+            {
+                return Err(EngineError::NonFinite {
+                    id: particles.id[i],
+                    step: 0,
+                    quantity: "internal energy (must be finite and >= 0)",
+                    value: u,
+                });
+            }
             particles.position[i] = domain.wrap(particles.position[i]);
         }
         let initial_alpha = physics.viscosity.initial_alpha();
@@ -298,6 +316,7 @@ impl Simulation {
                 acceleration: &p.acceleration,
                 internal_energy: &internal_energy,
                 alpha,
+                fixed: p.boundary().map(|b| b.fixed.as_slice()),
             };
             let physics = PassPhysics {
                 solver: SmoothingLengthSolver {

@@ -48,6 +48,14 @@ pub fn omega(h: f64, rho: f64, drho_dh: f64) -> f64 {
     1.0 + h / (3.0 * rho) * drho_dh
 }
 
+/// The accepted range of hfact: below 0.8 a particle has too few neighbours
+/// for any kernel here; above 3 the neighbour count (~10^3 for M4) makes
+/// no sense for these kernels.
+pub const HFACT_RANGE: std::ops::RangeInclusive<f64> = 0.8..=3.0;
+
+/// The accepted range of the relative h tolerance (open at both ends).
+pub const H_TOLERANCE_RANGE: (f64, f64) = (0.0, 0.1);
+
 /// Parameters of the smoothing-length iteration.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SmoothingLengthSolver {

@@ -4,7 +4,7 @@ use serde::{Deserialize, Serialize};
 
 /// The two timestep factors.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(default, deny_unknown_fields)]
 pub struct TimestepFactors {
     /// C_cour in dt = C_cour h / v_sig (0.3).
     pub courant: f64,

@@ -5,8 +5,9 @@
 //! that the periodic tiling is seamless (no pair of particles across a
 //! periodic face is closer than inside the box), and a seeded random
 //! perturbation that turns either into a glass-like, irregular distribution.
-//! The standard problems (shock tubes, Sedov, turbulence, ...) arrive with the
-//! engine.
+//! The standard problems are built on them: a generic [`ShockTube`] (of which
+//! Sod is a preset), the [`Sedov`] blast wave, the [`KelvinHelmholtz`] shear
+//! layer and a [`Uniform`] gas; each returns [`InitialConditions`].
 //!
 //! ```
 //! use sph_core::Domain;
@@ -21,6 +22,9 @@
 //! let fcc = lattice(&domain, LatticeKind::ClosePacked, 8).unwrap();
 //! assert_eq!(fcc.positions.len(), 4 * 8 * 8 * 8);
 //! ```
+
+mod problems;
+pub use problems::{FluidState, InitialConditions, KelvinHelmholtz, Sedov, ShockTube, Uniform};
 
 use sph_core::rng::Xoshiro256StarStar;
 use sph_core::{Axis, Domain, Vec3};

@@ -1,0 +1,149 @@
+//! The command line end to end: setup writes a complete scene, run writes the
+//! .ev file, bad scenes are refused with the key and line, and 1 and 2 threads
+//! write bit-identical .ev files.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn binary() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_phantom-rs"))
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("phantom-rs-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn run(args: &[&str], dir: &Path) -> std::process::Output {
+    binary().args(args).current_dir(dir).output().unwrap()
+}
+
+#[test]
+fn setup_then_run_writes_an_ev_file() {
+    let dir = scratch("sod");
+    let out = run(
+        &["setup", "sod", "--resolution", "16", "-o", "sod.toml"],
+        &dir,
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(dir.join("sod.toml")).unwrap();
+    assert!(
+        text.contains("resolution = 16") && text.contains("conductivity = 1.0"),
+        "{text}"
+    );
+    let text = text.replace("end_time = 0.2", "end_time = 0.01");
+    std::fs::write(dir.join("sod.toml"), text).unwrap();
+    let out = run(&["run", "sod.toml", "--output-dir", "out"], &dir);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let ev = std::fs::read_to_string(dir.join("out/sod.ev")).unwrap();
+    let header = ev.lines().next().unwrap();
+    assert!(
+        header.starts_with("#") && header.contains("time") && header.contains("etot"),
+        "{header}"
+    );
+    assert!(ev.lines().count() > 2);
+    // A second run does not overwrite the first .ev file.
+    let out = run(&["run", "sod.toml", "--output-dir", "out"], &dir);
+    assert!(out.status.success());
+    assert!(dir.join("out/sod_01.ev").exists());
+}
+
+#[test]
+fn bad_input_is_refused_with_the_key_and_line() {
+    let dir = scratch("bad");
+    let cases = [
+        (
+            "name = \"x\"\n[problem]\ntype = \"sod\"\nresolution = 16\n[run]\nend_tme = 0.1\n",
+            "end_tme",
+            "line 6",
+        ),
+        (
+            "name = \"x\"\n[problem]\ntype = \"sod\"\nresolution = 16\n[physics]\nhfact = 9.0\n[run]\nend_time = 0.1\n",
+            "physics.hfact",
+            "line 6",
+        ),
+        (
+            "name = \"x\"\n[problem]\ntype = \"sod\"\nresolution = 16\n[physics]\neos = { type = \"adiabatic\", gamma = -2.0 }\n[run]\nend_time = 0.1\n",
+            "physics.eos.gamma",
+            "line 6",
+        ),
+        (
+            "name = \"x\"\n[problem]\ntype = \"uniform\"\ncells = 8\n[physics]\neos = { type = \"isothermal\", sound_speed = 1.0 }\nconductivity = 1.0\n[run]\nend_time = 0.1\n",
+            "physics.conductivity",
+            "line 7",
+        ),
+        (
+            "name = \"x\"\n[problem]\ntype = \"sod\"\nresolution = 16\n[physics.timestep]\ncourant = 2.0\n[run]\nend_time = 0.1\n",
+            "courant",
+            "line 6",
+        ),
+    ];
+    for (scene, key, line) in cases {
+        std::fs::write(dir.join("bad.toml"), scene).unwrap();
+        let out = run(&["run", "bad.toml"], &dir);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "accepted:\n{scene}");
+        assert!(
+            stderr.contains(key) && stderr.contains(line),
+            "{key} / {line} not in: {stderr}"
+        );
+    }
+    let out = run(&["setup", "sodd"], &dir);
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("sodd"));
+    let out = run(&["run", "missing.toml"], &dir);
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("missing.toml"));
+}
+
+#[test]
+fn one_and_two_threads_write_identical_ev_files() {
+    let dir = scratch("threads");
+    // The default loop form of each: single loop (isothermal uniform gas in
+    // motion) and two-pass (Sod, with conductivity).
+    for (problem, end) in [("uniform", "0.1"), ("sod", "0.2")] {
+        let out = run(
+            &["setup", problem, "--resolution", "12", "-o", "scene.toml"],
+            &dir,
+        );
+        assert!(out.status.success());
+        let text = std::fs::read_to_string(dir.join("scene.toml")).unwrap();
+        let text = text
+            .replace(&format!("end_time = {end}"), "end_time = 0.02")
+            .replace("velocity = [0.0, 0.0, 0.0]", "velocity = [0.3, -0.2, 0.1]");
+        std::fs::write(dir.join("scene.toml"), text).unwrap();
+        let mut files = Vec::new();
+        for threads in ["1", "2"] {
+            let out_dir = format!("t{threads}-{problem}");
+            let out = run(
+                &[
+                    "run",
+                    "scene.toml",
+                    "--threads",
+                    threads,
+                    "--output-dir",
+                    &out_dir,
+                ],
+                &dir,
+            );
+            assert!(
+                out.status.success(),
+                "{}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+            files.push(std::fs::read(dir.join(&out_dir).join(format!("{problem}.ev"))).unwrap());
+        }
+        assert_eq!(
+            files[0], files[1],
+            "{problem}: .ev differs between 1 and 2 threads"
+        );
+    }
+}

@@ -1,0 +1,24 @@
+//! Input and output for phantom-rs.
+//!
+//! * [`scene`]: the scene file, a TOML document that fully describes a run
+//!   (problem, resolution, kernel, equation of state, dissipation, end time,
+//!   output cadence). Every key is checked when it is read: an unknown or
+//!   mistyped key, a wrong type or an impossible value is a [`SceneError`]
+//!   that names the key and its line.
+//! * [`ev`]: the `.ev` time series of global diagnostics, one header line
+//!   naming the columns, as PHANTOM writes it (so `splash -ev` plots it).
+//!
+//! HDF5 snapshots and restarts arrive with the snapshot issue.
+//!
+//! ```
+//! use sph_io::scene::{Problem, Scene};
+//! let scene = Scene::parse("name = \"sod\"\n[problem]\ntype = \"sod\"\nresolution = 64\n[run]\nend_time = 0.2\n").unwrap();
+//! assert!(matches!(scene.problem, Problem::Sod { resolution: 64, .. }));
+//! let err = Scene::parse("name = \"x\"\n[problem]\ntype = \"sod\"\nresolution = 64\n[run]\nend_tme = 0.2\n").unwrap_err();
+//! assert!(err.to_string().contains("end_tme") && err.to_string().contains("line 6"), "{err}");
+//! ```
+
+pub mod ev;
+pub mod scene;
+
+pub use scene::{Scene, SceneError};

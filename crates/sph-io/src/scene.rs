@@ -1,0 +1,967 @@
+//! Scene files: a TOML document that fully describes a run.
+//!
+//! ```toml
+//! name = "sod"                       # output files are <name>.ev, ...
+//!
+//! [problem]
+//! type = "sod"                       # sod | shock-tube | sedov | kelvin-helmholtz | uniform
+//! resolution = 256                   # particles across the left half
+//!
+//! [physics]
+//! kernel = "cubic"
+//! eos = { type = "adiabatic", gamma = 1.6666666666666667 }
+//! viscosity = { type = "constant", alpha = 1.0 }
+//!
+//! [run]
+//! end_time = 0.2
+//! ```
+//!
+//! Only the physics a scene names is allocated and evaluated. Every key is
+//! checked when the file is read ([`Scene::parse`]): unknown keys, wrong
+//! types and impossible values are a [`SceneError`] naming the key and its
+//! line. `phantom-rs setup` writes a complete scene with every default
+//! spelled out and commented ([`Scene::to_commented_toml`]).
+
+use serde::{Deserialize, Serialize};
+use sph_hydro::density::{H_TOLERANCE_RANGE, HFACT_RANGE};
+use sph_hydro::eos::EquationOfState;
+use sph_hydro::force::ViscositySignalSpeed;
+use sph_hydro::switches::ViscositySwitch;
+use sph_hydro::timestep::TimestepFactors;
+use sph_kernels::KernelChoice;
+use std::fmt;
+
+/// A scene: what to simulate, with which physics, for how long.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    /// Run name; output files are `<name>.ev` (and snapshots `<name>_NNNNN.h5`).
+    pub name: String,
+    /// Initial conditions.
+    pub problem: Problem,
+    /// Equations and their numerical parameters.
+    #[serde(default)]
+    pub physics: PhysicsSection,
+    /// End time and output cadence.
+    pub run: RunSection,
+}
+
+/// The lattice the particles start on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LatticeChoice {
+    /// Simple cubic.
+    Cubic,
+    /// Face-centred cubic (close-packed), as PHANTOM prefers.
+    #[default]
+    ClosePacked,
+}
+
+/// One side of a shock tube.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SideState {
+    /// Density.
+    pub density: f64,
+    /// Pressure.
+    pub pressure: f64,
+    /// Velocity (x, y, z).
+    #[serde(default)]
+    pub velocity: [f64; 3],
+}
+
+fn default_transverse() -> usize {
+    8
+}
+fn one() -> f64 {
+    1.0
+}
+fn default_kh_thickness() -> usize {
+    8
+}
+fn default_kh_perturbation() -> f64 {
+    0.1
+}
+
+/// The initial conditions (`sph-setup` builds them).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum Problem {
+    /// Sod (1978): rho 1 | 0.125, P 1 | 0.1, at rest (PHANTOM's 3D slab).
+    Sod {
+        /// Particles across the left half.
+        resolution: usize,
+        /// Slab thickness in particle spacings of the sparse side.
+        #[serde(default = "default_transverse")]
+        transverse_spacings: usize,
+        /// Lattice of both sides.
+        #[serde(default)]
+        lattice: LatticeChoice,
+    },
+    /// Any Riemann problem along x: two uniform states meeting at x = 0.
+    ShockTube {
+        /// Particles across the left half.
+        resolution: usize,
+        /// State for x < 0.
+        left: SideState,
+        /// State for x > 0.
+        right: SideState,
+        /// Slab thickness in particle spacings of the sparse side.
+        #[serde(default = "default_transverse")]
+        transverse_spacings: usize,
+        /// Lattice of both sides.
+        #[serde(default)]
+        lattice: LatticeChoice,
+    },
+    /// The 3D Sedov-Taylor blast wave in [-0.5, 0.5]^3.
+    Sedov {
+        /// Lattice cells per axis.
+        cells: usize,
+        /// Blast energy.
+        #[serde(default = "one")]
+        energy: f64,
+        /// Ambient density.
+        #[serde(default = "one")]
+        density: f64,
+        /// Lattice.
+        #[serde(default)]
+        lattice: LatticeChoice,
+    },
+    /// The Robertson et al. (2010) Kelvin-Helmholtz shear layer.
+    KelvinHelmholtz {
+        /// Columns along x.
+        cells: usize,
+        /// Slab thickness in columns.
+        #[serde(default = "default_kh_thickness")]
+        thickness_cells: usize,
+        /// Seed amplitude of v_y.
+        #[serde(default = "default_kh_perturbation")]
+        perturbation: f64,
+    },
+    /// A uniform gas in the unit periodic box, at rest or in uniform motion.
+    Uniform {
+        /// Lattice cells per axis.
+        cells: usize,
+        /// Density.
+        #[serde(default = "one")]
+        density: f64,
+        /// Velocity of every particle.
+        #[serde(default)]
+        velocity: [f64; 3],
+        /// Specific internal energy (adiabatic EOS only).
+        #[serde(default = "one")]
+        internal_energy: f64,
+        /// Lattice.
+        #[serde(default)]
+        lattice: LatticeChoice,
+    },
+}
+
+impl Problem {
+    /// The problem's `type` name.
+    pub fn type_name(&self) -> &'static str {
+        match self {
+            Problem::Sod { .. } => "sod",
+            Problem::ShockTube { .. } => "shock-tube",
+            Problem::Sedov { .. } => "sedov",
+            Problem::KelvinHelmholtz { .. } => "kelvin-helmholtz",
+            Problem::Uniform { .. } => "uniform",
+        }
+    }
+
+    /// Whether the problem is defined by pressures (and so needs an adiabatic gas).
+    pub fn needs_energy_equation(&self) -> bool {
+        !matches!(self, Problem::Uniform { .. })
+    }
+}
+
+/// How the density and force sums are organised.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LoopChoice {
+    /// The faster form the physics allows (single loop unless conductivity is on).
+    #[default]
+    Auto,
+    /// Density pass then force pass (bit-identical for any thread count).
+    TwoPass,
+    /// The seed's single global loop (no conductivity).
+    SingleLoop,
+}
+
+fn default_tolerance() -> f64 {
+    1e-4
+}
+fn default_eos() -> EquationOfState {
+    EquationOfState::Adiabatic { gamma: 5.0 / 3.0 }
+}
+fn default_beta() -> f64 {
+    2.0
+}
+
+/// The equations and their numerical parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PhysicsSection {
+    /// Smoothing kernel.
+    #[serde(default)]
+    pub kernel: KernelChoice,
+    /// h = hfact (m/rho)^(1/3); default: the kernel's (PHANTOM's) value.
+    #[serde(default)]
+    pub hfact: Option<f64>,
+    /// Relative tolerance of the h-rho iteration (PHANTOM's tolh).
+    #[serde(default = "default_tolerance")]
+    pub h_tolerance: f64,
+    /// Equation of state.
+    #[serde(default = "default_eos")]
+    pub eos: EquationOfState,
+    /// Artificial viscosity alpha and its switch.
+    #[serde(default)]
+    pub viscosity: ViscositySwitch,
+    /// beta, the quadratic viscosity coefficient.
+    #[serde(default = "default_beta")]
+    pub beta: f64,
+    /// How alpha enters the viscous signal speed.
+    #[serde(default)]
+    pub signal_speed: ViscositySignalSpeed,
+    /// alpha_u of the artificial conductivity (0 = off); default 1 when
+    /// adiabatic, 0 when isothermal.
+    #[serde(default)]
+    pub conductivity: Option<f64>,
+    /// Courant and force timestep factors.
+    #[serde(default)]
+    pub timestep: TimestepFactors,
+    /// Loop organisation.
+    #[serde(default, rename = "loop")]
+    pub loop_form: LoopChoice,
+}
+
+impl Default for PhysicsSection {
+    fn default() -> Self {
+        Self {
+            kernel: KernelChoice::default(),
+            hfact: None,
+            h_tolerance: default_tolerance(),
+            eos: default_eos(),
+            viscosity: ViscositySwitch::default(),
+            beta: default_beta(),
+            signal_speed: ViscositySignalSpeed::default(),
+            conductivity: None,
+            timestep: TimestepFactors::default(),
+            loop_form: LoopChoice::default(),
+        }
+    }
+}
+
+impl PhysicsSection {
+    /// hfact, resolved to the kernel's default when not given.
+    pub fn hfact(&self) -> f64 {
+        self.hfact.unwrap_or_else(|| self.kernel.default_hfact())
+    }
+
+    /// alpha_u, resolved (None = off).
+    pub fn conductivity(&self) -> Option<f64> {
+        match self.conductivity {
+            Some(alpha_u) if alpha_u > 0.0 => Some(alpha_u),
+            Some(_) => None,
+            None => self.eos.evolves_energy().then_some(1.0),
+        }
+    }
+}
+
+fn default_ev_every() -> u64 {
+    1
+}
+
+/// End time and output cadence.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunSection {
+    /// Simulation end time.
+    pub end_time: f64,
+    /// Largest timestep allowed (PHANTOM's dtmax); none by default.
+    #[serde(default)]
+    pub max_dt: Option<f64>,
+    /// Write a row of the .ev file every this many steps.
+    #[serde(default = "default_ev_every")]
+    pub ev_every: u64,
+}
+
+/// A scene that could not be read or is not valid: names the key and, where
+/// the key is in the file, its line.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SceneError {
+    /// Dotted key path, e.g. `physics.eos.gamma` (empty for syntax errors).
+    pub key: String,
+    /// 1-based line in the file, when the key is there.
+    pub line: Option<usize>,
+    /// What is wrong.
+    pub message: String,
+}
+
+impl fmt::Display for SceneError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match (self.line, self.key.is_empty()) {
+            (Some(line), false) => write!(f, "line {line}: `{}`: {}", self.key, self.message),
+            (Some(line), true) => write!(f, "line {line}: {}", self.message),
+            (None, false) => write!(
+                f,
+                "`{}` (not in the file; its default): {}",
+                self.key, self.message
+            ),
+            (None, true) => write!(f, "{}", self.message),
+        }
+    }
+}
+
+impl std::error::Error for SceneError {}
+
+impl Scene {
+    /// Read and validate a scene from TOML text.
+    pub fn parse(source: &str) -> Result<Self, SceneError> {
+        let scene: Scene = toml::from_str(source).map_err(|e| {
+            let line_at =
+                |offset: usize| source[..offset.min(source.len())].matches('\n').count() + 1;
+            let mut line = e.span().map(|span| line_at(span.start));
+            let mut key = String::new();
+            // Inside a tagged table the span is the whole table: find the line
+            // holding the offending value, so the error names its key.
+            if let (Some(span), Some(value)) = (e.span(), offending_value(e.message())) {
+                let first = line_at(span.start);
+                // The table runs from the span to the next table header.
+                let from = &source[span.start.min(source.len())..];
+                let table: Vec<&str> = from
+                    .lines()
+                    .enumerate()
+                    .take_while(|(i, l)| *i == 0 || !l.trim_start().starts_with('['))
+                    .map(|(_, l)| l)
+                    .collect();
+                if let Some((k, text)) = table.iter().enumerate().find(|(_, l)| {
+                    l.split_once('=')
+                        .is_some_and(|(_, v)| v.split('#').next().unwrap_or("").trim() == value)
+                }) {
+                    line = Some(first + k);
+                    key = text
+                        .split_once('=')
+                        .map(|(k, _)| k.trim().to_string())
+                        .unwrap_or_default();
+                }
+            }
+            let text = line
+                .and_then(|l| source.lines().nth(l - 1))
+                .map(|t| format!(" (in `{}`)", t.trim()))
+                .unwrap_or_default();
+            SceneError {
+                key,
+                line,
+                message: format!("{}{text}", e.message()),
+            }
+        })?;
+        scene.validate().map_err(|(key, message)| SceneError {
+            line: line_of(source, &key),
+            key,
+            message,
+        })?;
+        Ok(scene)
+    }
+
+    /// Check every value and combination; the error is (dotted key, message).
+    pub fn validate(&self) -> Result<(), (String, String)> {
+        let fail = |key: &str, message: String| Err((key.to_string(), message));
+        if self.name.is_empty()
+            || !self
+                .name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c))
+        {
+            return fail(
+                "name",
+                format!(
+                    "`{}` must be non-empty and use only letters, digits, '-', '_' and '.'",
+                    self.name
+                ),
+            );
+        }
+        self.validate_problem()?;
+        let p = &self.physics;
+        if !HFACT_RANGE.contains(&p.hfact()) {
+            return fail(
+                "physics.hfact",
+                format!("{} is outside [0.8, 3.0]", p.hfact()),
+            );
+        }
+        let (lo, hi) = H_TOLERANCE_RANGE;
+        if !(p.h_tolerance > lo && p.h_tolerance < hi) {
+            return fail(
+                "physics.h_tolerance",
+                format!("{} is outside ({lo}, {hi})", p.h_tolerance),
+            );
+        }
+        if let Some(reason) = p.eos.invalid_reason() {
+            let key = match p.eos {
+                EquationOfState::Adiabatic { .. } => "physics.eos.gamma",
+                EquationOfState::Isothermal { .. } => "physics.eos.sound_speed",
+            };
+            return fail(key, reason);
+        }
+        if let Some(reason) = p.viscosity.invalid_reason() {
+            return fail("physics.viscosity", reason);
+        }
+        if !(p.beta.is_finite() && p.beta >= 0.0) {
+            return fail(
+                "physics.beta",
+                format!("{} must be finite and non-negative", p.beta),
+            );
+        }
+        if let Some(alpha_u) = p.conductivity {
+            if !(alpha_u.is_finite() && alpha_u >= 0.0) {
+                return fail(
+                    "physics.conductivity",
+                    format!("{alpha_u} must be finite and non-negative"),
+                );
+            }
+            if alpha_u > 0.0 && !p.eos.evolves_energy() {
+                return fail(
+                    "physics.conductivity",
+                    "an isothermal gas has no energy equation to conduct; set it to 0".into(),
+                );
+            }
+        }
+        if p.loop_form == LoopChoice::SingleLoop && p.conductivity().is_some() {
+            return fail(
+                "physics.loop",
+                "\"single-loop\" cannot evaluate artificial conductivity; use \"two-pass\" or \"auto\", or set physics.conductivity = 0".into(),
+            );
+        }
+        if let Some(reason) = p.timestep.invalid_reason() {
+            let key = if reason.starts_with("courant") {
+                "physics.timestep.courant"
+            } else {
+                "physics.timestep.force"
+            };
+            return fail(key, reason);
+        }
+        if self.problem.needs_energy_equation() && !p.eos.evolves_energy() {
+            return fail(
+                "physics.eos",
+                format!(
+                    "problem `{}` is set up by pressures and needs type = \"adiabatic\"",
+                    self.problem.type_name()
+                ),
+            );
+        }
+        let r = &self.run;
+        if !(r.end_time.is_finite() && r.end_time > 0.0) {
+            return fail(
+                "run.end_time",
+                format!("{} must be finite and positive", r.end_time),
+            );
+        }
+        if let Some(dt) = r.max_dt
+            && !(dt.is_finite() && dt > 0.0)
+        {
+            return fail("run.max_dt", format!("{dt} must be finite and positive"));
+        }
+        if r.ev_every == 0 {
+            return fail("run.ev_every", "must be at least 1".into());
+        }
+        Ok(())
+    }
+
+    fn validate_problem(&self) -> Result<(), (String, String)> {
+        let fail = |key: &str, message: String| Err((format!("problem.{key}"), message));
+        let at_least = |key: &str, value: usize, min: usize| {
+            if value < min {
+                fail(key, format!("{value} must be at least {min}"))
+            } else {
+                Ok(())
+            }
+        };
+        let positive = |key: &str, value: f64| {
+            if value.is_finite() && value > 0.0 {
+                Ok(())
+            } else {
+                fail(key, format!("{value} must be finite and positive"))
+            }
+        };
+        match &self.problem {
+            Problem::Sod {
+                resolution,
+                transverse_spacings,
+                ..
+            } => {
+                at_least("resolution", *resolution, 4)?;
+                at_least("transverse_spacings", *transverse_spacings, 1)
+            }
+            Problem::ShockTube {
+                resolution,
+                left,
+                right,
+                transverse_spacings,
+                ..
+            } => {
+                at_least("resolution", *resolution, 4)?;
+                at_least("transverse_spacings", *transverse_spacings, 1)?;
+                for (side, s) in [("left", left), ("right", right)] {
+                    positive(&format!("{side}.density"), s.density)?;
+                    if !(s.pressure.is_finite() && s.pressure >= 0.0) {
+                        return fail(
+                            &format!("{side}.pressure"),
+                            format!("{} must be finite and >= 0", s.pressure),
+                        );
+                    }
+                    if !s.velocity.iter().all(|v| v.is_finite()) {
+                        return fail(&format!("{side}.velocity"), "must be finite".into());
+                    }
+                }
+                Ok(())
+            }
+            Problem::Sedov {
+                cells,
+                energy,
+                density,
+                ..
+            } => {
+                at_least("cells", *cells, 8)?;
+                positive("energy", *energy)?;
+                positive("density", *density)
+            }
+            Problem::KelvinHelmholtz {
+                cells,
+                thickness_cells,
+                perturbation,
+            } => {
+                at_least("cells", *cells, 8)?;
+                at_least("thickness_cells", *thickness_cells, 1)?;
+                if !perturbation.is_finite() {
+                    return fail("perturbation", "must be finite".into());
+                }
+                Ok(())
+            }
+            Problem::Uniform {
+                cells,
+                density,
+                velocity,
+                internal_energy,
+                ..
+            } => {
+                at_least("cells", *cells, 4)?;
+                positive("density", *density)?;
+                if !(internal_energy.is_finite() && *internal_energy >= 0.0) {
+                    return fail(
+                        "internal_energy",
+                        format!("{internal_energy} must be finite and >= 0"),
+                    );
+                }
+                if !velocity.iter().all(|v| v.is_finite()) {
+                    return fail("velocity", "must be finite".into());
+                }
+                Ok(())
+            }
+        }
+    }
+}
+
+/// The literal value in a serde "invalid type: string \"x\", expected ..." message.
+fn offending_value(message: &str) -> Option<String> {
+    let rest = message.strip_prefix("invalid type: ")?;
+    let described = rest.split(", expected").next()?;
+    let (_, value) = described.split_once(' ')?;
+    Some(value.trim_matches('`').to_string())
+}
+
+/// The 1-based line of a dotted key (`table.sub.key`) in TOML text, looking
+/// in `[table.sub]` sections, inline tables `sub = { key = ... }` under
+/// `[table]`, and dotted keys; falls back to the line of the nearest table.
+pub fn line_of(source: &str, path: &str) -> Option<usize> {
+    let parts: Vec<&str> = path.split('.').collect();
+    let mut current: Vec<String> = Vec::new();
+    let mut table_line = None;
+    for (i, raw) in source.lines().enumerate() {
+        let line = raw.split('#').next().unwrap_or("").trim();
+        if line.starts_with('[') {
+            current = line
+                .trim_matches(|c| c == '[' || c == ']')
+                .split('.')
+                .map(|s| s.trim().to_string())
+                .collect();
+            if path.starts_with(&current.join(".")) {
+                table_line = Some(i + 1);
+            }
+            continue;
+        }
+        let Some((key, value)) = line.split_once('=') else {
+            continue;
+        };
+        let mut full: Vec<String> = current.clone();
+        full.extend(key.trim().split('.').map(|s| s.trim().to_string()));
+        let full_path = full.join(".");
+        if full_path == path {
+            return Some(i + 1);
+        }
+        // An inline table holding the key: `eos = { type = "adiabatic", gamma = -1 }`.
+        if path.starts_with(&format!("{full_path}.")) && value.trim_start().starts_with('{') {
+            let rest = &path[full_path.len() + 1..];
+            if value.contains(rest.split('.').next_back().unwrap_or(rest)) {
+                return Some(i + 1);
+            }
+        }
+    }
+    let _ = parts;
+    table_line
+}
+
+impl Scene {
+    /// A complete scene for `problem` at `resolution`, with the defaults the
+    /// problem usually runs with (PHYSICS_REFERENCE §§2, 8).
+    pub fn preset(problem: &str, resolution: Option<usize>) -> Option<Self> {
+        let adiabatic = EquationOfState::Adiabatic { gamma: 5.0 / 3.0 };
+        let (problem, eos, end_time) = match problem {
+            "sod" => (
+                Problem::Sod {
+                    resolution: resolution.unwrap_or(128),
+                    transverse_spacings: 8,
+                    lattice: LatticeChoice::ClosePacked,
+                },
+                adiabatic,
+                0.2,
+            ),
+            "shock-tube" => (
+                Problem::ShockTube {
+                    resolution: resolution.unwrap_or(128),
+                    left: SideState {
+                        density: 1.0,
+                        pressure: 1.0,
+                        velocity: [0.0; 3],
+                    },
+                    right: SideState {
+                        density: 0.125,
+                        pressure: 0.1,
+                        velocity: [0.0; 3],
+                    },
+                    transverse_spacings: 8,
+                    lattice: LatticeChoice::ClosePacked,
+                },
+                adiabatic,
+                0.2,
+            ),
+            "sedov" => (
+                Problem::Sedov {
+                    cells: resolution.unwrap_or(32),
+                    energy: 1.0,
+                    density: 1.0,
+                    lattice: LatticeChoice::Cubic,
+                },
+                adiabatic,
+                0.1,
+            ),
+            "kelvin-helmholtz" => (
+                Problem::KelvinHelmholtz {
+                    cells: resolution.unwrap_or(64),
+                    thickness_cells: 8,
+                    perturbation: 0.1,
+                },
+                adiabatic,
+                2.0,
+            ),
+            "uniform" => (
+                Problem::Uniform {
+                    cells: resolution.unwrap_or(16),
+                    density: 1.0,
+                    velocity: [0.0; 3],
+                    internal_energy: 1.0,
+                    lattice: LatticeChoice::Cubic,
+                },
+                EquationOfState::Isothermal { sound_speed: 1.0 },
+                0.1,
+            ),
+            _ => return None,
+        };
+        let name = problem.type_name().to_string();
+        Some(Scene {
+            name,
+            problem,
+            physics: PhysicsSection {
+                eos,
+                ..PhysicsSection::default()
+            },
+            run: RunSection {
+                end_time,
+                max_dt: None,
+                ev_every: 1,
+            },
+        })
+    }
+
+    /// The problem names [`Scene::preset`] knows.
+    pub const PRESETS: [&'static str; 5] =
+        ["sod", "shock-tube", "sedov", "kelvin-helmholtz", "uniform"];
+
+    /// The scene as TOML with every default spelled out and a comment on each key.
+    pub fn to_commented_toml(&self) -> String {
+        let mut out = String::new();
+        let mut put = |line: String| {
+            out.push_str(&line);
+            out.push('\n');
+        };
+        let p = &self.physics;
+        put(
+            "# phantom-rs scene: every key is listed with its value; see the crate docs of sph-io."
+                .into(),
+        );
+        put(format!("name = {:?}  # output files: <name>.ev", self.name));
+        put(String::new());
+        put("[problem]".into());
+        put(format!(
+            "type = {:?}  # sod | shock-tube | sedov | kelvin-helmholtz | uniform",
+            self.problem.type_name()
+        ));
+        let lattice = |l: &LatticeChoice| {
+            if *l == LatticeChoice::Cubic {
+                "cubic"
+            } else {
+                "close-packed"
+            }
+        };
+        let vec3 = |v: &[f64; 3]| format!("[{:?}, {:?}, {:?}]", v[0], v[1], v[2]);
+        match &self.problem {
+            Problem::Sod {
+                resolution,
+                transverse_spacings,
+                lattice: l,
+            } => {
+                put(format!(
+                    "resolution = {resolution}  # particles across the left half"
+                ));
+                put(format!(
+                    "transverse_spacings = {transverse_spacings}  # slab thickness in spacings of the sparse side"
+                ));
+                put(format!(
+                    "lattice = {:?}  # cubic | close-packed",
+                    lattice(l)
+                ));
+            }
+            Problem::ShockTube {
+                resolution,
+                left,
+                right,
+                transverse_spacings,
+                lattice: l,
+            } => {
+                put(format!(
+                    "resolution = {resolution}  # particles across the left half"
+                ));
+                put(format!(
+                    "transverse_spacings = {transverse_spacings}  # slab thickness in spacings of the sparse side"
+                ));
+                put(format!(
+                    "lattice = {:?}  # cubic | close-packed",
+                    lattice(l)
+                ));
+                for (name, s) in [("left", left), ("right", right)] {
+                    put(format!(
+                        "{name} = {{ density = {:?}, pressure = {:?}, velocity = {} }}  # state for x {} 0",
+                        s.density,
+                        s.pressure,
+                        vec3(&s.velocity),
+                        if name == "left" { "<" } else { ">" }
+                    ));
+                }
+            }
+            Problem::Sedov {
+                cells,
+                energy,
+                density,
+                lattice: l,
+            } => {
+                put(format!(
+                    "cells = {cells}  # lattice cells per axis in [-0.5, 0.5]^3"
+                ));
+                put(format!("energy = {energy:?}  # blast energy E"));
+                put(format!("density = {density:?}  # ambient density"));
+                put(format!(
+                    "lattice = {:?}  # cubic | close-packed",
+                    lattice(l)
+                ));
+            }
+            Problem::KelvinHelmholtz {
+                cells,
+                thickness_cells,
+                perturbation,
+            } => {
+                put(format!(
+                    "cells = {cells}  # columns along x in the unit box"
+                ));
+                put(format!(
+                    "thickness_cells = {thickness_cells}  # slab thickness in z, in columns"
+                ));
+                put(format!(
+                    "perturbation = {perturbation:?}  # amplitude of v_y = A sin(2 pi x)"
+                ));
+            }
+            Problem::Uniform {
+                cells,
+                density,
+                velocity,
+                internal_energy,
+                lattice: l,
+            } => {
+                put(format!(
+                    "cells = {cells}  # lattice cells per axis in the unit box"
+                ));
+                put(format!("density = {density:?}"));
+                put(format!("velocity = {}  # every particle", vec3(velocity)));
+                put(format!(
+                    "internal_energy = {internal_energy:?}  # specific u (adiabatic EOS only)"
+                ));
+                put(format!(
+                    "lattice = {:?}  # cubic | close-packed",
+                    lattice(l)
+                ));
+            }
+        }
+        put(String::new());
+        put("[physics]".into());
+        put(format!(
+            "kernel = {:?}  # cubic | quartic | quintic | wendland-c2 | wendland-c4 | wendland-c6",
+            p.kernel.name()
+        ));
+        put(format!(
+            "hfact = {:?}  # h = hfact (m/rho)^(1/3); the kernel's default",
+            p.hfact()
+        ));
+        put(format!(
+            "h_tolerance = {:?}  # relative tolerance of the h-rho iteration",
+            p.h_tolerance
+        ));
+        put(match p.eos {
+            EquationOfState::Adiabatic { gamma } => format!(
+                "eos = {{ type = \"adiabatic\", gamma = {gamma:?} }}  # or {{ type = \"isothermal\", sound_speed = ... }}"
+            ),
+            EquationOfState::Isothermal { sound_speed } => format!(
+                "eos = {{ type = \"isothermal\", sound_speed = {sound_speed:?} }}  # or {{ type = \"adiabatic\", gamma = ... }}"
+            ),
+        });
+        put(match p.viscosity {
+            ViscositySwitch::Constant { alpha } => format!(
+                "viscosity = {{ type = \"constant\", alpha = {alpha:?} }}  # or morris-monaghan / cullen-dehnen with alpha_min, alpha_max"
+            ),
+            ViscositySwitch::MorrisMonaghan {
+                alpha_min,
+                alpha_max,
+            } => format!(
+                "viscosity = {{ type = \"morris-monaghan\", alpha_min = {alpha_min:?}, alpha_max = {alpha_max:?} }}"
+            ),
+            ViscositySwitch::CullenDehnen {
+                alpha_min,
+                alpha_max,
+            } => format!(
+                "viscosity = {{ type = \"cullen-dehnen\", alpha_min = {alpha_min:?}, alpha_max = {alpha_max:?} }}"
+            ),
+        });
+        put(format!(
+            "beta = {:?}  # quadratic artificial viscosity",
+            p.beta
+        ));
+        put(format!(
+            "signal_speed = {:?}  # phantom: alpha c + beta |v.r| | price2012: alpha (c + beta |v.r|)",
+            if p.signal_speed == ViscositySignalSpeed::Phantom {
+                "phantom"
+            } else {
+                "price2012"
+            }
+        ));
+        put(format!(
+            "conductivity = {:?}  # alpha_u of the artificial conductivity; 0 = off",
+            p.conductivity().unwrap_or(0.0)
+        ));
+        put(format!(
+            "timestep = {{ courant = {:?}, force = {:?} }}  # dt = min(C_cour h / v_sig, C_force sqrt(h/|a|))",
+            p.timestep.courant, p.timestep.force
+        ));
+        put(format!(
+            "loop = {:?}  # auto | two-pass | single-loop",
+            match p.loop_form {
+                LoopChoice::Auto => "auto",
+                LoopChoice::TwoPass => "two-pass",
+                LoopChoice::SingleLoop => "single-loop",
+            }
+        ));
+        put(String::new());
+        put("[run]".into());
+        put(format!("end_time = {:?}", self.run.end_time));
+        if let Some(dt) = self.run.max_dt {
+            put(format!("max_dt = {dt:?}  # largest timestep"));
+        } else {
+            put("# max_dt = 0.01  # largest timestep (none by default)".into());
+        }
+        put(format!(
+            "ev_every = {}  # a row of <name>.ev every this many steps",
+            self.run.ev_every
+        ));
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn presets_round_trip_through_the_commented_file() {
+        for name in Scene::PRESETS {
+            let scene = Scene::preset(name, None).unwrap();
+            let text = scene.to_commented_toml();
+            let back = Scene::parse(&text).unwrap_or_else(|e| panic!("{name}: {e}\n{text}"));
+            // hfact and conductivity are written resolved.
+            let mut expected = scene.clone();
+            expected.physics.hfact = Some(scene.physics.hfact());
+            expected.physics.conductivity = Some(scene.physics.conductivity().unwrap_or(0.0));
+            assert_eq!(back, expected, "{name}");
+        }
+    }
+
+    fn error_of(text: &str) -> SceneError {
+        Scene::parse(text).unwrap_err()
+    }
+
+    const SOD: &str = "name = \"sod\"\n[problem]\ntype = \"sod\"\nresolution = 64\n[physics]\neos = { type = \"adiabatic\", gamma = 1.4 }\n[run]\nend_time = 0.2\n";
+
+    #[test]
+    fn bad_scenes_name_the_key_and_line() {
+        Scene::parse(SOD).unwrap();
+        // Unknown key.
+        let e = error_of(&SOD.replace("end_time", "end_tme"));
+        assert!(
+            e.to_string().contains("end_tme") && e.line == Some(8),
+            "{e}"
+        );
+        // Wrong type.
+        let e = error_of(&SOD.replace("resolution = 64", "resolution = \"many\""));
+        assert_eq!(e.line, Some(4), "{e}");
+        assert!(e.to_string().contains("resolution"), "{e}");
+        // Impossible values.
+        let e = error_of(&SOD.replace("gamma = 1.4", "gamma = -1.0"));
+        assert_eq!(
+            (e.key.as_str(), e.line),
+            ("physics.eos.gamma", Some(6)),
+            "{e}"
+        );
+        let e = error_of(&SOD.replace("[physics]\n", "[physics]\nhfact = 7.0\n"));
+        assert_eq!((e.key.as_str(), e.line), ("physics.hfact", Some(6)), "{e}");
+        let e = error_of(&SOD.replace("[run]\n", "[physics.timestep]\ncourant = 1.5\n[run]\n"));
+        assert_eq!(e.key, "physics.timestep.courant", "{e}");
+        assert_eq!(e.line, Some(8), "{e}");
+        // Incompatible combinations.
+        let e = error_of(&SOD.replace(
+            "{ type = \"adiabatic\", gamma = 1.4 }",
+            "{ type = \"isothermal\", sound_speed = 1.0 }",
+        ));
+        assert_eq!(e.key, "physics.eos", "{e}");
+        let e = error_of(&SOD.replace("[physics]\n", "[physics]\nloop = \"single-loop\"\n"));
+        assert_eq!((e.key.as_str(), e.line), ("physics.loop", Some(6)), "{e}");
+        let e = error_of(&SOD.replace("[problem]", "[problem]\nunknown_option = 3"));
+        assert!(e.to_string().contains("unknown_option"), "{e}");
+        let e = error_of(&SOD.replace("type = \"sod\"", "type = \"sodd\""));
+        assert!(e.to_string().contains("sodd"), "{e}");
+    }
+}

@@ -1,0 +1,618 @@
+//! The standard hydrodynamics test problems (PHYSICS_REFERENCE.md §§2, 8).
+
+use crate::{LatticeKind, SetupError, lattice};
+use sph_core::{Boundary, Domain, FieldGroups, Particles, Vec3};
+use sph_kernels::KernelChoice;
+
+/// Particles and domain ready for a simulation.
+#[derive(Debug, Clone)]
+pub struct InitialConditions {
+    /// The domain.
+    pub domain: Domain,
+    /// The particles, with internal energy when the problem sets one.
+    pub particles: Particles,
+}
+
+fn invalid(parameter: &'static str, reason: impl Into<String>) -> SetupError {
+    SetupError::InvalidParameter {
+        parameter,
+        reason: reason.into(),
+    }
+}
+
+fn positive(parameter: &'static str, value: f64) -> Result<f64, SetupError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(value)
+    } else {
+        Err(invalid(
+            parameter,
+            format!("{value} must be finite and positive"),
+        ))
+    }
+}
+
+/// One side of a Riemann problem.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FluidState {
+    /// Density.
+    pub density: f64,
+    /// Pressure.
+    pub pressure: f64,
+    /// Velocity.
+    pub velocity: Vec3,
+}
+
+/// A shock tube along x: two uniform states meeting at x = 0 in [-0.5, 0.5],
+/// as PHANTOM sets it up (`setup_shock.f90`): a 3D slab, periodic in y and z,
+/// equal-mass particles on cubic lattices whose spacing gives the density
+/// ratio, and walls of fixed particles beyond x = +-0.5 that continue each
+/// lattice for two kernel radii.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ShockTube {
+    /// State for x < 0.
+    pub left: FluidState,
+    /// State for x > 0.
+    pub right: FluidState,
+    /// Adiabatic index.
+    pub gamma: f64,
+    /// Particles across the left half (x in [-0.5, 0]).
+    pub resolution: usize,
+    /// Slab thickness in y and z, in particle spacings of the lower-density
+    /// side; it must hold more than two kernel radii.
+    pub transverse_spacings: usize,
+    /// Kernel (its support sets the wall thickness and the minimum slab).
+    pub kernel: KernelChoice,
+    /// Lattice of both sides (PHANTOM uses close-packed).
+    pub lattice: LatticeKind,
+    /// Width of the initial smoothing of pressure and velocity across x = 0,
+    /// in left-side particle spacings (0 = a sharp step). The states follow
+    /// the Fermi profile q = (q_L + q_R e^(x/w)) / (1 + e^(x/w)) of Monaghan
+    /// (1997, JCP 136, 298), as PHANTOM's `smooth_fac`; since w scales with
+    /// the spacing, the smoothed problem converges to the sharp one, without
+    /// the start-up error an unsmoothed jump in u leaves at the contact.
+    pub smoothing: f64,
+    /// h = hfact x spacing.
+    pub hfact: f64,
+}
+
+impl ShockTube {
+    /// Sod (1978) as PHANTOM and ndspmhd run it: rho 1 | 0.125, P 1 | 0.1,
+    /// at rest, gamma 5/3 unless given.
+    pub fn sod(resolution: usize, gamma: f64, kernel: KernelChoice) -> Self {
+        Self {
+            left: FluidState {
+                density: 1.0,
+                pressure: 1.0,
+                velocity: Vec3::ZERO,
+            },
+            right: FluidState {
+                density: 0.125,
+                pressure: 0.1,
+                velocity: Vec3::ZERO,
+            },
+            gamma,
+            resolution,
+            transverse_spacings: 8,
+            kernel,
+            lattice: LatticeKind::ClosePacked,
+            smoothing: 0.0,
+            hfact: kernel.default_hfact(),
+        }
+    }
+
+    /// Build the particles. Internal energies follow from P = (gamma-1) rho u.
+    pub fn build(&self) -> Result<InitialConditions, SetupError> {
+        if self.resolution < 2 {
+            return Err(invalid(
+                "resolution",
+                "need at least 2 particles across the left half",
+            ));
+        }
+        for (name, s) in [("left", &self.left), ("right", &self.right)] {
+            positive(
+                if name == "left" {
+                    "left.density"
+                } else {
+                    "right.density"
+                },
+                s.density,
+            )?;
+            if !(s.pressure.is_finite() && s.pressure >= 0.0) {
+                return Err(invalid(
+                    "pressure",
+                    format!("{name} pressure {} must be finite and >= 0", s.pressure),
+                ));
+            }
+            if !s.velocity.is_finite() {
+                return Err(invalid(
+                    "velocity",
+                    format!("{name} velocity is not finite"),
+                ));
+            }
+        }
+        if !(self.smoothing.is_finite() && self.smoothing >= 0.0) {
+            return Err(invalid(
+                "smoothing",
+                format!("{} must be finite and >= 0", self.smoothing),
+            ));
+        }
+        if !(self.gamma.is_finite() && self.gamma > 1.0) {
+            return Err(invalid(
+                "gamma",
+                format!("{} must be greater than 1", self.gamma),
+            ));
+        }
+        positive("hfact", self.hfact)?;
+        let support = self.kernel.radius() * self.hfact;
+        // Basis of one lattice cell (in units of the cell), particles per cell.
+        let basis: &[Vec3] = match self.lattice {
+            LatticeKind::Cubic => &[Vec3::new(0.5, 0.5, 0.5)],
+            LatticeKind::ClosePacked => &[
+                Vec3::new(0.25, 0.25, 0.25),
+                Vec3::new(0.75, 0.75, 0.25),
+                Vec3::new(0.75, 0.25, 0.75),
+                Vec3::new(0.25, 0.75, 0.75),
+            ],
+        };
+        let per_cell = basis.len() as f64;
+        // `resolution` particle layers across the left half: a cubic cell has
+        // one layer, a close-packed cell two.
+        let layers_per_cell = if self.lattice == LatticeKind::Cubic {
+            1.0
+        } else {
+            2.0
+        };
+        let cell_left = 0.5 * layers_per_cell / self.resolution as f64;
+        let mass = self.left.density * cell_left.powi(3) / per_cell;
+        let cell_of = |rho: f64| (per_cell * mass / rho).cbrt();
+        let spacing_of = |rho: f64| (mass / rho).cbrt();
+        // Transverse size: a whole number of cells of the sparser side, and
+        // more than two kernel supports with 40% to spare for h to grow.
+        let sparse = self.left.density.min(self.right.density);
+        let cell_sparse = cell_of(sparse);
+        let transverse_cells = (self.transverse_spacings as f64 * spacing_of(sparse) / cell_sparse)
+            .round()
+            .max(1.0);
+        let transverse = transverse_cells * cell_sparse;
+        let needed = 2.0 * support * spacing_of(sparse) * 1.4;
+        if transverse <= needed {
+            return Err(invalid(
+                "transverse_spacings",
+                format!(
+                    "{} spacings is too thin for the kernel support; use at least {}",
+                    self.transverse_spacings,
+                    (needed / spacing_of(sparse)).floor() as usize + 1
+                ),
+            ));
+        }
+        // Walls: each lattice continues beyond x = +-0.5 for two supports.
+        let mut positions = Vec::new();
+        let mut sides = Vec::new();
+        let mut fixed = Vec::new();
+        let mut wall_extent: f64 = 0.0;
+        for (sign, state) in [(-1.0f64, &self.left), (1.0, &self.right)] {
+            // A whole number of cells across the slab; the cell length along
+            // x then follows from equal masses (the cells are cubic when the
+            // density ratio is a cube, as 8 for Sod).
+            let n_transverse = (transverse / cell_of(state.density)).round().max(1.0) as usize;
+            let a_t = transverse / n_transverse as f64;
+            let n_along = (0.5 * state.density * a_t * a_t / (per_cell * mass))
+                .round()
+                .max(1.0) as usize;
+            let a_x = 0.5 / n_along as f64;
+            let wall_cells = (2.0 * support * spacing_of(state.density) / a_x).ceil() as usize + 1;
+            wall_extent = wall_extent.max(wall_cells as f64 * a_x);
+            for i in 0..n_along + wall_cells {
+                for k in 0..n_transverse {
+                    for j in 0..n_transverse {
+                        for b in basis {
+                            // Cells counted outwards from x = 0 on each side.
+                            let x = sign * (i as f64 + b.x) * a_x;
+                            positions.push(Vec3::new(
+                                x,
+                                (j as f64 + b.y) * a_t,
+                                (k as f64 + b.z) * a_t,
+                            ));
+                            sides.push(*state);
+                            fixed.push(i >= n_along);
+                        }
+                    }
+                }
+            }
+        }
+        let domain = Domain::new(
+            Vec3::new(-0.5 - wall_extent, 0.0, 0.0),
+            Vec3::new(0.5 + wall_extent, transverse, transverse),
+            [Boundary::Open, Boundary::Periodic, Boundary::Periodic],
+        )
+        .map_err(|e| invalid("domain", e.to_string()))?;
+        let groups = FieldGroups {
+            thermal: true,
+            boundary: true,
+            ..FieldGroups::default()
+        };
+        let mut particles = Particles::new(positions.len(), groups);
+        let mut energies = Vec::with_capacity(positions.len());
+        let width = self.smoothing * spacing_of(self.left.density);
+        let blend = |x: f64, left: f64, right: f64| {
+            if width > 0.0 {
+                // Written with exp(-|x|/w) so it cannot overflow.
+                let e = (-(x.abs()) / width).exp();
+                let right_weight = if x > 0.0 {
+                    1.0 / (1.0 + e)
+                } else {
+                    e / (1.0 + e)
+                };
+                left + (right - left) * right_weight
+            } else if x < 0.0 {
+                left
+            } else {
+                right
+            }
+        };
+        for (i, (x, state)) in positions.into_iter().zip(sides).enumerate() {
+            let (l, r) = (&self.left, &self.right);
+            let pressure = blend(x.x, l.pressure, r.pressure);
+            let density = blend(x.x, l.density, r.density);
+            particles.position[i] = x;
+            particles.velocity[i] = Vec3::from_array(std::array::from_fn(|k| {
+                blend(x.x, l.velocity[k], r.velocity[k])
+            }));
+            particles.mass[i] = mass;
+            particles.smoothing_length[i] = self.hfact * spacing_of(state.density);
+            particles.density[i] = state.density;
+            energies.push(pressure / ((self.gamma - 1.0) * density));
+        }
+        if let Some(t) = particles.thermal_mut() {
+            t.internal_energy = energies;
+        }
+        if let Some(b) = particles.boundary_mut() {
+            b.fixed = fixed;
+        }
+        Ok(InitialConditions { domain, particles })
+    }
+}
+
+/// The 3D Sedov-Taylor blast wave as PHANTOM sets it up (`setup_sedov.f90`):
+/// a uniform cold gas in the periodic box [-0.5, 0.5]^3 with the energy E
+/// deposited as u_a proportional to W(r_a, h_s), h_s = 2 hfact dx,
+/// normalised so that sum m u = E exactly.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sedov {
+    /// Lattice cells along each axis.
+    pub cells: usize,
+    /// Lattice kind.
+    pub lattice: LatticeKind,
+    /// Blast energy E.
+    pub energy: f64,
+    /// Ambient density rho0.
+    pub density: f64,
+    /// Kernel used for the energy deposition (and its hfact).
+    pub kernel: KernelChoice,
+    /// h = hfact x spacing.
+    pub hfact: f64,
+}
+
+impl Sedov {
+    /// E = 1, rho0 = 1 on a cubic lattice.
+    pub fn new(cells: usize, kernel: KernelChoice) -> Self {
+        Self {
+            cells,
+            lattice: LatticeKind::Cubic,
+            energy: 1.0,
+            density: 1.0,
+            kernel,
+            hfact: kernel.default_hfact(),
+        }
+    }
+
+    /// The analytic shock radius xi0 (E t^2 / rho0)^(1/5), xi0 = 1.15167 for
+    /// gamma = 5/3 (PHYSICS_REFERENCE §8; the similarity integral of
+    /// Sedov 1959 / splash `exact_sedov.f90`).
+    pub fn shock_radius(&self, time: f64) -> f64 {
+        1.15167 * (self.energy * time * time / self.density).powf(0.2)
+    }
+
+    /// Build the particles.
+    pub fn build(&self) -> Result<InitialConditions, SetupError> {
+        positive("energy", self.energy)?;
+        positive("density", self.density)?;
+        positive("hfact", self.hfact)?;
+        let domain =
+            Domain::periodic_cube(-0.5, 0.5).map_err(|e| invalid("domain", e.to_string()))?;
+        let grid = lattice(&domain, self.lattice, self.cells)?;
+        let n = grid.positions.len();
+        let mass = self.density * domain.volume() / n as f64;
+        let h = self.hfact * grid.spacing;
+        let h_blast = 2.0 * h;
+        let weights: Vec<f64> = grid
+            .positions
+            .iter()
+            .map(|x| self.kernel.w(x.length(), h_blast))
+            .collect();
+        let total: f64 = weights.iter().map(|w| mass * w).sum();
+        let mut particles = Particles::new(
+            n,
+            FieldGroups {
+                thermal: true,
+                ..FieldGroups::default()
+            },
+        );
+        particles.position = grid.positions;
+        particles.mass.fill(mass);
+        particles.smoothing_length.fill(h);
+        particles.density.fill(self.density);
+        if let Some(t) = particles.thermal_mut() {
+            t.internal_energy = weights.iter().map(|w| self.energy * w / total).collect();
+        }
+        Ok(InitialConditions { domain, particles })
+    }
+}
+
+/// A uniform gas on a lattice in a periodic box, at rest or in uniform motion.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Uniform {
+    /// Lattice cells along x (the box is `[0, 1] x [0, 1] x [0, 1]`).
+    pub cells: usize,
+    /// Lattice kind.
+    pub lattice: LatticeKind,
+    /// Density.
+    pub density: f64,
+    /// Velocity of every particle.
+    pub velocity: Vec3,
+    /// Specific internal energy, if the gas has an energy equation.
+    pub internal_energy: Option<f64>,
+    /// h = hfact x spacing.
+    pub hfact: f64,
+}
+
+impl Uniform {
+    /// Build the particles.
+    pub fn build(&self) -> Result<InitialConditions, SetupError> {
+        positive("density", self.density)?;
+        positive("hfact", self.hfact)?;
+        if !self.velocity.is_finite() {
+            return Err(invalid("velocity", "must be finite"));
+        }
+        let domain =
+            Domain::periodic_cube(0.0, 1.0).map_err(|e| invalid("domain", e.to_string()))?;
+        let grid = lattice(&domain, self.lattice, self.cells)?;
+        let n = grid.positions.len();
+        let groups = FieldGroups {
+            thermal: self.internal_energy.is_some(),
+            ..FieldGroups::default()
+        };
+        let mut particles = Particles::new(n, groups);
+        particles.position = grid.positions;
+        particles.velocity.fill(self.velocity);
+        particles.mass.fill(self.density / n as f64);
+        particles.smoothing_length.fill(self.hfact * grid.spacing);
+        particles.density.fill(self.density);
+        if let (Some(t), Some(u)) = (particles.thermal_mut(), self.internal_energy) {
+            t.internal_energy.fill(u);
+        }
+        Ok(InitialConditions { domain, particles })
+    }
+}
+
+/// The Kelvin-Helmholtz shear layer in the form of Robertson et al. (2010)
+/// (PHYSICS_REFERENCE §8): a central band 0.25 < y < 0.75 of density
+/// `inner_density` moving at +shear_velocity/2 through gas of density
+/// `outer_density` moving at -shear_velocity/2, both smoothed by
+/// R(y) = [1 + exp(2(y - 0.75)/delta)]^-1 [1 + exp(2(0.25 - y)/delta)]^-1,
+/// pressure uniform, seeded with v_y = A sin(2 pi x). Equal-mass particles:
+/// columns in x and z, with the y positions placed by inverting the
+/// cumulative mass, so the smoothed density is represented exactly.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KelvinHelmholtz {
+    /// Columns along x (spacing 1/cells in the outer gas).
+    pub cells: usize,
+    /// Slab thickness in z, in columns.
+    pub thickness_cells: usize,
+    /// Density of the band (2).
+    pub inner_density: f64,
+    /// Density outside (1).
+    pub outer_density: f64,
+    /// Velocity difference across the layers (1).
+    pub shear_velocity: f64,
+    /// Uniform pressure (2.5).
+    pub pressure: f64,
+    /// Ramp width delta (0.05).
+    pub ramp_width: f64,
+    /// Seed amplitude A of v_y (0.1).
+    pub perturbation: f64,
+    /// Adiabatic index (5/3).
+    pub gamma: f64,
+    /// h = hfact x spacing.
+    pub hfact: f64,
+}
+
+impl KelvinHelmholtz {
+    /// The Robertson et al. (2010) parameters at the given resolution.
+    pub fn new(cells: usize, kernel: KernelChoice) -> Self {
+        Self {
+            cells,
+            thickness_cells: 8,
+            inner_density: 2.0,
+            outer_density: 1.0,
+            shear_velocity: 1.0,
+            pressure: 2.5,
+            ramp_width: 0.05,
+            perturbation: 0.1,
+            gamma: 5.0 / 3.0,
+            hfact: kernel.default_hfact(),
+        }
+    }
+
+    fn ramp(&self, y: f64) -> f64 {
+        let d = self.ramp_width;
+        1.0 / ((1.0 + (2.0 * (y - 0.75) / d).exp()) * (1.0 + (2.0 * (0.25 - y) / d).exp()))
+    }
+
+    fn density_at(&self, y: f64) -> f64 {
+        self.outer_density + (self.inner_density - self.outer_density) * self.ramp(y)
+    }
+
+    /// Build the particles.
+    pub fn build(&self) -> Result<InitialConditions, SetupError> {
+        positive("inner_density", self.inner_density)?;
+        positive("outer_density", self.outer_density)?;
+        positive("pressure", self.pressure)?;
+        positive("ramp_width", self.ramp_width)?;
+        positive("hfact", self.hfact)?;
+        if !(self.gamma.is_finite() && self.gamma > 1.0) {
+            return Err(invalid("gamma", "must be greater than 1"));
+        }
+        if self.cells < 8 || self.thickness_cells < 1 {
+            return Err(invalid("cells", "need at least 8 columns and 1 layer in z"));
+        }
+        let dx = 1.0 / self.cells as f64;
+        let thickness = self.thickness_cells as f64 * dx;
+        // Cumulative mass per unit area M(y) on a fine table.
+        let table = 20_000;
+        let mut cumulative = vec![0.0; table + 1];
+        for i in 0..table {
+            let (y0, y1) = (i as f64 / table as f64, (i + 1) as f64 / table as f64);
+            cumulative[i + 1] =
+                cumulative[i] + 0.5 * (self.density_at(y0) + self.density_at(y1)) * (y1 - y0);
+        }
+        let column_mass = cumulative[table];
+        let layers = (column_mass / (self.outer_density * dx)).round() as usize;
+        let layer_mass = column_mass / layers as f64;
+        let y_of_mass = |m: f64| {
+            let i = cumulative.partition_point(|&c| c < m).clamp(1, table);
+            let (c0, c1) = (cumulative[i - 1], cumulative[i]);
+            ((i - 1) as f64 + (m - c0) / (c1 - c0)) / table as f64
+        };
+        let mut particles = Particles::new(
+            self.cells * self.thickness_cells * layers,
+            FieldGroups {
+                thermal: true,
+                ..FieldGroups::default()
+            },
+        );
+        let mass = layer_mass * dx * dx;
+        let mut energies = Vec::with_capacity(particles.len());
+        let mut i = 0;
+        for j in 0..layers {
+            let y = y_of_mass((j as f64 + 0.5) * layer_mass);
+            let rho = self.density_at(y);
+            // Stagger alternate layers by half a column, so the lattice is not
+            // a stack of aligned rows.
+            let shift = if j % 2 == 0 { 0.25 } else { 0.75 };
+            for k in 0..self.thickness_cells {
+                for c in 0..self.cells {
+                    let x = (c as f64 + shift) * dx;
+                    particles.position[i] = Vec3::new(x, y, (k as f64 + shift) * dx);
+                    particles.velocity[i] = Vec3::new(
+                        self.shear_velocity * (self.ramp(y) - 0.5),
+                        self.perturbation * (std::f64::consts::TAU * x).sin(),
+                        0.0,
+                    );
+                    particles.mass[i] = mass;
+                    particles.density[i] = rho;
+                    particles.smoothing_length[i] = self.hfact * (mass / rho).cbrt();
+                    energies.push(self.pressure / ((self.gamma - 1.0) * rho));
+                    i += 1;
+                }
+            }
+        }
+        if let Some(t) = particles.thermal_mut() {
+            t.internal_energy = energies;
+        }
+        let domain = Domain::periodic(Vec3::ZERO, Vec3::new(1.0, 1.0, thickness))
+            .map_err(|e| invalid("domain", e.to_string()))?;
+        Ok(InitialConditions { domain, particles })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sod_has_equal_masses_and_the_right_densities() {
+        let ic = ShockTube::sod(32, 5.0 / 3.0, KernelChoice::CubicM4)
+            .build()
+            .unwrap();
+        let p = &ic.particles;
+        assert!(p.mass.iter().all(|&m| m == p.mass[0]));
+        let fixed = p.boundary().unwrap().fixed.iter().filter(|&&f| f).count();
+        assert!(fixed > 0);
+        // Left half: 32 particles across x in [-0.5, 0], mass m = rho dx^3.
+        let left = (0..p.len())
+            .filter(|&i| !p.is_fixed(i) && p.position[i].x < 0.0)
+            .count();
+        let right = (0..p.len())
+            .filter(|&i| !p.is_fixed(i) && p.position[i].x > 0.0)
+            .count();
+        let m = p.mass[0];
+        let area = ic.domain.lengths().y * ic.domain.lengths().z;
+        assert!((left as f64 * m / (0.5 * area) - 1.0).abs() < 1e-12);
+        assert!((right as f64 * m / (0.5 * area) - 0.125).abs() < 1e-12);
+        let u = &p.thermal().unwrap().internal_energy;
+        for i in 0..p.len() {
+            let x = p.position[i].x;
+            let expected = if x < 0.0 {
+                1.0 / (2.0 / 3.0)
+            } else {
+                0.1 / (2.0 / 3.0 * 0.125)
+            };
+            assert!((u[i] - expected).abs() < 1e-12, "u at x = {x}");
+        }
+        // Smoothed: the far states are kept.
+        let mut smooth = ShockTube::sod(32, 5.0 / 3.0, KernelChoice::CubicM4);
+        smooth.smoothing = 2.0;
+        let ic = smooth.build().unwrap();
+        let q = &ic.particles;
+        let u = &q.thermal().unwrap().internal_energy;
+        for i in 0..q.len() {
+            let x = q.position[i].x;
+            if x.abs() > 0.45 {
+                let far = if x < 0.0 { 1.5 } else { 1.2 };
+                // The Fermi tail at |x| = 0.45 is e^(-11.5) of the jump.
+                assert!(
+                    (u[i] / far - 1.0).abs() < 1e-4,
+                    "u at x = {x}: {} vs {far}",
+                    u[i]
+                );
+            }
+        }
+        let err = ShockTube {
+            transverse_spacings: 2,
+            ..ShockTube::sod(32, 1.4, KernelChoice::CubicM4)
+        }
+        .build()
+        .unwrap_err();
+        assert!(err.to_string().contains("transverse_spacings"), "{err}");
+    }
+
+    #[test]
+    fn sedov_energy_is_exact() {
+        let ic = Sedov::new(16, KernelChoice::CubicM4).build().unwrap();
+        let p = &ic.particles;
+        let e: f64 = p
+            .mass
+            .iter()
+            .zip(&p.thermal().unwrap().internal_energy)
+            .map(|(m, u)| m * u)
+            .sum();
+        assert!((e - 1.0).abs() < 1e-14);
+        assert!((Sedov::new(16, KernelChoice::CubicM4).shock_radius(0.1) - 0.4585).abs() < 1e-4);
+    }
+
+    #[test]
+    fn kelvin_helmholtz_masses_and_mean_density() {
+        let kh = KelvinHelmholtz::new(32, KernelChoice::CubicM4);
+        let ic = kh.build().unwrap();
+        let p = &ic.particles;
+        let total: f64 = p.mass.iter().sum();
+        // Mean density of the smoothed profile is (1 + 2)/2 = 1.5 (to the ramp's tails).
+        assert!(
+            (total / ic.domain.volume() - 1.5).abs() < 1e-3,
+            "{}",
+            total / ic.domain.volume()
+        );
+        assert!(p.mass.iter().all(|&m| m == p.mass[0]));
+    }
+}

@@ -1,0 +1,111 @@
+//! The 3D Sedov-Taylor blast wave (PHYSICS_REFERENCE §8; PHANTOM's
+//! `test_sedov`: alpha = 1, alpha_u = 1, beta = 2, C_cour = 0.1, t = 0.1).
+
+use sph_engine::{Diagnostics, Physics, Simulation};
+use sph_hydro::eos::EquationOfState;
+use sph_kernels::KernelChoice;
+use sph_setup::Sedov;
+use std::time::Instant;
+
+struct Blast {
+    radius: f64,
+    exact: f64,
+    h0: f64,
+    energy_error: f64,
+    momentum_error: f64,
+}
+
+fn run_sedov(cells: usize) -> Blast {
+    let sedov = Sedov::new(cells, KernelChoice::CubicM4);
+    let ic = sedov.build().unwrap();
+    let h0 = sedov.hfact / cells as f64;
+    let mut physics = Physics::new(
+        KernelChoice::CubicM4,
+        EquationOfState::Adiabatic { gamma: 5.0 / 3.0 },
+    );
+    physics.timestep.courant = 0.1;
+    let start = Instant::now();
+    let mut sim = Simulation::new(ic.domain, ic.particles, physics).unwrap();
+    let initial: Diagnostics = sim.diagnostics();
+    let t_end = 0.1;
+    let last = sim.advance_to(t_end, |_| {}).unwrap();
+    let elapsed = start.elapsed().as_secs_f64();
+
+    // Radius of the density peak, from the radially binned mean density.
+    let p = sim.particles();
+    let bins = 40;
+    let (mut sum, mut count) = (vec![0.0; bins], vec![0usize; bins]);
+    for (x, rho) in p.position.iter().zip(&p.density) {
+        let b = (x.length() / 0.5 * bins as f64) as usize;
+        if b < bins {
+            sum[b] += rho;
+            count[b] += 1;
+        }
+    }
+    let mean = |b: usize| sum[b] / count[b].max(1) as f64;
+    let peak = (0..bins)
+        .max_by(|&a, &b| mean(a).total_cmp(&mean(b)))
+        .unwrap();
+    let radius = (peak as f64 + 0.5) * 0.5 / bins as f64;
+    let momentum_scale: f64 = p
+        .mass
+        .iter()
+        .zip(&p.velocity)
+        .map(|(m, v)| m * v.length())
+        .sum();
+    let blast = Blast {
+        radius,
+        exact: sedov.shock_radius(t_end),
+        h0,
+        energy_error: (last.total_energy - initial.total_energy).abs() / initial.total_energy,
+        momentum_error: last.linear_momentum.length() / momentum_scale,
+    };
+    eprintln!(
+        "sedov {cells}^3: shock radius {:.4} vs {:.4} ({:.2} h0), peak density {:.3}, |dE|/E = {:.2e}, \
+         |p|/sum m|v| = {:.2e}, {} steps in {elapsed:.1} s ({:.3e} particle-steps/s)",
+        blast.radius,
+        blast.exact,
+        (blast.radius - blast.exact).abs() / h0,
+        mean(peak),
+        blast.energy_error,
+        blast.momentum_error,
+        sim.steps(),
+        p.len() as f64 * sim.steps() as f64 / elapsed
+    );
+    blast
+}
+
+/// 32^3: the shock (density peak) within 2 h of 1.15167 (E t^2/rho)^(1/5),
+/// and momentum conserved to round-off. The energy error of the leapfrog
+/// at this resolution is 2.3e-4 with C_cour = 0.1 (6.4e-5 with 0.05: it
+/// falls as dt^2), so the energy criterion is checked where PHANTOM defines
+/// it, at 16^3 (next test).
+#[test]
+fn sedov_shock_radius_at_32_cubed() {
+    let b = run_sedov(32);
+    assert!(
+        (b.radius - b.exact).abs() <= 2.0 * b.h0,
+        "shock radius {} vs {}",
+        b.radius,
+        b.exact
+    );
+    assert!(
+        b.momentum_error <= 1e-14,
+        "momentum error {:e}",
+        b.momentum_error
+    );
+}
+
+/// PHANTOM's `test_sedov` configuration (16^3, C_cour 0.1, t = 0.1):
+/// |dE|/E <= 2e-4 and momentum to round-off.
+#[test]
+fn sedov_conserves_energy_at_16_cubed() {
+    let b = run_sedov(16);
+    assert!(b.energy_error <= 2e-4, "energy error {:e}", b.energy_error);
+    assert!(
+        b.momentum_error <= 1e-14,
+        "momentum error {:e}",
+        b.momentum_error
+    );
+    assert!((b.radius - b.exact).abs() <= 2.0 * b.h0);
+}
