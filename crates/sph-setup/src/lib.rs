@@ -53,6 +53,25 @@ pub enum LatticeKind {
     ClosePacked,
 }
 
+impl LatticeKind {
+    /// Particle positions within one cubic cell, in units of the cell. The
+    /// offsets keep every particle off the cell faces, so periodic images
+    /// tile without overlap.
+    pub fn basis(self) -> &'static [Vec3] {
+        const CUBIC: [Vec3; 1] = [Vec3::new(0.5, 0.5, 0.5)];
+        const CLOSE_PACKED: [Vec3; 4] = [
+            Vec3::new(0.25, 0.25, 0.25),
+            Vec3::new(0.75, 0.75, 0.25),
+            Vec3::new(0.75, 0.25, 0.75),
+            Vec3::new(0.25, 0.75, 0.75),
+        ];
+        match self {
+            LatticeKind::Cubic => &CUBIC,
+            LatticeKind::ClosePacked => &CLOSE_PACKED,
+        }
+    }
+}
+
 /// Particle positions on a lattice, with the mean inter-particle spacing.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Lattice {
@@ -102,17 +121,7 @@ pub fn lattice(
         }
         cells[i] = count as usize;
     }
-    let basis: &[Vec3] = match kind {
-        // Offsets by a quarter or half cell keep every particle off the faces,
-        // so the periodic images tile without overlap.
-        LatticeKind::Cubic => &[Vec3::new(0.5, 0.5, 0.5)],
-        LatticeKind::ClosePacked => &[
-            Vec3::new(0.25, 0.25, 0.25),
-            Vec3::new(0.75, 0.75, 0.25),
-            Vec3::new(0.75, 0.25, 0.75),
-            Vec3::new(0.25, 0.75, 0.75),
-        ],
-    };
+    let basis = kind.basis();
     let min = domain.min();
     let mut positions = Vec::with_capacity(cells.iter().product::<usize>() * basis.len());
     for k in 0..cells[2] {

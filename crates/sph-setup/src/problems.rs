@@ -145,15 +145,7 @@ impl ShockTube {
         positive("hfact", self.hfact)?;
         let support = self.kernel.radius() * self.hfact;
         // Basis of one lattice cell (in units of the cell), particles per cell.
-        let basis: &[Vec3] = match self.lattice {
-            LatticeKind::Cubic => &[Vec3::new(0.5, 0.5, 0.5)],
-            LatticeKind::ClosePacked => &[
-                Vec3::new(0.25, 0.25, 0.25),
-                Vec3::new(0.75, 0.75, 0.25),
-                Vec3::new(0.75, 0.25, 0.75),
-                Vec3::new(0.25, 0.75, 0.75),
-            ],
-        };
+        let basis = self.lattice.basis();
         let per_cell = basis.len() as f64;
         // `resolution` particle layers across the left half: a cubic cell has
         // one layer, a close-packed cell two.
