@@ -8,6 +8,8 @@
 //! * [`ev`]: the `.ev` time series of global diagnostics, one header line
 //!   naming the columns, as PHANTOM writes it (so `splash -ev` plots it).
 //!
+//! * [`phantom`]: a reader for PHANTOM's native dump format.
+//!
 //! HDF5 snapshots and restarts arrive with the snapshot issue.
 //!
 //! ```
@@ -19,6 +21,7 @@
 //! ```
 
 pub mod ev;
+pub mod phantom;
 pub mod scene;
 
 pub use scene::{Scene, SceneError};
