@@ -10,18 +10,25 @@ use sph_kernels::KernelChoice;
 use std::path::PathBuf;
 
 fn fixture(name: &str) -> Option<PathBuf> {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/fixtures/phantom").join(name);
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../shared/fixtures/phantom")
+        .join(name);
     if path.exists() {
         Some(path)
     } else {
-        eprintln!("fixture {} not present: skipped (it ships in shared/, beside the clone)", path.display());
+        eprintln!(
+            "fixture {} not present: skipped (it ships in shared/, beside the clone)",
+            path.display()
+        );
         None
     }
 }
 
 #[test]
 fn reads_the_developed_turbulence_dump() {
-    let Some(path) = fixture("turb32_developed.dump") else { return };
+    let Some(path) = fixture("turb32_developed.dump") else {
+        return;
+    };
     let dump = phantom::read(&path).unwrap();
     assert!(dump.file_id.starts_with("FT:Phantom"), "{}", dump.file_id);
     assert_eq!(dump.header_int("nparttot"), Some(32768));
@@ -29,7 +36,9 @@ fn reads_the_developed_turbulence_dump() {
     assert_eq!(dump.header_real("xmin"), Some(-0.5));
     assert_eq!(dump.header_real("zmax"), Some(0.5));
     assert!((dump.header_real("time").unwrap() - 0.075).abs() < 1e-12);
-    for tag in ["x", "y", "z", "vx", "vy", "vz", "h", "alpha", "divv", "iorig"] {
+    for tag in [
+        "x", "y", "z", "vx", "vy", "vz", "h", "alpha", "divv", "iorig",
+    ] {
         assert_eq!(dump.array(tag).map(|a| a.len()), Some(32768), "{tag}");
     }
     // The README's rms Mach number 7.0 (c_s = 1).
@@ -46,13 +55,23 @@ fn reads_the_developed_turbulence_dump() {
 /// agree to 2e-4 (plus the 6e-8 of PHANTOM storing h as real*4).
 #[test]
 fn densities_match_phantom_on_its_own_particles() {
-    let Some(path) = fixture("turb32_developed.dump") else { return };
+    let Some(path) = fixture("turb32_developed.dump") else {
+        return;
+    };
     let dump = phantom::read(&path).unwrap();
     let n = dump.header_int("nparttot").unwrap() as usize;
     let mass = dump.header_real("massoftype").unwrap();
     let hfact = dump.header_real("hfact").unwrap();
-    let (x, y, z) = (dump.array("x").unwrap(), dump.array("y").unwrap(), dump.array("z").unwrap());
-    let (vx, vy, vz) = (dump.array("vx").unwrap(), dump.array("vy").unwrap(), dump.array("vz").unwrap());
+    let (x, y, z) = (
+        dump.array("x").unwrap(),
+        dump.array("y").unwrap(),
+        dump.array("z").unwrap(),
+    );
+    let (vx, vy, vz) = (
+        dump.array("vx").unwrap(),
+        dump.array("vy").unwrap(),
+        dump.array("vz").unwrap(),
+    );
     let h = dump.array("h").unwrap();
     let mut particles = Particles::new(n, FieldGroups::default());
     for i in 0..n {
@@ -62,7 +81,10 @@ fn densities_match_phantom_on_its_own_particles() {
         particles.smoothing_length[i] = h[i];
     }
     let domain = Domain::periodic_cube(-0.5, 0.5).unwrap();
-    let mut physics = Physics::new(KernelChoice::CubicM4, EquationOfState::Isothermal { sound_speed: 1.0 });
+    let mut physics = Physics::new(
+        KernelChoice::CubicM4,
+        EquationOfState::Isothermal { sound_speed: 1.0 },
+    );
     physics.hfact = hfact;
     let sim = Simulation::new(domain, particles, physics).unwrap();
     let p = sim.particles();
@@ -72,6 +94,21 @@ fn densities_match_phantom_on_its_own_particles() {
         worst = worst.max((p.smoothing_length[i] / h[original] - 1.0).abs());
     }
     let rho_max = p.density.iter().copied().fold(0.0, f64::max);
+    // How well the fixed grid suits a clustered state: trial candidates per neighbour.
+    let radii: Vec<f64> = p.smoothing_length.iter().map(|h| 2.0 * h * 1.05).collect();
+    let largest = radii.iter().copied().fold(0.0, f64::max);
+    let grid = sph_neighbours::NeighbourGrid::build(&domain, &p.position, largest).unwrap();
+    let counts = grid
+        .count_neighbours(&radii, sph_neighbours::Criterion::Gather)
+        .unwrap();
+    eprintln!(
+        "PHANTOM turb32: {} cells of {:.4}, {:.1} neighbours and {:.1} candidates per particle (ratio {:.1})",
+        grid.n_cells(),
+        largest,
+        counts.neighbours as f64 / n as f64,
+        counts.candidates as f64 / n as f64,
+        counts.candidates as f64 / counts.neighbours as f64
+    );
     eprintln!("PHANTOM turb32: max |h/h_phantom - 1| = {worst:.2e}, rho_max = {rho_max:.1}");
     assert!(worst < 2e-4, "h differs from PHANTOM's by {worst:e}");
     assert!(rho_max > 20.0, "rho_max {rho_max}: not the developed state");
@@ -79,25 +116,39 @@ fn densities_match_phantom_on_its_own_particles() {
 
 #[test]
 fn reads_the_mhd_lattice_dump() {
-    let Some(path) = fixture("turb32_mhd_lattice.dump") else { return };
+    let Some(path) = fixture("turb32_mhd_lattice.dump") else {
+        return;
+    };
     let dump = phantom::read(&path).unwrap();
     let bz = dump.array("Bz").unwrap();
     assert_eq!(bz.len(), 32768);
-    assert!(bz.iter().all(|&b| (b - 1.4142e-5).abs() < 1e-9), "Bz = {}", bz[0]);
+    assert!(
+        bz.iter().all(|&b| (b - 1.4142e-5).abs() < 1e-9),
+        "Bz = {}",
+        bz[0]
+    );
     assert!(dump.array("Bx").unwrap().iter().all(|&b| b == 0.0));
     assert!(dump.array("psi").unwrap().iter().all(|&p| p == 0.0));
 }
 
 #[test]
 fn truncated_and_foreign_files_are_refused() {
-    let Some(path) = fixture("turb32_mhd_lattice.dump") else { return };
+    let Some(path) = fixture("turb32_mhd_lattice.dump") else {
+        return;
+    };
     let bytes = std::fs::read(&path).unwrap();
     let err = phantom::parse("cut.dump", &bytes[..bytes.len() / 3]).unwrap_err();
     assert!(matches!(err, PhantomError::Corrupt { .. }), "{err}");
-    assert!(err.to_string().contains("cut.dump") && err.to_string().contains("byte"), "{err}");
+    assert!(
+        err.to_string().contains("cut.dump") && err.to_string().contains("byte"),
+        "{err}"
+    );
     let err = phantom::parse("text.dump", b"hello, this is not a dump at all").unwrap_err();
     assert!(err.to_string().contains("text.dump"), "{err}");
     let mut flipped = bytes.clone();
     flipped[4] ^= 0xff; // first magic number
-    assert!(matches!(phantom::parse("flip.dump", &flipped), Err(PhantomError::NotPhantom { .. })));
+    assert!(matches!(
+        phantom::parse("flip.dump", &flipped),
+        Err(PhantomError::NotPhantom { .. })
+    ));
 }

@@ -17,7 +17,7 @@ use sph_hydro::eos::{EquationOfState, ThermoState};
 use sph_hydro::force::{ForceParams, ForceParticle, PairGeometry, half_pair, pair_force};
 use sph_hydro::switches::ViscositySwitch;
 use sph_kernels::Kernel;
-use sph_neighbours::{NeighbourError, NeighbourGrid, TrialList};
+use sph_neighbours::{NeighbourError, NeighbourGrid, ScatterRadii, TrialList};
 
 /// The trial list reaches this much beyond the current kernel support, so h
 /// can grow during the iteration without a new neighbour search (Price 2012,
@@ -353,6 +353,7 @@ pub(crate) fn force_pass<K: Kernel>(
     } = *inputs;
     let groups: Vec<Vec<usize>> = cells.iter().map(|&c| vec![c]).collect();
     let slices = split_by_groups(out, grid, &groups);
+    let scatter = ScatterRadii::new(support)?;
     cells
         .par_iter()
         .zip(slices)
@@ -361,7 +362,7 @@ pub(crate) fn force_pass<K: Kernel>(
             |(trial, candidates), (&cell, slice)| {
                 let range = grid.cell_range(cell);
                 let gather = range.clone().map(|a| support[a]).fold(0.0, f64::max);
-                grid.trial_list(cell, gather, Some(support), trial)?;
+                grid.trial_list(cell, gather, Some(&scatter), trial)?;
                 candidates.clear();
                 candidates.extend((0..trial.len()).map(|k| (trial.position(k), trial.index[k])));
                 for (k, a) in range.enumerate() {

@@ -277,7 +277,18 @@ impl Simulation {
                 .copied()
                 .fold(0.0, f64::max);
             let radius = kernel.radius() * max_h * TRIAL_HEADROOM * self.grid_growth;
-            let mut grid = NeighbourGrid::build(&self.domain, &self.particles.position, radius)?;
+            // Cells sized for the median particle: in a clustered flow a few
+            // particles in voids have a much larger h, and cells sized for
+            // them would hold hundreds of particles in the dense regions.
+            let cell_size =
+                (kernel.radius() * median(&self.particles.smoothing_length) * TRIAL_HEADROOM)
+                    .min(radius);
+            let mut grid = NeighbourGrid::build_with_cell_size(
+                &self.domain,
+                &self.particles.position,
+                cell_size,
+                radius,
+            )?;
             let order = grid.renumber_to_cell_order();
             self.particles.permute(&order);
             let cells = grid.occupied_cells();
@@ -484,6 +495,16 @@ impl Simulation {
         d.neighbours_mean = neighbours as f64 / count;
         d
     }
+}
+
+/// The median of `values` (0 when empty), in O(N).
+fn median(values: &[f64]) -> f64 {
+    if values.is_empty() {
+        return 0.0;
+    }
+    let mut copy = values.to_vec();
+    let mid = copy.len() / 2;
+    *copy.select_nth_unstable_by(mid, f64::total_cmp).1
 }
 
 /// Both passes of the two-pass form.

@@ -90,23 +90,32 @@ pub struct PhantomDump {
 impl PhantomDump {
     /// The first header value with this tag, as f64.
     pub fn header_real(&self, tag: &str) -> Option<f64> {
-        self.header.iter().find(|(t, _)| t == tag).map(|(_, v)| match v {
-            HeaderValue::Int(i) => *i as f64,
-            HeaderValue::Real(r) => *r,
-        })
+        self.header
+            .iter()
+            .find(|(t, _)| t == tag)
+            .map(|(_, v)| match v {
+                HeaderValue::Int(i) => *i as f64,
+                HeaderValue::Real(r) => *r,
+            })
     }
 
     /// The first header value with this tag, as an integer (None for reals).
     pub fn header_int(&self, tag: &str) -> Option<i64> {
-        self.header.iter().find(|(t, _)| t == tag).and_then(|(_, v)| match v {
-            HeaderValue::Int(i) => Some(*i),
-            HeaderValue::Real(_) => None,
-        })
+        self.header
+            .iter()
+            .find(|(t, _)| t == tag)
+            .and_then(|(_, v)| match v {
+                HeaderValue::Int(i) => Some(*i),
+                HeaderValue::Real(_) => None,
+            })
     }
 
     /// The particle array with this tag.
     pub fn array(&self, tag: &str) -> Option<&[f64]> {
-        self.arrays.iter().find(|a| a.tag == tag).map(|a| a.values.as_slice())
+        self.arrays
+            .iter()
+            .find(|a| a.tag == tag)
+            .map(|a| a.values.as_slice())
     }
 }
 
@@ -128,12 +137,14 @@ impl<'a> Records<'a> {
             let b = self.bytes.get(at..at + 4)?;
             Some(i32::from_le_bytes([b[0], b[1], b[2], b[3]]).max(0) as usize)
         };
-        let n = marker(start).ok_or_else(|| corrupt("file ends before the record's length marker".into()))?;
+        let n = marker(start)
+            .ok_or_else(|| corrupt("file ends before the record's length marker".into()))?;
         let data = self
             .bytes
             .get(start + 4..start + 4 + n)
             .ok_or_else(|| corrupt(format!("record of {n} bytes runs past the end of the file")))?;
-        let end = marker(start + 4 + n).ok_or_else(|| corrupt("file ends before the closing length marker".into()))?;
+        let end = marker(start + 4 + n)
+            .ok_or_else(|| corrupt("file ends before the closing length marker".into()))?;
         if end != n {
             return Err(corrupt(format!("length markers disagree ({n} and {end})")));
         }
@@ -171,7 +182,9 @@ fn decode(data: &[u8], type_index: usize) -> Vec<f64> {
 }
 
 fn tags(data: &[u8]) -> Vec<String> {
-    data.chunks(16).map(|c| String::from_utf8_lossy(c).trim().to_string()).collect()
+    data.chunks(16)
+        .map(|c| String::from_utf8_lossy(c).trim().to_string())
+        .collect()
 }
 
 /// Read a PHANTOM dump.
@@ -196,8 +209,15 @@ pub fn parse(name: &str, bytes: &[u8]) -> Result<PhantomDump, PhantomError> {
         .chunks_exact(4)
         .map(|c| i32::from_le_bytes(c.try_into().expect("4")))
         .collect();
-    let real = magic.get(4..12).map(|b| f64::from_le_bytes(b.try_into().expect("8")));
-    if magic.len() != 24 || ints[0] != 60769 || real != Some(60878.0) || ints[3] != 60878 || ints[5] != 690706 {
+    let real = magic
+        .get(4..12)
+        .map(|b| f64::from_le_bytes(b.try_into().expect("8")));
+    if magic.len() != 24
+        || ints[0] != 60769
+        || real != Some(60878.0)
+        || ints[3] != 60878
+        || ints[5] != 690706
+    {
         return Err(PhantomError::NotPhantom {
             path: name.to_string(),
             found: ints,
@@ -258,7 +278,11 @@ pub fn parse(name: &str, bytes: &[u8]) -> Result<PhantomDump, PhantomError> {
                         return Err(PhantomError::Corrupt {
                             path: name.to_string(),
                             offset,
-                            what: format!("array `{tag}` holds {} bytes, expected {n} x {}", data.len(), TYPES[type_index].1),
+                            what: format!(
+                                "array `{tag}` holds {} bytes, expected {n} x {}",
+                                data.len(),
+                                TYPES[type_index].1
+                            ),
                         });
                     }
                     // Keep the particle arrays (the block of nparttot); append

@@ -28,6 +28,8 @@ pub struct NeighbourGrid {
     origin: Vec3,
     inverse_width: Vec3,
     cells: [usize; 3],
+    /// Cell edge lengths.
+    width: Vec3,
     radius: f64,
     /// `cell_start[c]..cell_start[c + 1]` are the slots of cell `c`.
     cell_start: Vec<u32>,
@@ -108,6 +110,27 @@ impl TrialList {
     }
 }
 
+/// Per-particle search radii for the symmetric criterion, with their maximum
+/// (computed once, so each trial list knows how far to look).
+#[derive(Debug, Clone, Copy)]
+pub struct ScatterRadii<'a> {
+    radii: &'a [f64],
+    max: f64,
+}
+
+impl<'a> ScatterRadii<'a> {
+    /// Check the radii (finite, non-negative) and find their maximum.
+    pub fn new(radii: &'a [f64]) -> Result<Self, NeighbourError> {
+        let max = check_radii(radii, radii.len())?;
+        Ok(Self { radii, max })
+    }
+
+    /// The largest radius.
+    pub fn max(&self) -> f64 {
+        self.max
+    }
+}
+
 /// Counts from a search, for benchmarks and diagnostics.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct SearchCounts {
@@ -118,17 +141,36 @@ pub struct SearchCounts {
 }
 
 impl NeighbourGrid {
-    /// Bin `positions` into cells at least `radius` wide.
+    /// Bin `positions` into cells at least `radius` wide: every neighbour
+    /// within `radius` lies in the 27 cells around a particle's own (the
+    /// seed paper's fixed grid).
     ///
     /// Every later query must use search radii no larger than `radius`. On a
     /// periodic axis `radius` must be below half the box length.
     pub fn build(domain: &Domain, positions: &[Vec3], radius: f64) -> Result<Self, NeighbourError> {
+        Self::build_with_cell_size(domain, positions, radius, radius)
+    }
+
+    /// Bin `positions` into cells at least `cell_size` wide, for queries up to
+    /// `radius`. A query of reach r scans the ceil(r / width) cells on each
+    /// side, so cells sized for the typical particle keep trial lists short in
+    /// clustered flows (turbulence) where a few particles in voids have a
+    /// much larger h; with `cell_size = radius` this is [`NeighbourGrid::build`].
+    pub fn build_with_cell_size(
+        domain: &Domain,
+        positions: &[Vec3],
+        cell_size: f64,
+        radius: f64,
+    ) -> Result<Self, NeighbourError> {
         let n = positions.len();
         if n >= u32::MAX as usize {
             return Err(NeighbourError::TooManyParticles { count: n });
         }
         if !(radius.is_finite() && radius > 0.0) {
             return Err(NeighbourError::InvalidGridRadius { radius });
+        }
+        if !(cell_size.is_finite() && cell_size > 0.0) {
+            return Err(NeighbourError::InvalidGridRadius { radius: cell_size });
         }
         check_box(domain, radius)?;
 
@@ -162,7 +204,7 @@ impl NeighbourGrid {
                 extent[i] = hi[i] - lo[i];
             }
         }
-        let min_width = radius * CELL_WIDTH_SAFETY;
+        let min_width = cell_size * CELL_WIDTH_SAFETY;
         let mut cells = [0usize; 3];
         for i in 0..3 {
             // floor keeps every cell at least min_width wide.
@@ -181,12 +223,20 @@ impl NeighbourGrid {
             }
         }));
 
+        let width = Vec3::from_array(std::array::from_fn(|i| {
+            if extent[i] > 0.0 {
+                extent[i] / cells[i] as f64
+            } else {
+                f64::INFINITY
+            }
+        }));
         let mut grid = Self {
             periodic,
             box_length: domain.lengths(),
             origin,
             inverse_width,
             cells,
+            width,
             radius,
             cell_start: Vec::new(),
             order: Vec::new(),
@@ -308,9 +358,9 @@ impl NeighbourGrid {
     }
 
     /// Fill `out` with the trial neighbours of `cell`: every particle image
-    /// within `gather_radius` of the cell's particles' bounding box, and, when
-    /// `scatter_radii` is given, every image within its own `scatter_radii[b]`
-    /// of that box (what the symmetric force sum needs).
+    /// within `gather_radius` of the bounding box of the cell's particles,
+    /// and, when `scatter` is given, every image within its own radius of that
+    /// box (what the symmetric force sum needs).
     ///
     /// Each candidate is tested once against the box, so the per-particle
     /// distance loops that follow see only nearby images.
@@ -318,7 +368,7 @@ impl NeighbourGrid {
         &self,
         cell: usize,
         gather_radius: f64,
-        scatter_radii: Option<&[f64]>,
+        scatter: Option<&ScatterRadii<'_>>,
         out: &mut TrialList,
     ) -> Result<(), NeighbourError> {
         out.clear();
@@ -327,19 +377,20 @@ impl NeighbourGrid {
                 radius: gather_radius,
             });
         }
-        if gather_radius > self.radius {
+        let reach_max = gather_radius.max(scatter.map_or(0.0, |s| s.max));
+        if reach_max > self.radius {
             return Err(NeighbourError::RadiusExceedsGrid {
-                radius: gather_radius,
+                radius: reach_max,
                 grid_radius: self.radius,
             });
         }
-        if let Some(s) = scatter_radii
-            && s.len() != self.n_particles()
+        if let Some(s) = scatter
+            && s.radii.len() != self.n_particles()
         {
             return Err(NeighbourError::LengthMismatch {
-                what: "scatter_radii",
+                what: "scatter radii",
                 expected: self.n_particles(),
-                found: s.len(),
+                found: s.radii.len(),
             });
         }
         let slots = self.slots(cell);
@@ -352,16 +403,24 @@ impl NeighbourGrid {
             (cell / self.cells[0]) % self.cells[1],
             cell / (self.cells[0] * self.cells[1]),
         ];
-        let mut too_large = None;
-        for dk in -1i64..=1 {
+        // Cells to scan on each side: enough to cover the reach from the
+        // cell's particles (which lie inside the cell).
+        let span: [i64; 3] = std::array::from_fn(|i| {
+            if self.width[i].is_finite() {
+                ((reach_max / self.width[i]).ceil() as i64).max(1)
+            } else {
+                0
+            }
+        });
+        for dk in -span[2]..=span[2] {
             let Some((k, shift_z)) = self.neighbour_coordinate(2, centre[2], dk) else {
                 continue;
             };
-            for dj in -1i64..=1 {
+            for dj in -span[1]..=span[1] {
                 let Some((j, shift_y)) = self.neighbour_coordinate(1, centre[1], dj) else {
                     continue;
                 };
-                for di in -1i64..=1 {
+                for di in -span[0]..=span[0] {
                     let Some((i, shift_x)) = self.neighbour_coordinate(0, centre[0], di) else {
                         continue;
                     };
@@ -371,14 +430,8 @@ impl NeighbourGrid {
                         let y = self.position[slot] + shift;
                         let gap = (lo - y).max(y - hi).max(Vec3::ZERO);
                         let b = self.order[slot];
-                        let reach = match scatter_radii {
-                            Some(s) => {
-                                let rb = s[b as usize];
-                                if rb > self.radius || rb.is_nan() {
-                                    too_large = Some(rb);
-                                }
-                                gather_radius.max(rb)
-                            }
+                        let reach = match scatter {
+                            Some(s) => gather_radius.max(s.radii[b as usize]),
                             None => gather_radius,
                         };
                         if gap.length_squared() < reach * reach {
@@ -388,13 +441,7 @@ impl NeighbourGrid {
                 }
             }
         }
-        match too_large {
-            Some(radius) => Err(NeighbourError::RadiusExceedsGrid {
-                radius,
-                grid_radius: self.radius,
-            }),
-            None => Ok(()),
-        }
+        Ok(())
     }
 
     /// Coordinate of the neighbouring cell `centre + delta` along `axis` and
@@ -498,7 +545,10 @@ impl NeighbourGrid {
                 grid_radius: self.radius,
             });
         }
-        let scatter = (criterion == Criterion::Symmetric).then_some(radii);
+        let scatter = (criterion == Criterion::Symmetric).then(|| ScatterRadii {
+            radii,
+            max: largest,
+        });
         self.occupied_cells()
             .into_par_iter()
             .map_init(TrialList::new, |trial, cell| {
@@ -507,7 +557,7 @@ impl NeighbourGrid {
                     .iter()
                     .map(|&a| radii[a as usize])
                     .fold(0.0, f64::max);
-                self.trial_list(cell, gather, scatter, trial)?;
+                self.trial_list(cell, gather, scatter.as_ref(), trial)?;
                 let results = members
                     .iter()
                     .zip(self.cell_positions(cell))

@@ -42,7 +42,7 @@ mod error;
 mod grid;
 
 pub use error::NeighbourError;
-pub use grid::{NeighbourGrid, SearchCounts, TrialList};
+pub use grid::{NeighbourGrid, ScatterRadii, SearchCounts, TrialList};
 
 use sph_core::Vec3;
 

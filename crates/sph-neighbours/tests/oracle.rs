@@ -106,12 +106,29 @@ fn sorted(mut list: Vec<Neighbour>) -> Vec<Neighbour> {
     list
 }
 
-fn check_against_oracle(case: &Case, criterion: Criterion) -> Result<(), TestCaseError> {
+fn check_against_oracle(
+    case: &Case,
+    criterion: Criterion,
+    cell_fraction: f64,
+) -> Result<(), TestCaseError> {
     let largest = case.radii.iter().copied().fold(0.0, f64::max);
-    // Build for a slightly larger radius than needed, as the engine does.
-    let grid = NeighbourGrid::build(&case.domain, &case.positions, largest * 1.05)
-        .or_else(|_| NeighbourGrid::build(&case.domain, &case.positions, largest))
-        .map_err(|e| TestCaseError::fail(e.to_string()))?;
+    // Build for a slightly larger radius than needed, as the engine does,
+    // with cells of that size (27-cell stencil) or smaller (wider stencils).
+    let grid = NeighbourGrid::build_with_cell_size(
+        &case.domain,
+        &case.positions,
+        largest * cell_fraction,
+        largest * 1.05,
+    )
+    .or_else(|_| {
+        NeighbourGrid::build_with_cell_size(
+            &case.domain,
+            &case.positions,
+            largest * cell_fraction,
+            largest,
+        )
+    })
+    .map_err(|e| TestCaseError::fail(e.to_string()))?;
     let fast = grid
         .neighbour_lists(&case.radii, criterion)
         .map_err(|e| TestCaseError::fail(e.to_string()))?;
@@ -154,10 +171,11 @@ proptest! {
         clustered in any::<bool>(),
         radius_fraction in prop_oneof![0.001f64..0.05, 0.05f64..0.5, 0.5f64..0.999],
         symmetric in any::<bool>(),
+        cell_fraction in prop_oneof![Just(1.0f64), 0.15f64..1.0],
     ) {
         let case = make_case(seed, n, boundary_set(boundaries), clustered, radius_fraction);
         let criterion = if symmetric { Criterion::Symmetric } else { Criterion::Gather };
-        check_against_oracle(&case, criterion)?;
+        check_against_oracle(&case, criterion, cell_fraction)?;
     }
 
     #[test]
