@@ -40,16 +40,7 @@ pub fn stirred_box(n: usize, mach: f64, loop_form: LoopForm) -> Simulation {
     for v in &mut particles.velocity {
         *v = Vec3::new(rng.normal(), rng.normal(), rng.normal()) * sigma;
     }
-    let mut physics = Physics::new(
-        KernelChoice::CubicM4,
-        EquationOfState::Isothermal { sound_speed: 1.0 },
-    );
-    physics.viscosity = ViscositySwitch::CullenDehnen {
-        alpha_min: 0.0,
-        alpha_max: 1.0,
-    };
-    physics.loop_form = loop_form;
-    Simulation::new(domain, particles, physics).expect("a valid stirred box")
+    Simulation::new(domain, particles, turbulence_physics(loop_form)).expect("a valid stirred box")
 }
 
 /// PHANTOM's developed Mach-7 turbulence state
@@ -60,20 +51,13 @@ pub fn stirred_box(n: usize, mach: f64, loop_form: LoopForm) -> Simulation {
 pub fn phantom_turb32(loop_form: LoopForm) -> Option<Simulation> {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../../shared/fixtures/phantom/turb32_developed.dump");
-    let dump = sph_io::phantom::read(&path).ok()?;
-    let n = dump.header_int("nparttot")? as usize;
-    let mut particles = Particles::new(n, FieldGroups::default());
-    let arrays: Vec<&[f64]> = ["x", "y", "z", "vx", "vy", "vz", "h"]
-        .iter()
-        .map(|t| dump.array(t))
-        .collect::<Option<_>>()?;
-    for i in 0..n {
-        particles.position[i] = Vec3::new(arrays[0][i], arrays[1][i], arrays[2][i]);
-        particles.velocity[i] = Vec3::new(arrays[3][i], arrays[4][i], arrays[5][i]);
-        particles.smoothing_length[i] = arrays[6][i];
-    }
-    particles.mass.fill(dump.header_real("massoftype")?);
-    let domain = Domain::periodic_cube(-0.5, 0.5).ok()?;
+    let (domain, particles) = sph_io::phantom::read(&path).ok()?.gas_particles().ok()?;
+    Simulation::new(domain, particles, turbulence_physics(loop_form)).ok()
+}
+
+/// PHANTOM's turbulence parameters: isothermal c_s = 1, M4, hfact 1.2,
+/// Cullen-Dehnen alpha in [0, 1], beta 2.
+pub fn turbulence_physics(loop_form: LoopForm) -> Physics {
     let mut physics = Physics::new(
         KernelChoice::CubicM4,
         EquationOfState::Isothermal { sound_speed: 1.0 },
@@ -83,5 +67,5 @@ pub fn phantom_turb32(loop_form: LoopForm) -> Option<Simulation> {
         alpha_max: 1.0,
     };
     physics.loop_form = loop_form;
-    Simulation::new(domain, particles, physics).ok()
+    physics
 }

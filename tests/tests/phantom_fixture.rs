@@ -2,7 +2,6 @@
 //! their header and arrays, and phantom-rs computes the same smoothing
 //! lengths as PHANTOM on PHANTOM's particles.
 
-use sph_core::{Domain, FieldGroups, Particles, Vec3};
 use sph_engine::{Physics, Simulation};
 use sph_hydro::eos::EquationOfState;
 use sph_io::phantom::{self, PhantomError};
@@ -60,27 +59,9 @@ fn densities_match_phantom_on_its_own_particles() {
     };
     let dump = phantom::read(&path).unwrap();
     let n = dump.header_int("nparttot").unwrap() as usize;
-    let mass = dump.header_real("massoftype").unwrap();
     let hfact = dump.header_real("hfact").unwrap();
-    let (x, y, z) = (
-        dump.array("x").unwrap(),
-        dump.array("y").unwrap(),
-        dump.array("z").unwrap(),
-    );
-    let (vx, vy, vz) = (
-        dump.array("vx").unwrap(),
-        dump.array("vy").unwrap(),
-        dump.array("vz").unwrap(),
-    );
-    let h = dump.array("h").unwrap();
-    let mut particles = Particles::new(n, FieldGroups::default());
-    for i in 0..n {
-        particles.position[i] = Vec3::new(x[i], y[i], z[i]);
-        particles.velocity[i] = Vec3::new(vx[i], vy[i], vz[i]);
-        particles.mass[i] = mass;
-        particles.smoothing_length[i] = h[i];
-    }
-    let domain = Domain::periodic_cube(-0.5, 0.5).unwrap();
+    let h = dump.array("h").unwrap().to_vec();
+    let (domain, particles) = dump.gas_particles().unwrap();
     let mut physics = Physics::new(
         KernelChoice::CubicM4,
         EquationOfState::Isothermal { sound_speed: 1.0 },
@@ -97,18 +78,30 @@ fn densities_match_phantom_on_its_own_particles() {
     // How well the fixed grid suits a clustered state: trial candidates per neighbour.
     let radii: Vec<f64> = p.smoothing_length.iter().map(|h| 2.0 * h * 1.05).collect();
     let largest = radii.iter().copied().fold(0.0, f64::max);
-    let grid = sph_neighbours::NeighbourGrid::build(&domain, &p.position, largest).unwrap();
-    let counts = grid
-        .count_neighbours(&radii, sph_neighbours::Criterion::Gather)
+    let mut sorted = radii.clone();
+    sorted.sort_by(f64::total_cmp);
+    for (label, cell) in [
+        ("largest-h cells", largest),
+        ("median-h cells", sorted[n / 2]),
+    ] {
+        let grid = sph_neighbours::NeighbourGrid::build_with_cell_size(
+            &domain,
+            &p.position,
+            cell,
+            largest,
+        )
         .unwrap();
-    eprintln!(
-        "PHANTOM turb32: {} cells of {:.4}, {:.1} neighbours and {:.1} candidates per particle (ratio {:.1})",
-        grid.n_cells(),
-        largest,
-        counts.neighbours as f64 / n as f64,
-        counts.candidates as f64 / n as f64,
-        counts.candidates as f64 / counts.neighbours as f64
-    );
+        let counts = grid
+            .count_neighbours(&radii, sph_neighbours::Criterion::Gather)
+            .unwrap();
+        eprintln!(
+            "PHANTOM turb32, {label}: {} cells, {:.1} neighbours and {:.1} candidates per particle (ratio {:.1})",
+            grid.n_cells(),
+            counts.neighbours as f64 / n as f64,
+            counts.candidates as f64 / n as f64,
+            counts.candidates as f64 / counts.neighbours as f64
+        );
+    }
     eprintln!("PHANTOM turb32: max |h/h_phantom - 1| = {worst:.2e}, rho_max = {rho_max:.1}");
     assert!(worst < 2e-4, "h differs from PHANTOM's by {worst:e}");
     assert!(rho_max > 20.0, "rho_max {rho_max}: not the developed state");

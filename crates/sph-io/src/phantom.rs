@@ -10,6 +10,7 @@
 //! number of array lengths, one (length, arrays-per-type) record each, and
 //! every array as a tag record followed by a data record.
 
+use sph_core::{Domain, FieldGroups, Particles, Vec3};
 use std::path::Path;
 use thiserror::Error;
 
@@ -116,6 +117,51 @@ impl PhantomDump {
             .iter()
             .find(|a| a.tag == tag)
             .map(|a| a.values.as_slice())
+    }
+}
+
+impl PhantomDump {
+    /// The gas particles and their (periodic) domain: positions, velocities,
+    /// masses (`massoftype`), h, and internal energy when the dump has `u`.
+    /// The domain is the header's [xmin, xmax] x [ymin, ymax] x [zmin, zmax],
+    /// periodic in every axis (PHANTOM's periodic builds write these bounds).
+    pub fn gas_particles(&self) -> Result<(Domain, Particles), String> {
+        let n = self
+            .header_int("nparttot")
+            .ok_or("the header has no nparttot")? as usize;
+        let mass = self
+            .header_real("massoftype")
+            .ok_or("the header has no massoftype")?;
+        let bound = |tag: &str| {
+            self.header_real(tag)
+                .ok_or(format!("the header has no {tag}"))
+        };
+        let min = Vec3::new(bound("xmin")?, bound("ymin")?, bound("zmin")?);
+        let max = Vec3::new(bound("xmax")?, bound("ymax")?, bound("zmax")?);
+        let domain = Domain::periodic(min, max).map_err(|e| e.to_string())?;
+        let column = |tag: &str| {
+            self.array(tag)
+                .ok_or(format!("the dump has no `{tag}` array"))
+        };
+        let (x, y, z) = (column("x")?, column("y")?, column("z")?);
+        let (vx, vy, vz) = (column("vx")?, column("vy")?, column("vz")?);
+        let h = column("h")?;
+        let u = self.array("u");
+        let groups = FieldGroups {
+            thermal: u.is_some(),
+            ..FieldGroups::default()
+        };
+        let mut particles = Particles::new(n, groups);
+        for i in 0..n {
+            particles.position[i] = Vec3::new(x[i], y[i], z[i]);
+            particles.velocity[i] = Vec3::new(vx[i], vy[i], vz[i]);
+            particles.smoothing_length[i] = h[i];
+        }
+        particles.mass.fill(mass);
+        if let (Some(t), Some(u)) = (particles.thermal_mut(), u) {
+            t.internal_energy.copy_from_slice(u);
+        }
+        Ok((domain, particles))
     }
 }
 

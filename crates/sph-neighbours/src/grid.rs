@@ -545,7 +545,7 @@ impl NeighbourGrid {
                 grid_radius: self.radius,
             });
         }
-        let scatter = (criterion == Criterion::Symmetric).then(|| ScatterRadii {
+        let scatter = (criterion == Criterion::Symmetric).then_some(ScatterRadii {
             radii,
             max: largest,
         });
