@@ -111,8 +111,8 @@ fn hdf5_present() -> bool {
 
 const SYSTEM_LIBRARIES: &[SystemLibrary] = &[SystemLibrary {
     name: "HDF5",
-    needed_by: "sph-io (snapshots and restarts, issue #4)",
-    required_now: false,
+    needed_by: "sph-io (HDF5 snapshots)",
+    required_now: true,
     debian_packages: &["libhdf5-dev", "pkg-config"],
     present: hdf5_present,
 }];

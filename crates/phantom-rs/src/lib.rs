@@ -165,6 +165,8 @@ pub struct RunSummary {
     pub particles: usize,
     /// The `.ev` file written.
     pub ev_path: PathBuf,
+    /// The snapshots written, in order.
+    pub snapshots: Vec<PathBuf>,
 }
 
 /// A path for `<name>.ev` in `dir` that does not overwrite an earlier run's
@@ -203,39 +205,77 @@ pub fn run_scene(scene: &Scene, options: &RunOptions) -> Result<RunSummary> {
     let show = options.progress && std::io::stderr().is_terminal();
     let mut last_shown = Instant::now();
     let mut io_error = None;
-    let result = sim.advance_to(t_end, |d| {
-        if d.step % scene.run.ev_every == 0
-            && let Err(e) = ev.write_row(&d.columns())
-        {
-            io_error.get_or_insert(e);
+    // Output times: every snapshot_every, then the end time.
+    let mut stops = Vec::new();
+    if let Some(every) = scene.run.snapshot_every {
+        let mut k = 1.0;
+        while k * every < t_end * (1.0 - 1e-12) {
+            stops.push(k * every);
+            k += 1.0;
         }
-        if show && last_shown.elapsed().as_secs_f64() > 0.5 {
-            last_shown = Instant::now();
-            let elapsed = start.elapsed().as_secs_f64();
-            let eta = if d.time > 0.0 {
-                elapsed * (t_end - d.time) / d.time
-            } else {
-                f64::NAN
-            };
-            eprint!(
-                "\r  t = {:.5e} / {t_end:.3e}  step {:>7}  dt = {:.3e}  ETA {eta:>7.1} s   ",
-                d.time, d.step, d.dt
-            );
+    }
+    stops.push(t_end);
+    let scene_text = scene.to_commented_toml();
+    let kernel_radius = scene.physics.kernel.radius();
+    let mut snapshots = Vec::new();
+    let mut write_snapshot = |sim: &Simulation| -> Result<()> {
+        let path =
+            sph_io::snapshot::snapshot_path(&options.output_dir, &scene.name, snapshots.len());
+        let meta = sph_io::snapshot::SnapshotMeta {
+            time: sim.time(),
+            domain: *sim.domain(),
+            kernel_radius,
+            units: sph_core::units::CodeUnits::default(),
+            scene: scene_text.clone(),
+        };
+        sph_io::snapshot::write(&path, sim.particles(), &meta, false)
+            .with_context(|| format!("writing snapshot {}", path.display()))?;
+        snapshots.push(path);
+        Ok(())
+    };
+    let snapshotting = scene.run.snapshot_every.is_some();
+    if snapshotting {
+        write_snapshot(&sim)?;
+    }
+    let mut last = sim.diagnostics();
+    for stop in stops {
+        let result = sim.advance_to(stop, |d| {
+            if d.step % scene.run.ev_every == 0
+                && let Err(e) = ev.write_row(&d.columns())
+            {
+                io_error.get_or_insert(e);
+            }
+            if show && last_shown.elapsed().as_secs_f64() > 0.5 {
+                last_shown = Instant::now();
+                let elapsed = start.elapsed().as_secs_f64();
+                let eta = if d.time > 0.0 {
+                    elapsed * (t_end - d.time) / d.time
+                } else {
+                    f64::NAN
+                };
+                eprint!(
+                    "\r  t = {:.5e} / {t_end:.3e}  step {:>7}  dt = {:.3e}  ETA {eta:>7.1} s   ",
+                    d.time, d.step, d.dt
+                );
+            }
+        });
+        if let Some(e) = io_error.take() {
+            return Err(e).with_context(|| format!("writing {}", ev_path.display()));
         }
-    });
+        last = result.with_context(|| {
+            format!(
+                "run `{}` stopped; {} holds every step before the failure",
+                scene.name,
+                ev_path.display()
+            )
+        })?;
+        if snapshotting {
+            write_snapshot(&sim)?;
+        }
+    }
     if show {
         eprintln!();
     }
-    if let Some(e) = io_error {
-        return Err(e).with_context(|| format!("writing {}", ev_path.display()));
-    }
-    let last = result.with_context(|| {
-        format!(
-            "run `{}` stopped; {} holds every step before the failure",
-            scene.name,
-            ev_path.display()
-        )
-    })?;
     if last.step % scene.run.ev_every != 0 {
         ev.write_row(&last.columns())?;
     }
@@ -245,6 +285,7 @@ pub fn run_scene(scene: &Scene, options: &RunOptions) -> Result<RunSummary> {
         wall_seconds: start.elapsed().as_secs_f64(),
         particles: sim.particles().len(),
         ev_path,
+        snapshots,
     })
 }
 

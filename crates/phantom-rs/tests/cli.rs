@@ -147,3 +147,38 @@ fn one_and_two_threads_write_identical_ev_files() {
         );
     }
 }
+
+#[test]
+fn snapshots_are_written_on_the_requested_cadence() {
+    let dir = scratch("snapshots");
+    let out = run(
+        &["setup", "uniform", "--resolution", "8", "-o", "u.toml"],
+        &dir,
+    );
+    assert!(out.status.success());
+    let text = std::fs::read_to_string(dir.join("u.toml")).unwrap();
+    let text = text
+        .replace("end_time = 0.1", "end_time = 0.03")
+        .replace("# snapshot_every = 0.05", "snapshot_every = 0.01");
+    std::fs::write(dir.join("u.toml"), text).unwrap();
+    let out = run(&["run", "u.toml", "--output-dir", "out"], &dir);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // t = 0, 0.01, 0.02 and the end 0.03.
+    for (index, time) in [(0, 0.0), (1, 0.01), (2, 0.02), (3, 0.03)] {
+        let path = dir.join(format!("out/uniform_{index:05}.h5"));
+        let (meta, particles) = sph_io::snapshot::read(&path).unwrap();
+        assert!(
+            (meta.time - time).abs() < 1e-12,
+            "{}: t = {}",
+            path.display(),
+            meta.time
+        );
+        assert_eq!(particles.len(), 512);
+        assert!(meta.scene.contains("snapshot_every = 0.01"));
+    }
+    assert!(!dir.join("out/uniform_00004.h5").exists());
+}

@@ -10,7 +10,12 @@
 //!
 //! * [`phantom`]: a reader for PHANTOM's native dump format.
 //!
-//! HDF5 snapshots and restarts arrive with the snapshot issue.
+//! * [`fields`]: the one field registry every format is written from.
+//! * [`snapshot`]: HDF5 snapshots in the GADGET-HDF5 layout (yt opens them),
+//!   written atomically.
+//!
+//! Restarts, signals and PHANTOM-format export arrive with the rest of the
+//! snapshot issue.
 //!
 //! ```
 //! use sph_io::scene::{Problem, Scene};
@@ -21,7 +26,9 @@
 //! ```
 
 pub mod ev;
+pub mod fields;
 pub mod phantom;
 pub mod scene;
+pub mod snapshot;
 
 pub use scene::{Scene, SceneError};

@@ -284,6 +284,10 @@ pub struct RunSection {
     /// Write a row of the .ev file every this many steps.
     #[serde(default = "default_ev_every")]
     pub ev_every: u64,
+    /// Write an HDF5 snapshot `<name>_NNNNN.h5` at t = 0 and every this much
+    /// simulation time (and at the end); none by default.
+    #[serde(default)]
+    pub snapshot_every: Option<f64>,
 }
 
 /// A scene that could not be read or is not valid: names the key and, where
@@ -463,6 +467,14 @@ impl Scene {
         }
         if r.ev_every == 0 {
             return fail("run.ev_every", "must be at least 1".into());
+        }
+        if let Some(dt) = r.snapshot_every
+            && !(dt.is_finite() && dt > 0.0)
+        {
+            return fail(
+                "run.snapshot_every",
+                format!("{dt} must be finite and positive"),
+            );
         }
         Ok(())
     }
@@ -688,6 +700,7 @@ impl Scene {
                 end_time,
                 max_dt: None,
                 ev_every: 1,
+                snapshot_every: None,
             },
         })
     }
@@ -898,6 +911,13 @@ impl Scene {
             "ev_every = {}  # a row of <name>.ev every this many steps",
             self.run.ev_every
         ));
+        if let Some(dt) = self.run.snapshot_every {
+            put(format!(
+                "snapshot_every = {dt:?}  # an HDF5 snapshot <name>_NNNNN.h5 every this much time"
+            ));
+        } else {
+            put("# snapshot_every = 0.05  # an HDF5 snapshot <name>_NNNNN.h5 every this much time (none by default)".into());
+        }
         out
     }
 }

@@ -1,0 +1,427 @@
+//! HDF5 snapshots in the GADGET-HDF5 layout, so `yt.load()` opens them
+//! unchanged: `/Header` (BoxSize, NumPart_ThisFile, NumPart_Total, MassTable,
+//! Time, Redshift, NumFilesPerSnapshot, ...), `/PartType0/<field>` for every
+//! field of the registry ([`crate::fields::FIELDS`]) whose physics the run
+//! has, `/Units` (cgs conversions), `/Parameters` (the scene, verbatim).
+//!
+//! Files are written atomically: to a temporary name in the same directory,
+//! flushed and synced, then renamed, so a run killed at any moment never
+//! leaves a half-written file under a final name.
+
+use crate::fields::{FIELDS, Kind, extract, inject, present};
+use hdf5::types::FixedAscii;
+use sph_core::units::CodeUnits;
+use sph_core::{Boundary, Domain, FieldGroups, Particles, Vec3};
+use std::path::{Path, PathBuf};
+use thiserror::Error;
+
+/// The layout version written to `/Header/PhantomRsFormatVersion`.
+pub const FORMAT_VERSION: u32 = 1;
+
+/// Why a snapshot could not be written or read; names the file.
+#[derive(Debug, Error)]
+pub enum SnapshotError {
+    /// The HDF5 library reported an error.
+    #[error("{path}: {message}")]
+    Hdf5 {
+        /// File.
+        path: String,
+        /// What failed.
+        message: String,
+    },
+    /// The file is readable but not a phantom-rs snapshot, or misses data.
+    #[error("{path}: {message}")]
+    Invalid {
+        /// File.
+        path: String,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+/// What a snapshot holds besides the particle fields.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SnapshotMeta {
+    /// Simulation time.
+    pub time: f64,
+    /// The domain.
+    pub domain: Domain,
+    /// Kernel support radius in units of h (SmoothingLength = radius x h).
+    pub kernel_radius: f64,
+    /// Physical size of the code units.
+    pub units: CodeUnits,
+    /// The scene that produced the run (TOML text).
+    pub scene: String,
+}
+
+/// `<dir>/<name>_NNNNN.h5`.
+pub fn snapshot_path(dir: &Path, name: &str, index: usize) -> PathBuf {
+    dir.join(format!("{name}_{index:05}.h5"))
+}
+
+fn h5err(path: &Path) -> impl Fn(hdf5::Error) -> SnapshotError + '_ {
+    move |e| SnapshotError::Hdf5 {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    }
+}
+
+fn ascii<const N: usize>(text: &str) -> FixedAscii<N> {
+    let bytes: Vec<u8> = text.bytes().filter(u8::is_ascii).take(N).collect();
+    FixedAscii::from_ascii(&bytes).unwrap_or_default()
+}
+
+/// Write a snapshot atomically (temporary file, fsync, rename).
+pub fn write(
+    path: &Path,
+    particles: &Particles,
+    meta: &SnapshotMeta,
+    gzip: bool,
+) -> Result<(), SnapshotError> {
+    let tmp = path.with_extension(format!("h5.tmp{}", std::process::id()));
+    let result = write_file(&tmp, particles, meta, gzip).and_then(|()| {
+        let io = |e: std::io::Error| SnapshotError::Hdf5 {
+            path: tmp.display().to_string(),
+            message: e.to_string(),
+        };
+        std::fs::File::open(&tmp)
+            .and_then(|f| f.sync_all())
+            .map_err(io)?;
+        std::fs::rename(&tmp, path).map_err(io)
+    });
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
+}
+
+fn write_file(
+    path: &Path,
+    p: &Particles,
+    meta: &SnapshotMeta,
+    gzip: bool,
+) -> Result<(), SnapshotError> {
+    let e = h5err(path);
+    let file = hdf5::File::create(path).map_err(&e)?;
+    let n = p.len();
+    let header = file.create_group("Header").map_err(&e)?;
+    let lengths = meta.domain.lengths();
+    let cubic = lengths.x == lengths.y && lengths.y == lengths.z && lengths.is_finite();
+    if cubic {
+        header
+            .new_attr::<f64>()
+            .create("BoxSize")
+            .map_err(&e)?
+            .write_scalar(&lengths.x)
+            .map_err(&e)?;
+    } else {
+        let finite: Vec<f64> = lengths
+            .to_array()
+            .iter()
+            .map(|l| if l.is_finite() { *l } else { 0.0 })
+            .collect();
+        header
+            .new_attr_builder()
+            .with_data(&finite)
+            .create("BoxSize")
+            .map_err(&e)?;
+    }
+    let counts: [u32; 6] = [n as u32, 0, 0, 0, 0, 0];
+    let high: [u32; 6] = [(n as u64 >> 32) as u32, 0, 0, 0, 0, 0];
+    header
+        .new_attr_builder()
+        .with_data(&counts)
+        .create("NumPart_ThisFile")
+        .map_err(&e)?;
+    header
+        .new_attr_builder()
+        .with_data(&counts)
+        .create("NumPart_Total")
+        .map_err(&e)?;
+    header
+        .new_attr_builder()
+        .with_data(&high)
+        .create("NumPart_Total_HighWord")
+        .map_err(&e)?;
+    header
+        .new_attr_builder()
+        .with_data(&[0.0f64; 6])
+        .create("MassTable")
+        .map_err(&e)?;
+    for (name, value) in [
+        ("Time", meta.time),
+        ("Redshift", 0.0),
+        ("HubbleParam", 1.0),
+        ("Omega0", 0.0),
+        ("OmegaLambda", 0.0),
+    ] {
+        header
+            .new_attr::<f64>()
+            .create(name)
+            .map_err(&e)?
+            .write_scalar(&value)
+            .map_err(&e)?;
+    }
+    header
+        .new_attr::<i32>()
+        .create("NumFilesPerSnapshot")
+        .map_err(&e)?
+        .write_scalar(&1)
+        .map_err(&e)?;
+    header
+        .new_attr::<i32>()
+        .create("Flag_DoublePrecision")
+        .map_err(&e)?
+        .write_scalar(&1)
+        .map_err(&e)?;
+    header
+        .new_attr::<u32>()
+        .create("PhantomRsFormatVersion")
+        .map_err(&e)?
+        .write_scalar(&FORMAT_VERSION)
+        .map_err(&e)?;
+    header
+        .new_attr::<FixedAscii<16>>()
+        .create("Code")
+        .map_err(&e)?
+        .write_scalar(&ascii::<16>("phantom-rs"))
+        .map_err(&e)?;
+    header
+        .new_attr::<f64>()
+        .create("KernelRadius")
+        .map_err(&e)?
+        .write_scalar(&meta.kernel_radius)
+        .map_err(&e)?;
+    let min = meta.domain.min().to_array();
+    let max = meta.domain.max().to_array();
+    header
+        .new_attr_builder()
+        .with_data(&min)
+        .create("DomainMin")
+        .map_err(&e)?;
+    header
+        .new_attr_builder()
+        .with_data(&max)
+        .create("DomainMax")
+        .map_err(&e)?;
+    let periodic: Vec<u8> = meta
+        .domain
+        .boundaries()
+        .iter()
+        .map(|b| (*b == Boundary::Periodic) as u8)
+        .collect();
+    header
+        .new_attr_builder()
+        .with_data(&periodic)
+        .create("Periodic")
+        .map_err(&e)?;
+
+    let units = file.create_group("Units").map_err(&e)?;
+    let u = &meta.units;
+    for (name, value) in [
+        ("UnitLength_in_cm", u.length_cm),
+        ("UnitMass_in_g", u.mass_g),
+        ("UnitTime_in_s", u.time_s),
+        ("UnitVelocity_in_cm_per_s", u.velocity_cgs()),
+        ("UnitMagneticField_in_gauss", u.magnetic_field_gauss()),
+    ] {
+        units
+            .new_attr::<f64>()
+            .create(name)
+            .map_err(&e)?
+            .write_scalar(&value)
+            .map_err(&e)?;
+    }
+    let parameters = file.create_group("Parameters").map_err(&e)?;
+    parameters
+        .new_dataset_builder()
+        .with_data(meta.scene.as_bytes())
+        .create("scene_toml")
+        .map_err(&e)?;
+
+    let group = file.create_group("PartType0").map_err(&e)?;
+    for spec in FIELDS.iter().filter(|s| present(p, s.owner)) {
+        let values = extract(spec, p, meta.kernel_radius).unwrap_or_default();
+        let builder = group.new_dataset_builder();
+        let builder = if gzip { builder.deflate(4) } else { builder };
+        let dataset = match (spec.kind, spec.components) {
+            (Kind::Id, _) => builder.with_data(&p.id).create(spec.name),
+            (Kind::Flag, _) => {
+                let flags: Vec<u8> = values.iter().map(|&v| v as u8).collect();
+                builder.with_data(&flags).create(spec.name)
+            }
+            (Kind::Real, 1) => builder.with_data(&values).create(spec.name),
+            (Kind::Real, c) => {
+                let array = ndarray::Array2::from_shape_vec((n, c), values).map_err(|err| {
+                    SnapshotError::Invalid {
+                        path: path.display().to_string(),
+                        message: format!("{}: {err}", spec.name),
+                    }
+                })?;
+                builder.with_data(&array).create(spec.name)
+            }
+        }
+        .map_err(&e)?;
+        dataset
+            .new_attr::<FixedAscii<128>>()
+            .create("description")
+            .map_err(&e)?
+            .write_scalar(&ascii::<128>(spec.description))
+            .map_err(&e)?;
+        let d = spec.dimensions;
+        for (name, value) in [
+            ("length_scaling", d.length),
+            ("mass_scaling", d.mass),
+            ("time_scaling", d.time),
+        ] {
+            dataset
+                .new_attr::<i8>()
+                .create(name)
+                .map_err(&e)?
+                .write_scalar(&value)
+                .map_err(&e)?;
+        }
+    }
+    file.flush().map_err(&e)?;
+    Ok(())
+}
+
+/// Read a snapshot written by [`write`]: its metadata and particles.
+pub fn read(path: &Path) -> Result<(SnapshotMeta, Particles), SnapshotError> {
+    let e = h5err(path);
+    let invalid = |message: String| SnapshotError::Invalid {
+        path: path.display().to_string(),
+        message,
+    };
+    let file = hdf5::File::open(path).map_err(&e)?;
+    let header = file
+        .group("Header")
+        .map_err(|_| invalid("no /Header group".into()))?;
+    let attr_f64 = |name: &str| -> Result<f64, SnapshotError> {
+        header
+            .attr(name)
+            .and_then(|a| a.read_scalar::<f64>())
+            .map_err(|_| invalid(format!("/Header has no {name}")))
+    };
+    let version = header
+        .attr("PhantomRsFormatVersion")
+        .and_then(|a| a.read_scalar::<u32>())
+        .map_err(|_| {
+            invalid("not a phantom-rs snapshot (no /Header/PhantomRsFormatVersion)".into())
+        })?;
+    if version > FORMAT_VERSION {
+        return Err(invalid(format!(
+            "format version {version} is newer than this build reads ({FORMAT_VERSION})"
+        )));
+    }
+    let counts: Vec<u32> = header
+        .attr("NumPart_ThisFile")
+        .and_then(|a| a.read_raw())
+        .map_err(&e)?;
+    let n = *counts
+        .first()
+        .ok_or_else(|| invalid("empty NumPart_ThisFile".into()))? as usize;
+    let vec3 = |name: &str| -> Result<Vec3, SnapshotError> {
+        let v: Vec<f64> = header
+            .attr(name)
+            .and_then(|a| a.read_raw())
+            .map_err(|_| invalid(format!("/Header has no {name}")))?;
+        (v.len() == 3)
+            .then(|| Vec3::new(v[0], v[1], v[2]))
+            .ok_or_else(|| invalid(format!("{name} has {} entries", v.len())))
+    };
+    let periodic: Vec<u8> = header
+        .attr("Periodic")
+        .and_then(|a| a.read_raw())
+        .map_err(&e)?;
+    let boundaries: [Boundary; 3] = std::array::from_fn(|i| {
+        if periodic.get(i) == Some(&1) {
+            Boundary::Periodic
+        } else {
+            Boundary::Open
+        }
+    });
+    let domain = Domain::new(vec3("DomainMin")?, vec3("DomainMax")?, boundaries)
+        .map_err(|err| invalid(err.to_string()))?;
+    let units_group = file
+        .group("Units")
+        .map_err(|_| invalid("no /Units group".into()))?;
+    let unit = |name: &str| {
+        units_group
+            .attr(name)
+            .and_then(|a| a.read_scalar::<f64>())
+            .map_err(|_| invalid(format!("/Units has no {name}")))
+    };
+    let units = CodeUnits {
+        length_cm: unit("UnitLength_in_cm")?,
+        mass_g: unit("UnitMass_in_g")?,
+        time_s: unit("UnitTime_in_s")?,
+    };
+    let scene_bytes: Vec<u8> = file
+        .dataset("Parameters/scene_toml")
+        .and_then(|d| d.read_raw())
+        .map_err(&e)?;
+    let meta = SnapshotMeta {
+        time: attr_f64("Time")?,
+        domain,
+        kernel_radius: attr_f64("KernelRadius")?,
+        units,
+        scene: String::from_utf8_lossy(&scene_bytes).into_owned(),
+    };
+    let group = file
+        .group("PartType0")
+        .map_err(|_| invalid("no /PartType0 group".into()))?;
+    let has = |name: &str| group.dataset(name).is_ok();
+    let groups = FieldGroups {
+        thermal: has("InternalEnergy"),
+        viscosity_switch: has("ViscosityAlpha"),
+        magnetic: has("MagneticFieldOverDensity"),
+        cleaning: has("DivergenceCleaningPsiOverCh"),
+        boundary: has("Fixed"),
+    };
+    let mut particles = Particles::new(n, groups);
+    let wanted: Vec<_> = FIELDS
+        .iter()
+        .filter(|s| present(&particles, s.owner))
+        .collect();
+    for spec in wanted {
+        if spec.name == "SmoothingLength" {
+            continue;
+        }
+        let dataset = group
+            .dataset(spec.name)
+            .map_err(|_| invalid(format!("missing dataset /PartType0/{}", spec.name)))?;
+        let values: Vec<f64> = match spec.kind {
+            Kind::Id => dataset
+                .read_raw::<u64>()
+                .map_err(&e)?
+                .into_iter()
+                .map(|v| v as f64)
+                .collect(),
+            Kind::Flag => dataset
+                .read_raw::<u8>()
+                .map_err(&e)?
+                .into_iter()
+                .map(f64::from)
+                .collect(),
+            Kind::Real => dataset.read_raw::<f64>().map_err(&e)?,
+        };
+        if values.len() != n * spec.components {
+            return Err(invalid(format!(
+                "/PartType0/{} has {} values, expected {}",
+                spec.name,
+                values.len(),
+                n * spec.components
+            )));
+        }
+        if spec.kind == Kind::Id {
+            particles.id = dataset.read_raw::<u64>().map_err(&e)?;
+        } else {
+            inject(spec, &mut particles, &values);
+        }
+    }
+    particles
+        .validate()
+        .map_err(|err| invalid(err.to_string()))?;
+    Ok((meta, particles))
+}

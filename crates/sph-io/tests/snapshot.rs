@@ -1,0 +1,108 @@
+//! HDF5 snapshots: a write-read round trip of every field group is bit
+//! identical, and bad files are refused with the file named.
+
+use sph_core::rng::Xoshiro256StarStar;
+use sph_core::units::CodeUnits;
+use sph_core::{Domain, FieldGroups, Particles, Vec3};
+use sph_io::snapshot::{self, SnapshotMeta, snapshot_path};
+
+fn scratch(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("phantom-rs-snap-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn random_particles(n: usize) -> Particles {
+    let groups = FieldGroups {
+        thermal: true,
+        viscosity_switch: true,
+        magnetic: true,
+        cleaning: true,
+        boundary: true,
+    };
+    let mut p = Particles::new(n, groups);
+    let mut rng = Xoshiro256StarStar::seed_from_u64(5);
+    let mut v3 = || Vec3::new(rng.normal(), rng.normal(), rng.normal());
+    for i in 0..n {
+        p.position[i] = v3();
+        p.velocity[i] = v3();
+        p.acceleration[i] = v3();
+        p.mass[i] = 1.0 + v3().x.abs();
+        p.smoothing_length[i] = 0.1 + v3().y.abs();
+        p.density[i] = v3().z.abs();
+        p.id[i] = (i as u64) * 7 + (1u64 << 40);
+    }
+    let values: Vec<f64> = (0..n).map(|i| (i as f64).sin()).collect();
+    p.thermal_mut().unwrap().internal_energy = values.clone();
+    p.thermal_mut().unwrap().internal_energy_rate = values.iter().map(|v| v * 3.0).collect();
+    p.viscosity_switch_mut().unwrap().alpha = values.iter().map(|v| v.abs()).collect();
+    p.magnetic_mut().unwrap().b_over_rho =
+        values.iter().map(|&v| Vec3::new(v, -v, 2.0 * v)).collect();
+    p.magnetic_mut().unwrap().b_over_rho_rate =
+        values.iter().map(|&v| Vec3::splat(v / 3.0)).collect();
+    p.cleaning_mut().unwrap().psi_over_ch = values.iter().map(|v| v * v).collect();
+    p.cleaning_mut().unwrap().psi_over_ch_rate = values.iter().map(|v| -v).collect();
+    p.boundary_mut().unwrap().fixed = (0..n).map(|i| i % 3 == 0).collect();
+    p
+}
+
+fn meta() -> SnapshotMeta {
+    SnapshotMeta {
+        time: 0.123_456_789,
+        domain: Domain::periodic_cube(-0.5, 0.5).unwrap(),
+        kernel_radius: 2.0,
+        units: CodeUnits::default(),
+        scene: "name = \"test\"\n[run]\nend_time = 1.0\n".into(),
+    }
+}
+
+#[test]
+fn round_trip_is_bit_identical() {
+    let dir = scratch("roundtrip");
+    let particles = random_particles(1000);
+    for gzip in [false, true] {
+        let path = snapshot_path(&dir, "test", gzip as usize);
+        snapshot::write(&path, &particles, &meta(), gzip).unwrap();
+        let (read_meta, read) = snapshot::read(&path).unwrap();
+        assert_eq!(read, particles, "gzip {gzip}");
+        assert_eq!(read_meta, meta());
+        // No temporary file is left behind.
+        let leftovers: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .flatten()
+            .filter(|e| e.file_name().to_string_lossy().contains("tmp"))
+            .collect();
+        assert!(leftovers.is_empty());
+    }
+    assert!(snapshot_path(&dir, "run", 7).ends_with("run_00007.h5"));
+    // Only the groups a run has are written.
+    let hydro = Particles::new(10, FieldGroups::default());
+    let path = dir.join("hydro.h5");
+    snapshot::write(&path, &hydro, &meta(), false).unwrap();
+    let (_, back) = snapshot::read(&path).unwrap();
+    assert_eq!(back.groups(), FieldGroups::default());
+}
+
+#[test]
+fn bad_files_name_the_file() {
+    let dir = scratch("bad");
+    let missing = dir.join("missing.h5");
+    let err = snapshot::read(&missing).unwrap_err().to_string();
+    assert!(err.contains("missing.h5"), "{err}");
+    let path = dir.join("good.h5");
+    snapshot::write(&path, &random_particles(50), &meta(), false).unwrap();
+    let bytes = std::fs::read(&path).unwrap();
+    let cut = dir.join("cut.h5");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let err = snapshot::read(&cut).unwrap_err().to_string();
+    assert!(err.contains("cut.h5"), "{err}");
+    let text = dir.join("text.h5");
+    std::fs::write(&text, "not hdf5").unwrap();
+    assert!(
+        snapshot::read(&text)
+            .unwrap_err()
+            .to_string()
+            .contains("text.h5")
+    );
+}
