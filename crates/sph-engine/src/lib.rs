@@ -42,4 +42,4 @@ mod simulation;
 pub use diagnostics::Diagnostics;
 pub use error::EngineError;
 pub use physics::{LoopForm, Physics};
-pub use simulation::{MIN_SINGLE_LOOP_GROUPS, ParticleRates, Simulation};
+pub use simulation::{IntegratorState, MIN_SINGLE_LOOP_GROUPS, ParticleRates, Simulation};

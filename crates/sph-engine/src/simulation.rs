@@ -33,6 +33,58 @@ pub struct ParticleRates {
     pub h_evaluations: u32,
 }
 
+/// Everything besides the particles that a restart needs to continue a run
+/// bit for bit.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct IntegratorState {
+    /// Simulation time.
+    pub time: f64,
+    /// Steps taken.
+    pub steps: u64,
+    /// The last timestep taken.
+    pub last_dt: f64,
+    /// The timestep the limits allow next.
+    pub dt_next: f64,
+    /// The cap on every step.
+    pub max_dt: f64,
+    /// The neighbour grid's growth factor (it sets the cells, and so the
+    /// order of every sum).
+    pub grid_growth: f64,
+}
+
+impl IntegratorState {
+    /// Names and values, for a self-describing restart file.
+    pub fn to_pairs(&self) -> Vec<(&'static str, f64)> {
+        vec![
+            ("time", self.time),
+            ("steps", self.steps as f64),
+            ("last_dt", self.last_dt),
+            ("dt_next", self.dt_next),
+            ("max_dt", self.max_dt),
+            ("grid_growth", self.grid_growth),
+        ]
+    }
+
+    /// From names and values; the error names a missing one.
+    pub fn from_pairs(pairs: &[(String, f64)]) -> Result<Self, String> {
+        let get = |name: &str| {
+            pairs
+                .iter()
+                .find(|(k, _)| k == name)
+                .map(|(_, v)| *v)
+                .ok_or_else(|| format!("the restart has no `{name}`"))
+        };
+        Ok(Self {
+            time: get("time")?,
+            steps: get("steps")? as u64,
+            last_dt: get("last_dt")?,
+            dt_next: get("dt_next")?,
+            max_dt: get("max_dt")?,
+            grid_growth: get("grid_growth")?,
+        })
+    }
+}
+
 /// A running SPH simulation: particles in cell order, the domain, the
 /// physics, and the time integration state.
 #[derive(Debug, Clone)]
@@ -129,6 +181,59 @@ impl Simulation {
         };
         sim.evaluate(0.0, 0.0)?;
         Ok(sim)
+    }
+
+    /// Continue a run from a restart: the particles exactly as they were
+    /// stored (order, accelerations, du/dt, alpha) and the integrator state.
+    /// Nothing is re-evaluated, so the next step is bit-identical to the one
+    /// the original run would have taken.
+    pub fn resume(
+        domain: Domain,
+        particles: Particles,
+        physics: Physics,
+        state: IntegratorState,
+    ) -> Result<Self, EngineError> {
+        physics.validate()?;
+        particles.validate()?;
+        let groups = particles.groups();
+        if groups.thermal != physics.eos.evolves_energy()
+            || groups.viscosity_switch != physics.viscosity.per_particle()
+        {
+            return Err(EngineError::InvalidParameter {
+                parameter: "restart",
+                reason: format!(
+                    "the restart's particles (internal energy: {}, per-particle alpha: {}) do not match the scene's physics",
+                    groups.thermal, groups.viscosity_switch
+                ),
+            });
+        }
+        let n = particles.len();
+        Ok(Self {
+            physics,
+            domain,
+            particles,
+            thermo: vec![ThermoState::default(); n],
+            density: vec![DensityResult::default(); n],
+            force: vec![ForceResult::default(); n],
+            time: state.time,
+            steps: state.steps,
+            last_dt: state.last_dt,
+            dt_next: state.dt_next,
+            max_dt: state.max_dt,
+            grid_growth: state.grid_growth,
+        })
+    }
+
+    /// The integrator state a restart needs (see [`Simulation::resume`]).
+    pub fn integrator_state(&self) -> IntegratorState {
+        IntegratorState {
+            time: self.time,
+            steps: self.steps,
+            last_dt: self.last_dt,
+            dt_next: self.dt_next,
+            max_dt: self.max_dt,
+            grid_growth: self.grid_growth,
+        }
     }
 
     /// The physics being solved.

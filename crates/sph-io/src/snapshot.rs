@@ -78,8 +78,52 @@ pub fn write(
     meta: &SnapshotMeta,
     gzip: bool,
 ) -> Result<(), SnapshotError> {
+    write_with_state(path, particles, meta, gzip, &[])
+}
+
+/// Write a restart: a snapshot with every evolved field at full precision
+/// plus the named integrator values in `/Restart` (self-describing, so a
+/// restart continues with any thread count).
+pub fn write_restart(
+    path: &Path,
+    particles: &Particles,
+    meta: &SnapshotMeta,
+    state: &[(&str, f64)],
+) -> Result<(), SnapshotError> {
+    write_with_state(path, particles, meta, false, state)
+}
+
+/// Read a restart: metadata, particles and the `/Restart` values.
+pub fn read_restart(
+    path: &Path,
+) -> Result<(SnapshotMeta, Particles, Vec<(String, f64)>), SnapshotError> {
+    let (meta, particles) = read(path)?;
+    let e = h5err(path);
+    let file = hdf5::File::open(path).map_err(&e)?;
+    let group = file.group("Restart").map_err(|_| SnapshotError::Invalid {
+        path: path.display().to_string(),
+        message: "a snapshot, not a restart (no /Restart group)".into(),
+    })?;
+    let mut state = Vec::new();
+    for name in group.attr_names().map_err(&e)? {
+        let value = group
+            .attr(&name)
+            .and_then(|a| a.read_scalar::<f64>())
+            .map_err(&e)?;
+        state.push((name, value));
+    }
+    Ok((meta, particles, state))
+}
+
+fn write_with_state(
+    path: &Path,
+    particles: &Particles,
+    meta: &SnapshotMeta,
+    gzip: bool,
+    state: &[(&str, f64)],
+) -> Result<(), SnapshotError> {
     let tmp = path.with_extension(format!("h5.tmp{}", std::process::id()));
-    let result = write_file(&tmp, particles, meta, gzip).and_then(|()| {
+    let result = write_file(&tmp, particles, meta, gzip, state).and_then(|()| {
         let io = |e: std::io::Error| SnapshotError::Hdf5 {
             path: tmp.display().to_string(),
             message: e.to_string(),
@@ -100,9 +144,21 @@ fn write_file(
     p: &Particles,
     meta: &SnapshotMeta,
     gzip: bool,
+    state: &[(&str, f64)],
 ) -> Result<(), SnapshotError> {
     let e = h5err(path);
     let file = hdf5::File::create(path).map_err(&e)?;
+    if !state.is_empty() {
+        let restart = file.create_group("Restart").map_err(&e)?;
+        for (name, value) in state {
+            restart
+                .new_attr::<f64>()
+                .create(*name)
+                .map_err(&e)?
+                .write_scalar(value)
+                .map_err(&e)?;
+        }
+    }
     let n = p.len();
     let header = file.create_group("Header").map_err(&e)?;
     let lengths = meta.domain.lengths();

@@ -1,0 +1,154 @@
+//! A restart continues as if nothing happened: N steps straight equal k
+//! steps, a restart file written and read back, and N - k more steps, bit for
+//! bit, also with another thread count after the restart.
+
+use sph_core::rng::Xoshiro256StarStar;
+use sph_core::units::CodeUnits;
+use sph_core::{FieldGroups, Vec3};
+use sph_engine::{IntegratorState, LoopForm, Physics, Simulation};
+use sph_hydro::eos::EquationOfState;
+use sph_hydro::switches::ViscositySwitch;
+use sph_io::snapshot::{self, SnapshotMeta};
+use sph_kernels::KernelChoice;
+use sph_setup::{KelvinHelmholtz, LatticeKind, Uniform};
+
+fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap()
+        .install(f)
+}
+
+fn check_restart(
+    build: impl Fn() -> Simulation + Sync,
+    total: usize,
+    split: usize,
+    threads_after: usize,
+    label: &str,
+) {
+    let straight = in_pool(2, || {
+        let mut sim = build();
+        for _ in 0..total {
+            sim.step().unwrap();
+        }
+        sim
+    });
+    let dir =
+        std::env::temp_dir().join(format!("phantom-rs-restart-{label}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("run_restart.h5");
+    let physics = in_pool(2, || {
+        let mut sim = build();
+        for _ in 0..split {
+            sim.step().unwrap();
+        }
+        let meta = SnapshotMeta {
+            time: sim.time(),
+            domain: *sim.domain(),
+            kernel_radius: sim.physics().kernel.radius(),
+            units: CodeUnits::default(),
+            scene: String::new(),
+        };
+        snapshot::write_restart(
+            &path,
+            sim.particles(),
+            &meta,
+            &sim.integrator_state().to_pairs(),
+        )
+        .unwrap();
+        sim.physics().clone()
+    });
+    let resumed = in_pool(threads_after, || {
+        let (meta, particles, state) = snapshot::read_restart(&path).unwrap();
+        let state = IntegratorState::from_pairs(&state).unwrap();
+        let mut sim = Simulation::resume(meta.domain, particles, physics, state).unwrap();
+        for _ in split..total {
+            sim.step().unwrap();
+        }
+        sim
+    });
+    assert_eq!(
+        resumed.particles(),
+        straight.particles(),
+        "{label}: particles differ after the restart"
+    );
+    assert_eq!(
+        resumed.integrator_state(),
+        straight.integrator_state(),
+        "{label}"
+    );
+    // A plain snapshot is not a restart.
+    let plain = dir.join("plain.h5");
+    let meta = SnapshotMeta {
+        time: 0.0,
+        domain: *straight.domain(),
+        kernel_radius: 2.0,
+        units: CodeUnits::default(),
+        scene: String::new(),
+    };
+    snapshot::write(&plain, straight.particles(), &meta, false).unwrap();
+    let err = snapshot::read_restart(&plain).unwrap_err().to_string();
+    assert!(
+        err.contains("plain.h5") && err.contains("not a restart"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn two_pass_restart_is_bit_identical_with_other_threads() {
+    // Kelvin-Helmholtz: adiabatic, conductivity (two-pass), Cullen-Dehnen switch.
+    let build = || {
+        let ic = KelvinHelmholtz {
+            thickness_cells: 8,
+            ..KelvinHelmholtz::new(16, KernelChoice::CubicM4)
+        }
+        .build()
+        .unwrap();
+        let mut physics = Physics::new(
+            KernelChoice::CubicM4,
+            EquationOfState::Adiabatic { gamma: 5.0 / 3.0 },
+        );
+        physics.viscosity = ViscositySwitch::CullenDehnen {
+            alpha_min: 0.0,
+            alpha_max: 1.0,
+        };
+        assert_eq!(physics.loop_form, LoopForm::TwoPass);
+        Simulation::new(ic.domain, ic.particles, physics).unwrap()
+    };
+    check_restart(build, 8, 3, 1, "kh");
+}
+
+#[test]
+fn single_loop_restart_is_bit_identical_with_other_threads() {
+    // A stirred isothermal box (single loop), restarted on 1 thread.
+    let build = || {
+        let ic = Uniform {
+            cells: 6,
+            lattice: LatticeKind::ClosePacked,
+            density: 1.0,
+            velocity: Vec3::ZERO,
+            internal_energy: None,
+            hfact: 1.2,
+        }
+        .build()
+        .unwrap();
+        let mut particles = ic.particles.with_groups(FieldGroups::default());
+        let mut rng = Xoshiro256StarStar::seed_from_u64(3);
+        for v in &mut particles.velocity {
+            *v = Vec3::new(rng.normal(), rng.normal(), rng.normal()) * 2.0;
+        }
+        let mut physics = Physics::new(
+            KernelChoice::CubicM4,
+            EquationOfState::Isothermal { sound_speed: 1.0 },
+        );
+        physics.viscosity = ViscositySwitch::CullenDehnen {
+            alpha_min: 0.0,
+            alpha_max: 1.0,
+        };
+        assert_eq!(physics.loop_form, LoopForm::SingleLoop);
+        Simulation::new(ic.domain, particles, physics).unwrap()
+    };
+    check_restart(build, 8, 5, 1, "box");
+}
