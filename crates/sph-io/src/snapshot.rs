@@ -93,10 +93,12 @@ pub fn write_restart(
     write_with_state(path, particles, meta, false, state)
 }
 
+/// What a restart file holds: metadata, particles, and the named integrator
+/// values of `/Restart`.
+pub type RestartContents = (SnapshotMeta, Particles, Vec<(String, f64)>);
+
 /// Read a restart: metadata, particles and the `/Restart` values.
-pub fn read_restart(
-    path: &Path,
-) -> Result<(SnapshotMeta, Particles, Vec<(String, f64)>), SnapshotError> {
+pub fn read_restart(path: &Path) -> Result<RestartContents, SnapshotError> {
     let (meta, particles) = read(path)?;
     let e = h5err(path);
     let file = hdf5::File::open(path).map_err(&e)?;
