@@ -289,6 +289,44 @@ pub fn run_scene(scene: &Scene, options: &RunOptions) -> Result<RunSummary> {
     })
 }
 
+/// Convert a PHANTOM dump to a phantom-rs HDF5 snapshot; returns the number
+/// of particles. Densities follow from h as PHANTOM defines them,
+/// rho = m (hfact/h)^3; the units come from the dump's udist, umass and
+/// utime; the kernel is taken to be PHANTOM's default cubic M4 (the dump does
+/// not record it), so `SmoothingLength` is 2h.
+pub fn convert_phantom_dump(input: &Path, output: &Path) -> Result<usize> {
+    let dump = sph_io::phantom::read(input)?;
+    let (domain, mut particles) = dump
+        .gas_particles()
+        .map_err(|e| anyhow::anyhow!("{}: {e}", input.display()))?;
+    let hfact = dump.header_real("hfact").unwrap_or(1.2);
+    for i in 0..particles.len() {
+        particles.density[i] = sph_hydro::density::density_from_h(
+            particles.mass[i],
+            particles.smoothing_length[i],
+            hfact,
+        );
+    }
+    let units = sph_core::units::CodeUnits {
+        length_cm: dump.header_real("udist").unwrap_or(1.0),
+        mass_g: dump.header_real("umass").unwrap_or(1.0),
+        time_s: dump.header_real("utime").unwrap_or(1.0),
+    };
+    let meta = sph_io::snapshot::SnapshotMeta {
+        time: dump.header_real("time").unwrap_or(0.0),
+        domain,
+        kernel_radius: sph_kernels::KernelChoice::CubicM4.radius(),
+        units,
+        scene: format!(
+            "# converted from the PHANTOM dump {} ({})\n",
+            input.display(),
+            dump.file_id
+        ),
+    };
+    sph_io::snapshot::write(output, &particles, &meta, false)?;
+    Ok(particles.len())
+}
+
 /// Write `text` to `path` atomically: a temporary file in the same directory,
 /// then a rename, so an existing file is never left half-written.
 pub fn write_atomically(path: &Path, text: &str) -> Result<()> {

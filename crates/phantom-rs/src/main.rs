@@ -29,6 +29,14 @@ enum Command {
         #[arg(short, long, default_value = "scene.toml")]
         output: PathBuf,
     },
+    /// Convert a PHANTOM dump into a phantom-rs HDF5 snapshot (GADGET layout).
+    Convert {
+        /// The PHANTOM dump.
+        input: PathBuf,
+        /// The HDF5 snapshot to write.
+        #[arg(short, long)]
+        output: PathBuf,
+    },
     /// Run a scene to its end time, writing <name>.ev into the output directory.
     Run {
         /// The scene file.
@@ -67,6 +75,11 @@ fn real_main() -> Result<()> {
             };
             phantom_rs::write_atomically(&output, &scene.to_commented_toml())?;
             eprintln!("wrote {}", output.display());
+            Ok(())
+        }
+        Command::Convert { input, output } => {
+            let n = phantom_rs::convert_phantom_dump(&input, &output)?;
+            eprintln!("wrote {} ({n} particles)", output.display());
             Ok(())
         }
         Command::Run {

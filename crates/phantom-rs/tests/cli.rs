@@ -182,3 +182,34 @@ fn snapshots_are_written_on_the_requested_cadence() {
     }
     assert!(!dir.join("out/uniform_00004.h5").exists());
 }
+
+#[test]
+fn converts_a_phantom_dump_to_hdf5() {
+    let dump = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/fixtures/phantom/turb32_developed.dump");
+    if !dump.exists() {
+        eprintln!("fixture {} not present: skipped", dump.display());
+        return;
+    }
+    let dir = scratch("convert");
+    let out = run(&["convert", dump.to_str().unwrap(), "-o", "turb.h5"], &dir);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (meta, particles) = sph_io::snapshot::read(&dir.join("turb.h5")).unwrap();
+    let original = sph_io::phantom::read(&dump).unwrap();
+    assert_eq!(particles.len(), 32768);
+    assert!((meta.time - 0.075).abs() < 1e-12);
+    let x = original.array("x").unwrap();
+    let h = original.array("h").unwrap();
+    for i in 0..particles.len() {
+        assert_eq!(particles.position[i].x, x[i]);
+        let rho = particles.mass[i] * (1.2 / h[i]).powi(3);
+        assert!((particles.density[i] / rho - 1.0).abs() < 1e-14);
+    }
+    let out = run(&["convert", "no-such.dump", "-o", "x.h5"], &dir);
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("no-such.dump"));
+    assert!(!dir.join("x.h5").exists());
+}
