@@ -15,6 +15,22 @@ pub struct Primitive {
     pub pressure: f64,
 }
 
+/// Sod's (1978) states: rho 1 | 0.125, P 1 | 0.1, at rest.
+pub fn sod_states() -> (Primitive, Primitive) {
+    (
+        Primitive {
+            density: 1.0,
+            velocity: 0.0,
+            pressure: 1.0,
+        },
+        Primitive {
+            density: 0.125,
+            velocity: 0.0,
+            pressure: 0.1,
+        },
+    )
+}
+
 /// A solved Riemann problem.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ExactRiemann {
@@ -179,20 +195,7 @@ fn star_density(s: &Primitive, p_star: f64, gamma: f64) -> f64 {
 mod tests {
     use super::*;
 
-    fn sod() -> (Primitive, Primitive) {
-        (
-            Primitive {
-                density: 1.0,
-                velocity: 0.0,
-                pressure: 1.0,
-            },
-            Primitive {
-                density: 0.125,
-                velocity: 0.0,
-                pressure: 0.1,
-            },
-        )
-    }
+    use super::sod_states as sod;
 
     /// PHYSICS_REFERENCE §2 (gamma = 5/3) and Toro's Table 4.3 test 1 (gamma = 1.4).
     #[test]

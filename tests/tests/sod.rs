@@ -3,7 +3,7 @@
 //! close-packed lattice, alpha = 1, beta = 2, alpha_u = 1, hfact of the kernel).
 
 use phantom_rs_validation::l1_error;
-use phantom_rs_validation::riemann::{ExactRiemann, Primitive};
+use phantom_rs_validation::riemann::{ExactRiemann, sod_states};
 use sph_engine::{Physics, Simulation};
 use sph_hydro::eos::EquationOfState;
 use sph_hydro::switches::ViscositySwitch;
@@ -37,20 +37,8 @@ fn run_sod(kernel: KernelChoice, resolution: usize, viscosity: ViscositySwitch) 
     sim.advance_to(t_end, |_| {}).unwrap();
     let elapsed = start.elapsed().as_secs_f64();
 
-    let exact = ExactRiemann::solve(
-        Primitive {
-            density: 1.0,
-            velocity: 0.0,
-            pressure: 1.0,
-        },
-        Primitive {
-            density: 0.125,
-            velocity: 0.0,
-            pressure: 0.1,
-        },
-        GAMMA,
-    )
-    .unwrap();
+    let (left, right) = sod_states();
+    let exact = ExactRiemann::solve(left, right, GAMMA).unwrap();
     let p = sim.particles();
     let u = &p.thermal().unwrap().internal_energy;
     let (mut simulated, mut expected) = ([vec![], vec![], vec![]], [vec![], vec![], vec![]]);

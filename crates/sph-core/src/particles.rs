@@ -218,6 +218,16 @@ impl Particles {
         self.boundary.as_mut()
     }
 
+    /// The thermal fields (mutable) together with the boundary flags, so a
+    /// loop can update u while skipping fixed particles without copying
+    /// the flags.
+    pub fn thermal_mut_and_fixed(&mut self) -> (Option<&mut ThermalFields>, Option<&[bool]>) {
+        (
+            self.thermal.as_mut(),
+            self.boundary.as_ref().map(|b| b.fixed.as_slice()),
+        )
+    }
+
     /// Whether particle `i` is a fixed boundary particle.
     #[inline]
     pub fn is_fixed(&self, i: usize) -> bool {

@@ -122,43 +122,9 @@ impl Simulation {
         };
         let mut particles = particles.with_groups(groups);
         particles.validate()?;
-        for i in 0..particles.len() {
-            let (m, h) = (particles.mass[i], particles.smoothing_length[i]);
-            if !(m.is_finite() && m > 0.0) {
-                return Err(EngineError::NonFinite {
-                    id: particles.id[i],
-                    step: 0,
-                    quantity: "mass (must be positive)",
-                    value: m,
-                });
-            }
-            if !(h.is_finite() && h > 0.0) {
-                return Err(EngineError::NonFinite {
-                    id: particles.id[i],
-                    step: 0,
-                    quantity: "smoothing length (must be positive)",
-                    value: h,
-                });
-            }
-            if !particles.velocity[i].is_finite() {
-                return Err(EngineError::NonFinite {
-                    id: particles.id[i],
-                    step: 0,
-                    quantity: "velocity",
-                    value: particles.velocity[i].length(),
-                });
-            }
-            if let Some(u) = particles.thermal().map(|t| t.internal_energy[i])
-                && !(u.is_finite() && u >= 0.0)
-            {
-                return Err(EngineError::NonFinite {
-                    id: particles.id[i],
-                    step: 0,
-                    quantity: "internal energy (must be finite and >= 0)",
-                    value: u,
-                });
-            }
-            particles.position[i] = domain.wrap(particles.position[i]);
+        check_particles(&particles)?;
+        for x in &mut particles.position {
+            *x = domain.wrap(*x);
         }
         let initial_alpha = physics.viscosity.initial_alpha();
         if let Some(v) = particles.viscosity_switch_mut() {
@@ -195,6 +161,7 @@ impl Simulation {
     ) -> Result<Self, EngineError> {
         physics.validate()?;
         particles.validate()?;
+        check_particles(&particles)?;
         let groups = particles.groups();
         if groups.thermal != physics.eos.evolves_energy()
             || groups.viscosity_switch != physics.viscosity.per_particle()
@@ -352,15 +319,14 @@ impl Simulation {
             }
             p.velocity[i] += dt * p.acceleration[i];
         }
-        let fixed: Vec<bool> = (0..p.len()).map(|i| p.is_fixed(i)).collect();
-        if let Some(t) = p.thermal_mut() {
+        if let (Some(t), fixed) = p.thermal_mut_and_fixed() {
             for (i, (u, du)) in t
                 .internal_energy
                 .iter_mut()
                 .zip(&t.internal_energy_rate)
                 .enumerate()
             {
-                if !fixed[i] {
+                if !fixed.is_some_and(|f| f[i]) {
                     *u += dt * du;
                 }
             }
@@ -508,10 +474,14 @@ impl Simulation {
                 .limit(d.h, f.signal_speed, f.acceleration.length());
             dt_next = dt_next.min(limit);
         }
-        let fixed: Vec<bool> = (0..p.len()).map(|i| p.is_fixed(i)).collect();
-        if let Some(t) = p.thermal_mut() {
+        let force = &self.force;
+        if let (Some(t), fixed) = p.thermal_mut_and_fixed() {
             for (i, rate) in t.internal_energy_rate.iter_mut().enumerate() {
-                *rate = if fixed[i] { 0.0 } else { self.force[i].du_dt() };
+                *rate = if fixed.is_some_and(|f| f[i]) {
+                    0.0
+                } else {
+                    force[i].du_dt()
+                };
             }
         }
         if let Some(v) = p.viscosity_switch_mut() {
@@ -600,6 +570,49 @@ impl Simulation {
         d.neighbours_mean = neighbours as f64 / count;
         d
     }
+}
+
+/// Every particle's mass and h positive and finite, its velocity and
+/// internal energy finite (u >= 0); the error names the particle.
+fn check_particles(particles: &Particles) -> Result<(), EngineError> {
+    for i in 0..particles.len() {
+        let (m, h) = (particles.mass[i], particles.smoothing_length[i]);
+        if !(m.is_finite() && m > 0.0) {
+            return Err(EngineError::NonFinite {
+                id: particles.id[i],
+                step: 0,
+                quantity: "mass (must be positive)",
+                value: m,
+            });
+        }
+        if !(h.is_finite() && h > 0.0) {
+            return Err(EngineError::NonFinite {
+                id: particles.id[i],
+                step: 0,
+                quantity: "smoothing length (must be positive)",
+                value: h,
+            });
+        }
+        if !particles.velocity[i].is_finite() {
+            return Err(EngineError::NonFinite {
+                id: particles.id[i],
+                step: 0,
+                quantity: "velocity",
+                value: particles.velocity[i].length(),
+            });
+        }
+        if let Some(u) = particles.thermal().map(|t| t.internal_energy[i])
+            && !(u.is_finite() && u >= 0.0)
+        {
+            return Err(EngineError::NonFinite {
+                id: particles.id[i],
+                step: 0,
+                quantity: "internal energy (must be finite and >= 0)",
+                value: u,
+            });
+        }
+    }
+    Ok(())
 }
 
 /// The median of `values` (0 when empty), in O(N).

@@ -581,6 +581,17 @@ fn offending_value(message: &str) -> Option<String> {
     Some(value.trim_matches('`').to_string())
 }
 
+/// The scene lines every shock tube shares (for `Scene::to_commented_toml`).
+fn tube_keys(resolution: usize, transverse_spacings: usize, lattice: &str) -> [String; 3] {
+    [
+        format!("resolution = {resolution}  # particles across the left half"),
+        format!(
+            "transverse_spacings = {transverse_spacings}  # slab thickness in spacings of the sparse side"
+        ),
+        format!("lattice = {lattice:?}  # cubic | close-packed"),
+    ]
+}
+
 /// The 1-based line of a dotted key (`table.sub.key`) in TOML text, looking
 /// in `[table.sub]` sections, inline tables `sub = { key = ... }` under
 /// `[table]`, and dotted keys; falls back to the line of the nearest table.
@@ -741,18 +752,9 @@ impl Scene {
                 resolution,
                 transverse_spacings,
                 lattice: l,
-            } => {
-                put(format!(
-                    "resolution = {resolution}  # particles across the left half"
-                ));
-                put(format!(
-                    "transverse_spacings = {transverse_spacings}  # slab thickness in spacings of the sparse side"
-                ));
-                put(format!(
-                    "lattice = {:?}  # cubic | close-packed",
-                    lattice(l)
-                ));
-            }
+            } => tube_keys(*resolution, *transverse_spacings, lattice(l))
+                .into_iter()
+                .for_each(&mut put),
             Problem::ShockTube {
                 resolution,
                 left,
@@ -760,16 +762,9 @@ impl Scene {
                 transverse_spacings,
                 lattice: l,
             } => {
-                put(format!(
-                    "resolution = {resolution}  # particles across the left half"
-                ));
-                put(format!(
-                    "transverse_spacings = {transverse_spacings}  # slab thickness in spacings of the sparse side"
-                ));
-                put(format!(
-                    "lattice = {:?}  # cubic | close-packed",
-                    lattice(l)
-                ));
+                tube_keys(*resolution, *transverse_spacings, lattice(l))
+                    .into_iter()
+                    .for_each(&mut put);
                 for (name, s) in [("left", left), ("right", right)] {
                     put(format!(
                         "{name} = {{ density = {:?}, pressure = {:?}, velocity = {} }}  # state for x {} 0",
