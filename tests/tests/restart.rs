@@ -47,6 +47,7 @@ fn check_restart(
             time: sim.time(),
             domain: *sim.domain(),
             kernel_radius: sim.physics().kernel.radius(),
+            hfact: sim.physics().hfact,
             units: CodeUnits::default(),
             scene: String::new(),
         };
@@ -84,6 +85,7 @@ fn check_restart(
         time: 0.0,
         domain: *straight.domain(),
         kernel_radius: 2.0,
+        hfact: 1.2,
         units: CodeUnits::default(),
         scene: String::new(),
     };

@@ -213,3 +213,221 @@ fn converts_a_phantom_dump_to_hdf5() {
     assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("no-such.dump"));
     assert!(!dir.join("x.h5").exists());
 }
+
+/// A Sedov scene of 16^3 particles running to `end_time`, snapshots every 0.5.
+fn sedov_scene(dir: &Path, end_time: f64, restart_minutes: f64) {
+    let out = run(
+        &["setup", "sedov", "--resolution", "16", "-o", "s.toml"],
+        dir,
+    );
+    assert!(out.status.success());
+    let text = std::fs::read_to_string(dir.join("s.toml")).unwrap();
+    let text = text
+        .replace("end_time = 0.1", &format!("end_time = {end_time:?}"))
+        .replace("# snapshot_every = 0.05", "snapshot_every = 0.5 #")
+        .replace(
+            "restart_every_minutes = 30.0",
+            &format!("restart_every_minutes = {restart_minutes:?}"),
+        );
+    assert!(text.contains("snapshot_every = 0.5"), "{text}");
+    std::fs::write(dir.join("s.toml"), text).unwrap();
+}
+
+fn snapshots_in(dir: &Path) -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".h5") && !n.contains("restart"))
+        .collect();
+    names.sort();
+    names
+}
+
+#[test]
+fn sigterm_leaves_a_restart_that_continues_bit_for_bit() {
+    let dir = scratch("sigterm");
+    sedov_scene(&dir, 2.0, 30.0);
+    // The reference: straight through.
+    let out = run(
+        &[
+            "run",
+            "s.toml",
+            "--output-dir",
+            "straight",
+            "--threads",
+            "2",
+        ],
+        &dir,
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // Stopped by SIGTERM once it is well under way.
+    let child = binary()
+        .args(["run", "s.toml", "--output-dir", "stopped", "--threads", "2"])
+        .current_dir(&dir)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let ev = dir.join("stopped/sedov.ev");
+    let started = std::time::Instant::now();
+    while std::fs::read_to_string(&ev).map_or(0, |t| t.lines().count()) < 30 {
+        assert!(started.elapsed().as_secs() < 60, "the run did not start");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let kill = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let output = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(128 + 15), "{stderr}");
+    let restart = dir.join("stopped/sedov_restart_00000.h5");
+    assert!(
+        stderr.contains("continue with: phantom-rs restart")
+            && stderr.contains("sedov_restart_00000.h5"),
+        "{stderr}"
+    );
+    let (meta, _) = sph_io::snapshot::read(&restart).unwrap();
+    assert!(
+        meta.time > 0.0 && meta.time < 2.0,
+        "stopped at t = {}",
+        meta.time
+    );
+    // Continued on one thread: the same snapshots, bit for bit.
+    let out = run(
+        &[
+            "restart",
+            restart.to_str().unwrap(),
+            "--output-dir",
+            "stopped",
+            "--threads",
+            "1",
+        ],
+        &dir,
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let names = snapshots_in(&dir.join("straight"));
+    assert_eq!(names.len(), 5, "t = 0, 0.5, 1, 1.5, 2: {names:?}");
+    assert_eq!(snapshots_in(&dir.join("stopped")), names);
+    for name in &names {
+        let (ma, a) = sph_io::snapshot::read(&dir.join("straight").join(name)).unwrap();
+        let (mb, b) = sph_io::snapshot::read(&dir.join("stopped").join(name)).unwrap();
+        assert_eq!(ma.time, mb.time, "{name}");
+        assert_eq!(a, b, "{name}: the restarted run differs");
+    }
+}
+
+#[test]
+fn the_last_two_restarts_are_kept() {
+    let dir = scratch("keep-two");
+    // A restart after every step (1e-6 minutes of wall clock).
+    sedov_scene(&dir, 0.1, 1e-6);
+    let out = run(&["run", "s.toml", "--output-dir", "out"], &dir);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let mut restarts: Vec<String> = std::fs::read_dir(dir.join("out"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.contains("restart"))
+        .collect();
+    restarts.sort();
+    assert_eq!(restarts.len(), 2, "{restarts:?}");
+    let index = |n: &str| n["sedov_restart_".len()..][..5].parse::<u32>().unwrap();
+    assert!(index(&restarts[0]) > 3, "{restarts:?}");
+    assert_eq!(index(&restarts[1]), index(&restarts[0]) + 1);
+    let (meta, _) = sph_io::snapshot::read(&dir.join("out").join(&restarts[1])).unwrap();
+    assert!((meta.time - 0.1).abs() < 1e-12);
+}
+
+#[test]
+fn a_restart_from_another_scene_or_a_damaged_file_is_refused() {
+    let dir = scratch("restart-refused");
+    sedov_scene(&dir, 0.05, 30.0);
+    let out = run(&["run", "s.toml", "--output-dir", "out"], &dir);
+    assert!(out.status.success());
+    let restart = dir.join("out/sedov_restart_00000.h5");
+    assert!(restart.exists());
+    let before = snapshots_in(&dir.join("out"));
+    // Another kernel: refused, naming the key and both values.
+    let text = std::fs::read_to_string(dir.join("s.toml")).unwrap();
+    std::fs::write(
+        dir.join("other.toml"),
+        text.replace("kernel = \"cubic\"", "kernel = \"quintic\""),
+    )
+    .unwrap();
+    let out = run(
+        &[
+            "run",
+            "other.toml",
+            "--restart",
+            restart.to_str().unwrap(),
+            "--output-dir",
+            "out",
+        ],
+        &dir,
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        stderr.contains("sedov_restart_00000.h5")
+            && stderr.contains("physics.kernel")
+            && stderr.contains("quintic"),
+        "{stderr}"
+    );
+    // A longer end time is allowed: only [run] changed.
+    std::fs::write(
+        dir.join("longer.toml"),
+        text.replace("end_time = 0.05", "end_time = 0.06"),
+    )
+    .unwrap();
+    let out = run(
+        &[
+            "run",
+            "longer.toml",
+            "--restart",
+            restart.to_str().unwrap(),
+            "--output-dir",
+            "longer",
+        ],
+        &dir,
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // A plain snapshot, a truncated restart: errors naming the file.
+    let snapshot = dir.join("out").join(&before[0]);
+    let out = run(&["restart", snapshot.to_str().unwrap()], &dir);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && stderr.contains("not a restart"),
+        "{stderr}"
+    );
+    let bytes = std::fs::read(&restart).unwrap();
+    let cut = dir.join("cut_restart.h5");
+    std::fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).unwrap();
+    let out = run(
+        &["restart", cut.to_str().unwrap(), "--output-dir", "out"],
+        &dir,
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && stderr.contains("cut_restart.h5"),
+        "{stderr}"
+    );
+    // Nothing in the output directory was touched by the refusals.
+    assert_eq!(snapshots_in(&dir.join("out")), before);
+    assert!(!dir.join("out/sedov_01.ev").exists());
+}

@@ -271,13 +271,25 @@ impl Simulation {
         mut on_step: impl FnMut(&Diagnostics),
     ) -> Result<Diagnostics, EngineError> {
         let mut last = self.diagnostics();
-        // Steps shorter than this fraction of dt are merged into the previous one.
-        while self.time < t_end * (1.0 - 1e-12) {
-            let dt = self.dt_next.min(self.max_dt).min(t_end - self.time);
-            last = self.step_with_dt(dt)?;
+        while !self.reached(t_end) {
+            last = self.step_towards(t_end)?;
             on_step(&last);
         }
         Ok(last)
+    }
+
+    /// Whether the time has reached `t` (to a relative 1e-12, so that round-off
+    /// in the summed timesteps never leaves a sliver of a step).
+    pub fn reached(&self, t: f64) -> bool {
+        self.time >= t * (1.0 - 1e-12)
+    }
+
+    /// One step with the timestep the limits allow, shortened so as not to
+    /// pass `t_end`. A driver that must be able to stop between steps (on a
+    /// signal, or to write a restart) loops over this until [`Self::reached`].
+    pub fn step_towards(&mut self, t_end: f64) -> Result<Diagnostics, EngineError> {
+        let dt = self.dt_next.min(self.max_dt).min(t_end - self.time);
+        self.step_with_dt(dt)
     }
 
     /// One kick-drift-kick step of length `dt`:

@@ -288,6 +288,16 @@ pub struct RunSection {
     /// simulation time (and at the end); none by default.
     #[serde(default)]
     pub snapshot_every: Option<f64>,
+    /// Write a restart file `<name>_restart_NNNNN.h5` every this many minutes
+    /// of wall-clock time (and always at the end or when stopped by a
+    /// signal); the last two are kept.
+    #[serde(default = "default_restart_minutes")]
+    pub restart_every_minutes: f64,
+}
+
+/// PHANTOM-like cadence: a restart every half hour of wall-clock time.
+fn default_restart_minutes() -> f64 {
+    30.0
 }
 
 /// A scene that could not be read or is not valid: names the key and, where
@@ -474,6 +484,12 @@ impl Scene {
             return fail(
                 "run.snapshot_every",
                 format!("{dt} must be finite and positive"),
+            );
+        }
+        if !(r.restart_every_minutes.is_finite() && r.restart_every_minutes > 0.0) {
+            return fail(
+                "run.restart_every_minutes",
+                format!("{} must be finite and positive", r.restart_every_minutes),
             );
         }
         Ok(())
@@ -712,6 +728,7 @@ impl Scene {
                 max_dt: None,
                 ev_every: 1,
                 snapshot_every: None,
+                restart_every_minutes: default_restart_minutes(),
             },
         })
     }
@@ -913,6 +930,10 @@ impl Scene {
         } else {
             put("# snapshot_every = 0.05  # an HDF5 snapshot <name>_NNNNN.h5 every this much time (none by default)".into());
         }
+        put(format!(
+            "restart_every_minutes = {:?}  # a restart file <name>_restart_NNNNN.h5 every this much wall-clock time (last two kept)",
+            self.run.restart_every_minutes
+        ));
         out
     }
 }

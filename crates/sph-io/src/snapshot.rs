@@ -48,6 +48,8 @@ pub struct SnapshotMeta {
     pub domain: Domain,
     /// Kernel support radius in units of h (SmoothingLength = radius x h).
     pub kernel_radius: f64,
+    /// The smoothing-length factor of h = hfact (m/rho)^(1/3).
+    pub hfact: f64,
     /// Physical size of the code units.
     pub units: CodeUnits,
     /// The scene that produced the run (TOML text).
@@ -250,6 +252,12 @@ fn write_file(
         .map_err(&e)?
         .write_scalar(&meta.kernel_radius)
         .map_err(&e)?;
+    header
+        .new_attr::<f64>()
+        .create("HFact")
+        .map_err(&e)?
+        .write_scalar(&meta.hfact)
+        .map_err(&e)?;
     let min = meta.domain.min().to_array();
     let max = meta.domain.max().to_array();
     header
@@ -300,7 +308,9 @@ fn write_file(
     let group = file.create_group("PartType0").map_err(&e)?;
     for spec in FIELDS.iter().filter(|s| present(p, s.owner)) {
         let values = extract(spec, p, meta.kernel_radius).unwrap_or_default();
-        let builder = group.new_dataset_builder();
+        // Fletcher-32 checksums on every dataset: a flipped bit on disk is a
+        // read error naming the dataset, not a silently wrong value.
+        let builder = group.new_dataset_builder().fletcher32();
         let builder = if gzip { builder.deflate(4) } else { builder };
         let dataset = match (spec.kind, spec.components) {
             (Kind::Id, _) => builder.with_data(&p.id).create(spec.name),
@@ -423,6 +433,7 @@ pub fn read(path: &Path) -> Result<(SnapshotMeta, Particles), SnapshotError> {
         time: attr_f64("Time")?,
         domain,
         kernel_radius: attr_f64("KernelRadius")?,
+        hfact: attr_f64("HFact")?,
         units,
         scene: String::from_utf8_lossy(&scene_bytes).into_owned(),
     };

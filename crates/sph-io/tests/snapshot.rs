@@ -52,6 +52,7 @@ fn meta() -> SnapshotMeta {
         time: 0.123_456_789,
         domain: Domain::periodic_cube(-0.5, 0.5).unwrap(),
         kernel_radius: 2.0,
+        hfact: 1.2,
         units: CodeUnits::default(),
         scene: "name = \"test\"\n[run]\nend_time = 1.0\n".into(),
     }
@@ -105,4 +106,37 @@ fn bad_files_name_the_file() {
             .to_string()
             .contains("text.h5")
     );
+}
+
+#[test]
+fn a_missing_dataset_or_a_flipped_bit_is_an_error_naming_it() {
+    let dir = scratch("damaged");
+    let path = dir.join("good.h5");
+    let particles = random_particles(200);
+    snapshot::write(&path, &particles, &meta(), false).unwrap();
+    // A dataset removed after the fact.
+    let holed = dir.join("holed.h5");
+    std::fs::copy(&path, &holed).unwrap();
+    hdf5::File::open_rw(&holed)
+        .unwrap()
+        .unlink("PartType0/Velocities")
+        .unwrap();
+    let err = snapshot::read(&holed).unwrap_err().to_string();
+    assert!(
+        err.contains("holed.h5") && err.contains("/PartType0/Velocities"),
+        "{err}"
+    );
+    // One bit flipped inside the particle masses: the Fletcher-32 checksum
+    // turns it into an error instead of a wrong mass.
+    let mut bytes = std::fs::read(&path).unwrap();
+    let needle = particles.mass[17].to_le_bytes();
+    let at = bytes
+        .windows(8)
+        .position(|w| w == needle)
+        .expect("the mass is stored verbatim");
+    bytes[at + 3] ^= 0x10;
+    let flipped = dir.join("flipped.h5");
+    std::fs::write(&flipped, &bytes).unwrap();
+    let err = snapshot::read(&flipped).unwrap_err().to_string();
+    assert!(err.contains("flipped.h5"), "{err}");
 }

@@ -1,0 +1,406 @@
+//! Running a scene: the step loop, the `.ev` file, snapshots, restart files
+//! on a wall-clock cadence, and stopping cleanly on a signal.
+//!
+//! Output order after every step: the `.ev` row; a snapshot when an output
+//! time is reached; a restart when the wall-clock cadence is due, when a stop
+//! was requested, or at the end. A restart is therefore always written after
+//! the snapshot of the time it holds, and a resumed run never repeats or
+//! skips one.
+
+use crate::{initial_conditions, physics_from_scene};
+use anyhow::{Context, Result, anyhow, bail};
+use sph_engine::{Diagnostics, IntegratorState, Simulation};
+use sph_io::Scene;
+use sph_io::ev::EvWriter;
+use sph_io::snapshot::{self, SnapshotMeta};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
+
+/// How to run a scene.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// Where the `.ev`, snapshot and restart files go (created if missing).
+    pub output_dir: PathBuf,
+    /// Show a progress line on a terminal.
+    pub progress: bool,
+    /// A stop request: when it holds a non-zero value (the signal number, as
+    /// the `phantom-rs` binary sets it on SIGINT/SIGTERM) the run finishes
+    /// the current step, writes a restart and returns [`RunEnd::Stopped`].
+    pub stop: Option<Arc<AtomicUsize>>,
+}
+
+impl RunOptions {
+    /// Write into `dir`, no progress line, no stop request.
+    pub fn quiet(dir: &Path) -> Self {
+        Self {
+            output_dir: dir.to_path_buf(),
+            progress: false,
+            stop: None,
+        }
+    }
+}
+
+/// How a run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RunEnd {
+    /// It reached the scene's end time.
+    Finished,
+    /// A stop was requested (the value of [`RunOptions::stop`], e.g. the
+    /// signal number); the last restart continues it.
+    Stopped(usize),
+}
+
+/// What a run did.
+#[derive(Debug, Clone)]
+pub struct RunSummary {
+    /// The scene's name.
+    pub name: String,
+    /// How it ended.
+    pub end: RunEnd,
+    /// Steps taken since the start of the run (restarts included).
+    pub steps: u64,
+    /// Steps taken by this call.
+    pub steps_this_call: u64,
+    /// Final time.
+    pub time: f64,
+    /// Wall-clock seconds of this call.
+    pub wall_seconds: f64,
+    /// Particles.
+    pub particles: usize,
+    /// The `.ev` file written.
+    pub ev_path: PathBuf,
+    /// The snapshots written by this call, in order.
+    pub snapshots: Vec<PathBuf>,
+    /// The restart files that remain (at most two, newest last).
+    pub restarts: Vec<PathBuf>,
+}
+
+/// A path for `<name>.ev` in `dir` that does not overwrite an earlier run's
+/// file: `<name>.ev`, else `<name>_01.ev`, `<name>_02.ev`, ... (as PHANTOM
+/// numbers its .ev files).
+pub fn fresh_ev_path(dir: &Path, name: &str) -> PathBuf {
+    let first = dir.join(format!("{name}.ev"));
+    if !first.exists() {
+        return first;
+    }
+    (1..)
+        .map(|k| dir.join(format!("{name}_{k:02}.ev")))
+        .find(|p| !p.exists())
+        .expect("an unused file name")
+}
+
+/// `<dir>/<name>_restart_NNNNN.h5`.
+pub fn restart_path(dir: &Path, name: &str, index: u64) -> PathBuf {
+    dir.join(format!("{name}_restart_{index:05}.h5"))
+}
+
+/// The driver's own state, saved in a restart beside the integrator's.
+#[derive(Debug, Clone, Copy, Default)]
+struct DriverState {
+    /// Index of the next snapshot.
+    next_snapshot: u64,
+    /// Index of the next restart file.
+    next_restart: u64,
+}
+
+impl DriverState {
+    const SNAPSHOT: &'static str = "driver.next_snapshot";
+    const RESTART: &'static str = "driver.next_restart";
+
+    fn from_pairs(pairs: &[(String, f64)]) -> Result<Self, String> {
+        let get = |name: &str| {
+            pairs
+                .iter()
+                .find(|(k, _)| k == name)
+                .map(|(_, v)| *v as u64)
+                .ok_or_else(|| format!("the restart has no `{name}`"))
+        };
+        Ok(Self {
+            next_snapshot: get(Self::SNAPSHOT)?,
+            next_restart: get(Self::RESTART)?,
+        })
+    }
+}
+
+/// Run a scene from its initial conditions to its end time (or until a stop
+/// request). On a NaN or a failed h solve the error names the particle, the
+/// step and the quantity, and the `.ev` file holds every step up to it.
+pub fn run_scene(scene: &Scene, options: &RunOptions) -> Result<RunSummary> {
+    let ic = initial_conditions(scene)?;
+    let mut sim = Simulation::new(ic.domain, ic.particles, physics_from_scene(scene))
+        .context("building the simulation")?;
+    if let Some(dt) = scene.run.max_dt {
+        sim.set_max_dt(dt);
+    }
+    drive(scene, sim, DriverState::default(), options)
+}
+
+/// Continue a run from a restart file. With `scene` given (`phantom-rs run
+/// SCENE --restart FILE`), it must agree with the restart's own scene in
+/// everything but the `[run]` section (end time and output cadence may
+/// change); otherwise the restart's scene is used. The run goes on bit for
+/// bit as if it had never stopped, with any thread count.
+pub fn resume_run(
+    restart: &Path,
+    scene: Option<&Scene>,
+    options: &RunOptions,
+) -> Result<RunSummary> {
+    let (meta, particles, pairs) = snapshot::read_restart(restart)?;
+    let stored = Scene::parse(&meta.scene).map_err(|e| {
+        anyhow!(
+            "{}: the scene stored in /Parameters/scene_toml does not parse: {e}",
+            restart.display()
+        )
+    })?;
+    let scene = match scene {
+        None => stored,
+        Some(given) => {
+            let differences = scene_differences(&stored, given);
+            if !differences.is_empty() {
+                bail!(
+                    "{} was written by a different scene; these keys disagree (restart vs given):\n  {}\n\
+                     only the [run] section may change on a restart",
+                    restart.display(),
+                    differences.join("\n  ")
+                );
+            }
+            given.clone()
+        }
+    };
+    let state = IntegratorState::from_pairs(&pairs)
+        .and_then(|s| DriverState::from_pairs(&pairs).map(|d| (s, d)));
+    let (integrator, driver) = state.map_err(|e| anyhow!("{}: {e}", restart.display()))?;
+    let mut sim = Simulation::resume(
+        meta.domain,
+        particles,
+        physics_from_scene(&scene),
+        integrator,
+    )
+    .with_context(|| format!("resuming from {}", restart.display()))?;
+    if let Some(dt) = scene.run.max_dt {
+        sim.set_max_dt(dt);
+    }
+    drive(&scene, sim, driver, options)
+}
+
+/// The keys (dotted paths) on which two scenes disagree outside `[run]`,
+/// each as `key: a vs b`.
+pub fn scene_differences(a: &Scene, b: &Scene) -> Vec<String> {
+    fn walk(path: &str, a: Option<&toml::Value>, b: Option<&toml::Value>, out: &mut Vec<String>) {
+        match (a, b) {
+            (Some(toml::Value::Table(ta)), Some(toml::Value::Table(tb))) => {
+                let mut keys: Vec<&String> = ta.keys().chain(tb.keys()).collect();
+                keys.sort();
+                keys.dedup();
+                for key in keys {
+                    let sub = if path.is_empty() {
+                        key.clone()
+                    } else {
+                        format!("{path}.{key}")
+                    };
+                    if sub != "run" {
+                        walk(&sub, ta.get(key), tb.get(key), out);
+                    }
+                }
+            }
+            (a, b) if a != b => {
+                let show = |v: Option<&toml::Value>| v.map_or("(absent)".into(), |v| v.to_string());
+                out.push(format!("{path}: {} vs {}", show(a), show(b)));
+            }
+            _ => {}
+        }
+    }
+    let value = |s: &Scene| toml::Value::try_from(s).ok();
+    let mut out = Vec::new();
+    walk("", value(a).as_ref(), value(b).as_ref(), &mut out);
+    out
+}
+
+/// The output times after `now`: every `snapshot_every`, then the end time.
+fn output_times(scene: &Scene, sim: &Simulation) -> Vec<f64> {
+    let t_end = scene.run.end_time;
+    let mut stops = Vec::new();
+    if let Some(every) = scene.run.snapshot_every {
+        let mut k = 1.0;
+        while k * every < t_end * (1.0 - 1e-12) {
+            stops.push(k * every);
+            k += 1.0;
+        }
+    }
+    stops.push(t_end);
+    stops.retain(|&t| !sim.reached(t));
+    stops
+}
+
+struct Outputs<'a> {
+    scene: &'a Scene,
+    scene_text: String,
+    dir: &'a Path,
+    driver: DriverState,
+    snapshots: Vec<PathBuf>,
+}
+
+impl Outputs<'_> {
+    fn meta(&self, sim: &Simulation) -> SnapshotMeta {
+        SnapshotMeta {
+            time: sim.time(),
+            domain: *sim.domain(),
+            kernel_radius: self.scene.physics.kernel.radius(),
+            hfact: self.scene.physics.hfact(),
+            units: sph_core::units::CodeUnits::default(),
+            scene: self.scene_text.clone(),
+        }
+    }
+
+    fn snapshot(&mut self, sim: &Simulation) -> Result<()> {
+        let path = snapshot::snapshot_path(
+            self.dir,
+            &self.scene.name,
+            self.driver.next_snapshot as usize,
+        );
+        snapshot::write(&path, sim.particles(), &self.meta(sim), false)
+            .with_context(|| format!("writing snapshot {}", path.display()))?;
+        self.driver.next_snapshot += 1;
+        self.snapshots.push(path);
+        Ok(())
+    }
+
+    /// Write the next restart file, then remove the one two before it, so
+    /// the last two are kept (the older is a fallback should the newer be
+    /// damaged after the fact).
+    fn restart(&mut self, sim: &Simulation) -> Result<PathBuf> {
+        let index = self.driver.next_restart;
+        let path = restart_path(self.dir, &self.scene.name, index);
+        let after = DriverState {
+            next_restart: index + 1,
+            ..self.driver
+        };
+        let mut pairs = sim.integrator_state().to_pairs();
+        pairs.push((DriverState::SNAPSHOT, after.next_snapshot as f64));
+        pairs.push((DriverState::RESTART, after.next_restart as f64));
+        snapshot::write_restart(&path, sim.particles(), &self.meta(sim), &pairs)
+            .with_context(|| format!("writing restart {}", path.display()))?;
+        self.driver = after;
+        if let Some(old) = index.checked_sub(2) {
+            let old = restart_path(self.dir, &self.scene.name, old);
+            if old.exists() {
+                std::fs::remove_file(&old)
+                    .with_context(|| format!("removing the old restart {}", old.display()))?;
+            }
+        }
+        Ok(path)
+    }
+
+    fn kept_restarts(&self) -> Vec<PathBuf> {
+        let next = self.driver.next_restart;
+        (next.saturating_sub(2)..next)
+            .map(|k| restart_path(self.dir, &self.scene.name, k))
+            .filter(|p| p.exists())
+            .collect()
+    }
+}
+
+fn drive(
+    scene: &Scene,
+    mut sim: Simulation,
+    driver: DriverState,
+    options: &RunOptions,
+) -> Result<RunSummary> {
+    let dir = options.output_dir.as_path();
+    std::fs::create_dir_all(dir)
+        .with_context(|| format!("creating output directory {}", dir.display()))?;
+    let start = Instant::now();
+    let fresh = sim.steps() == 0 && driver.next_snapshot == 0 && driver.next_restart == 0;
+    let ev_path = fresh_ev_path(dir, &scene.name);
+    let mut ev = EvWriter::create(&ev_path, &Diagnostics::COLUMN_NAMES)
+        .with_context(|| format!("creating {}", ev_path.display()))?;
+    let ev_context = || format!("writing {}", ev_path.display());
+    if fresh {
+        ev.write_row(&sim.diagnostics().columns())
+            .with_context(ev_context)?;
+    }
+    let mut out = Outputs {
+        scene,
+        scene_text: scene.to_commented_toml(),
+        dir,
+        driver,
+        snapshots: Vec::new(),
+    };
+    let snapshotting = scene.run.snapshot_every.is_some();
+    if snapshotting && fresh {
+        out.snapshot(&sim)?;
+    }
+    let t_start = sim.time();
+    let t_end = scene.run.end_time;
+    let steps_before = sim.steps();
+    let restart_every = scene.run.restart_every_minutes * 60.0;
+    let show = options.progress && std::io::stderr().is_terminal();
+    let mut last_shown = Instant::now();
+    let mut last_restart = Instant::now();
+    let mut last = sim.diagnostics();
+    let stop_requested = || {
+        options
+            .stop
+            .as_ref()
+            .map_or(0, |s| s.load(Ordering::SeqCst))
+    };
+    let mut end = RunEnd::Finished;
+    'outputs: for stop in output_times(scene, &sim) {
+        while !sim.reached(stop) {
+            last = sim.step_towards(stop).with_context(|| {
+                format!(
+                    "run `{}` stopped; {} holds every step before the failure",
+                    scene.name,
+                    ev_path.display()
+                )
+            })?;
+            if last.step.is_multiple_of(scene.run.ev_every) {
+                ev.write_row(&last.columns()).with_context(ev_context)?;
+            }
+            if sim.reached(stop) && snapshotting {
+                out.snapshot(&sim)?;
+            }
+            let signal = stop_requested();
+            if signal != 0 {
+                end = RunEnd::Stopped(signal);
+                break 'outputs;
+            }
+            if last_restart.elapsed().as_secs_f64() >= restart_every && !sim.reached(t_end) {
+                out.restart(&sim)?;
+                last_restart = Instant::now();
+            }
+            if show && last_shown.elapsed().as_secs_f64() > 0.5 {
+                last_shown = Instant::now();
+                let elapsed = start.elapsed().as_secs_f64();
+                let done = (last.time - t_start) / (t_end - t_start);
+                let eta = elapsed * (1.0 - done) / done.max(1e-300);
+                eprint!(
+                    "\r  t = {:.5e} / {t_end:.3e}  step {:>7}  dt = {:.3e}  ETA {eta:>7.1} s   ",
+                    last.time, last.step, last.dt
+                );
+            }
+        }
+    }
+    if show {
+        eprintln!();
+    }
+    if !last.step.is_multiple_of(scene.run.ev_every) {
+        ev.write_row(&last.columns()).with_context(ev_context)?;
+    }
+    out.restart(&sim)?;
+    Ok(RunSummary {
+        name: scene.name.clone(),
+        end,
+        steps: sim.steps(),
+        steps_this_call: sim.steps() - steps_before,
+        time: sim.time(),
+        wall_seconds: start.elapsed().as_secs_f64(),
+        particles: sim.particles().len(),
+        ev_path,
+        restarts: out.kept_restarts(),
+        snapshots: out.snapshots,
+    })
+}
