@@ -219,20 +219,17 @@ pub fn scene_differences(a: &Scene, b: &Scene) -> Vec<String> {
     out
 }
 
-/// The output times after `now`: every `snapshot_every`, then the end time.
-fn output_times(scene: &Scene, sim: &Simulation) -> Vec<f64> {
+/// The output times still ahead of `now`: every `snapshot_every`, then the
+/// end time (lazily: a tiny cadence costs no memory).
+fn output_times(scene: &Scene, now: f64) -> impl Iterator<Item = f64> + use<> {
     let t_end = scene.run.end_time;
-    let mut stops = Vec::new();
-    if let Some(every) = scene.run.snapshot_every {
-        let mut k = 1.0;
-        while k * every < t_end * (1.0 - 1e-12) {
-            stops.push(k * every);
-            k += 1.0;
-        }
-    }
-    stops.push(t_end);
-    stops.retain(|&t| !sim.reached(t));
-    stops
+    let every = scene.run.snapshot_every;
+    let ahead = move |t: f64| now < t * (1.0 - 1e-12);
+    (1u64..)
+        .map_while(move |k| every.map(|e| k as f64 * e))
+        .take_while(move |&t| t < t_end * (1.0 - 1e-12))
+        .chain(std::iter::once(t_end))
+        .filter(move |&t| ahead(t))
 }
 
 struct Outputs<'a> {
@@ -348,7 +345,7 @@ fn drive(
             .map_or(0, |s| s.load(Ordering::SeqCst))
     };
     let mut end = RunEnd::Finished;
-    'outputs: for stop in output_times(scene, &sim) {
+    'outputs: for stop in output_times(scene, sim.time()) {
         while !sim.reached(stop) {
             last = sim.step_towards(stop).with_context(|| {
                 format!(

@@ -431,3 +431,65 @@ fn a_restart_from_another_scene_or_a_damaged_file_is_refused() {
     assert_eq!(snapshots_in(&dir.join("out")), before);
     assert!(!dir.join("out/sedov_01.ev").exists());
 }
+
+#[test]
+fn sigkill_during_a_snapshot_write_leaves_every_final_file_readable() {
+    let dir = scratch("sigkill");
+    // A snapshot after every step (an output time every 1e-3).
+    sedov_scene(&dir, 1.0, 30.0);
+    let text = std::fs::read_to_string(dir.join("s.toml"))
+        .unwrap()
+        .replace("snapshot_every = 0.5", "snapshot_every = 0.001");
+    std::fs::write(dir.join("s.toml"), text).unwrap();
+    let mut caught_mid_write = 0;
+    let mut attempts = 0;
+    for attempt in 0..20 {
+        attempts += 1;
+        let out_dir = dir.join(format!("out{attempt}"));
+        std::fs::create_dir_all(&out_dir).unwrap();
+        let mut child = binary()
+            .args(["run", "s.toml", "--output-dir", out_dir.to_str().unwrap()])
+            .current_dir(&dir)
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        // Kill as soon as a temporary file shows that a write is under way,
+        // after a few snapshots exist.
+        let started = std::time::Instant::now();
+        let writing = |min_done: usize| {
+            let names: Vec<String> = std::fs::read_dir(&out_dir)
+                .unwrap()
+                .filter_map(|e| e.ok())
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .collect();
+            let done = names.iter().filter(|n| n.ends_with(".h5")).count();
+            done >= min_done && names.iter().any(|n| n.contains(".h5.tmp"))
+        };
+        while !writing(3 + attempt) && started.elapsed().as_secs() < 60 {}
+        child.kill().unwrap();
+        child.wait().unwrap();
+        let names: Vec<String> = std::fs::read_dir(&out_dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        if names.iter().any(|n| n.contains(".h5.tmp")) {
+            caught_mid_write += 1;
+        }
+        let finals: Vec<&String> = names.iter().filter(|n| n.ends_with(".h5")).collect();
+        assert!(finals.len() >= 3, "{names:?}");
+        for name in finals {
+            let path = out_dir.join(name);
+            let (_, particles) = sph_io::snapshot::read(&path)
+                .unwrap_or_else(|e| panic!("attempt {attempt}: {name} is damaged: {e}"));
+            assert_eq!(particles.len(), 4096);
+        }
+        if caught_mid_write >= 3 {
+            break;
+        }
+    }
+    eprintln!("SIGKILL landed inside a snapshot write in {caught_mid_write} of {attempts} attempts");
+    assert!(
+        caught_mid_write >= 1,
+        "no kill landed inside a snapshot write in 20 attempts"
+    );
+}
