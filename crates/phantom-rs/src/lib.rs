@@ -12,9 +12,10 @@
 //! # std::fs::remove_dir_all(&dir).unwrap();
 //! ```
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, anyhow, bail};
 use sph_core::Vec3;
 use sph_engine::{LoopForm, Physics};
+use sph_hydro::eos::EquationOfState;
 use sph_io::scene::{LatticeChoice, LoopChoice, Problem, Scene};
 use sph_setup::{
     FluidState, InitialConditions, KelvinHelmholtz, LatticeKind, Sedov, ShockTube, Uniform,
@@ -136,58 +137,103 @@ pub use run::{
     scene_differences,
 };
 
-/// Convert a PHANTOM dump to a phantom-rs HDF5 snapshot; returns the number
-/// of particles. Densities follow from h as PHANTOM defines them,
-/// rho = m (hfact/h)^3; the units come from the dump's udist, umass and
-/// utime; the kernel is taken to be PHANTOM's default cubic M4 (the dump does
-/// not record it), so `SmoothingLength` is 2h.
-pub fn convert_phantom_dump(input: &Path, output: &Path) -> Result<usize> {
-    let dump = sph_io::phantom::read(input)?;
-    let (domain, mut particles) = dump
-        .gas_particles()
-        .map_err(|e| anyhow::anyhow!("{}: {e}", input.display()))?;
-    let hfact = dump.header_real("hfact").unwrap_or(1.2);
-    for i in 0..particles.len() {
-        particles.density[i] = sph_hydro::density::density_from_h(
-            particles.mass[i],
-            particles.smoothing_length[i],
-            hfact,
-        );
-    }
-    let units = sph_core::units::CodeUnits {
-        length_cm: dump.header_real("udist").unwrap_or(1.0),
-        mass_g: dump.header_real("umass").unwrap_or(1.0),
-        time_s: dump.header_real("utime").unwrap_or(1.0),
-    };
-    let meta = sph_io::snapshot::SnapshotMeta {
-        time: dump.header_real("time").unwrap_or(0.0),
-        domain,
-        kernel_radius: sph_kernels::KernelChoice::CubicM4.radius(),
-        hfact,
-        units,
-        scene: format!(
-            "# converted from the PHANTOM dump {} ({})\n",
-            input.display(),
-            dump.file_id
-        ),
-    };
-    sph_io::snapshot::write(output, &particles, &meta, false)?;
-    Ok(particles.len())
+/// A file format `phantom-rs convert` reads and writes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Format {
+    /// phantom-rs HDF5 snapshot (GADGET layout).
+    Hdf5,
+    /// PHANTOM's native dump.
+    Phantom,
 }
 
-/// Write `text` to `path` atomically: a temporary file in the same directory,
-/// then a rename, so an existing file is never left half-written.
+/// The format of an existing file, from its first bytes.
+pub fn detect_format(path: &Path) -> Result<Format> {
+    use std::io::Read;
+    let mut head = [0u8; 8];
+    let mut file =
+        std::fs::File::open(path).with_context(|| format!("opening {}", path.display()))?;
+    let n = file
+        .read(&mut head)
+        .with_context(|| format!("reading {}", path.display()))?;
+    if n == 8 && head == *b"\x89HDF\r\n\x1a\n" {
+        Ok(Format::Hdf5)
+    } else if n >= 8 && i32::from_le_bytes([head[4], head[5], head[6], head[7]]) == 60769 {
+        Ok(Format::Phantom)
+    } else {
+        bail!(
+            "{}: neither an HDF5 snapshot nor a PHANTOM dump",
+            path.display()
+        )
+    }
+}
+
+/// Convert between a PHANTOM dump and a phantom-rs HDF5 snapshot (the input
+/// format is detected); returns the number of particles.
+///
+/// PHANTOM to HDF5: densities follow from h as PHANTOM defines them,
+/// rho = m (hfact/h)^3; the units come from udist, umass and utime; the
+/// kernel is taken to be PHANTOM's default cubic M4 (the dump does not record
+/// it), so `SmoothingLength` is 2h.
+///
+/// HDF5 to PHANTOM: the equation of state comes from the scene stored in the
+/// snapshot (adiabatic gamma = 5/3 when it has none and carries u,
+/// isothermal c_s = 1 otherwise); h is stored as `real*4`, as PHANTOM does.
+pub fn convert(input: &Path, output: &Path, to: Format) -> Result<usize> {
+    match (detect_format(input)?, to) {
+        (Format::Phantom, Format::Hdf5) => {
+            let dump = sph_io::phantom::read(input)?;
+            let (domain, particles) = dump
+                .gas_particles()
+                .map_err(|e| anyhow!("{}: {e}", input.display()))?;
+            let meta = sph_io::snapshot::SnapshotMeta {
+                time: dump.header_real("time").unwrap_or(0.0),
+                domain,
+                kernel_radius: sph_kernels::KernelChoice::CubicM4.radius(),
+                hfact: dump.header_real("hfact").unwrap_or(1.2),
+                units: sph_core::units::CodeUnits {
+                    length_cm: dump.header_real("udist").unwrap_or(1.0),
+                    mass_g: dump.header_real("umass").unwrap_or(1.0),
+                    time_s: dump.header_real("utime").unwrap_or(1.0),
+                },
+                scene: format!(
+                    "# converted from the PHANTOM dump {} ({})\n",
+                    input.display(),
+                    dump.file_id
+                ),
+            };
+            sph_io::snapshot::write(output, &particles, &meta, false)?;
+            Ok(particles.len())
+        }
+        (Format::Hdf5, Format::Phantom) => {
+            let (meta, particles) = sph_io::snapshot::read(input)?;
+            let eos = Scene::parse(&meta.scene).ok().map(|s| s.physics.eos);
+            let (gamma, isothermal_sound_speed) = match eos {
+                Some(EquationOfState::Adiabatic { gamma }) => (gamma, None),
+                Some(EquationOfState::Isothermal { sound_speed }) => (1.0, Some(sound_speed)),
+                None if particles.thermal().is_some() => (5.0 / 3.0, None),
+                None => (1.0, Some(1.0)),
+            };
+            let header = sph_io::phantom::DumpHeader {
+                time: meta.time,
+                domain: meta.domain,
+                hfact: meta.hfact,
+                gamma,
+                isothermal_sound_speed,
+                units: meta.units,
+            };
+            sph_io::phantom::write(output, &particles, &header)?;
+            Ok(particles.len())
+        }
+        (from, to) => bail!(
+            "{} is already in the {from:?} format (asked to convert it to {to:?})",
+            input.display()
+        ),
+    }
+}
+
+/// Write `text` to `path` atomically (temporary file, fsync, rename), so an
+/// existing file is never left half-written.
 pub fn write_atomically(path: &Path, text: &str) -> Result<()> {
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let tmp = dir.join(format!(
-        ".{}.tmp{}",
-        path.file_name().and_then(|n| n.to_str()).unwrap_or("out"),
-        std::process::id()
-    ));
-    std::fs::write(&tmp, text).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, path)
-        .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))
+    sph_io::atomic::write_bytes(path, text.as_bytes())
+        .with_context(|| format!("writing {}", path.display()))
 }

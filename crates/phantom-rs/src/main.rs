@@ -2,7 +2,7 @@
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
-use phantom_rs::{RunEnd, RunOptions, RunSummary};
+use phantom_rs::{Format, RunEnd, RunOptions, RunSummary};
 use sph_io::Scene;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -33,13 +33,18 @@ enum Command {
         #[arg(short, long, default_value = "scene.toml")]
         output: PathBuf,
     },
-    /// Convert a PHANTOM dump into a phantom-rs HDF5 snapshot (GADGET layout).
+    /// Convert a PHANTOM dump to a phantom-rs HDF5 snapshot, or a snapshot to
+    /// a PHANTOM dump that splash and sarracen read (the input format is detected).
     Convert {
-        /// The PHANTOM dump.
+        /// The PHANTOM dump or HDF5 snapshot.
         input: PathBuf,
-        /// The HDF5 snapshot to write.
+        /// The file to write (default: the input's name with .h5 added, or
+        /// removed for --to phantom).
         #[arg(short, long)]
-        output: PathBuf,
+        output: Option<PathBuf>,
+        /// The output format (default: the one the input is not).
+        #[arg(long, value_enum)]
+        to: Option<ToFormat>,
     },
     /// Run a scene to its end time, writing <name>.ev, snapshots and restart
     /// files into the output directory. Ctrl-C or SIGTERM: finish the step,
@@ -72,6 +77,14 @@ enum Command {
         #[arg(long)]
         end_time: Option<f64>,
     },
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum ToFormat {
+    /// phantom-rs HDF5 snapshot (GADGET layout).
+    Hdf5,
+    /// PHANTOM's native dump.
+    Phantom,
 }
 
 /// SIGINT and SIGTERM set `stop` to the signal number so the run finishes
@@ -169,8 +182,17 @@ fn real_main() -> Result<ExitCode> {
             eprintln!("wrote {}", output.display());
             Ok(ExitCode::SUCCESS)
         }
-        Command::Convert { input, output } => {
-            let n = phantom_rs::convert_phantom_dump(&input, &output)?;
+        Command::Convert { input, output, to } => {
+            let from = phantom_rs::detect_format(&input)?;
+            let to = match (to, from) {
+                (Some(ToFormat::Hdf5), _) | (None, Format::Phantom) => Format::Hdf5,
+                (Some(ToFormat::Phantom), _) | (None, Format::Hdf5) => Format::Phantom,
+            };
+            let output = output.unwrap_or_else(|| match to {
+                Format::Hdf5 => PathBuf::from(format!("{}.h5", input.display())),
+                Format::Phantom => input.with_extension(""),
+            });
+            let n = phantom_rs::convert(&input, &output, to)?;
             eprintln!("wrote {} ({n} particles)", output.display());
             Ok(ExitCode::SUCCESS)
         }

@@ -209,6 +209,33 @@ fn converts_a_phantom_dump_to_hdf5() {
         let rho = particles.mass[i] * (1.2 / h[i]).powi(3);
         assert!((particles.density[i] / rho - 1.0).abs() < 1e-14);
     }
+    // And back to PHANTOM's format: the same arrays PHANTOM wrote (h is
+    // real*4 in both), ids included.
+    let out = run(
+        &["convert", "turb.h5", "--to", "phantom", "-o", "turb_again"],
+        &dir,
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let again = sph_io::phantom::read(&dir.join("turb_again")).unwrap();
+    for tag in ["iorig", "x", "y", "z", "vx", "vy", "vz", "h", "alpha"] {
+        assert_eq!(again.array(tag), original.array(tag), "{tag}");
+    }
+    assert_eq!(
+        again.header_real("massoftype"),
+        original.header_real("massoftype")
+    );
+    assert_eq!(again.header_real("time"), original.header_real("time"));
+    assert_eq!(again.header_int("ieos"), Some(1));
+    // Converting a file to its own format is refused.
+    let out = run(
+        &["convert", "turb.h5", "--to", "hdf5", "-o", "same.h5"],
+        &dir,
+    );
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("already"));
     let out = run(&["convert", "no-such.dump", "-o", "x.h5"], &dir);
     assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("no-such.dump"));
     assert!(!dir.join("x.h5").exists());
@@ -487,7 +514,9 @@ fn sigkill_during_a_snapshot_write_leaves_every_final_file_readable() {
             break;
         }
     }
-    eprintln!("SIGKILL landed inside a snapshot write in {caught_mid_write} of {attempts} attempts");
+    eprintln!(
+        "SIGKILL landed inside a snapshot write in {caught_mid_write} of {attempts} attempts"
+    );
     assert!(
         caught_mid_write >= 1,
         "no kill landed inside a snapshot write in 20 attempts"

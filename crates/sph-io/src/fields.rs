@@ -62,6 +62,37 @@ pub struct FieldSpec {
     pub description: &'static str,
     /// Storage type.
     pub kind: Kind,
+    /// Computed from other fields when written (as `SmoothingLength` = R h);
+    /// never read back from a phantom-rs file, which holds its sources.
+    pub derived: bool,
+    /// How PHANTOM's native dump stores it, if it does.
+    pub phantom: Option<PhantomArray>,
+}
+
+/// PHANTOM's storage of a field: one tagged array per component.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PhantomArray {
+    /// The array tags, one per component (`x`, `y`, `z`).
+    pub tags: &'static [&'static str],
+    /// The PHANTOM data type written.
+    pub storage: PhantomType,
+}
+
+/// The PHANTOM data types phantom-rs writes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PhantomType {
+    /// `int*1` (particle types).
+    Int1,
+    /// `int*8` (particle ids).
+    Int8,
+    /// `real` (8 bytes).
+    Real,
+    /// `real*4`, as PHANTOM stores h and alpha.
+    Real4,
+}
+
+const fn phantom(tags: &'static [&'static str], storage: PhantomType) -> Option<PhantomArray> {
+    Some(PhantomArray { tags, storage })
 }
 
 /// Every field, in the order formats write them.
@@ -73,6 +104,8 @@ pub const FIELDS: &[FieldSpec] = &[
         owner: Owner::Core,
         description: "particle positions",
         kind: Kind::Real,
+        derived: false,
+        phantom: phantom(&["x", "y", "z"], PhantomType::Real),
     },
     FieldSpec {
         name: "Velocities",
@@ -81,6 +114,8 @@ pub const FIELDS: &[FieldSpec] = &[
         owner: Owner::Core,
         description: "particle velocities",
         kind: Kind::Real,
+        derived: false,
+        phantom: phantom(&["vx", "vy", "vz"], PhantomType::Real),
     },
     FieldSpec {
         name: "Masses",
@@ -89,6 +124,8 @@ pub const FIELDS: &[FieldSpec] = &[
         owner: Owner::Core,
         description: "particle masses",
         kind: Kind::Real,
+        derived: false,
+        phantom: None,
     },
     FieldSpec {
         name: "ParticleIDs",
@@ -97,6 +134,8 @@ pub const FIELDS: &[FieldSpec] = &[
         owner: Owner::Core,
         description: "persistent particle identifiers",
         kind: Kind::Id,
+        derived: false,
+        phantom: phantom(&["iorig"], PhantomType::Int8),
     },
     FieldSpec {
         name: "Density",
@@ -105,6 +144,8 @@ pub const FIELDS: &[FieldSpec] = &[
         owner: Owner::Core,
         description: "SPH density, rho = m (hfact/h)^3",
         kind: Kind::Real,
+        derived: false,
+        phantom: None,
     },
     FieldSpec {
         name: "SmoothingLength",
@@ -113,6 +154,8 @@ pub const FIELDS: &[FieldSpec] = &[
         owner: Owner::Core,
         description: "kernel support radius R h (GADGET/yt convention: W vanishes beyond it)",
         kind: Kind::Real,
+        derived: true,
+        phantom: None,
     },
     FieldSpec {
         name: "SmoothingLengthH",
@@ -121,6 +164,8 @@ pub const FIELDS: &[FieldSpec] = &[
         owner: Owner::Core,
         description: "the smoothing length h of h = hfact (m/rho)^(1/3) (PHANTOM's h)",
         kind: Kind::Real,
+        derived: false,
+        phantom: phantom(&["h"], PhantomType::Real4),
     },
     FieldSpec {
         name: "Accelerations",
@@ -129,6 +174,8 @@ pub const FIELDS: &[FieldSpec] = &[
         owner: Owner::Core,
         description: "accelerations from the last force evaluation",
         kind: Kind::Real,
+        derived: false,
+        phantom: None,
     },
     FieldSpec {
         name: "InternalEnergy",
@@ -137,6 +184,8 @@ pub const FIELDS: &[FieldSpec] = &[
         owner: Owner::Thermal,
         description: "specific internal energy u",
         kind: Kind::Real,
+        derived: false,
+        phantom: phantom(&["u"], PhantomType::Real),
     },
     FieldSpec {
         name: "InternalEnergyRate",
@@ -145,6 +194,8 @@ pub const FIELDS: &[FieldSpec] = &[
         owner: Owner::Thermal,
         description: "du/dt from the last force evaluation",
         kind: Kind::Real,
+        derived: false,
+        phantom: None,
     },
     FieldSpec {
         name: "ViscosityAlpha",
@@ -153,6 +204,8 @@ pub const FIELDS: &[FieldSpec] = &[
         owner: Owner::ViscositySwitch,
         description: "artificial viscosity alpha",
         kind: Kind::Real,
+        derived: false,
+        phantom: phantom(&["alpha"], PhantomType::Real4),
     },
     FieldSpec {
         name: "MagneticFieldOverDensity",
@@ -161,6 +214,8 @@ pub const FIELDS: &[FieldSpec] = &[
         owner: Owner::Magnetic,
         description: "B/rho in code units (mu0 = 1)",
         kind: Kind::Real,
+        derived: false,
+        phantom: None,
     },
     FieldSpec {
         name: "MagneticFieldOverDensityRate",
@@ -169,6 +224,18 @@ pub const FIELDS: &[FieldSpec] = &[
         owner: Owner::Magnetic,
         description: "d(B/rho)/dt",
         kind: Kind::Real,
+        derived: false,
+        phantom: None,
+    },
+    FieldSpec {
+        name: "MagneticField",
+        components: 3,
+        dimensions: dims(-1, 1, -1),
+        owner: Owner::Magnetic,
+        description: "magnetic field B = rho (B/rho), code units with mu0 = 1",
+        kind: Kind::Real,
+        derived: true,
+        phantom: phantom(&["Bx", "By", "Bz"], PhantomType::Real),
     },
     FieldSpec {
         name: "DivergenceCleaningPsiOverCh",
@@ -177,6 +244,8 @@ pub const FIELDS: &[FieldSpec] = &[
         owner: Owner::Cleaning,
         description: "psi/c_h (Tricco, Price & Bate 2016)",
         kind: Kind::Real,
+        derived: false,
+        phantom: phantom(&["psi"], PhantomType::Real),
     },
     FieldSpec {
         name: "DivergenceCleaningPsiOverChRate",
@@ -185,6 +254,8 @@ pub const FIELDS: &[FieldSpec] = &[
         owner: Owner::Cleaning,
         description: "d(psi/c_h)/dt",
         kind: Kind::Real,
+        derived: false,
+        phantom: None,
     },
     FieldSpec {
         name: "Fixed",
@@ -193,6 +264,8 @@ pub const FIELDS: &[FieldSpec] = &[
         owner: Owner::Boundary,
         description: "1 for a fixed boundary particle",
         kind: Kind::Flag,
+        derived: false,
+        phantom: None,
     },
 ];
 
@@ -239,6 +312,16 @@ pub fn extract(spec: &FieldSpec, p: &Particles, radius: f64) -> Option<Vec<f64>>
         "ViscosityAlpha" => p.viscosity_switch()?.alpha.clone(),
         "MagneticFieldOverDensity" => flatten(&p.magnetic()?.b_over_rho),
         "MagneticFieldOverDensityRate" => flatten(&p.magnetic()?.b_over_rho_rate),
+        "MagneticField" => {
+            let m = p.magnetic()?;
+            flatten(
+                &m.b_over_rho
+                    .iter()
+                    .zip(&p.density)
+                    .map(|(b, rho)| *b * *rho)
+                    .collect::<Vec<_>>(),
+            )
+        }
         "DivergenceCleaningPsiOverCh" => p.cleaning()?.psi_over_ch.clone(),
         "DivergenceCleaningPsiOverChRate" => p.cleaning()?.psi_over_ch_rate.clone(),
         "Fixed" => p
@@ -253,7 +336,8 @@ pub fn extract(spec: &FieldSpec, p: &Particles, radius: f64) -> Option<Vec<f64>>
 
 /// Store a field read back from a file into `p` (whose groups must already
 /// include the field's owner). `SmoothingLength` (R h) is not read back:
-/// `SmoothingLengthH` is the evolved quantity.
+/// `SmoothingLengthH` is the evolved quantity. `MagneticField` (B, as
+/// PHANTOM stores it) becomes B/rho with the density already in `p`.
 pub fn inject(spec: &FieldSpec, p: &mut Particles, values: &[f64]) {
     match spec.name {
         "Coordinates" => p.position = unflatten(values),
@@ -286,6 +370,17 @@ pub fn inject(spec: &FieldSpec, p: &mut Particles, values: &[f64]) {
         "MagneticFieldOverDensityRate" => {
             if let Some(m) = p.magnetic_mut() {
                 m.b_over_rho_rate = unflatten(values);
+            }
+        }
+        // B itself (PHANTOM's Bx, By, Bz): needs the density set first.
+        "MagneticField" => {
+            let density = p.density.clone();
+            if let Some(m) = p.magnetic_mut() {
+                m.b_over_rho = unflatten(values)
+                    .into_iter()
+                    .zip(density)
+                    .map(|(b, rho)| b / rho)
+                    .collect();
             }
         }
         "DivergenceCleaningPsiOverCh" => {

@@ -8,14 +8,14 @@
 //! * [`ev`]: the `.ev` time series of global diagnostics, one header line
 //!   naming the columns, as PHANTOM writes it (so `splash -ev` plots it).
 //!
-//! * [`phantom`]: a reader for PHANTOM's native dump format.
-//!
 //! * [`fields`]: the one field registry every format is written from.
-//! * [`snapshot`]: HDF5 snapshots in the GADGET-HDF5 layout (yt opens them),
-//!   written atomically.
-//!
-//! Restarts, signals and PHANTOM-format export arrive with the rest of the
-//! snapshot issue.
+//! * [`snapshot`]: HDF5 snapshots in the GADGET-HDF5 layout (yt opens them)
+//!   and restart files (the same layout plus `/Restart`).
+//! * [`phantom`]: PHANTOM's native dump format, read and written (splash and
+//!   sarracen open what it writes).
+//! * [`atomic`]: every file is replaced atomically (temporary name, fsync,
+//!   rename), so a killed run never leaves a half-written file under a final
+//!   name.
 //!
 //! ```
 //! use sph_io::scene::{Problem, Scene};
@@ -25,6 +25,7 @@
 //! assert!(err.to_string().contains("end_tme") && err.to_string().contains("line 6"), "{err}");
 //! ```
 
+pub mod atomic;
 pub mod ev;
 pub mod fields;
 pub mod phantom;

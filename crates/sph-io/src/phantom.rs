@@ -1,4 +1,4 @@
-//! Reader for PHANTOM's native dump format (Fortran sequential unformatted
+//! Reader and writer for PHANTOM's native dump format (Fortran sequential unformatted
 //! records with 4-byte length markers, tagged arrays; PHANTOM's
 //! `docs/user-guide/dumpfile.rst`).
 //!
@@ -10,6 +10,8 @@
 //! number of array lengths, one (length, arrays-per-type) record each, and
 //! every array as a tag record followed by a data record.
 
+use crate::fields::{FIELDS, FieldSpec, PhantomType, extract, inject, present};
+use sph_core::units::CodeUnits;
 use sph_core::{Domain, FieldGroups, Particles, Vec3};
 use std::path::Path;
 use thiserror::Error;
@@ -33,6 +35,14 @@ pub enum PhantomError {
         /// Byte offset of the record.
         offset: usize,
         /// What is wrong.
+        what: String,
+    },
+    /// The particles cannot be expressed in PHANTOM's format.
+    #[error("{path}: cannot write as a PHANTOM dump: {what}")]
+    Unsupported {
+        /// File.
+        path: String,
+        /// What PHANTOM's format lacks.
         what: String,
     },
     /// The magic numbers are not PHANTOM's (another format, or big-endian / single precision).
@@ -121,17 +131,32 @@ impl PhantomDump {
 }
 
 impl PhantomDump {
-    /// The gas particles and their (periodic) domain: positions, velocities,
-    /// masses (`massoftype`), h, and internal energy when the dump has `u`.
-    /// The domain is the header's [xmin, xmax] x [ymin, ymax] x [zmin, zmax],
-    /// periodic in every axis (PHANTOM's periodic builds write these bounds).
+    /// The particles and their (periodic) domain. Every field of the
+    /// registry ([`crate::fields::FIELDS`]) that PHANTOM stores is read when
+    /// the dump has its arrays: positions, velocities, ids (`iorig`), h, and
+    /// `u`, `alpha`, `Bx, By, Bz` (B, converted to B/rho) and `psi` (psi/c_h)
+    /// when present, which also decides the particle groups. Masses come
+    /// from `massoftype` by `itype` (gas when the dump has no `itype`);
+    /// densities from h, rho = m (hfact/h)^3; PHANTOM's boundary particles
+    /// (type 3) become fixed particles. The domain is the header's
+    /// [xmin, xmax] x [ymin, ymax] x [zmin, zmax], periodic in every axis.
     pub fn gas_particles(&self) -> Result<(Domain, Particles), String> {
         let n = self
             .header_int("nparttot")
             .ok_or("the header has no nparttot")? as usize;
-        let mass = self
-            .header_real("massoftype")
-            .ok_or("the header has no massoftype")?;
+        let masses: Vec<f64> = self
+            .header
+            .iter()
+            .filter(|(t, _)| t == "massoftype")
+            .map(|(_, v)| match v {
+                HeaderValue::Int(i) => *i as f64,
+                HeaderValue::Real(r) => *r,
+            })
+            .collect();
+        if masses.is_empty() {
+            return Err("the header has no massoftype".into());
+        }
+        let hfact = self.header_real("hfact").ok_or("the header has no hfact")?;
         let bound = |tag: &str| {
             self.header_real(tag)
                 .ok_or(format!("the header has no {tag}"))
@@ -139,30 +164,319 @@ impl PhantomDump {
         let min = Vec3::new(bound("xmin")?, bound("ymin")?, bound("zmin")?);
         let max = Vec3::new(bound("xmax")?, bound("ymax")?, bound("zmax")?);
         let domain = Domain::periodic(min, max).map_err(|e| e.to_string())?;
-        let column = |tag: &str| {
-            self.array(tag)
-                .ok_or(format!("the dump has no `{tag}` array"))
+        let has_all = |spec: &FieldSpec| {
+            spec.phantom
+                .is_some_and(|ph| ph.tags.iter().all(|t| self.array(t).is_some()))
         };
-        let (x, y, z) = (column("x")?, column("y")?, column("z")?);
-        let (vx, vy, vz) = (column("vx")?, column("vy")?, column("vz")?);
-        let h = column("h")?;
-        let u = self.array("u");
+        let has = |name: &str| FIELDS.iter().any(|s| s.name == name && has_all(s));
+        let types: Vec<i64> = match self.array("itype") {
+            Some(t) => t.iter().map(|&v| v as i64).collect(),
+            None => vec![IGAS; n],
+        };
+        if types.len() != n {
+            return Err(format!(
+                "`itype` has {} entries for {n} particles",
+                types.len()
+            ));
+        }
         let groups = FieldGroups {
-            thermal: u.is_some(),
-            ..FieldGroups::default()
+            thermal: has("InternalEnergy"),
+            viscosity_switch: has("ViscosityAlpha"),
+            magnetic: has("MagneticField"),
+            cleaning: has("DivergenceCleaningPsiOverCh"),
+            boundary: types.contains(&IBOUNDARY),
         };
         let mut particles = Particles::new(n, groups);
-        for i in 0..n {
-            particles.position[i] = Vec3::new(x[i], y[i], z[i]);
-            particles.velocity[i] = Vec3::new(vx[i], vy[i], vz[i]);
-            particles.smoothing_length[i] = h[i];
+        for (i, &t) in types.iter().enumerate() {
+            let mass = usize::try_from(t - 1)
+                .ok()
+                .and_then(|k| masses.get(k))
+                .ok_or(format!("particle {i} has type {t}, beyond massoftype"))?;
+            particles.mass[i] = *mass;
         }
-        particles.mass.fill(mass);
-        if let (Some(t), Some(u)) = (particles.thermal_mut(), u) {
-            t.internal_energy.copy_from_slice(u);
+        for name in ["Coordinates", "Velocities", "SmoothingLengthH"] {
+            if !has(name) {
+                return Err(format!("the dump lacks the arrays of {name}"));
+            }
+        }
+        // Registry order puts h before B, so the density B/rho needs is set
+        // first.
+        let wanted: Vec<&FieldSpec> = FIELDS
+            .iter()
+            .filter(|s| has_all(s) && present(&particles, s.owner))
+            .collect();
+        for spec in wanted {
+            let tags = spec.phantom.map_or(&[][..], |ph| ph.tags);
+            let columns: Vec<&[f64]> = tags.iter().filter_map(|t| self.array(t)).collect();
+            let values: Vec<f64> = (0..n)
+                .flat_map(|i| columns.iter().map(move |c| c[i]))
+                .collect();
+            inject(spec, &mut particles, &values);
+            if spec.name == "ParticleIDs" {
+                // PHANTOM counts particles from 1, phantom-rs from 0.
+                for id in &mut particles.id {
+                    *id = id.saturating_sub(1);
+                }
+            }
+            if spec.name == "SmoothingLengthH" {
+                for i in 0..n {
+                    particles.density[i] =
+                        particles.mass[i] * (hfact / particles.smoothing_length[i]).powi(3);
+                }
+            }
+        }
+        if let Some(b) = particles.boundary_mut() {
+            for (fixed, &t) in b.fixed.iter_mut().zip(&types) {
+                *fixed = t == IBOUNDARY;
+            }
         }
         Ok((domain, particles))
     }
+}
+
+/// PHANTOM's particle type of gas.
+const IGAS: i64 = 1;
+/// PHANTOM's particle type of boundary particles.
+const IBOUNDARY: i64 = 3;
+
+/// What a PHANTOM dump needs besides the particle arrays.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DumpHeader {
+    /// Simulation time.
+    pub time: f64,
+    /// The box: written as xmin..zmax (PHANTOM has no open-boundary flag).
+    pub domain: Domain,
+    /// h = hfact (m/rho)^(1/3).
+    pub hfact: f64,
+    /// Adiabatic index (1 for isothermal).
+    pub gamma: f64,
+    /// The isothermal sound speed, for an isothermal run (ieos = 1, polyk =
+    /// c_s^2); `None` for an adiabatic one (ieos = 2).
+    pub isothermal_sound_speed: Option<f64>,
+    /// Physical size of the code units (udist, umass, utime; umagfd follows).
+    pub units: CodeUnits,
+}
+
+/// Why particles cannot be written in PHANTOM's format.
+fn unsupported(path: &Path, what: String) -> PhantomError {
+    PhantomError::Unsupported {
+        path: path.display().to_string(),
+        what,
+    }
+}
+
+/// Fortran sequential unformatted output: every record framed by its length.
+#[derive(Default)]
+struct RecordWriter {
+    bytes: Vec<u8>,
+}
+
+impl RecordWriter {
+    fn record(&mut self, data: &[u8]) {
+        let n = (data.len() as i32).to_le_bytes();
+        self.bytes.extend_from_slice(&n);
+        self.bytes.extend_from_slice(data);
+        self.bytes.extend_from_slice(&n);
+    }
+
+    fn tags(&mut self, tags: &[&str]) {
+        let mut data = Vec::with_capacity(16 * tags.len());
+        for t in tags {
+            data.extend(format!("{t:<16.16}").bytes());
+        }
+        self.record(&data);
+    }
+}
+
+/// Write particles as a PHANTOM full dump (the tagged format PHANTOM 2026
+/// writes, read by splash and sarracen): the arrays of every registry field
+/// PHANTOM stores, in PHANTOM's data types (h and alpha as `real*4`).
+/// Gas is type 1 and fixed particles PHANTOM's boundary type 3, with an
+/// `itype` array when both occur; PHANTOM stores one mass per type, so
+/// particles of one type with different masses are refused. The file is
+/// replaced atomically.
+pub fn write(path: &Path, particles: &Particles, header: &DumpHeader) -> Result<(), PhantomError> {
+    let bytes = encode(path, particles, header)?;
+    crate::atomic::replace_with(
+        path,
+        |tmp| {
+            std::fs::write(tmp, &bytes).map_err(|source| PhantomError::Io {
+                path: tmp.display().to_string(),
+                source,
+            })
+        },
+        |p, source| PhantomError::Io {
+            path: p.display().to_string(),
+            source,
+        },
+    )
+}
+
+fn encode(path: &Path, p: &Particles, header: &DumpHeader) -> Result<Vec<u8>, PhantomError> {
+    const NTYPES: usize = 8;
+    let n = p.len();
+    let fixed: Vec<bool> = p
+        .boundary()
+        .map_or_else(|| vec![false; n], |b| b.fixed.clone());
+    let type_of = |i: usize| if fixed[i] { IBOUNDARY } else { IGAS };
+    let mut npartoftype = [0i64; NTYPES];
+    let mut massoftype = [0.0f64; NTYPES];
+    for i in 0..n {
+        let k = (type_of(i) - 1) as usize;
+        if npartoftype[k] == 0 {
+            massoftype[k] = p.mass[i];
+        } else if p.mass[i] != massoftype[k] {
+            return Err(unsupported(
+                path,
+                format!(
+                    "PHANTOM stores one mass per particle type; particle {i} has mass {} where others of its type have {}",
+                    p.mass[i], massoftype[k]
+                ),
+            ));
+        }
+        npartoftype[k] += 1;
+    }
+    let mut w = RecordWriter::default();
+    // Magic numbers: int 60769, real*8 60878, int 60878, int 1, int 690706.
+    let mut magic = Vec::new();
+    magic.extend(60769i32.to_le_bytes());
+    magic.extend(60878f64.to_le_bytes());
+    magic.extend(60878i32.to_le_bytes());
+    magic.extend(1i32.to_le_bytes());
+    magic.extend(690706i32.to_le_bytes());
+    w.record(&magic);
+    let mhd = p.magnetic().is_some();
+    let id = format!(
+        "FT:Phantom:phantom-rs {}: ({})",
+        env!("CARGO_PKG_VERSION"),
+        if mhd { "MHD" } else { "hydro" }
+    );
+    w.record(format!("{id:<100.100}").as_bytes());
+
+    let int_tags: Vec<(&str, i64)> = [("nparttot", n as i64), ("ntypes", NTYPES as i64)]
+        .into_iter()
+        .chain(npartoftype.iter().map(|&c| ("npartoftype", c)))
+        .collect();
+    let mut ints = int_tags.clone();
+    ints.extend([
+        ("nblocks", 1),
+        ("nptmass", 0),
+        ("ndustlarge", 0),
+        ("ndustsmall", 0),
+        ("idust", 7),
+        ("idumpfile", 0),
+        ("majorv", 2026),
+        ("minorv", 0),
+        ("microv", 1),
+        ("isink", 0),
+    ]);
+    let ieos = if header.isothermal_sound_speed.is_some() {
+        1
+    } else {
+        2
+    };
+    let polyk = header.isothermal_sound_speed.map_or(0.0, |c| c * c);
+    let min = header.domain.min();
+    let max = header.domain.max();
+    let mut reals: Vec<(&str, f64)> = vec![
+        ("gamma", header.gamma),
+        ("RK2", 1.5 * polyk),
+        ("polyk2", 0.0),
+        ("time", header.time),
+        ("hfact", header.hfact),
+    ];
+    reals.extend(massoftype.iter().map(|&m| ("massoftype", m)));
+    reals.extend([
+        ("xmin", min.x),
+        ("xmax", max.x),
+        ("ymin", min.y),
+        ("ymax", max.y),
+        ("zmin", min.z),
+        ("zmax", max.z),
+    ]);
+    let u = &header.units;
+    let real8s: Vec<(&str, f64)> = vec![
+        ("udist", u.length_cm),
+        ("umass", u.mass_g),
+        ("utime", u.time_s),
+        ("umagfd", u.magnetic_field_gauss()),
+    ];
+    // The header: for each of the eight types a count, the tags, the values.
+    for (type_index, _) in TYPES.iter().enumerate() {
+        let (tags, data): (Vec<&str>, Vec<u8>) = match type_index {
+            0 => (
+                ints.iter().map(|(t, _)| *t).collect(),
+                ints.iter()
+                    .flat_map(|(_, v)| (*v as i32).to_le_bytes())
+                    .collect(),
+            ),
+            3 => (
+                vec!["iexternalforce", "ieos"],
+                [0i32, ieos].iter().flat_map(|v| v.to_le_bytes()).collect(),
+            ),
+            4 => (
+                int_tags.iter().map(|(t, _)| *t).collect(),
+                int_tags.iter().flat_map(|(_, v)| v.to_le_bytes()).collect(),
+            ),
+            5 => (
+                reals.iter().map(|(t, _)| *t).collect(),
+                reals.iter().flat_map(|(_, v)| v.to_le_bytes()).collect(),
+            ),
+            7 => (
+                real8s.iter().map(|(t, _)| *t).collect(),
+                real8s.iter().flat_map(|(_, v)| v.to_le_bytes()).collect(),
+            ),
+            _ => (Vec::new(), Vec::new()),
+        };
+        w.record(&(tags.len() as i32).to_le_bytes());
+        if !tags.is_empty() {
+            w.tags(&tags);
+            w.record(&data);
+        }
+    }
+
+    // One block: the particle arrays and the (empty) sink-particle arrays.
+    let mut arrays: Vec<(usize, &str, Vec<u8>)> = Vec::new();
+    if npartoftype.iter().filter(|&&c| c > 0).count() > 1 {
+        let itype: Vec<u8> = (0..n).map(|i| type_of(i) as i8 as u8).collect();
+        arrays.push((1, "itype", itype));
+    }
+    for spec in FIELDS.iter().filter(|s| present(p, s.owner)) {
+        let (Some(ph), Some(mut values)) = (spec.phantom, extract(spec, p, 1.0)) else {
+            continue;
+        };
+        if spec.name == "ParticleIDs" {
+            // PHANTOM's iorig counts from 1.
+            values.iter_mut().for_each(|v| *v += 1.0);
+        }
+        let c = ph.tags.len();
+        for (k, tag) in ph.tags.iter().enumerate() {
+            let column = values.iter().skip(k).step_by(c);
+            let (type_index, data): (usize, Vec<u8>) = match ph.storage {
+                PhantomType::Int1 => (1, column.map(|&v| v as i8 as u8).collect()),
+                PhantomType::Int8 => (4, column.flat_map(|&v| (v as i64).to_le_bytes()).collect()),
+                PhantomType::Real => (5, column.flat_map(|v| v.to_le_bytes()).collect()),
+                PhantomType::Real4 => (6, column.flat_map(|&v| (v as f32).to_le_bytes()).collect()),
+            };
+            arrays.push((type_index, tag, data));
+        }
+    }
+    arrays.sort_by_key(|(t, _, _)| *t);
+    w.record(&2i32.to_le_bytes());
+    let mut counts = [0i32; 8];
+    for (t, _, _) in &arrays {
+        counts[*t] += 1;
+    }
+    for (length, counts) in [(n as i64, counts), (0, [0; 8])] {
+        let mut data = length.to_le_bytes().to_vec();
+        data.extend(counts.iter().flat_map(|c| c.to_le_bytes()));
+        w.record(&data);
+    }
+    for (_, tag, data) in &arrays {
+        w.tags(&[tag]);
+        w.record(data);
+    }
+    Ok(w.bytes)
 }
 
 struct Records<'a> {

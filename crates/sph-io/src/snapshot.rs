@@ -126,21 +126,14 @@ fn write_with_state(
     gzip: bool,
     state: &[(&str, f64)],
 ) -> Result<(), SnapshotError> {
-    let tmp = path.with_extension(format!("h5.tmp{}", std::process::id()));
-    let result = write_file(&tmp, particles, meta, gzip, state).and_then(|()| {
-        let io = |e: std::io::Error| SnapshotError::Hdf5 {
-            path: tmp.display().to_string(),
+    crate::atomic::replace_with(
+        path,
+        |tmp| write_file(tmp, particles, meta, gzip, state),
+        |p, e| SnapshotError::Hdf5 {
+            path: p.display().to_string(),
             message: e.to_string(),
-        };
-        std::fs::File::open(&tmp)
-            .and_then(|f| f.sync_all())
-            .map_err(io)?;
-        std::fs::rename(&tmp, path).map_err(io)
-    });
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result
+        },
+    )
 }
 
 fn write_file(
@@ -454,7 +447,7 @@ pub fn read(path: &Path) -> Result<(SnapshotMeta, Particles), SnapshotError> {
         .filter(|s| present(&particles, s.owner))
         .collect();
     for spec in wanted {
-        if spec.name == "SmoothingLength" {
+        if spec.derived {
             continue;
         }
         let dataset = group

@@ -140,3 +140,72 @@ fn a_missing_dataset_or_a_flipped_bit_is_an_error_naming_it() {
     let err = snapshot::read(&flipped).unwrap_err().to_string();
     assert!(err.contains("flipped.h5"), "{err}");
 }
+
+#[test]
+fn phantom_dump_round_trip_keeps_every_field_it_stores() {
+    use sph_io::phantom::{self, DumpHeader};
+    let dir = scratch("phantom");
+    let mut p = random_particles(300);
+    // PHANTOM stores one mass per type: gas 1.5, boundary (fixed) 2.5;
+    // densities consistent with h, as PHANTOM derives them.
+    let fixed = p.boundary().unwrap().fixed.clone();
+    for i in 0..p.len() {
+        p.mass[i] = if fixed[i] { 2.5 } else { 1.5 };
+        p.density[i] = p.mass[i] * (1.2 / p.smoothing_length[i]).powi(3);
+    }
+    let header = DumpHeader {
+        time: 0.75,
+        domain: Domain::periodic_cube(-0.5, 0.5).unwrap(),
+        hfact: 1.2,
+        gamma: 5.0 / 3.0,
+        isothermal_sound_speed: None,
+        units: CodeUnits::default(),
+    };
+    let path = dir.join("dump_00001");
+    phantom::write(&path, &p, &header).unwrap();
+    let dump = phantom::read(&path).unwrap();
+    assert_eq!(dump.header_real("time"), Some(0.75));
+    assert_eq!(dump.header_int("ieos"), Some(2));
+    assert_eq!(dump.array("h").map(<[f64]>::len), Some(300));
+    let (domain, back) = dump.gas_particles().unwrap();
+    assert_eq!(domain, header.domain);
+    assert_eq!(back.len(), p.len());
+    assert_eq!(back.position, p.position);
+    assert_eq!(back.velocity, p.velocity);
+    assert_eq!(back.id, p.id);
+    assert_eq!(back.mass, p.mass);
+    assert_eq!(back.boundary().unwrap().fixed, fixed);
+    assert_eq!(
+        back.thermal().unwrap().internal_energy,
+        p.thermal().unwrap().internal_energy
+    );
+    assert_eq!(
+        back.cleaning().unwrap().psi_over_ch,
+        p.cleaning().unwrap().psi_over_ch
+    );
+    // h and alpha are real*4 in PHANTOM's dumps; B/rho goes through B = rho
+    // (B/rho) and back with the density of the real*4 h.
+    for i in 0..p.len() {
+        let rel = |a: f64, b: f64| ((a - b) / b).abs();
+        assert!(rel(back.smoothing_length[i], p.smoothing_length[i]) < 6e-8);
+        let alpha = p.viscosity_switch().unwrap().alpha[i];
+        assert!((back.viscosity_switch().unwrap().alpha[i] - alpha).abs() <= 6e-8 * alpha);
+        assert!(rel(back.density[i], p.density[i]) < 2e-7);
+        let (a, b) = (
+            back.magnetic().unwrap().b_over_rho[i],
+            p.magnetic().unwrap().b_over_rho[i],
+        );
+        assert!((a - b).length() <= 2e-7 * b.length(), "{a} vs {b}");
+    }
+    // Masses that differ within one type cannot be written, and nothing is.
+    p.mass[2] *= 1.01;
+    let refused = dir.join("refused");
+    let err = phantom::write(&refused, &p, &header)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("refused") && err.contains("particle 2"),
+        "{err}"
+    );
+    assert!(!refused.exists());
+}
