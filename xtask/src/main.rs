@@ -5,6 +5,9 @@
 //!   optimised test profile. This is the README's one test command.
 //! * `bench`       — run the criterion benchmarks and print a table.
 //! * `deps`        — check (and as root on Debian, install) system libraries.
+//! * `interop`     — real clients (yt, h5py, sarracen, scikit-learn, splash)
+//!   open our files (`test` runs it too, when Python is present);
+//!   `interop-setup` makes their venv and installs splash.
 //! * `turb-mach10` — the headline job (arrives with the turbulence issue).
 
 use anyhow::{Context, Result, bail};
@@ -21,6 +24,8 @@ fn main() -> ExitCode {
         "test" => test(rest),
         "bench" => bench(rest),
         "deps" => deps().map(|_| ()),
+        "interop" => interop(std::env::var("PHANTOM_RS_INTEROP").is_ok_and(|v| v == "required")),
+        "interop-setup" => interop_setup(),
         "turb-mach10" => turb_mach10(),
         "help" | "-h" | "--help" => {
             print_help();
@@ -47,6 +52,8 @@ fn print_help() {
          test          check system libraries, then run every test (optimised test profile)\n  \
          bench [--quick] [FILTER]  run the criterion benchmarks and print a table\n  \
          deps          check (as root on Debian: install) the system libraries\n  \
+         interop       check that yt, h5py, sarracen, scikit-learn and splash read our files\n  \
+         interop-setup make target/interop-venv with those Python packages; install splash (root)\n  \
          turb-mach10   driven Mach-10 isothermal turbulence, end to end (coming with issue #8)"
     );
 }
@@ -82,10 +89,121 @@ fn test(extra: &[String]) -> Result<()> {
     let mut benches = cargo();
     benches.args(["test", "--workspace", "--locked", "--benches"]);
     run(benches)?;
-    // Unit, integration and doc tests (last, so their summary closes the log).
+    // Unit, integration and doc tests.
     let mut all = cargo();
     all.args(["test", "--workspace", "--locked"]).args(extra);
-    run(all)
+    run(all)?;
+    // Real clients (yt, h5py, sarracen, scikit-learn, splash) when present;
+    // required when PHANTOM_RS_INTEROP=required (as .ci/run sets it).
+    let required = std::env::var("PHANTOM_RS_INTEROP").is_ok_and(|v| v == "required");
+    interop(required)
+}
+
+/// The Python that runs the interop checks: $PHANTOM_RS_PYTHON, else the venv
+/// `cargo xtask interop-setup` makes, else `python3`.
+fn interop_python() -> PathBuf {
+    if let Ok(p) = std::env::var("PHANTOM_RS_PYTHON") {
+        return PathBuf::from(p);
+    }
+    let venv = root().join("target/interop-venv/bin/python");
+    if venv.exists() {
+        venv
+    } else {
+        PathBuf::from("python3")
+    }
+}
+
+/// The Python packages and Debian packages the interop checks use.
+const INTEROP_PIP: &[&str] = &["yt", "h5py", "sarracen", "scikit-learn"];
+
+/// Make `target/interop-venv` with the Python clients, and install splash
+/// (as root on Debian).
+fn interop_setup() -> Result<()> {
+    let venv = root().join("target/interop-venv");
+    if !venv.join("bin/python").exists() {
+        let make = || {
+            let mut make = Command::new("python3");
+            make.args(["-m", "venv"]).arg(&venv);
+            make
+        };
+        if run(make()).is_err() {
+            // Debian's python3 keeps venv in a separate package.
+            if !(is_root() && Path::new("/usr/bin/apt-get").exists()) {
+                bail!("python3 -m venv failed; install python3-venv (Debian) and retry");
+            }
+            let mut apt = Command::new("sh");
+            apt.args([
+                "-c",
+                "apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends python3-venv python3-pip",
+            ]);
+            run(apt)?;
+            run(make())?;
+        }
+    }
+    let mut pip = Command::new(venv.join("bin/python"));
+    pip.args([
+        "-m",
+        "pip",
+        "install",
+        "--quiet",
+        "--disable-pip-version-check",
+    ])
+    .args(INTEROP_PIP);
+    run(pip)?;
+    let has_splash = Command::new("sh")
+        .args(["-c", "command -v splash"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !has_splash {
+        if is_root() && Path::new("/usr/bin/apt-get").exists() {
+            let mut apt = Command::new("sh");
+            apt.args([
+                "-c",
+                "apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends splash",
+            ]);
+            run(apt)?;
+        } else {
+            eprintln!("xtask: splash is missing; install it with: apt-get install splash");
+        }
+    }
+    Ok(())
+}
+
+/// Run tests/interop/check_clients.py against the phantom-rs binary.
+fn interop(required: bool) -> Result<()> {
+    let python = interop_python();
+    let works = Command::new(&python)
+        .arg("--version")
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !works {
+        if required {
+            bail!(
+                "interop checks required but {} does not run",
+                python.display()
+            );
+        }
+        eprintln!(
+            "xtask: interop checks skipped: no {} (`cargo xtask interop-setup` makes a venv)",
+            python.display()
+        );
+        return Ok(());
+    }
+    let mut build = cargo();
+    build.args(["build", "--locked", "-p", "phantom-rs"]);
+    run(build)?;
+    let target = root().join("target");
+    let mut check = Command::new(&python);
+    check
+        .arg(root().join("tests/interop/check_clients.py"))
+        .arg("--phantom-rs")
+        .arg(target.join("debug/phantom-rs"))
+        .arg("--workdir")
+        .arg(target.join("interop"));
+    if required {
+        check.arg("--require-all");
+    }
+    run(check)
 }
 
 /// A system library that some crate of the workspace links, and how to get it.
