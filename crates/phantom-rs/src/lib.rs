@@ -59,6 +59,7 @@ pub fn initial_conditions(scene: &Scene) -> Result<InitialConditions> {
         density: s.density,
         pressure: s.pressure,
         velocity: Vec3::from_array(s.velocity),
+        magnetic_field: Vec3::from_array(s.magnetic_field),
     };
     let ic = match &scene.problem {
         Problem::Sod {
@@ -207,20 +208,7 @@ pub fn convert(input: &Path, output: &Path, to: Format) -> Result<usize> {
         (Format::Hdf5, Format::Phantom) => {
             let (meta, particles) = sph_io::snapshot::read(input)?;
             let eos = Scene::parse(&meta.scene).ok().map(|s| s.physics.eos);
-            let (gamma, isothermal_sound_speed) = match eos {
-                Some(EquationOfState::Adiabatic { gamma }) => (gamma, None),
-                Some(EquationOfState::Isothermal { sound_speed }) => (1.0, Some(sound_speed)),
-                None if particles.thermal().is_some() => (5.0 / 3.0, None),
-                None => (1.0, Some(1.0)),
-            };
-            let header = sph_io::phantom::DumpHeader {
-                time: meta.time,
-                domain: meta.domain,
-                hfact: meta.hfact,
-                gamma,
-                isothermal_sound_speed,
-                units: meta.units,
-            };
+            let header = dump_header(&meta, eos, particles.thermal().is_some());
             sph_io::phantom::write(output, &particles, &header)?;
             Ok(particles.len())
         }
@@ -228,6 +216,30 @@ pub fn convert(input: &Path, output: &Path, to: Format) -> Result<usize> {
             "{} is already in the {from:?} format (asked to convert it to {to:?})",
             input.display()
         ),
+    }
+}
+
+/// The PHANTOM dump header for a snapshot: the equation of state from the
+/// scene when known, else adiabatic gamma = 5/3 with u, isothermal c_s = 1
+/// without.
+pub fn dump_header(
+    meta: &sph_io::snapshot::SnapshotMeta,
+    eos: Option<EquationOfState>,
+    has_internal_energy: bool,
+) -> sph_io::phantom::DumpHeader {
+    let (gamma, isothermal_sound_speed) = match eos {
+        Some(EquationOfState::Adiabatic { gamma }) => (gamma, None),
+        Some(EquationOfState::Isothermal { sound_speed }) => (1.0, Some(sound_speed)),
+        None if has_internal_energy => (5.0 / 3.0, None),
+        None => (1.0, Some(1.0)),
+    };
+    sph_io::phantom::DumpHeader {
+        time: meta.time,
+        domain: meta.domain,
+        hfact: meta.hfact,
+        gamma,
+        isothermal_sound_speed,
+        units: meta.units,
     }
 }
 

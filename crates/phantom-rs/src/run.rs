@@ -9,7 +9,7 @@
 
 use crate::{initial_conditions, physics_from_scene};
 use anyhow::{Context, Result, anyhow, bail};
-use sph_engine::{Diagnostics, IntegratorState, Simulation};
+use sph_engine::{IntegratorState, Simulation};
 use sph_io::Scene;
 use sph_io::ev::EvWriter;
 use sph_io::snapshot::{self, SnapshotMeta};
@@ -252,16 +252,33 @@ impl Outputs<'_> {
         }
     }
 
+    /// Write snapshot number `next_snapshot` in the scene's format(s).
     fn snapshot(&mut self, sim: &Simulation) -> Result<()> {
+        let run = &self.scene.run;
         let path = snapshot::snapshot_path(
             self.dir,
             &self.scene.name,
             self.driver.next_snapshot as usize,
         );
-        snapshot::write(&path, sim.particles(), &self.meta(sim), false)
-            .with_context(|| format!("writing snapshot {}", path.display()))?;
+        let meta = self.meta(sim);
+        if run.snapshot_format.hdf5() {
+            snapshot::write(&path, sim.particles(), &meta, run.compress)
+                .with_context(|| format!("writing snapshot {}", path.display()))?;
+            self.snapshots.push(path.clone());
+        }
+        if run.snapshot_format.phantom() {
+            // PHANTOM names its dumps <name>_NNNNN, without an extension.
+            let dump = path.with_extension("");
+            let header = crate::dump_header(
+                &meta,
+                Some(self.scene.physics.eos),
+                sim.particles().thermal().is_some(),
+            );
+            sph_io::phantom::write(&dump, sim.particles(), &header)
+                .with_context(|| format!("writing PHANTOM dump {}", dump.display()))?;
+            self.snapshots.push(dump);
+        }
         self.driver.next_snapshot += 1;
-        self.snapshots.push(path);
         Ok(())
     }
 
@@ -312,7 +329,7 @@ fn drive(
     let start = Instant::now();
     let fresh = sim.steps() == 0 && driver.next_snapshot == 0 && driver.next_restart == 0;
     let ev_path = fresh_ev_path(dir, &scene.name);
-    let mut ev = EvWriter::create(&ev_path, &Diagnostics::COLUMN_NAMES)
+    let mut ev = EvWriter::create(&ev_path, &sim.diagnostics().column_names())
         .with_context(|| format!("creating {}", ev_path.display()))?;
     let ev_context = || format!("writing {}", ev_path.display());
     if fresh {

@@ -522,3 +522,54 @@ fn sigkill_during_a_snapshot_write_leaves_every_final_file_readable() {
         "no kill landed inside a snapshot write in 20 attempts"
     );
 }
+
+#[test]
+fn snapshots_in_both_formats_and_compressed() {
+    let dir = scratch("formats");
+    let out = run(
+        &["setup", "uniform", "--resolution", "8", "-o", "u.toml"],
+        &dir,
+    );
+    assert!(out.status.success());
+    let text = std::fs::read_to_string(dir.join("u.toml"))
+        .unwrap()
+        .replace("end_time = 0.1", "end_time = 0.02")
+        .replace("# snapshot_every = 0.05", "snapshot_every = 0.01 #");
+    let both = text.replace("snapshot_format = \"hdf5\"", "snapshot_format = \"both\"");
+    assert_ne!(both, text);
+    std::fs::write(dir.join("plain.toml"), &both).unwrap();
+    std::fs::write(
+        dir.join("gzip.toml"),
+        both.replace("compress = false", "compress = true"),
+    )
+    .unwrap();
+    for (scene, out_dir) in [("plain.toml", "plain"), ("gzip.toml", "gzip")] {
+        let out = run(&["run", scene, "--output-dir", out_dir], &dir);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    for index in 0..3 {
+        let h5 = format!("uniform_{index:05}.h5");
+        let (_, plain) = sph_io::snapshot::read(&dir.join("plain").join(&h5)).unwrap();
+        let (_, gzip) = sph_io::snapshot::read(&dir.join("gzip").join(&h5)).unwrap();
+        assert_eq!(plain, gzip, "{h5}: compression changed the data");
+        let dump = sph_io::phantom::read(&dir.join("plain").join(&h5[..h5.len() - 3])).unwrap();
+        let (_, from_dump) = dump.gas_particles().unwrap();
+        assert_eq!(from_dump.position, plain.position);
+        assert_eq!(from_dump.id, plain.id);
+    }
+    let size = |d: &str| {
+        std::fs::metadata(dir.join(d).join("uniform_00000.h5"))
+            .unwrap()
+            .len()
+    };
+    assert!(
+        size("gzip") < size("plain"),
+        "gzip {} vs {} bytes",
+        size("gzip"),
+        size("plain")
+    );
+}

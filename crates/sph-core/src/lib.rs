@@ -43,3 +43,5 @@ pub use particles::{
 
 /// The vector type of phantom-rs: three `f64` components.
 pub type Vec3 = glam::DVec3;
+/// 3x3 matrices in double precision (column-major), e.g. velocity and field gradients.
+pub type Mat3 = glam::DMat3;

@@ -41,6 +41,13 @@ pub struct MagneticFields {
     pub b_over_rho: Vec<Vec3>,
     /// d(B/rho)/dt from the last force evaluation.
     pub b_over_rho_rate: Vec<Vec3>,
+    /// div B (difference operator) from the last force evaluation.
+    pub div_b: Vec<f64>,
+    /// curl B (difference operator) from the last force evaluation.
+    pub curl_b: Vec<Vec3>,
+    /// alpha_B of the artificial resistivity for the next evaluation (a
+    /// switch sets it from the last one).
+    pub alpha_b: Vec<f64>,
 }
 
 /// Divergence-cleaning scalar psi/c_h and its rate of change.
@@ -110,6 +117,9 @@ impl Particles {
             magnetic: groups.magnetic.then(|| MagneticFields {
                 b_over_rho: vec![Vec3::ZERO; n],
                 b_over_rho_rate: vec![Vec3::ZERO; n],
+                div_b: vec![0.0; n],
+                curl_b: vec![Vec3::ZERO; n],
+                alpha_b: vec![0.0; n],
             }),
             cleaning: groups.cleaning.then(|| CleaningFields {
                 psi_over_ch: vec![0.0; n],
@@ -228,6 +238,18 @@ impl Particles {
         )
     }
 
+    /// The magnetic fields (mutable) with the boundary flags and densities,
+    /// as [`Particles::thermal_mut_and_fixed`].
+    pub fn magnetic_mut_and_fixed(
+        &mut self,
+    ) -> (Option<&mut MagneticFields>, Option<&[bool]>, &[f64]) {
+        (
+            self.magnetic.as_mut(),
+            self.boundary.as_ref().map(|b| b.fixed.as_slice()),
+            &self.density,
+        )
+    }
+
     /// Whether particle `i` is a fixed boundary particle.
     #[inline]
     pub fn is_fixed(&self, i: usize) -> bool {
@@ -260,6 +282,9 @@ impl Particles {
         if let Some(m) = &mut self.magnetic {
             apply(&mut m.b_over_rho, order);
             apply(&mut m.b_over_rho_rate, order);
+            apply(&mut m.div_b, order);
+            apply(&mut m.curl_b, order);
+            apply(&mut m.alpha_b, order);
         }
         if let Some(c) = &mut self.cleaning {
             apply(&mut c.psi_over_ch, order);
@@ -301,6 +326,9 @@ impl Particles {
         if let Some(m) = &self.magnetic {
             check("b_over_rho", m.b_over_rho.len())?;
             check("b_over_rho_rate", m.b_over_rho_rate.len())?;
+            check("div_b", m.div_b.len())?;
+            check("curl_b", m.curl_b.len())?;
+            check("alpha_b", m.alpha_b.len())?;
         }
         if let Some(c) = &self.cleaning {
             check("psi_over_ch", c.psi_over_ch.len())?;
@@ -338,7 +366,8 @@ impl Particles {
             total += b(&v.alpha);
         }
         if let Some(m) = &self.magnetic {
-            total += b(&m.b_over_rho) + b(&m.b_over_rho_rate);
+            total += b(&m.b_over_rho) + b(&m.b_over_rho_rate) + b(&m.curl_b);
+            total += b(&m.div_b) + b(&m.alpha_b);
         }
         if let Some(c) = &self.cleaning {
             total += b(&c.psi_over_ch) + b(&c.psi_over_ch_rate);

@@ -16,7 +16,7 @@ pub struct Diagnostics {
     pub kinetic_energy: f64,
     /// sum m u (zero for an isothermal gas, which has no energy equation).
     pub thermal_energy: f64,
-    /// kinetic + thermal.
+    /// kinetic + thermal (+ magnetic).
     pub total_energy: f64,
     /// sum m v.
     pub linear_momentum: Vec3,
@@ -34,6 +34,20 @@ pub struct Diagnostics {
     pub neighbours_mean: f64,
     /// Largest density.
     pub density_max: f64,
+    /// The magnetic part, when the physics has MHD.
+    pub magnetic: Option<MagneticDiagnostics>,
+}
+
+/// Magnetic energy and the divergence error (PHANTOM's `.ev` measures;
+/// PHYSICS_REFERENCE §5).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct MagneticDiagnostics {
+    /// sum m B^2 / (2 rho) (mu0 = 1).
+    pub energy: f64,
+    /// Mean over particles with B != 0 of h |div B| / |B| (difference div B).
+    pub div_b_mean: f64,
+    /// Its maximum.
+    pub div_b_max: f64,
 }
 
 impl Diagnostics {
@@ -58,8 +72,28 @@ impl Diagnostics {
         "rhomax",
     ];
 
-    /// The values of one `.ev` row.
-    pub fn columns(&self) -> [f64; 17] {
+    /// The magnetic columns, appended when the physics has MHD.
+    pub const MAGNETIC_COLUMN_NAMES: [&'static str; 3] = ["emag", "hdivB_mean", "hdivB_max"];
+
+    /// The `.ev` column names of this run's physics.
+    pub fn column_names(&self) -> Vec<&'static str> {
+        let mut names = Self::COLUMN_NAMES.to_vec();
+        if self.magnetic.is_some() {
+            names.extend(Self::MAGNETIC_COLUMN_NAMES);
+        }
+        names
+    }
+
+    /// The values of one `.ev` row, in [`Diagnostics::column_names`] order.
+    pub fn columns(&self) -> Vec<f64> {
+        let mut values = self.hydro_columns().to_vec();
+        if let Some(m) = &self.magnetic {
+            values.extend([m.energy, m.div_b_mean, m.div_b_max]);
+        }
+        values
+    }
+
+    fn hydro_columns(&self) -> [f64; 17] {
         [
             self.time,
             self.step as f64,

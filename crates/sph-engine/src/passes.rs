@@ -8,7 +8,7 @@
 //! Newton-Raphson iterations for h touch only those.
 
 use rayon::prelude::*;
-use sph_core::Vec3;
+use sph_core::{Mat3, Vec3};
 use sph_hydro::density::{
     DensitySums, HSolveOutcome, SmoothingLengthSolver, VelocityDerivatives, VelocityGradientSums,
     density_from_h, omega,
@@ -17,6 +17,7 @@ use sph_hydro::eos::{EquationOfState, ThermoState};
 use sph_hydro::force::{ForceParams, ForceParticle, PairGeometry, half_pair, pair_force};
 use sph_hydro::switches::ViscositySwitch;
 use sph_kernels::Kernel;
+use sph_mhd::{MhdParams, MhdParticle, mhd_pair};
 use sph_neighbours::{NeighbourError, NeighbourGrid, ScatterRadii, TrialList};
 
 /// The trial list reaches this much beyond the current kernel support, so h
@@ -42,13 +43,31 @@ pub(crate) struct ForceResult {
     pub du_pdv: f64,
     pub du_viscous: f64,
     pub du_conductive: f64,
+    pub du_resistive: f64,
     pub signal_speed: f64,
 }
 
 impl ForceResult {
     pub fn du_dt(&self) -> f64 {
-        self.du_pdv + self.du_viscous + self.du_conductive
+        self.du_pdv + self.du_viscous + self.du_conductive + self.du_resistive
     }
+}
+
+/// Per-particle MHD results of the force pass (sums times m_b).
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct MhdResult {
+    pub d_b_over_rho: Vec3,
+    /// (div B)_sym / rho (Price 2012 Eq. 11).
+    pub div_b_symmetric: f64,
+    /// sum m_b grad_a W_ab(h_a) (outer) (B_a - B_b).
+    pub grad_b: Mat3,
+}
+
+/// What the MHD terms of the force pass read, in cell order.
+#[derive(Clone, Copy)]
+pub(crate) struct MhdInputs<'a> {
+    pub particles: &'a [MhdParticle],
+    pub params: &'a MhdParams,
 }
 
 /// Why a pass stopped.
@@ -88,6 +107,16 @@ pub(crate) struct PassInputs<'a> {
     /// Fixed boundary particles keep the h and density they were given
     /// (Omega = 1): they continue the lattice beyond a wall exactly.
     pub fixed: Option<&'a [bool]>,
+    /// Predicted B/rho and alpha_B, with MHD.
+    pub magnetic: Option<MagneticInputs<'a>>,
+}
+
+/// The magnetic inputs of a pass, in cell order.
+#[derive(Clone, Copy)]
+pub(crate) struct MagneticInputs<'a> {
+    pub b_over_rho: &'a [Vec3],
+    pub alpha_b: &'a [f64],
+    pub params: &'a MhdParams,
 }
 
 /// Where alpha comes from: one constant, or a per-particle array.
@@ -206,6 +235,8 @@ pub(crate) struct ForceInputs<'a> {
     pub mass: &'a [f64],
     /// Kernel support R h.
     pub support: &'a [f64],
+    /// The MHD terms, joined to the same pair loop (no extra pass).
+    pub mhd: Option<MhdInputs<'a>>,
 }
 
 /// Largest h among a cell's particles.
@@ -345,21 +376,31 @@ pub(crate) fn force_pass<K: Kernel>(
     inputs: &ForceInputs<'_>,
     params: &ForceParams,
     out: &mut [ForceResult],
+    mhd_out: Option<&mut [MhdResult]>,
 ) -> Result<(), PassFailure> {
     let ForceInputs {
         particles: force_particles,
         mass,
         support,
+        mhd,
     } = *inputs;
     let groups: Vec<Vec<usize>> = cells.iter().map(|&c| vec![c]).collect();
     let slices = split_by_groups(out, grid, &groups);
+    let mhd_slices: Vec<Option<&mut [MhdResult]>> = match mhd_out {
+        Some(m) => split_by_groups(m, grid, &groups)
+            .into_iter()
+            .map(Some)
+            .collect(),
+        None => (0..cells.len()).map(|_| None).collect(),
+    };
     let scatter = ScatterRadii::new(support)?;
     cells
         .par_iter()
         .zip(slices)
+        .zip(mhd_slices)
         .map_init(
             || (TrialList::new(), Vec::<(Vec3, u32)>::new()),
-            |(trial, candidates), (&cell, slice)| {
+            |(trial, candidates), ((&cell, slice), mut mhd_slice)| {
                 let range = grid.cell_range(cell);
                 let gather = range.clone().map(|a| support[a]).fold(0.0, f64::max);
                 grid.trial_list(cell, gather, Some(&scatter), trial)?;
@@ -373,6 +414,7 @@ pub(crate) fn force_pass<K: Kernel>(
                         signal_speed: p_a.sound_speed,
                         ..ForceResult::default()
                     };
+                    let mut magnetic = MhdResult::default();
                     for &(y, b) in candidates.iter() {
                         let b = b as usize;
                         let separation = x_a - y;
@@ -394,8 +436,8 @@ pub(crate) fn force_pass<K: Kernel>(
                         } else {
                             0.0
                         };
-                        let pair =
-                            pair_force(p_a, p_b, &PairGeometry::new(separation, f_a, f_b), params);
+                        let geometry = PairGeometry::new(separation, f_a, f_b);
+                        let pair = pair_force(p_a, p_b, &geometry, params);
                         let m_b = mass[b];
                         result.acceleration += m_b * pair.acceleration;
                         result.du_pdv += m_b * pair.du_pdv;
@@ -404,6 +446,27 @@ pub(crate) fn force_pass<K: Kernel>(
                         if r < s_a {
                             result.signal_speed = result.signal_speed.max(pair.signal_speed);
                         }
+                        if let Some(m) = &mhd {
+                            let terms = mhd_pair(
+                                &m.particles[a],
+                                &m.particles[b],
+                                p_a.velocity - p_b.velocity,
+                                &geometry,
+                                m.params,
+                            );
+                            result.acceleration += m_b * terms.acceleration;
+                            result.du_resistive += m_b * terms.du_resistive;
+                            magnetic.d_b_over_rho += m_b * terms.d_b_over_rho;
+                            magnetic.div_b_symmetric += m_b * terms.div_b_symmetric;
+                            magnetic.grad_b += terms.grad_b * m_b;
+                        }
+                    }
+                    if let (Some(m), Some(out)) = (&mhd, mhd_slice.as_deref_mut()) {
+                        // The Borve correction, Price 2012 Eq. 10.
+                        let own = &m.particles[a];
+                        result.acceleration -=
+                            own.tensile_factor * magnetic.div_b_symmetric * own.b;
+                        out[k] = magnetic;
                     }
                     slice[k] = result;
                 }
@@ -419,6 +482,8 @@ pub(crate) struct PassOutputs<'a> {
     pub force: &'a mut [ForceResult],
     pub thermo: &'a mut [ThermoState],
     pub alpha: &'a mut [f64],
+    /// MHD results (two-pass form only).
+    pub mhd: Option<&'a mut [MhdResult]>,
 }
 
 /// The seed's single global loop (Price 2012, §III.B): per cell, the density
@@ -446,6 +511,7 @@ pub(crate) fn single_loop<K: Kernel>(
         force: force_out,
         thermo,
         alpha,
+        mhd: _,
     } = outputs;
     let density = split_by_groups(density, grid, groups);
     let force = split_by_groups(&mut *force_out, grid, groups);

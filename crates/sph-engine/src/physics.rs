@@ -8,6 +8,7 @@ use sph_hydro::force::ForceParams;
 use sph_hydro::switches::ViscositySwitch;
 use sph_hydro::timestep::TimestepFactors;
 use sph_kernels::KernelChoice;
+use sph_mhd::MhdParams;
 
 /// How the density and force sums are organised (Price 2012, §III.B).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -32,9 +33,10 @@ pub enum LoopForm {
 
 impl LoopForm {
     /// The faster form that the physics allows: the single loop, unless
-    /// artificial conductivity is on (it needs the two-pass form).
-    pub fn preferred(conductivity: bool) -> Self {
-        if conductivity {
+    /// artificial conductivity or MHD is on (`needs_two_pass`: both use
+    /// the neighbour's density or pressure, known only after a density pass).
+    pub fn preferred(needs_two_pass: bool) -> Self {
+        if needs_two_pass {
             LoopForm::TwoPass
         } else {
             LoopForm::SingleLoop
@@ -61,6 +63,8 @@ pub struct Physics {
     pub timestep: TimestepFactors,
     /// Two-pass or single-loop.
     pub loop_form: LoopForm,
+    /// Magnetohydrodynamics; `None` for hydrodynamics (no B array exists).
+    pub mhd: Option<MhdParams>,
 }
 
 impl Physics {
@@ -81,6 +85,7 @@ impl Physics {
             },
             timestep: TimestepFactors::default(),
             loop_form: LoopForm::preferred(eos.evolves_energy()),
+            mhd: None,
         }
     }
 
@@ -129,6 +134,20 @@ impl Physics {
                     "the single-loop form cannot evaluate conductivity (its signal speed needs the \
                      neighbour's pressure before that is known); use loop = \"two-pass\" or turn \
                      conductivity off"
+                        .into(),
+                );
+            }
+        }
+        if let Some(mhd) = &self.mhd {
+            if let Some(reason) = mhd.resistivity.invalid_reason() {
+                return invalid("resistivity", reason);
+            }
+            if self.loop_form == LoopForm::SingleLoop {
+                return invalid(
+                    "loop",
+                    "MHD needs the two-pass form (the resistivity and the difference div B use the \
+                     neighbour's B = rho B/rho, known only after the density pass); use loop = \
+                     \"two-pass\""
                         .into(),
                 );
             }

@@ -1,16 +1,18 @@
 //! The simulation state and the kick-drift-kick leapfrog.
 
 use crate::passes::{
-    AlphaSource, DensityContext, DensityResult, ForceInputs, ForceResult, PassFailure, PassInputs,
-    PassOutputs, PassPhysics, TRIAL_HEADROOM, density_pass, force_pass, single_loop,
+    AlphaSource, DensityContext, DensityResult, ForceInputs, ForceResult, MagneticInputs,
+    MhdInputs, MhdResult, PassFailure, PassInputs, PassOutputs, PassPhysics, TRIAL_HEADROOM,
+    density_pass, force_pass, single_loop,
 };
-use crate::{Diagnostics, EngineError, LoopForm, Physics};
+use crate::{Diagnostics, EngineError, LoopForm, MagneticDiagnostics, Physics};
 use rayon::prelude::*;
 use sph_core::{Domain, FieldGroups, Particles, Vec3};
 use sph_hydro::density::SmoothingLengthSolver;
 use sph_hydro::eos::ThermoState;
 use sph_hydro::force::ForceParticle;
 use sph_kernels::{Kernel, with_kernel};
+use sph_mhd::{MhdParticle, Resistivity, field_derivatives};
 use sph_neighbours::NeighbourGrid;
 
 /// The grid is built for this much more than the largest trial reach; a
@@ -27,6 +29,10 @@ pub struct ParticleRates {
     pub du_viscous: f64,
     /// Artificial conductivity (sums to zero over all particles).
     pub du_conductive: f64,
+    /// Resistive heating (>= 0; zero without MHD).
+    pub du_resistive: f64,
+    /// div v from the density pass (so d rho/dt = -rho div v).
+    pub div_v: f64,
     /// 1/Omega (PHANTOM's gradh).
     pub inverse_omega: f64,
     /// Density evaluations in the last h solve.
@@ -95,6 +101,8 @@ pub struct Simulation {
     thermo: Vec<ThermoState>,
     density: Vec<DensityResult>,
     force: Vec<ForceResult>,
+    /// MHD results of the last evaluation (empty without MHD).
+    mhd: Vec<MhdResult>,
     time: f64,
     steps: u64,
     last_dt: f64,
@@ -117,6 +125,7 @@ impl Simulation {
         let groups = FieldGroups {
             thermal: physics.eos.evolves_energy(),
             viscosity_switch: physics.viscosity.per_particle(),
+            magnetic: physics.mhd.is_some(),
             boundary: particles.groups().boundary,
             ..FieldGroups::default()
         };
@@ -130,8 +139,13 @@ impl Simulation {
         if let Some(v) = particles.viscosity_switch_mut() {
             v.alpha.fill(initial_alpha);
         }
+        let resistivity = physics.mhd.map(|m| m.resistivity);
+        if let (Some(m), Some(r)) = (particles.magnetic_mut(), resistivity) {
+            m.alpha_b.fill(r.alpha(0.0, 0.0, 0.0));
+        }
         let n = particles.len();
         let mut sim = Self {
+            mhd: vec![MhdResult::default(); if physics.mhd.is_some() { n } else { 0 }],
             physics,
             domain,
             particles,
@@ -146,6 +160,11 @@ impl Simulation {
             grid_growth: GRID_MARGIN,
         };
         sim.evaluate(0.0, 0.0)?;
+        if matches!(resistivity, Some(Resistivity::TriccoPrice { .. })) {
+            // The switch reads grad B of the previous evaluation; at t = 0
+            // that is the initial field's, so evaluate once more with it.
+            sim.evaluate(0.0, 0.0)?;
+        }
         Ok(sim)
     }
 
@@ -165,17 +184,19 @@ impl Simulation {
         let groups = particles.groups();
         if groups.thermal != physics.eos.evolves_energy()
             || groups.viscosity_switch != physics.viscosity.per_particle()
+            || groups.magnetic != physics.mhd.is_some()
         {
             return Err(EngineError::InvalidParameter {
                 parameter: "restart",
                 reason: format!(
-                    "the restart's particles (internal energy: {}, per-particle alpha: {}) do not match the scene's physics",
-                    groups.thermal, groups.viscosity_switch
+                    "the restart's particles (internal energy: {}, per-particle alpha: {}, B/rho: {}) do not match the scene's physics",
+                    groups.thermal, groups.viscosity_switch, groups.magnetic
                 ),
             });
         }
         let n = particles.len();
         Ok(Self {
+            mhd: vec![MhdResult::default(); if physics.mhd.is_some() { n } else { 0 }],
             physics,
             domain,
             particles,
@@ -247,6 +268,8 @@ impl Simulation {
                 du_pdv: f.du_pdv,
                 du_viscous: f.du_viscous,
                 du_conductive: f.du_conductive,
+                du_resistive: f.du_resistive,
+                div_v: d.derivatives.div_v,
                 inverse_omega: 1.0 / d.omega,
                 h_evaluations: d.evaluations,
             })
@@ -343,6 +366,13 @@ impl Simulation {
                 }
             }
         }
+        if let (Some(m), fixed, _) = p.magnetic_mut_and_fixed() {
+            for (i, (b, rate)) in m.b_over_rho.iter_mut().zip(&m.b_over_rho_rate).enumerate() {
+                if !fixed.is_some_and(|f| f[i]) {
+                    *b += dt * *rate;
+                }
+            }
+        }
     }
 
     /// Rebuild the grid, renumber the particles into cell order, and compute
@@ -399,6 +429,25 @@ impl Simulation {
                     .collect(),
                 None => vec![0.0; n],
             };
+            let b_over_rho: Option<Vec<Vec3>> = p.magnetic().map(|m| {
+                (0..n)
+                    .map(|i| {
+                        if p.is_fixed(i) {
+                            m.b_over_rho[i]
+                        } else {
+                            m.b_over_rho[i] + predict_dt * m.b_over_rho_rate[i]
+                        }
+                    })
+                    .collect()
+            });
+            let magnetic = match (&b_over_rho, p.magnetic(), &self.physics.mhd) {
+                (Some(b), Some(m), Some(params)) => Some(MagneticInputs {
+                    b_over_rho: b,
+                    alpha_b: &m.alpha_b,
+                    params,
+                }),
+                _ => None,
+            };
             let alpha = match (p.viscosity_switch(), self.physics.viscosity.initial_alpha()) {
                 (Some(v), _) => AlphaSource::PerParticle(&v.alpha),
                 (None, alpha) => AlphaSource::Constant(alpha),
@@ -411,6 +460,7 @@ impl Simulation {
                 internal_energy: &internal_energy,
                 alpha,
                 fixed: p.boundary().map(|b| b.fixed.as_slice()),
+                magnetic,
             };
             let physics = PassPhysics {
                 solver: SmoothingLengthSolver {
@@ -435,6 +485,7 @@ impl Simulation {
                 force: &mut self.force,
                 thermo: &mut thermo,
                 alpha: &mut new_alpha,
+                mhd: (!self.mhd.is_empty()).then_some(self.mhd.as_mut_slice()),
             };
             let outcome = match self.physics.loop_form {
                 LoopForm::TwoPass => {
@@ -499,6 +550,24 @@ impl Simulation {
         if let Some(v) = p.viscosity_switch_mut() {
             v.alpha = new_alpha;
         }
+        if let Some(params) = self.physics.mhd {
+            let density = &self.density;
+            if let (Some(m), fixed, rho) = p.magnetic_mut_and_fixed() {
+                for (i, r) in self.mhd.iter().enumerate() {
+                    let d = &density[i];
+                    let (div, curl, norm) = field_derivatives(&r.grad_b, d.omega, d.rho);
+                    m.div_b[i] = div;
+                    m.curl_b[i] = curl;
+                    let b = (m.b_over_rho[i] * rho[i]).length();
+                    m.alpha_b[i] = params.resistivity.alpha(d.h, b, norm);
+                    m.b_over_rho_rate[i] = if fixed.is_some_and(|f| f[i]) {
+                        Vec3::ZERO
+                    } else {
+                        r.d_b_over_rho
+                    };
+                }
+            }
+        }
         self.dt_next = dt_next;
     }
 
@@ -521,6 +590,14 @@ impl Simulation {
             for (quantity, value) in checks {
                 if !value.is_finite() {
                     return Err(bad(quantity, i, value));
+                }
+            }
+            if let Some(m) = p.magnetic() {
+                if !m.b_over_rho[i].is_finite() {
+                    return Err(bad("B/rho", i, m.b_over_rho[i].length()));
+                }
+                if !m.b_over_rho_rate[i].is_finite() {
+                    return Err(bad("d(B/rho)/dt", i, m.b_over_rho_rate[i].length()));
                 }
             }
             if let Some(t) = p.thermal() {
@@ -567,6 +644,24 @@ impl Simulation {
                 .sum();
         }
         d.total_energy = d.kinetic_energy + d.thermal_energy;
+        if let Some(m) = p.magnetic() {
+            let mut magnetic = MagneticDiagnostics::default();
+            let mut counted = 0usize;
+            for i in 0..p.len() {
+                let b = m.b_over_rho[i] * p.density[i];
+                magnetic.energy += 0.5 * p.mass[i] * b.length_squared() / p.density[i];
+                let magnitude = b.length();
+                if magnitude > 0.0 {
+                    let error = p.smoothing_length[i] * m.div_b[i].abs() / magnitude;
+                    magnetic.div_b_mean += error;
+                    magnetic.div_b_max = magnetic.div_b_max.max(error);
+                    counted += 1;
+                }
+            }
+            magnetic.div_b_mean /= counted.max(1) as f64;
+            d.total_energy += magnetic.energy;
+            d.magnetic = Some(magnetic);
+        }
         let count = p.len().max(1) as f64;
         match p.viscosity_switch() {
             Some(v) => {
@@ -649,6 +744,7 @@ fn two_pass<K: Kernel>(
         force,
         thermo,
         alpha,
+        mhd: mhd_out,
     } = outputs;
     density_pass(kernel, context, cells, density)?;
     let (inputs, physics) = (context.inputs, context.physics);
@@ -662,11 +758,42 @@ fn two_pass<K: Kernel>(
         alpha[a] = new_alpha;
         particles.push(particle);
     }
+    // With MHD, B = rho (B/rho) and the fast magnetosonic speed replaces the
+    // sound speed in the viscosity and the timestep.
+    let magnetic: Option<Vec<MhdParticle>> = inputs.magnetic.map(|m| {
+        (0..density.len())
+            .map(|a| {
+                let d = &density[a];
+                MhdParticle {
+                    alpha_b: m.alpha_b[a],
+                    ..MhdParticle::new(
+                        m.b_over_rho[a] * d.rho,
+                        d.rho,
+                        d.omega,
+                        thermo[a].pressure,
+                        m.params,
+                    )
+                }
+            })
+            .collect()
+    });
+    if let Some(magnetic) = &magnetic {
+        for (p, m) in particles.iter_mut().zip(magnetic) {
+            p.sound_speed = m.fast_speed(p.sound_speed);
+        }
+    }
     let support: Vec<f64> = density.iter().map(|d| kernel.support(d.h)).collect();
     let force_inputs = ForceInputs {
         particles: &particles,
         mass: inputs.mass,
         support: &support,
+        mhd: match (&magnetic, inputs.magnetic) {
+            (Some(particles), Some(m)) => Some(MhdInputs {
+                particles,
+                params: m.params,
+            }),
+            _ => None,
+        },
     };
     force_pass(
         kernel,
@@ -675,6 +802,7 @@ fn two_pass<K: Kernel>(
         &force_inputs,
         physics.force,
         force,
+        mhd_out,
     )
 }
 

@@ -238,6 +238,36 @@ pub const FIELDS: &[FieldSpec] = &[
         phantom: phantom(&["Bx", "By", "Bz"], PhantomType::Real),
     },
     FieldSpec {
+        name: "DivB",
+        components: 1,
+        dimensions: dims(-2, 1, -1),
+        owner: Owner::Magnetic,
+        description: "div B (difference operator) from the last force evaluation",
+        kind: Kind::Real,
+        derived: false,
+        phantom: phantom(&["divB"], PhantomType::Real4),
+    },
+    FieldSpec {
+        name: "CurlB",
+        components: 3,
+        dimensions: dims(-2, 1, -1),
+        owner: Owner::Magnetic,
+        description: "curl B (difference operator) from the last force evaluation",
+        kind: Kind::Real,
+        derived: false,
+        phantom: phantom(&["curlBx", "curlBy", "curlBz"], PhantomType::Real4),
+    },
+    FieldSpec {
+        name: "ResistivityAlpha",
+        components: 1,
+        dimensions: dims(0, 0, 0),
+        owner: Owner::Magnetic,
+        description: "artificial resistivity alpha_B for the next evaluation",
+        kind: Kind::Real,
+        derived: false,
+        phantom: None,
+    },
+    FieldSpec {
         name: "DivergenceCleaningPsiOverCh",
         components: 1,
         dimensions: dims(0, 0, 0),
@@ -322,6 +352,9 @@ pub fn extract(spec: &FieldSpec, p: &Particles, radius: f64) -> Option<Vec<f64>>
                     .collect::<Vec<_>>(),
             )
         }
+        "DivB" => p.magnetic()?.div_b.clone(),
+        "CurlB" => flatten(&p.magnetic()?.curl_b),
+        "ResistivityAlpha" => p.magnetic()?.alpha_b.clone(),
         "DivergenceCleaningPsiOverCh" => p.cleaning()?.psi_over_ch.clone(),
         "DivergenceCleaningPsiOverChRate" => p.cleaning()?.psi_over_ch_rate.clone(),
         "Fixed" => p
@@ -381,6 +414,21 @@ pub fn inject(spec: &FieldSpec, p: &mut Particles, values: &[f64]) {
                     .zip(density)
                     .map(|(b, rho)| b / rho)
                     .collect();
+            }
+        }
+        "DivB" => {
+            if let Some(m) = p.magnetic_mut() {
+                m.div_b = values.to_vec();
+            }
+        }
+        "CurlB" => {
+            if let Some(m) = p.magnetic_mut() {
+                m.curl_b = unflatten(values);
+            }
+        }
+        "ResistivityAlpha" => {
+            if let Some(m) = p.magnetic_mut() {
+                m.alpha_b = values.to_vec();
             }
         }
         "DivergenceCleaningPsiOverCh" => {

@@ -68,6 +68,9 @@ pub struct SideState {
     /// Velocity (x, y, z).
     #[serde(default)]
     pub velocity: [f64; 3],
+    /// Magnetic field (x, y, z), mu0 = 1 code units; needs an `[mhd]` section.
+    #[serde(default)]
+    pub magnetic_field: [f64; 3],
 }
 
 fn default_transverse() -> usize {
@@ -293,6 +296,38 @@ pub struct RunSection {
     /// signal); the last two are kept.
     #[serde(default = "default_restart_minutes")]
     pub restart_every_minutes: f64,
+    /// The snapshot format(s).
+    #[serde(default)]
+    pub snapshot_format: SnapshotFormat,
+    /// gzip-compress the datasets of HDF5 snapshots (level 4; restarts are
+    /// never compressed).
+    #[serde(default)]
+    pub compress: bool,
+}
+
+/// Which files a snapshot is written as.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SnapshotFormat {
+    /// `<name>_NNNNN.h5`, GADGET-HDF5 layout (yt, h5py).
+    #[default]
+    Hdf5,
+    /// `<name>_NNNNN`, PHANTOM's native dump (splash, sarracen).
+    Phantom,
+    /// Both.
+    Both,
+}
+
+impl SnapshotFormat {
+    /// Whether HDF5 snapshots are written.
+    pub fn hdf5(self) -> bool {
+        matches!(self, Self::Hdf5 | Self::Both)
+    }
+
+    /// Whether PHANTOM dumps are written.
+    pub fn phantom(self) -> bool {
+        matches!(self, Self::Phantom | Self::Both)
+    }
 }
 
 /// PHANTOM-like cadence: a restart every half hour of wall-clock time.
@@ -671,11 +706,13 @@ impl Scene {
                         density: 1.0,
                         pressure: 1.0,
                         velocity: [0.0; 3],
+                        magnetic_field: [0.0; 3],
                     },
                     right: SideState {
                         density: 0.125,
                         pressure: 0.1,
                         velocity: [0.0; 3],
+                        magnetic_field: [0.0; 3],
                     },
                     transverse_spacings: 8,
                     lattice: LatticeChoice::ClosePacked,
@@ -729,6 +766,8 @@ impl Scene {
                 ev_every: 1,
                 snapshot_every: None,
                 restart_every_minutes: default_restart_minutes(),
+                snapshot_format: SnapshotFormat::default(),
+                compress: false,
             },
         })
     }
@@ -933,6 +972,18 @@ impl Scene {
         put(format!(
             "restart_every_minutes = {:?}  # a restart file <name>_restart_NNNNN.h5 every this much wall-clock time (last two kept)",
             self.run.restart_every_minutes
+        ));
+        put(format!(
+            "snapshot_format = {:?}  # hdf5 (<name>_NNNNN.h5: yt, h5py) | phantom (<name>_NNNNN: splash, sarracen) | both",
+            match self.run.snapshot_format {
+                SnapshotFormat::Hdf5 => "hdf5",
+                SnapshotFormat::Phantom => "phantom",
+                SnapshotFormat::Both => "both",
+            }
+        ));
+        put(format!(
+            "compress = {}  # gzip the datasets of HDF5 snapshots",
+            self.run.compress
         ));
         out
     }

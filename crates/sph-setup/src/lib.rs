@@ -6,8 +6,10 @@
 //! periodic face is closer than inside the box), and a seeded random
 //! perturbation that turns either into a glass-like, irregular distribution.
 //! The standard problems are built on them: a generic [`ShockTube`] (of which
-//! Sod is a preset), the [`Sedov`] blast wave, the [`KelvinHelmholtz`] shear
-//! layer and a [`Uniform`] gas; each returns [`InitialConditions`].
+//! Sod and Brio-Wu are presets), the [`Sedov`] blast wave, the
+//! [`KelvinHelmholtz`] shear layer and a [`Uniform`] gas; and the magnetised
+//! [`AlfvenWave`], [`TensileTest`], [`OrszagTang`] and [`MhdRotor`]; each
+//! returns [`InitialConditions`].
 //!
 //! ```
 //! use sph_core::Domain;
@@ -23,7 +25,9 @@
 //! assert_eq!(fcc.positions.len(), 4 * 8 * 8 * 8);
 //! ```
 
+mod mhd;
 mod problems;
+pub use mhd::{AlfvenWave, MhdRotor, OrszagTang, TensileTest};
 pub use problems::{FluidState, InitialConditions, KelvinHelmholtz, Sedov, ShockTube, Uniform};
 
 use sph_core::rng::Xoshiro256StarStar;

@@ -13,14 +13,14 @@ pub struct InitialConditions {
     pub particles: Particles,
 }
 
-fn invalid(parameter: &'static str, reason: impl Into<String>) -> SetupError {
+pub(crate) fn invalid(parameter: &'static str, reason: impl Into<String>) -> SetupError {
     SetupError::InvalidParameter {
         parameter,
         reason: reason.into(),
     }
 }
 
-fn positive(parameter: &'static str, value: f64) -> Result<f64, SetupError> {
+pub(crate) fn positive(parameter: &'static str, value: f64) -> Result<f64, SetupError> {
     if value.is_finite() && value > 0.0 {
         Ok(value)
     } else {
@@ -40,6 +40,8 @@ pub struct FluidState {
     pub pressure: f64,
     /// Velocity.
     pub velocity: Vec3,
+    /// Magnetic field (mu0 = 1 code units); zero for hydrodynamics.
+    pub magnetic_field: Vec3,
 }
 
 /// A shock tube along x: two uniform states meeting at x = 0 in [-0.5, 0.5],
@@ -84,11 +86,13 @@ impl ShockTube {
                 density: 1.0,
                 pressure: 1.0,
                 velocity: Vec3::ZERO,
+                magnetic_field: Vec3::ZERO,
             },
             right: FluidState {
                 density: 0.125,
                 pressure: 0.1,
                 velocity: Vec3::ZERO,
+                magnetic_field: Vec3::ZERO,
             },
             gamma,
             resolution,
@@ -100,7 +104,17 @@ impl ShockTube {
         }
     }
 
-    /// Build the particles. Internal energies follow from P = (gamma-1) rho u.
+    /// Brio & Wu (1988) (PHYSICS_REFERENCE §3): rho 1 | 0.125, P 1 | 0.1,
+    /// B = (0.75, 1, 0) | (0.75, -1, 0), at rest, gamma = 2, run to t = 0.1.
+    pub fn brio_wu(resolution: usize, kernel: KernelChoice) -> Self {
+        let mut tube = Self::sod(resolution, 2.0, kernel);
+        tube.left.magnetic_field = Vec3::new(0.75, 1.0, 0.0);
+        tube.right.magnetic_field = Vec3::new(0.75, -1.0, 0.0);
+        tube
+    }
+
+    /// Build the particles. Internal energies follow from P = (gamma-1) rho u;
+    /// the particles carry B/rho when either side has a field.
     pub fn build(&self) -> Result<InitialConditions, SetupError> {
         if self.resolution < 2 {
             return Err(invalid(
@@ -127,6 +141,12 @@ impl ShockTube {
                 return Err(invalid(
                     "velocity",
                     format!("{name} velocity is not finite"),
+                ));
+            }
+            if !s.magnetic_field.is_finite() {
+                return Err(invalid(
+                    "magnetic_field",
+                    format!("{name} magnetic field is not finite"),
                 ));
             }
         }
@@ -218,13 +238,17 @@ impl ShockTube {
             [Boundary::Open, Boundary::Periodic, Boundary::Periodic],
         )
         .map_err(|e| invalid("domain", e.to_string()))?;
+        let magnetised =
+            self.left.magnetic_field != Vec3::ZERO || self.right.magnetic_field != Vec3::ZERO;
         let groups = FieldGroups {
             thermal: true,
             boundary: true,
+            magnetic: magnetised,
             ..FieldGroups::default()
         };
         let mut particles = Particles::new(positions.len(), groups);
         let mut energies = Vec::with_capacity(positions.len());
+        let mut b_over_rho = Vec::with_capacity(positions.len());
         let width = self.smoothing * spacing_of(self.left.density);
         let blend = |x: f64, left: f64, right: f64| {
             if width > 0.0 {
@@ -254,9 +278,16 @@ impl ShockTube {
             particles.smoothing_length[i] = self.hfact * spacing_of(state.density);
             particles.density[i] = state.density;
             energies.push(pressure / ((self.gamma - 1.0) * density));
+            let field = Vec3::from_array(std::array::from_fn(|k| {
+                blend(x.x, l.magnetic_field[k], r.magnetic_field[k])
+            }));
+            b_over_rho.push(field / state.density);
         }
         if let Some(t) = particles.thermal_mut() {
             t.internal_energy = energies;
+        }
+        if let Some(m) = particles.magnetic_mut() {
+            m.b_over_rho = b_over_rho;
         }
         if let Some(b) = particles.boundary_mut() {
             b.fixed = fixed;

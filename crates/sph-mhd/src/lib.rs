@@ -1,0 +1,46 @@
+//! Smoothed particle magnetohydrodynamics (SPMHD) as pure functions.
+//!
+//! The physics is that of Price (2012), *Modelling magnetic fields and
+//! turbulence with SPH*, §II.A-D, in PHANTOM's form
+//! (`../shared/PHYSICS_REFERENCE.md` §§7, 13, 15). Code units have mu0 = 1,
+//! so the magnetic pressure is B^2/2 and the Alfven speed sqrt(B^2/rho).
+//!
+//! * The force is the divergence of the Maxwell stress (Eqs. 6, 8) with the
+//!   grad-h terms; the tensile instability is removed by subtracting
+//!   f(beta) B (div B)_sym / rho (Borve et al.; Eqs. 10-11), with PHANTOM's
+//!   beta-dependent f by default, or by Morris's anisotropic force (Eq. 12).
+//! * B is evolved as B/rho (Eq. 4): d(B/rho)/dt = (B/rho . grad) v.
+//! * Artificial resistivity (Eq. 13) with its heating, so the total energy
+//!   is conserved exactly; alpha_B constant or switched.
+//! * div B (difference form, as PHANTOM reports it), curl B and the full
+//!   gradient of B, from the same pair sums.
+//!
+//! Nothing here loops over particles: [`pair::mhd_pair`] is the contribution
+//! of one neighbour, and `sph-engine` owns the loop, as for the hydro terms
+//! of `sph-hydro`. Notation as there: `f_a = dW/dr(r_ab, h_a) <= 0`, r_hat
+//! points from b to a, and `inv_omega_rho2 = 1/(Omega rho^2)`.
+//!
+//! ```
+//! use sph_core::Vec3;
+//! use sph_hydro::force::PairGeometry;
+//! use sph_mhd::{MhdParams, MhdParticle, pair::mhd_pair};
+//!
+//! // Two particles on the x axis, field along x: the tension B B outweighs
+//! // the magnetic pressure B^2/2, so the conservative stress force along a
+//! // field line is attractive: the root of the tensile instability.
+//! let params = MhdParams::default();
+//! let a = MhdParticle::new(Vec3::new(1.0, 0.0, 0.0), 1.0, 1.0, 1.0, &params);
+//! let geometry = PairGeometry::new(Vec3::new(0.1, 0.0, 0.0), -2.0, -2.0);
+//! let terms = mhd_pair(&a, &a, Vec3::ZERO, &geometry, &params);
+//! assert!(terms.acceleration.x < 0.0);
+//! // The Borve correction the engine applies, -f(beta) B (div B)_sym/rho,
+//! // removes the tension of a uniform field and leaves the repulsive pressure.
+//! let corrected = terms.acceleration - a.tensile_factor * a.b * terms.div_b_symmetric;
+//! assert!(corrected.x > 0.0);
+//! ```
+
+pub mod pair;
+pub mod params;
+
+pub use pair::{MhdPairTerms, MhdParticle, field_derivatives, mhd_pair};
+pub use params::{MhdParams, ResistiveSignalSpeed, Resistivity, TensileCorrection};

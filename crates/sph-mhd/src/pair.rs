@@ -1,0 +1,192 @@
+//! One neighbour's contribution to the MHD terms of a particle.
+
+use crate::params::{MhdParams, ResistiveSignalSpeed, TensileCorrection};
+use sph_core::{Mat3, Vec3};
+use sph_hydro::force::PairGeometry;
+
+/// What the MHD terms need from one particle, assembled once per step after
+/// its density is known.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct MhdParticle {
+    /// The magnetic field B = rho (B/rho).
+    pub b: Vec3,
+    /// Magnetic pressure B^2/2 (mu0 = 1).
+    pub magnetic_pressure: f64,
+    /// 1 / (Omega rho^2).
+    pub inv_omega_rho2: f64,
+    /// Alfven speed squared, B^2/rho.
+    pub alfven_speed2: f64,
+    /// f(beta) of the Borve correction.
+    pub tensile_factor: f64,
+    /// alpha_B of the artificial resistivity.
+    pub alpha_b: f64,
+}
+
+impl MhdParticle {
+    /// From the field, density, Omega and gas pressure of a particle; alpha_B
+    /// is that of a constant resistivity (a switch sets it afterwards).
+    pub fn new(b: Vec3, density: f64, omega: f64, pressure: f64, params: &MhdParams) -> Self {
+        let b2 = b.length_squared();
+        let beta = if b2 > 0.0 {
+            2.0 * pressure / b2
+        } else {
+            f64::INFINITY
+        };
+        Self {
+            b,
+            magnetic_pressure: 0.5 * b2,
+            inv_omega_rho2: 1.0 / (omega * density * density),
+            alfven_speed2: b2 / density,
+            tensile_factor: params.tensile.factor(beta),
+            alpha_b: params.resistivity.alpha(0.0, 0.0, 0.0),
+        }
+    }
+
+    /// The fast magnetosonic speed for a sound speed `c`, taken across the
+    /// field where it is largest: sqrt(c^2 + v_A^2).
+    #[inline]
+    pub fn fast_speed(&self, sound_speed: f64) -> f64 {
+        (sound_speed * sound_speed + self.alfven_speed2).sqrt()
+    }
+}
+
+/// What neighbour b contributes to particle a, per unit m_b.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct MhdPairTerms {
+    /// The Maxwell-stress acceleration of a (Eqs. 6, 8; Morris's Eq. 12 with
+    /// [`TensileCorrection::Morris`]), without the Borve correction.
+    pub acceleration: Vec3,
+    /// The pair's part of (div B)_sym / rho_a (Eq. 11): the engine subtracts
+    /// f(beta_a) B_a times the sum from the acceleration (Eq. 10).
+    pub div_b_symmetric: f64,
+    /// grad_a W_ab(h_a) (outer) (B_a - B_b): times -1/(Omega_a rho_a) the
+    /// sum is the difference estimate of d B^j / d x^i (entry row i, column j).
+    pub grad_b: Mat3,
+    /// d(B_a/rho_a)/dt: induction (Eq. 4) plus artificial resistivity (Eq. 13).
+    pub d_b_over_rho: Vec3,
+    /// Resistive heating of a (>= 0): the magnetic energy the resistivity
+    /// removes, so the total energy is conserved.
+    pub du_resistive: f64,
+}
+
+/// The MHD terms of pair (a, b) from a's side, for the pair velocity
+/// `v_ab = v_a - v_b`.
+///
+/// With K_ab = 1/2 alpha_B,ab v_sig,B [f_a/(Omega_a rho_a^2) + f_b/(Omega_b rho_b^2)]
+/// (alpha_B,ab the pair mean, so K_ab = K_ba), the resistive terms are
+/// d(B_a/rho_a)/dt = sum_b m_b K_ab (B_a - B_b) and
+/// du_a/dt = -1/2 sum_b m_b K_ab |B_a - B_b|^2: Price (2012) Eq. 13 with the
+/// mean kernel gradient over Omega rho^2 in place of F_ab / rho_ab^2
+/// (PHANTOM's form), whose magnetic-energy loss is exactly the heating.
+#[inline]
+pub fn mhd_pair(
+    a: &MhdParticle,
+    b: &MhdParticle,
+    v_ab: Vec3,
+    geometry: &PairGeometry,
+    params: &MhdParams,
+) -> MhdPairTerms {
+    let r_hat = geometry.r_hat;
+    let wa = geometry.f_a * a.inv_omega_rho2;
+    let wb = geometry.f_b * b.inv_omega_rho2;
+    let (ba_r, bb_r) = (a.b.dot(r_hat), b.b.dot(r_hat));
+    // Isotropic magnetic pressure and the anisotropic tension.
+    let pressure = -(a.magnetic_pressure * wa + b.magnetic_pressure * wb) * r_hat;
+    let tension = match params.tensile {
+        TensileCorrection::Morris => (a.b * ba_r - b.b * bb_r) * wb,
+        _ => a.b * (ba_r * wa) + b.b * (bb_r * wb),
+    };
+    let delta_b = a.b - b.b;
+    let grad_w = r_hat * geometry.f_a;
+    let mut d_b_over_rho = -v_ab * (ba_r * wa);
+    let mut du_resistive = 0.0;
+    let alpha = 0.5 * (a.alpha_b + b.alpha_b);
+    if alpha > 0.0 {
+        let v_sig = match params.resistive_signal_speed {
+            ResistiveSignalSpeed::VCrossR => v_ab.cross(r_hat).length(),
+            ResistiveSignalSpeed::Alfven => 0.5 * (a.alfven_speed2 + b.alfven_speed2).sqrt(),
+        };
+        let k = 0.5 * alpha * v_sig * (wa + wb);
+        d_b_over_rho += k * delta_b;
+        du_resistive = -0.5 * k * delta_b.length_squared();
+    }
+    MhdPairTerms {
+        acceleration: pressure + tension,
+        div_b_symmetric: ba_r * wa + bb_r * wb,
+        grad_b: Mat3::from_cols(grad_w * delta_b.x, grad_w * delta_b.y, grad_w * delta_b.z),
+        d_b_over_rho,
+        du_resistive,
+    }
+}
+
+/// div B, curl B and |grad B| (Frobenius) of a particle from the summed
+/// [`MhdPairTerms::grad_b`] (times m_b) and its Omega and rho: the
+/// difference operators PHANTOM reports (PHYSICS_REFERENCE §5).
+pub fn field_derivatives(grad_b_sum: &Mat3, omega: f64, density: f64) -> (f64, Vec3, f64) {
+    let g = *grad_b_sum * (-1.0 / (omega * density));
+    // g.col(j)[i] = d B^j / d x^i.
+    let div = g.x_axis.x + g.y_axis.y + g.z_axis.z;
+    let curl = Vec3::new(
+        g.z_axis.y - g.y_axis.z,
+        g.x_axis.z - g.z_axis.x,
+        g.y_axis.x - g.x_axis.y,
+    );
+    let norm =
+        (g.x_axis.length_squared() + g.y_axis.length_squared() + g.z_axis.length_squared()).sqrt();
+    (div, curl, norm)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn vec3() -> impl Strategy<Value = Vec3> {
+        (-2.0..2.0f64, -2.0..2.0f64, -2.0..2.0f64).prop_map(|(x, y, z)| Vec3::new(x, y, z))
+    }
+
+    fn particle() -> impl Strategy<Value = MhdParticle> {
+        (vec3(), 0.5..2.0f64, 0.8..1.2f64, 0.0..2.0f64, 0.0..1.0f64).prop_map(
+            |(b, rho, omega, pressure, alpha_b)| MhdParticle {
+                alpha_b,
+                ..MhdParticle::new(b, rho, omega, pressure, &MhdParams::default())
+            },
+        )
+    }
+
+    proptest! {
+        /// SWIFT's testSymmetry: the stress force of (a, b) and (b, a) is
+        /// equal and opposite (momentum is conserved pair by pair), and the
+        /// resistive heating is non-negative.
+        #[test]
+        fn stress_force_is_antisymmetric(a in particle(), b in particle(), v in vec3(),
+                                         sep in vec3(), fa in -3.0..0.0f64, fb in -3.0..0.0f64) {
+            prop_assume!(sep.length() > 1e-3);
+            let params = MhdParams::default();
+            let ab = mhd_pair(&a, &b, v, &PairGeometry::new(sep, fa, fb), &params);
+            let ba = mhd_pair(&b, &a, -v, &PairGeometry::new(-sep, fb, fa), &params);
+            let sum = ab.acceleration + ba.acceleration;
+            prop_assert!(sum.length() <= 1e-12 * (1.0 + ab.acceleration.length()), "{sum}");
+            prop_assert!(ab.du_resistive >= 0.0 && ba.du_resistive >= 0.0);
+            // The symmetric divergence terms of the pair swap roles exactly.
+            prop_assert!((ab.div_b_symmetric + ba.div_b_symmetric).abs()
+                <= 1e-12 * (1.0 + ab.div_b_symmetric.abs()));
+        }
+    }
+
+    #[test]
+    fn a_uniform_field_has_no_difference_derivatives() {
+        let params = MhdParams::default();
+        let a = MhdParticle::new(Vec3::new(0.3, -0.2, 0.9), 1.0, 1.0, 1.0, &params);
+        let t = mhd_pair(
+            &a,
+            &a,
+            Vec3::ZERO,
+            &PairGeometry::new(Vec3::X, -1.0, -1.0),
+            &params,
+        );
+        assert_eq!(t.grad_b, Mat3::ZERO);
+        assert_eq!(t.du_resistive, 0.0);
+        assert_eq!(t.d_b_over_rho, Vec3::ZERO);
+    }
+}

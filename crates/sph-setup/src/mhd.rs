@@ -1,0 +1,375 @@
+//! Magnetised test problems (PHYSICS_REFERENCE §§4, 5, 7), all in periodic
+//! boxes with B/rho set on every particle. Brio & Wu is
+//! [`crate::ShockTube::brio_wu`].
+
+use crate::problems::{InitialConditions, invalid, positive};
+use crate::{LatticeKind, SetupError, lattice, perturb};
+use sph_core::{Domain, FieldGroups, Particles, Vec3};
+use std::f64::consts::PI;
+
+/// Equal-mass particles at `positions` with density, pressure, velocity and
+/// field given as functions of position; u from the pressure, h from the
+/// density (h = hfact (m/rho)^(1/3)).
+struct Magnetised<'a> {
+    positions: Vec<Vec3>,
+    hfact: f64,
+    density: &'a dyn Fn(Vec3) -> f64,
+    pressure: &'a dyn Fn(Vec3) -> f64,
+    gamma: f64,
+    velocity: &'a dyn Fn(Vec3) -> Vec3,
+    field: &'a dyn Fn(Vec3) -> Vec3,
+    mass: f64,
+}
+
+impl Magnetised<'_> {
+    fn particles(self) -> Particles {
+        let n = self.positions.len();
+        let groups = FieldGroups {
+            thermal: true,
+            magnetic: true,
+            ..FieldGroups::default()
+        };
+        let mut p = Particles::new(n, groups);
+        let mut u = Vec::with_capacity(n);
+        let mut b_over_rho = Vec::with_capacity(n);
+        for (i, &x) in self.positions.iter().enumerate() {
+            let rho = (self.density)(x);
+            p.position[i] = x;
+            p.velocity[i] = (self.velocity)(x);
+            p.mass[i] = self.mass;
+            p.density[i] = rho;
+            p.smoothing_length[i] = self.hfact * (self.mass / rho).cbrt();
+            u.push((self.pressure)(x) / ((self.gamma - 1.0) * rho));
+            b_over_rho.push((self.field)(x) / rho);
+        }
+        if let Some(t) = p.thermal_mut() {
+            t.internal_energy = u;
+        }
+        if let Some(m) = p.magnetic_mut() {
+            m.b_over_rho = b_over_rho;
+        }
+        p
+    }
+}
+
+fn slab(length_x: f64, length_y: f64, thickness: f64, origin: Vec3) -> Result<Domain, SetupError> {
+    Domain::periodic(origin, origin + Vec3::new(length_x, length_y, thickness))
+        .map_err(|e| invalid("domain", e.to_string()))
+}
+
+/// The circularly polarised Alfven wave (Toth 2000; PHYSICS_REFERENCE §4)
+/// along x in the periodic slab [0, 1] x [0, T] x [0, T]: rho = 1, P = 0.1,
+/// gamma = 5/3, B = (1, A sin 2 pi x, A cos 2 pi x), v = (0, B_y, B_z)
+/// (v_perp = +B_perp: the wave travels along -x at v_A = 1, period 1).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AlfvenWave {
+    /// Lattice cells per wavelength (= particles per wavelength on a cubic
+    /// lattice, twice that in layers on a close-packed one).
+    pub cells_per_wavelength: usize,
+    /// Lattice cells across y and z.
+    pub transverse_cells: usize,
+    /// Lattice kind.
+    pub lattice: LatticeKind,
+    /// Amplitude A of B_perp and v_perp.
+    pub amplitude: f64,
+    /// Gas pressure.
+    pub pressure: f64,
+    /// Adiabatic index.
+    pub gamma: f64,
+    /// h = hfact x spacing.
+    pub hfact: f64,
+}
+
+impl AlfvenWave {
+    /// Toth's parameters on a cubic lattice, 6 cells across.
+    pub fn new(cells_per_wavelength: usize, hfact: f64) -> Self {
+        Self {
+            cells_per_wavelength,
+            transverse_cells: 6,
+            lattice: LatticeKind::Cubic,
+            amplitude: 0.1,
+            pressure: 0.1,
+            gamma: 5.0 / 3.0,
+            hfact,
+        }
+    }
+
+    /// B_perp = (B_y, B_z) of the exact solution at `x` and time `t`.
+    pub fn exact_b_perp(&self, x: f64, t: f64) -> (f64, f64) {
+        let phase = 2.0 * PI * (x + t);
+        (self.amplitude * phase.sin(), self.amplitude * phase.cos())
+    }
+
+    /// Build the particles.
+    pub fn build(&self) -> Result<InitialConditions, SetupError> {
+        positive("hfact", self.hfact)?;
+        positive("pressure", self.pressure)?;
+        if self.cells_per_wavelength < 4 || self.transverse_cells == 0 {
+            return Err(invalid(
+                "cells_per_wavelength",
+                "need at least 4 cells per wavelength and 1 across",
+            ));
+        }
+        let cell = 1.0 / self.cells_per_wavelength as f64;
+        let width = cell * self.transverse_cells as f64;
+        let domain = slab(1.0, width, width, Vec3::ZERO)?;
+        let grid = lattice(&domain, self.lattice, self.cells_per_wavelength)?;
+        let mass = width * width / grid.positions.len() as f64;
+        let field = |x: Vec3| {
+            let (by, bz) = self.exact_b_perp(x.x, 0.0);
+            Vec3::new(1.0, by, bz)
+        };
+        let particles = Magnetised {
+            positions: grid.positions,
+            hfact: self.hfact,
+            density: &|_| 1.0,
+            pressure: &|_| self.pressure,
+            gamma: self.gamma,
+            velocity: &|x| {
+                let b = field(x);
+                Vec3::new(0.0, b.y, b.z)
+            },
+            field: &field,
+            mass,
+        }
+        .particles();
+        Ok(InitialConditions { domain, particles })
+    }
+}
+
+/// The tensile-instability test (PHYSICS_REFERENCE §7): a uniform field
+/// B = (1, 0, 0) in a periodic unit box at rest, rho = 1, P = beta/2, the
+/// lattice jittered by a fraction of its spacing.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TensileTest {
+    /// Lattice cells per side.
+    pub cells: usize,
+    /// Lattice kind.
+    pub lattice: LatticeKind,
+    /// Plasma beta 2P/B^2.
+    pub beta: f64,
+    /// Jitter amplitude as a fraction of the particle spacing.
+    pub jitter: f64,
+    /// Seed of the jitter.
+    pub seed: u64,
+    /// Adiabatic index.
+    pub gamma: f64,
+    /// h = hfact x spacing.
+    pub hfact: f64,
+}
+
+impl TensileTest {
+    /// beta = 0.1 with a 1% jitter (the suggested criterion's set-up).
+    pub fn new(cells: usize, hfact: f64) -> Self {
+        Self {
+            cells,
+            lattice: LatticeKind::Cubic,
+            beta: 0.1,
+            jitter: 0.01,
+            seed: 1,
+            gamma: 5.0 / 3.0,
+            hfact,
+        }
+    }
+
+    /// Build the particles.
+    pub fn build(&self) -> Result<InitialConditions, SetupError> {
+        positive("hfact", self.hfact)?;
+        positive("beta", self.beta)?;
+        if !(self.jitter.is_finite() && (0.0..0.5).contains(&self.jitter)) {
+            return Err(invalid("jitter", "must be in [0, 0.5)"));
+        }
+        let domain =
+            Domain::periodic_cube(0.0, 1.0).map_err(|e| invalid("domain", e.to_string()))?;
+        let mut grid = lattice(&domain, self.lattice, self.cells)?;
+        perturb(
+            &mut grid.positions,
+            &domain,
+            self.jitter * grid.spacing,
+            self.seed,
+        );
+        let mass = 1.0 / grid.positions.len() as f64;
+        let pressure = 0.5 * self.beta;
+        let particles = Magnetised {
+            positions: grid.positions,
+            hfact: self.hfact,
+            density: &|_| 1.0,
+            pressure: &|_| pressure,
+            gamma: self.gamma,
+            velocity: &|_| Vec3::ZERO,
+            field: &|_| Vec3::X,
+            mass,
+        }
+        .particles();
+        Ok(InitialConditions { domain, particles })
+    }
+}
+
+/// The Orszag-Tang vortex (PHYSICS_REFERENCE §5) in a thin periodic slab
+/// [-0.5, 0.5]^2 x [0, T]: v = (-sin 2 pi y, sin 2 pi x, 0),
+/// B = B0 (-sin 2 pi y, sin 4 pi x, 0) with B0 = 1/sqrt(4 pi),
+/// P = 5/(12 pi), rho = 25/(36 pi), gamma = 5/3.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OrszagTang {
+    /// Lattice cells along x and y.
+    pub cells: usize,
+    /// Lattice cells through the slab.
+    pub layers: usize,
+    /// h = hfact x spacing.
+    pub hfact: f64,
+}
+
+impl OrszagTang {
+    /// Build the particles (cubic lattice).
+    pub fn build(&self) -> Result<InitialConditions, SetupError> {
+        positive("hfact", self.hfact)?;
+        if self.cells < 4 || self.layers == 0 {
+            return Err(invalid("cells", "need at least 4 cells and 1 layer"));
+        }
+        let cell = 1.0 / self.cells as f64;
+        let domain = slab(
+            1.0,
+            1.0,
+            cell * self.layers as f64,
+            Vec3::new(-0.5, -0.5, 0.0),
+        )?;
+        let grid = lattice(&domain, LatticeKind::Cubic, self.cells)?;
+        let rho0 = 25.0 / (36.0 * PI);
+        let volume = cell * self.layers as f64;
+        let mass = rho0 * volume / grid.positions.len() as f64;
+        let b0 = 1.0 / (4.0 * PI).sqrt();
+        let particles = Magnetised {
+            positions: grid.positions,
+            hfact: self.hfact,
+            density: &|_| rho0,
+            pressure: &|_| 5.0 / (12.0 * PI),
+            gamma: 5.0 / 3.0,
+            velocity: &|x| Vec3::new(-(2.0 * PI * x.y).sin(), (2.0 * PI * x.x).sin(), 0.0),
+            field: &|x| b0 * Vec3::new(-(2.0 * PI * x.y).sin(), (4.0 * PI * x.x).sin(), 0.0),
+            mass,
+        }
+        .particles();
+        Ok(InitialConditions { domain, particles })
+    }
+}
+
+/// The MHD rotor (Balsara & Spicer 1999; PHYSICS_REFERENCE §5) in a thin
+/// periodic slab [-0.5, 0.5]^2 x [0, T]: a disc r < 0.1 of density 10 in
+/// rigid rotation (v_phi = 2 r/0.1) in gas of density 1 at rest, P = 1,
+/// B = (5/sqrt(4 pi), 0, 0), gamma = 1.4, no taper (as PHANTOM). Equal
+/// masses: the disc's lattice has round(10^(1/3) x layers) cells through
+/// the slab and its in-plane spacing set so the density is exactly 10.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MhdRotor {
+    /// Lattice cells along x and y outside the disc.
+    pub cells: usize,
+    /// Lattice cells through the slab outside the disc.
+    pub layers: usize,
+    /// h = hfact x spacing.
+    pub hfact: f64,
+}
+
+impl MhdRotor {
+    /// Radius of the disc.
+    pub const RADIUS: f64 = 0.1;
+
+    /// Build the particles (cubic lattices).
+    pub fn build(&self) -> Result<InitialConditions, SetupError> {
+        positive("hfact", self.hfact)?;
+        if self.cells < 8 || self.layers == 0 {
+            return Err(invalid("cells", "need at least 8 cells and 1 layer"));
+        }
+        let dx = 1.0 / self.cells as f64;
+        let thickness = dx * self.layers as f64;
+        let origin = Vec3::new(-0.5, -0.5, 0.0);
+        let domain = slab(1.0, 1.0, thickness, origin)?;
+        let mass = dx * dx * dx;
+        let (r0, contrast) = (Self::RADIUS, 10.0f64);
+        let mut positions = Vec::new();
+        let in_disc = |p: Vec3| p.x * p.x + p.y * p.y < r0 * r0;
+        for p in lattice(&domain, LatticeKind::Cubic, self.cells)?.positions {
+            if !in_disc(p) {
+                positions.push(p);
+            }
+        }
+        // The disc: nz layers, in-plane spacing giving rho = 10 exactly.
+        let nz = (contrast.cbrt() * self.layers as f64).round().max(1.0) as usize;
+        let dz = thickness / nz as f64;
+        let d_plane = (mass / (contrast * dz)).sqrt();
+        let half = (r0 / d_plane).ceil() as i64 + 1;
+        for k in 0..nz {
+            for j in -half..half {
+                for i in -half..half {
+                    let p = Vec3::new(
+                        (i as f64 + 0.5) * d_plane,
+                        (j as f64 + 0.5) * d_plane,
+                        (k as f64 + 0.5) * dz,
+                    );
+                    if in_disc(p) {
+                        positions.push(p);
+                    }
+                }
+            }
+        }
+        let omega = 2.0 / r0;
+        let particles = Magnetised {
+            positions,
+            hfact: self.hfact,
+            density: &|p| if in_disc(p) { contrast } else { 1.0 },
+            pressure: &|_| 1.0,
+            gamma: 1.4,
+            velocity: &|p| {
+                if in_disc(p) {
+                    omega * Vec3::new(-p.y, p.x, 0.0)
+                } else {
+                    Vec3::ZERO
+                }
+            },
+            field: &|_| Vec3::new(5.0 / (4.0 * PI).sqrt(), 0.0, 0.0),
+            mass,
+        }
+        .particles();
+        Ok(InitialConditions { domain, particles })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn problems_have_the_stated_fields_and_masses() {
+        let wave = AlfvenWave::new(16, 1.2).build().unwrap();
+        assert_eq!(wave.particles.len(), 16 * 6 * 6);
+        let total: f64 = wave.particles.mass.iter().sum();
+        assert!((total - wave.domain.lengths().element_product()).abs() < 1e-12);
+        let m = wave.particles.magnetic().unwrap();
+        assert!(m.b_over_rho.iter().all(|b| b.x == 1.0));
+        let rotor = MhdRotor {
+            cells: 32,
+            layers: 2,
+            hfact: 1.2,
+        }
+        .build()
+        .unwrap();
+        let p = &rotor.particles;
+        let disc_mass: f64 = (0..p.len())
+            .filter(|&i| p.density[i] > 5.0)
+            .map(|i| p.mass[i])
+            .sum();
+        // 10 x the disc volume (pi r0^2 T), to the lattice's discreteness.
+        let expected = 10.0 * PI * 0.01 * rotor.domain.lengths().z;
+        assert!(
+            (disc_mass / expected - 1.0).abs() < 0.05,
+            "{disc_mass} vs {expected}"
+        );
+        let ot = OrszagTang {
+            cells: 16,
+            layers: 2,
+            hfact: 1.2,
+        }
+        .build()
+        .unwrap();
+        assert_eq!(ot.particles.len(), 16 * 16 * 2);
+    }
+}
