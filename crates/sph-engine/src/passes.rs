@@ -54,13 +54,24 @@ impl ForceResult {
 }
 
 /// Per-particle MHD results of the force pass (sums times m_b).
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy)]
 pub(crate) struct MhdResult {
     pub d_b_over_rho: Vec3,
     /// (div B)_sym / rho (Price 2012 Eq. 11).
     pub div_b_symmetric: f64,
     /// sum m_b grad_a W_ab(h_a) (outer) (B_a - B_b).
     pub grad_b: Mat3,
+}
+
+impl Default for MhdResult {
+    /// Zero sums (glam's `Mat3::default()` is the identity, not zero).
+    fn default() -> Self {
+        Self {
+            d_b_over_rho: Vec3::ZERO,
+            div_b_symmetric: 0.0,
+            grad_b: Mat3::ZERO,
+        }
+    }
 }
 
 /// What the MHD terms of the force pass read, in cell order.

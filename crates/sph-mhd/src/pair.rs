@@ -51,7 +51,7 @@ impl MhdParticle {
 }
 
 /// What neighbour b contributes to particle a, per unit m_b.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MhdPairTerms {
     /// The Maxwell-stress acceleration of a (Eqs. 6, 8; Morris's Eq. 12 with
     /// [`TensileCorrection::Morris`]), without the Borve correction.

@@ -1,0 +1,229 @@
+//! SPMHD operators against analytic fields (PHANTOM's `test_derivs` set-up,
+//! PHYSICS_REFERENCE §14) and the semi-discrete energy balance of ideal MHD
+//! with resistivity (§13).
+
+use sph_core::rng::Xoshiro256StarStar;
+use sph_core::{Domain, FieldGroups, Particles, Vec3};
+use sph_engine::{Physics, Simulation};
+use sph_hydro::eos::EquationOfState;
+use sph_hydro::switches::ViscositySwitch;
+use sph_kernels::KernelChoice;
+use sph_mhd::{MhdParams, Resistivity, TensileCorrection};
+use sph_setup::{LatticeKind, lattice, perturb};
+use std::f64::consts::PI;
+
+const TWO_PI: f64 = 2.0 * PI;
+
+/// The analytic field: a constant part plus sinusoids in every component,
+/// with non-zero divergence and curl.
+fn field(x: Vec3) -> Vec3 {
+    Vec3::new(
+        0.2 + 0.1 * (TWO_PI * x.x).sin() + 0.05 * (TWO_PI * x.y).cos(),
+        0.3 + 0.1 * (TWO_PI * x.z).cos() + 0.05 * (TWO_PI * x.x).sin(),
+        0.5 + 0.1 * (TWO_PI * x.y).sin() + 0.05 * (TWO_PI * x.z).sin(),
+    )
+}
+
+/// d B^j / d x^i of [`field`], as rows i.
+fn gradient(x: Vec3) -> [Vec3; 3] {
+    let (sx, sy, sz) = (
+        (TWO_PI * x.x).sin(),
+        (TWO_PI * x.y).sin(),
+        (TWO_PI * x.z).sin(),
+    );
+    let (cx, cy, cz) = (
+        (TWO_PI * x.x).cos(),
+        (TWO_PI * x.y).cos(),
+        (TWO_PI * x.z).cos(),
+    );
+    let k = TWO_PI;
+    [
+        Vec3::new(0.1 * k * cx, 0.05 * k * cx, 0.0),
+        Vec3::new(-0.05 * k * sy, 0.0, 0.1 * k * cy),
+        Vec3::new(0.0, -0.1 * k * sz, 0.05 * k * cz),
+    ]
+}
+
+/// A cubic lattice of `cells`^3 in the unit periodic box, rho0 = 5 (as
+/// PHANTOM's test), uniform pressure, at rest, B from [`field`].
+fn lattice_with_field(cells: usize) -> (Domain, Particles) {
+    let domain = Domain::periodic_cube(0.0, 1.0).unwrap();
+    let grid = lattice(&domain, LatticeKind::Cubic, cells).unwrap();
+    let groups = FieldGroups {
+        thermal: true,
+        magnetic: true,
+        ..FieldGroups::default()
+    };
+    let n = grid.positions.len();
+    let mut p = Particles::new(n, groups);
+    let rho0 = 5.0;
+    p.mass.fill(rho0 / n as f64);
+    p.smoothing_length.fill(1.2 * grid.spacing);
+    p.thermal_mut().unwrap().internal_energy.fill(1.0);
+    let b_over_rho: Vec<Vec3> = grid.positions.iter().map(|&x| field(x) / rho0).collect();
+    p.magnetic_mut().unwrap().b_over_rho = b_over_rho;
+    p.position = grid.positions;
+    (domain, p)
+}
+
+fn mhd_physics(tensile: TensileCorrection, resistivity: Resistivity) -> Physics {
+    let mut physics = Physics::new(
+        KernelChoice::CubicM4,
+        EquationOfState::Adiabatic { gamma: 5.0 / 3.0 },
+    );
+    physics.h_tolerance = 1e-8;
+    physics.mhd = Some(MhdParams {
+        tensile,
+        resistivity,
+        ..MhdParams::default()
+    });
+    physics
+}
+
+/// max |numeric - exact| / max |exact| over the particles.
+fn relative_error(pairs: impl Iterator<Item = (Vec3, Vec3)>) -> f64 {
+    let (mut worst, mut scale) = (0.0f64, 0.0f64);
+    for (numeric, exact) in pairs {
+        worst = worst.max((numeric - exact).abs().max_element());
+        scale = scale.max(exact.abs().max_element());
+    }
+    worst / scale
+}
+
+#[test]
+fn div_b_curl_b_and_the_mhd_force_match_the_analytic_field() {
+    let mut previous: Option<(f64, f64, f64)> = None;
+    for cells in [40, 80] {
+        let (domain, p) = lattice_with_field(cells);
+        let rho0 = 5.0;
+        for tensile in [TensileCorrection::Never, TensileCorrection::Always] {
+            let sim = Simulation::new(domain, p.clone(), mhd_physics(tensile, Resistivity::None))
+                .unwrap();
+            let q = sim.particles();
+            let m = q.magnetic().unwrap();
+            let div = relative_error((0..q.len()).map(|i| {
+                let g = gradient(q.position[i]);
+                (
+                    Vec3::splat(m.div_b[i]),
+                    Vec3::splat(g[0].x + g[1].y + g[2].z),
+                )
+            }));
+            let curl = relative_error((0..q.len()).map(|i| {
+                let g = gradient(q.position[i]);
+                let exact = Vec3::new(g[1].z - g[2].y, g[2].x - g[0].z, g[0].y - g[1].x);
+                (m.curl_b[i], exact)
+            }));
+            // div M / rho = [(B.grad)B + B div B - grad(B^2/2)]/rho; the
+            // Borve correction removes B div B / rho.
+            let force = relative_error((0..q.len()).map(|i| {
+                let x = q.position[i];
+                let (b, g) = (field(x), gradient(x));
+                let b_grad_b = g[0] * b.x + g[1] * b.y + g[2] * b.z;
+                let grad_b2 = Vec3::new(g[0].dot(b), g[1].dot(b), g[2].dot(b));
+                let div_b = g[0].x + g[1].y + g[2].z;
+                let monopole = if tensile == TensileCorrection::Never {
+                    b * div_b
+                } else {
+                    Vec3::ZERO
+                };
+                (q.acceleration[i], (b_grad_b + monopole - grad_b2) / rho0)
+            }));
+            eprintln!(
+                "{cells}^3 cubic lattice, M4, tensile {tensile:?}: div B {div:.2e}, curl B {curl:.2e}, MHD force {force:.2e} (max error / max value)"
+            );
+            // PHANTOM's tolerances (at 100^3, per particle): div B and curl
+            // B 1e-3, force 2.5e-2; here as max error over max value at 80^3.
+            if cells == 80 {
+                assert!(div < 1e-3, "div B error {div}");
+                assert!(curl < 1e-3, "curl B error {curl}");
+                assert!(force < 2.5e-2, "MHD force error {force}");
+            }
+            if tensile == TensileCorrection::Never {
+                // Second order in h: the errors fall by ~4 per doubling.
+                if let Some((d0, c0, f0)) = previous {
+                    for (name, before, after) in [
+                        ("div B", d0, div),
+                        ("curl B", c0, curl),
+                        ("force", f0, force),
+                    ] {
+                        let order = (before / after).log2();
+                        eprintln!("  {name}: observed order {order:.2}");
+                        assert!(order > 1.8, "{name}: order {order}");
+                    }
+                }
+                previous = Some((div, curl, force));
+            }
+        }
+    }
+}
+
+/// Perturbed lattice with random velocities, energies and fields.
+fn random_magnetised_state(seed: u64) -> (Domain, Particles) {
+    let domain = Domain::periodic_cube(-0.5, 0.5).unwrap();
+    let mut grid = lattice(&domain, LatticeKind::ClosePacked, 6).unwrap();
+    perturb(&mut grid.positions, &domain, 0.3 * grid.spacing, seed);
+    let groups = FieldGroups {
+        thermal: true,
+        magnetic: true,
+        ..FieldGroups::default()
+    };
+    let n = grid.positions.len();
+    let mut p = Particles::new(n, groups);
+    p.mass.fill(1.0 / n as f64);
+    p.smoothing_length.fill(1.2 * grid.spacing);
+    p.position = grid.positions;
+    let mut rng = Xoshiro256StarStar::seed_from_u64(seed + 7);
+    let mut random = || Vec3::new(rng.normal(), rng.normal(), rng.normal());
+    for i in 0..n {
+        p.velocity[i] = 0.5 * random();
+        p.magnetic_mut().unwrap().b_over_rho[i] = random();
+    }
+    let mut rng = Xoshiro256StarStar::seed_from_u64(seed + 8);
+    for u in &mut p.thermal_mut().unwrap().internal_energy {
+        *u = rng.uniform(0.5, 2.0);
+    }
+    (domain, p)
+}
+
+#[test]
+fn ideal_and_resistive_mhd_conserve_energy_semi_discretely() {
+    for (seed, resistivity) in [
+        (1u64, Resistivity::None),
+        (2, Resistivity::Constant { alpha: 1.0 }),
+        (3, Resistivity::Constant { alpha: 1.0 }),
+        (4, Resistivity::TriccoPrice { alpha_max: 1.0 }),
+    ] {
+        let (domain, p) = random_magnetised_state(seed);
+        let mut physics = mhd_physics(TensileCorrection::Never, resistivity);
+        physics.viscosity = ViscositySwitch::Constant { alpha: 1.0 };
+        let sim = Simulation::new(domain, p, physics).unwrap();
+        let p = sim.particles();
+        let t = p.thermal().unwrap();
+        let m = p.magnetic().unwrap();
+        let rates = sim.rates();
+        let (mut rate, mut scale) = (0.0, 0.0);
+        for i in 0..p.len() {
+            let rho = p.density[i];
+            let b = m.b_over_rho[i] * rho;
+            let drho_dt = -rho * rates[i].div_v;
+            let terms = [
+                p.mass[i] * p.velocity[i].dot(p.acceleration[i]),
+                p.mass[i] * t.internal_energy_rate[i],
+                p.mass[i] * b.length_squared() / (2.0 * rho * rho) * drho_dt,
+                p.mass[i] * b.dot(m.b_over_rho_rate[i]),
+            ];
+            rate += terms.iter().sum::<f64>();
+            scale += terms.iter().map(|t| t.abs()).sum::<f64>();
+        }
+        eprintln!("seed {seed}, {resistivity:?}: dE/dt = {rate:.3e} of {scale:.3e}");
+        assert!(rate.abs() < 1e-12 * scale, "dE/dt = {rate} of {scale}");
+        let resistive: Vec<f64> = rates.iter().map(|r| r.du_resistive).collect();
+        assert!(
+            resistive.iter().all(|&q| q >= 0.0),
+            "negative resistive heating"
+        );
+        if resistivity != Resistivity::None {
+            assert!(resistive.iter().any(|&q| q > 0.0));
+        }
+    }
+}
