@@ -26,11 +26,7 @@ fn field(x: Vec3) -> Vec3 {
 
 /// d B^j / d x^i of [`field`], as rows i.
 fn gradient(x: Vec3) -> [Vec3; 3] {
-    let (sx, sy, sz) = (
-        (TWO_PI * x.x).sin(),
-        (TWO_PI * x.y).sin(),
-        (TWO_PI * x.z).sin(),
-    );
+    let (sy, sz) = ((TWO_PI * x.y).sin(), (TWO_PI * x.z).sin());
     let (cx, cy, cz) = (
         (TWO_PI * x.x).cos(),
         (TWO_PI * x.y).cos(),

@@ -159,11 +159,12 @@ pub struct TensileTest {
 }
 
 impl TensileTest {
-    /// beta = 0.1 with a 1% jitter (the suggested criterion's set-up).
+    /// beta = 0.1 with a 1% jitter on a close-packed lattice (the suggested
+    /// criterion's set-up, PHANTOM's lattice).
     pub fn new(cells: usize, hfact: f64) -> Self {
         Self {
             cells,
-            lattice: LatticeKind::Cubic,
+            lattice: LatticeKind::ClosePacked,
             beta: 0.1,
             jitter: 0.01,
             seed: 1,

@@ -1,0 +1,180 @@
+//! MHD waves and the tensile instability (PHYSICS_REFERENCE §§4, 7): the
+//! circularly polarised Alfven wave converges at second order and keeps its
+//! amplitude; a low-beta uniform field stays a lattice with the Borve
+//! correction and clumps without it.
+
+use sph_core::{Domain, Particles, Vec3};
+use sph_engine::{Physics, Simulation};
+use sph_hydro::eos::EquationOfState;
+use sph_hydro::switches::ViscositySwitch;
+use sph_kernels::KernelChoice;
+use sph_mhd::{MhdParams, Resistivity, TensileCorrection};
+use sph_setup::{AlfvenWave, TensileTest};
+
+fn physics(kernel: KernelChoice, mhd: MhdParams, viscosity: ViscositySwitch) -> Physics {
+    let mut p = Physics::new(kernel, EquationOfState::Adiabatic { gamma: 5.0 / 3.0 });
+    p.hfact = if kernel == KernelChoice::QuinticM6 {
+        1.0
+    } else {
+        1.2
+    };
+    p.viscosity = viscosity;
+    p.mhd = Some(mhd);
+    p
+}
+
+/// L2 error of B_perp against the exact wave, and the rms amplitude of
+/// B_perp over the initial amplitude.
+fn wave_error(wave: &AlfvenWave, p: &Particles, t: f64) -> (f64, f64) {
+    let m = p.magnetic().unwrap();
+    let (mut error, mut power) = (0.0, 0.0);
+    for i in 0..p.len() {
+        let b = m.b_over_rho[i] * p.density[i];
+        let (by, bz) = wave.exact_b_perp(p.position[i].x, t);
+        error += (b.y - by).powi(2) + (b.z - bz).powi(2);
+        power += b.y * b.y + b.z * b.z;
+    }
+    let n = p.len() as f64;
+    ((error / n).sqrt(), (power / n).sqrt() / wave.amplitude)
+}
+
+fn run_wave(cells: usize, kernel: KernelChoice, mhd: MhdParams, periods: f64) -> (f64, f64, u64) {
+    let hfact = if kernel == KernelChoice::QuinticM6 {
+        1.0
+    } else {
+        1.2
+    };
+    let wave = AlfvenWave {
+        transverse_cells: if kernel == KernelChoice::QuinticM6 {
+            8
+        } else {
+            6
+        },
+        ..AlfvenWave::new(cells, hfact)
+    };
+    let ic = wave.build().unwrap();
+    let viscosity = ViscositySwitch::CullenDehnen {
+        alpha_min: 0.0,
+        alpha_max: 1.0,
+    };
+    let mut sim =
+        Simulation::new(ic.domain, ic.particles, physics(kernel, mhd, viscosity)).unwrap();
+    sim.advance_to(periods, |_| {}).unwrap();
+    let (error, amplitude) = wave_error(&wave, sim.particles(), periods);
+    (error, amplitude, sim.steps())
+}
+
+#[test]
+fn alfven_wave_converges_at_second_order() {
+    let ideal = MhdParams {
+        resistivity: Resistivity::None,
+        ..MhdParams::default()
+    };
+    let runs: Vec<(usize, f64)> = [16, 32, 64]
+        .into_iter()
+        .map(|cells| {
+            let (error, amplitude, steps) = run_wave(cells, KernelChoice::QuinticM6, ideal, 1.0);
+            eprintln!(
+                "Alfven wave, M6, {cells} per wavelength, one period: L2(B_perp) = {error:.3e}, amplitude {amplitude:.4}, {steps} steps"
+            );
+            (cells, error)
+        })
+        .collect();
+    for pair in runs.windows(2) {
+        let order = (pair[0].1 / pair[1].1).log2();
+        eprintln!("  order {} -> {}: {order:.2}", pair[0].0, pair[1].0);
+        assert!(
+            order >= 1.8,
+            "observed order {order} between {} and {}",
+            pair[0].0,
+            pair[1].0
+        );
+    }
+}
+
+#[test]
+fn alfven_wave_keeps_its_amplitude_with_switched_dissipation() {
+    let switched = MhdParams {
+        resistivity: Resistivity::TriccoPrice { alpha_max: 1.0 },
+        ..MhdParams::default()
+    };
+    let (error, amplitude, steps) = run_wave(32, KernelChoice::QuinticM6, switched, 5.0);
+    eprintln!(
+        "Alfven wave, M6, 32 per wavelength, 5 periods, Cullen-Dehnen + Tricco-Price switches: amplitude {amplitude:.4}, L2 {error:.3e}, {steps} steps"
+    );
+    assert!(amplitude >= 0.95, "amplitude {amplitude} after 5 periods");
+}
+
+/// rms distance from the unjittered lattice site (in spacings, minimum
+/// image) and the relative rms density spread.
+fn lattice_disorder(domain: &Domain, lattice: &[Vec3], p: &Particles, spacing: f64) -> (f64, f64) {
+    let n = p.len() as f64;
+    let displacement = (0..p.len())
+        .map(|i| {
+            let site = lattice[p.id[i] as usize];
+            domain.separation(p.position[i], site).length_squared()
+        })
+        .sum::<f64>();
+    let mean = p.density.iter().sum::<f64>() / n;
+    let variance = p.density.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / n;
+    ((displacement / n).sqrt() / spacing, variance.sqrt() / mean)
+}
+
+#[test]
+fn the_borve_correction_stops_the_tensile_instability() {
+    let cells = 8;
+    // Close-packed, as PHANTOM: on a cubic lattice the particles drift
+    // slowly off their sites even when stable (the rms offset doubles by
+    // t = 10 h/v_A while the density spread falls).
+    let test = TensileTest::new(cells, 1.2);
+    let sites = TensileTest {
+        jitter: 0.0,
+        ..test
+    }
+    .build()
+    .unwrap()
+    .particles
+    .position;
+    let spacing = 1.0 / (cells as f64 * 4f64.cbrt());
+    // t = 10 h / v_A with v_A = |B|/sqrt(rho) = 1.
+    let t_end = 10.0 * 1.2 * spacing;
+    let mut growth = Vec::new();
+    for tensile in [TensileCorrection::Phantom, TensileCorrection::Never] {
+        let ic = test.build().unwrap();
+        let domain = ic.domain;
+        let mhd = MhdParams {
+            tensile,
+            ..MhdParams::default()
+        };
+        let mut sim = Simulation::new(
+            domain,
+            ic.particles,
+            physics(KernelChoice::CubicM4, mhd, ViscositySwitch::default()),
+        )
+        .unwrap();
+        let (d0, s0) = lattice_disorder(&domain, &sites, sim.particles(), spacing);
+        let outcome = sim.advance_to(t_end, |_| {});
+        let (d1, s1) = match outcome {
+            Ok(_) => lattice_disorder(&domain, &sites, sim.particles(), spacing),
+            Err(e) => {
+                eprintln!("tensile {tensile:?}: the run failed ({e}), counted as clumped");
+                (f64::INFINITY, f64::INFINITY)
+            }
+        };
+        eprintln!(
+            "tensile test beta = 0.1, {cells}^3, t = 10 h/v_A, correction {tensile:?}: rms offset {d0:.4} -> {d1:.4} spacings, density spread {s0:.2e} -> {s1:.2e}"
+        );
+        growth.push((tensile, d1 / d0, s1 / s0));
+    }
+    let (_, offset, spread) = growth[0];
+    assert!(
+        offset < 2.0 && spread < 2.0,
+        "with the correction: growth {offset}, {spread}"
+    );
+    // The negative control: without it the lattice clumps.
+    let (_, offset, spread) = growth[1];
+    assert!(
+        offset > 2.0 || spread > 2.0,
+        "without the correction: growth {offset}, {spread}"
+    );
+}
