@@ -16,7 +16,10 @@ use sph_setup::ShockTube;
 /// shifts the states by up to 12% without divergence cleaning (the same run
 /// with the conservative force gives them within 3% but clumps); the
 /// cleaning issue restores 5%.
-const PLATEAUS: [(&str, (f64, f64), [f64; 5], f64); 5] = [
+/// (name, x range, [rho, P, v_x, v_y, B_y], tolerance).
+type Plateau = (&'static str, (f64, f64), [f64; 5], f64);
+
+const PLATEAUS: [Plateau; 5] = [
     ("left state", (-0.5, -0.18), [1.0, 1.0, 0.0, 0.0, 1.0], 0.05),
     (
         "after the fast rarefaction",
