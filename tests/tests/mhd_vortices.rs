@@ -48,6 +48,7 @@ fn orszag_tang_runs_to_t_1() {
     let ic = OrszagTang {
         cells: 48,
         layers: 16,
+        gamma: 5.0 / 3.0,
         hfact: 1.2,
     }
     .build()
@@ -63,6 +64,7 @@ fn mhd_rotor_runs_to_t_0_15() {
     let ic = MhdRotor {
         cells: 48,
         layers: 6,
+        gamma: 1.4,
         hfact: 1.2,
     }
     .build()

@@ -154,3 +154,29 @@ fn single_loop_restart_is_bit_identical_with_other_threads() {
     };
     check_restart(build, 8, 5, 1, "box");
 }
+
+#[test]
+fn mhd_restart_is_bit_identical_with_other_threads() {
+    // The Orszag-Tang vortex with the Tricco-Price resistivity switch, whose
+    // alpha_B lags one evaluation and so must travel in the restart.
+    let build = || {
+        let ic = sph_setup::OrszagTang {
+            cells: 16,
+            layers: 8,
+            gamma: 5.0 / 3.0,
+            hfact: 1.2,
+        }
+        .build()
+        .unwrap();
+        let mut physics = Physics::new(
+            KernelChoice::CubicM4,
+            EquationOfState::Adiabatic { gamma: 5.0 / 3.0 },
+        );
+        physics.mhd = Some(sph_mhd::MhdParams {
+            resistivity: sph_mhd::Resistivity::TriccoPrice { alpha_max: 1.0 },
+            ..sph_mhd::MhdParams::default()
+        });
+        Simulation::new(ic.domain, ic.particles, physics).unwrap()
+    };
+    check_restart(build, 8, 3, 1, "mhd");
+}

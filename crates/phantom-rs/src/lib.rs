@@ -18,7 +18,8 @@ use sph_engine::{LoopForm, Physics};
 use sph_hydro::eos::EquationOfState;
 use sph_io::scene::{LatticeChoice, LoopChoice, Problem, Scene};
 use sph_setup::{
-    FluidState, InitialConditions, KelvinHelmholtz, LatticeKind, Sedov, ShockTube, Uniform,
+    AlfvenWave, FluidState, InitialConditions, KelvinHelmholtz, LatticeKind, MhdRotor, OrszagTang,
+    Sedov, ShockTube, TensileTest, Uniform,
 };
 use std::path::Path;
 
@@ -33,8 +34,11 @@ pub fn physics_from_scene(scene: &Scene) -> Physics {
     physics.force.signal_speed = p.signal_speed;
     physics.force.conductivity = p.conductivity();
     physics.timestep = p.timestep;
+    physics.mhd = scene.mhd.map(|m| m.params());
     physics.loop_form = match p.loop_form {
-        LoopChoice::Auto => LoopForm::preferred(physics.force.conductivity.is_some()),
+        LoopChoice::Auto => {
+            LoopForm::preferred(physics.force.conductivity.is_some() || physics.mhd.is_some())
+        }
         LoopChoice::TwoPass => LoopForm::TwoPass,
         LoopChoice::SingleLoop => LoopForm::SingleLoop,
     };
@@ -111,6 +115,60 @@ pub fn initial_conditions(scene: &Scene) -> Result<InitialConditions> {
             gamma,
             hfact: p.hfact(),
             ..KelvinHelmholtz::new(*cells, p.kernel)
+        }
+        .build(),
+        Problem::BrioWu {
+            resolution,
+            transverse_spacings,
+            lattice: l,
+            smoothing,
+        } => ShockTube {
+            transverse_spacings: *transverse_spacings,
+            lattice: lattice(*l),
+            hfact: p.hfact(),
+            smoothing: *smoothing,
+            gamma,
+            ..ShockTube::brio_wu(*resolution, p.kernel)
+        }
+        .build(),
+        Problem::AlfvenWave {
+            cells_per_wavelength,
+            transverse_cells,
+            amplitude,
+            pressure,
+        } => AlfvenWave {
+            transverse_cells: *transverse_cells,
+            amplitude: *amplitude,
+            pressure: *pressure,
+            gamma,
+            ..AlfvenWave::new(*cells_per_wavelength, p.hfact())
+        }
+        .build(),
+        Problem::TensileTest {
+            cells,
+            beta,
+            jitter,
+            seed,
+        } => TensileTest {
+            beta: *beta,
+            jitter: *jitter,
+            seed: *seed,
+            gamma,
+            ..TensileTest::new(*cells, p.hfact())
+        }
+        .build(),
+        Problem::OrszagTang { cells, layers } => OrszagTang {
+            cells: *cells,
+            layers: *layers,
+            gamma,
+            hfact: p.hfact(),
+        }
+        .build(),
+        Problem::MhdRotor { cells, layers } => MhdRotor {
+            cells: *cells,
+            layers: *layers,
+            gamma,
+            hfact: p.hfact(),
         }
         .build(),
         Problem::Uniform {

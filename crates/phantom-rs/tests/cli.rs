@@ -573,3 +573,45 @@ fn snapshots_in_both_formats_and_compressed() {
         size("plain")
     );
 }
+
+#[test]
+fn an_mhd_scene_runs_and_writes_its_fields() {
+    let dir = scratch("mhd");
+    let out = run(
+        &["setup", "brio-wu", "--resolution", "16", "-o", "bw.toml"],
+        &dir,
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(dir.join("bw.toml")).unwrap();
+    assert!(
+        text.contains("[mhd]") && text.contains("tensile = \"phantom\""),
+        "{text}"
+    );
+    let text = text
+        .replace("end_time = 0.1", "end_time = 0.01")
+        .replace("# snapshot_every = 0.05", "snapshot_every = 0.01 #");
+    std::fs::write(dir.join("bw.toml"), &text).unwrap();
+    let out = run(&["run", "bw.toml", "--output-dir", "out"], &dir);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let ev = std::fs::read_to_string(dir.join("out/brio-wu.ev")).unwrap();
+    assert!(ev.lines().next().unwrap().contains("emag"), "{ev}");
+    let (_, particles) = sph_io::snapshot::read(&dir.join("out/brio-wu_00001.h5")).unwrap();
+    assert!(particles.magnetic().is_some());
+    // Without [mhd] the field would be dropped silently: refused instead.
+    let without = text.split("[mhd]").next().unwrap().to_string();
+    std::fs::write(dir.join("hydro.toml"), without).unwrap();
+    let out = run(&["run", "hydro.toml"], &dir);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && stderr.contains("[mhd]") && stderr.contains("problem.type"),
+        "{stderr}"
+    );
+}

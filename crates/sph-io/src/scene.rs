@@ -29,6 +29,7 @@ use sph_hydro::force::ViscositySignalSpeed;
 use sph_hydro::switches::ViscositySwitch;
 use sph_hydro::timestep::TimestepFactors;
 use sph_kernels::KernelChoice;
+use sph_mhd::{MhdParams, ResistiveSignalSpeed, Resistivity, TensileCorrection};
 use std::fmt;
 
 /// A scene: what to simulate, with which physics, for how long.
@@ -44,6 +45,36 @@ pub struct Scene {
     pub physics: PhysicsSection,
     /// End time and output cadence.
     pub run: RunSection,
+    /// Magnetohydrodynamics; without this section no B array exists and
+    /// the hydro-only loop runs.
+    #[serde(default)]
+    pub mhd: Option<MhdSection>,
+}
+
+/// The `[mhd]` section: the MHD terms' options (sph-mhd), PHANTOM's defaults.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MhdSection {
+    /// Tensile-instability correction: phantom | always | never | morris.
+    #[serde(default)]
+    pub tensile: TensileCorrection,
+    /// Artificial resistivity: none | constant (alpha) | tricco-price (alpha_max).
+    #[serde(default)]
+    pub resistivity: Resistivity,
+    /// Resistive signal speed: v-cross-r | alfven.
+    #[serde(default)]
+    pub resistive_signal_speed: ResistiveSignalSpeed,
+}
+
+impl MhdSection {
+    /// The parameters of the MHD terms.
+    pub fn params(&self) -> MhdParams {
+        MhdParams {
+            tensile: self.tensile,
+            resistivity: self.resistivity,
+            resistive_signal_speed: self.resistive_signal_speed,
+        }
+    }
 }
 
 /// The lattice the particles start on.
@@ -84,6 +115,15 @@ fn default_kh_thickness() -> usize {
 }
 fn default_kh_perturbation() -> f64 {
     0.1
+}
+fn default_jitter() -> f64 {
+    0.01
+}
+fn default_seed() -> u64 {
+    1
+}
+fn default_ot_layers() -> usize {
+    16
 }
 
 /// The initial conditions (`sph-setup` builds them).
@@ -141,6 +181,65 @@ pub enum Problem {
         #[serde(default = "default_kh_perturbation")]
         perturbation: f64,
     },
+    /// Brio & Wu (1988): rho 1 | 0.125, P 1 | 0.1, B = (0.75, +-1, 0), gamma 2.
+    BrioWu {
+        /// Particles across the left half.
+        resolution: usize,
+        /// Slab thickness in particle spacings of the sparse side.
+        #[serde(default = "default_transverse")]
+        transverse_spacings: usize,
+        /// Lattice of both sides.
+        #[serde(default)]
+        lattice: LatticeChoice,
+        /// Width of the smoothed jump in left-side spacings (a sharp jump
+        /// launches a spurious fast pulse).
+        #[serde(default = "one")]
+        smoothing: f64,
+    },
+    /// The circularly polarised Alfven wave along x (Toth 2000): period 1.
+    AlfvenWave {
+        /// Lattice cells per wavelength.
+        cells_per_wavelength: usize,
+        /// Lattice cells across y and z.
+        #[serde(default = "default_transverse")]
+        transverse_cells: usize,
+        /// Amplitude of B_perp and v_perp.
+        #[serde(default = "default_kh_perturbation")]
+        amplitude: f64,
+        /// Gas pressure (beta = 2P).
+        #[serde(default = "default_kh_perturbation")]
+        pressure: f64,
+    },
+    /// Uniform field B = (1, 0, 0) at rest on a jittered lattice (tensile instability).
+    TensileTest {
+        /// Lattice cells per side.
+        cells: usize,
+        /// Plasma beta 2P/B^2.
+        #[serde(default = "default_kh_perturbation")]
+        beta: f64,
+        /// Jitter as a fraction of the spacing.
+        #[serde(default = "default_jitter")]
+        jitter: f64,
+        /// Seed of the jitter.
+        #[serde(default = "default_seed")]
+        seed: u64,
+    },
+    /// The Orszag-Tang vortex in a thin periodic slab.
+    OrszagTang {
+        /// Lattice cells along x and y.
+        cells: usize,
+        /// Lattice cells through the slab.
+        #[serde(default = "default_ot_layers")]
+        layers: usize,
+    },
+    /// The MHD rotor (Balsara & Spicer 1999) in a thin periodic slab.
+    MhdRotor {
+        /// Lattice cells along x and y outside the disc.
+        cells: usize,
+        /// Lattice cells through the slab outside the disc.
+        #[serde(default = "default_transverse")]
+        layers: usize,
+    },
     /// A uniform gas in the unit periodic box, at rest or in uniform motion.
     Uniform {
         /// Lattice cells per axis.
@@ -169,6 +268,26 @@ impl Problem {
             Problem::Sedov { .. } => "sedov",
             Problem::KelvinHelmholtz { .. } => "kelvin-helmholtz",
             Problem::Uniform { .. } => "uniform",
+            Problem::BrioWu { .. } => "brio-wu",
+            Problem::AlfvenWave { .. } => "alfven-wave",
+            Problem::TensileTest { .. } => "tensile-test",
+            Problem::OrszagTang { .. } => "orszag-tang",
+            Problem::MhdRotor { .. } => "mhd-rotor",
+        }
+    }
+
+    /// Whether the problem sets a magnetic field (and so needs `[mhd]`).
+    pub fn magnetised(&self) -> bool {
+        match self {
+            Problem::ShockTube { left, right, .. } => {
+                left.magnetic_field != [0.0; 3] || right.magnetic_field != [0.0; 3]
+            }
+            Problem::BrioWu { .. }
+            | Problem::AlfvenWave { .. }
+            | Problem::TensileTest { .. }
+            | Problem::OrszagTang { .. }
+            | Problem::MhdRotor { .. } => true,
+            _ => false,
         }
     }
 
@@ -431,6 +550,18 @@ impl Scene {
             );
         }
         self.validate_problem()?;
+        if self.problem.magnetised() && self.mhd.is_none() {
+            return fail(
+                "problem.type",
+                format!(
+                    "problem `{}` sets a magnetic field; add an [mhd] section (`[mhd]` alone takes PHANTOM's defaults)",
+                    self.problem.type_name()
+                ),
+            );
+        }
+        if let Some(reason) = self.mhd.and_then(|m| m.resistivity.invalid_reason()) {
+            return fail("mhd.resistivity", reason);
+        }
         let p = &self.physics;
         if !HFACT_RANGE.contains(&p.hfact()) {
             return fail(
@@ -600,6 +731,50 @@ impl Scene {
                 }
                 Ok(())
             }
+            Problem::BrioWu {
+                resolution,
+                transverse_spacings,
+                smoothing,
+                ..
+            } => {
+                at_least("resolution", *resolution, 4)?;
+                at_least("transverse_spacings", *transverse_spacings, 1)?;
+                if !(smoothing.is_finite() && *smoothing >= 0.0) {
+                    return fail("smoothing", format!("{smoothing} must be finite and >= 0"));
+                }
+                Ok(())
+            }
+            Problem::AlfvenWave {
+                cells_per_wavelength,
+                transverse_cells,
+                amplitude,
+                pressure,
+            } => {
+                at_least("cells_per_wavelength", *cells_per_wavelength, 4)?;
+                at_least("transverse_cells", *transverse_cells, 1)?;
+                positive("pressure", *pressure)?;
+                if !amplitude.is_finite() {
+                    return fail("amplitude", "must be finite".into());
+                }
+                Ok(())
+            }
+            Problem::TensileTest {
+                cells,
+                beta,
+                jitter,
+                ..
+            } => {
+                at_least("cells", *cells, 4)?;
+                positive("beta", *beta)?;
+                if !(jitter.is_finite() && (0.0..0.5).contains(jitter)) {
+                    return fail("jitter", format!("{jitter} must be in [0, 0.5)"));
+                }
+                Ok(())
+            }
+            Problem::OrszagTang { cells, layers } | Problem::MhdRotor { cells, layers } => {
+                at_least("cells", *cells, 8)?;
+                at_least("layers", *layers, 1)
+            }
             Problem::Uniform {
                 cells,
                 density,
@@ -750,12 +925,60 @@ impl Scene {
                 EquationOfState::Isothermal { sound_speed: 1.0 },
                 0.1,
             ),
+            "brio-wu" => (
+                Problem::BrioWu {
+                    resolution: resolution.unwrap_or(256),
+                    transverse_spacings: 8,
+                    lattice: LatticeChoice::ClosePacked,
+                    smoothing: 1.0,
+                },
+                EquationOfState::Adiabatic { gamma: 2.0 },
+                0.1,
+            ),
+            "alfven-wave" => (
+                Problem::AlfvenWave {
+                    cells_per_wavelength: resolution.unwrap_or(32),
+                    transverse_cells: 8,
+                    amplitude: 0.1,
+                    pressure: 0.1,
+                },
+                adiabatic,
+                1.0,
+            ),
+            "tensile-test" => (
+                Problem::TensileTest {
+                    cells: resolution.unwrap_or(8),
+                    beta: 0.1,
+                    jitter: 0.01,
+                    seed: 1,
+                },
+                adiabatic,
+                1.0,
+            ),
+            "orszag-tang" => (
+                Problem::OrszagTang {
+                    cells: resolution.unwrap_or(128),
+                    layers: 16,
+                },
+                adiabatic,
+                1.0,
+            ),
+            "mhd-rotor" => (
+                Problem::MhdRotor {
+                    cells: resolution.unwrap_or(128),
+                    layers: 8,
+                },
+                EquationOfState::Adiabatic { gamma: 1.4 },
+                0.15,
+            ),
             _ => return None,
         };
         let name = problem.type_name().to_string();
+        let mhd = problem.magnetised().then(MhdSection::default);
         Some(Scene {
             name,
             problem,
+            mhd,
             physics: PhysicsSection {
                 eos,
                 ..PhysicsSection::default()
@@ -773,8 +996,18 @@ impl Scene {
     }
 
     /// The problem names [`Scene::preset`] knows.
-    pub const PRESETS: [&'static str; 5] =
-        ["sod", "shock-tube", "sedov", "kelvin-helmholtz", "uniform"];
+    pub const PRESETS: [&'static str; 10] = [
+        "sod",
+        "shock-tube",
+        "sedov",
+        "kelvin-helmholtz",
+        "uniform",
+        "brio-wu",
+        "alfven-wave",
+        "tensile-test",
+        "orszag-tang",
+        "mhd-rotor",
+    ];
 
     /// The scene as TOML with every default spelled out and a comment on each key.
     pub fn to_commented_toml(&self) -> String {
@@ -792,7 +1025,7 @@ impl Scene {
         put(String::new());
         put("[problem]".into());
         put(format!(
-            "type = {:?}  # sod | shock-tube | sedov | kelvin-helmholtz | uniform",
+            "type = {:?}  # sod | shock-tube | sedov | kelvin-helmholtz | uniform | brio-wu | alfven-wave | tensile-test | orszag-tang | mhd-rotor",
             self.problem.type_name()
         ));
         let lattice = |l: &LatticeChoice| {
@@ -823,10 +1056,11 @@ impl Scene {
                     .for_each(&mut put);
                 for (name, s) in [("left", left), ("right", right)] {
                     put(format!(
-                        "{name} = {{ density = {:?}, pressure = {:?}, velocity = {} }}  # state for x {} 0",
+                        "{name} = {{ density = {:?}, pressure = {:?}, velocity = {}, magnetic_field = {} }}  # state for x {} 0",
                         s.density,
                         s.pressure,
                         vec3(&s.velocity),
+                        vec3(&s.magnetic_field),
                         if name == "left" { "<" } else { ">" }
                     ));
                 }
@@ -860,6 +1094,61 @@ impl Scene {
                 ));
                 put(format!(
                     "perturbation = {perturbation:?}  # amplitude of v_y = A sin(2 pi x)"
+                ));
+            }
+            Problem::BrioWu {
+                resolution,
+                transverse_spacings,
+                lattice: l,
+                smoothing,
+            } => {
+                tube_keys(*resolution, *transverse_spacings, lattice(l))
+                    .into_iter()
+                    .for_each(&mut put);
+                put(format!(
+                    "smoothing = {smoothing:?}  # width of the smoothed jump, in left-side spacings"
+                ));
+            }
+            Problem::AlfvenWave {
+                cells_per_wavelength,
+                transverse_cells,
+                amplitude,
+                pressure,
+            } => {
+                put(format!(
+                    "cells_per_wavelength = {cells_per_wavelength}  # lattice cells per wavelength (box [0, 1] along x)"
+                ));
+                put(format!(
+                    "transverse_cells = {transverse_cells}  # lattice cells across y and z"
+                ));
+                put(format!(
+                    "amplitude = {amplitude:?}  # of B_perp and v_perp (B_parallel = 1)"
+                ));
+                put(format!(
+                    "pressure = {pressure:?}  # gas pressure (beta = 2P)"
+                ));
+            }
+            Problem::TensileTest {
+                cells,
+                beta,
+                jitter,
+                seed,
+            } => {
+                put(format!(
+                    "cells = {cells}  # close-packed lattice cells per side of the unit box"
+                ));
+                put(format!(
+                    "beta = {beta:?}  # plasma beta 2P/B^2 with B = (1, 0, 0)"
+                ));
+                put(format!(
+                    "jitter = {jitter:?}  # position jitter, in spacings"
+                ));
+                put(format!("seed = {seed}  # seed of the jitter"));
+            }
+            Problem::OrszagTang { cells, layers } | Problem::MhdRotor { cells, layers } => {
+                put(format!("cells = {cells}  # lattice cells along x and y"));
+                put(format!(
+                    "layers = {layers}  # lattice cells through the thin periodic slab"
                 ));
             }
             Problem::Uniform {
@@ -985,6 +1274,37 @@ impl Scene {
             "compress = {}  # gzip the datasets of HDF5 snapshots",
             self.run.compress
         ));
+        if let Some(m) = &self.mhd {
+            put(String::new());
+            put("[mhd]".into());
+            put(format!(
+                "tensile = {:?}  # phantom (f(beta) B div B/rho) | always | never | morris",
+                match m.tensile {
+                    TensileCorrection::Phantom => "phantom",
+                    TensileCorrection::Always => "always",
+                    TensileCorrection::Never => "never",
+                    TensileCorrection::Morris => "morris",
+                }
+            ));
+            put(match m.resistivity {
+                Resistivity::None => {
+                    "resistivity = { type = \"none\" }  # or constant (alpha) | tricco-price (alpha_max)".into()
+                }
+                Resistivity::Constant { alpha } => format!(
+                    "resistivity = {{ type = \"constant\", alpha = {alpha:?} }}  # or none | tricco-price (alpha_max)"
+                ),
+                Resistivity::TriccoPrice { alpha_max } => format!(
+                    "resistivity = {{ type = \"tricco-price\", alpha_max = {alpha_max:?} }}  # alpha_B = h |grad B|/|B|"
+                ),
+            });
+            put(format!(
+                "resistive_signal_speed = {:?}  # v-cross-r (|v_ab x r_ab|, PHANTOM) | alfven (Price 2012 Eq. 14)",
+                match m.resistive_signal_speed {
+                    ResistiveSignalSpeed::VCrossR => "v-cross-r",
+                    ResistiveSignalSpeed::Alfven => "alfven",
+                }
+            ));
+        }
         out
     }
 }

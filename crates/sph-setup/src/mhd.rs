@@ -209,13 +209,15 @@ impl TensileTest {
 /// The Orszag-Tang vortex (PHYSICS_REFERENCE §5) in a thin periodic slab
 /// [-0.5, 0.5]^2 x [0, T]: v = (-sin 2 pi y, sin 2 pi x, 0),
 /// B = B0 (-sin 2 pi y, sin 4 pi x, 0) with B0 = 1/sqrt(4 pi),
-/// P = 5/(12 pi), rho = 25/(36 pi), gamma = 5/3.
+/// P = 5/(12 pi), rho = 25/(36 pi); gamma = 5/3 in the standard problem.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct OrszagTang {
     /// Lattice cells along x and y.
     pub cells: usize,
     /// Lattice cells through the slab.
     pub layers: usize,
+    /// Adiabatic index (5/3 in the standard problem).
+    pub gamma: f64,
     /// h = hfact x spacing.
     pub hfact: f64,
 }
@@ -244,7 +246,7 @@ impl OrszagTang {
             hfact: self.hfact,
             density: &|_| rho0,
             pressure: &|_| 5.0 / (12.0 * PI),
-            gamma: 5.0 / 3.0,
+            gamma: self.gamma,
             velocity: &|x| Vec3::new(-(2.0 * PI * x.y).sin(), (2.0 * PI * x.x).sin(), 0.0),
             field: &|x| b0 * Vec3::new(-(2.0 * PI * x.y).sin(), (4.0 * PI * x.x).sin(), 0.0),
             mass,
@@ -257,7 +259,7 @@ impl OrszagTang {
 /// The MHD rotor (Balsara & Spicer 1999; PHYSICS_REFERENCE §5) in a thin
 /// periodic slab [-0.5, 0.5]^2 x [0, T]: a disc r < 0.1 of density 10 in
 /// rigid rotation (v_phi = 2 r/0.1) in gas of density 1 at rest, P = 1,
-/// B = (5/sqrt(4 pi), 0, 0), gamma = 1.4, no taper (as PHANTOM). Equal
+/// B = (5/sqrt(4 pi), 0, 0), gamma = 1.4 (Toth 2000), no taper (as PHANTOM). Equal
 /// masses: the disc's lattice has round(10^(1/3) x layers) cells through
 /// the slab and its in-plane spacing set so the density is exactly 10.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -266,6 +268,8 @@ pub struct MhdRotor {
     pub cells: usize,
     /// Lattice cells through the slab outside the disc.
     pub layers: usize,
+    /// Adiabatic index (1.4 in the standard problem).
+    pub gamma: f64,
     /// h = hfact x spacing.
     pub hfact: f64,
 }
@@ -318,7 +322,7 @@ impl MhdRotor {
             hfact: self.hfact,
             density: &|p| if in_disc(p) { contrast } else { 1.0 },
             pressure: &|_| 1.0,
-            gamma: 1.4,
+            gamma: self.gamma,
             velocity: &|p| {
                 if in_disc(p) {
                     omega * Vec3::new(-p.y, p.x, 0.0)
@@ -349,6 +353,7 @@ mod tests {
         let rotor = MhdRotor {
             cells: 32,
             layers: 2,
+            gamma: 1.4,
             hfact: 1.2,
         }
         .build()
@@ -367,6 +372,7 @@ mod tests {
         let ot = OrszagTang {
             cells: 16,
             layers: 2,
+            gamma: 5.0 / 3.0,
             hfact: 1.2,
         }
         .build()
