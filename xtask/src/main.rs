@@ -190,7 +190,8 @@ fn interop(required: bool) -> Result<()> {
         return Ok(());
     }
     let mut build = cargo();
-    build.args(["build", "--locked", "-p", "phantom-rs"]);
+    // The test profile, so the dependencies the tests built are reused.
+    build.args(["build", "--locked", "--profile", "test", "-p", "phantom-rs"]);
     run(build)?;
     let target = root().join("target");
     let mut check = Command::new(&python);
