@@ -13,9 +13,8 @@ use sph_setup::ShockTube;
 /// (name, x range at t = 0.1, rho, P, v_x, v_y, B_y, tolerance) of the flat
 /// parts. The two plateaus either side of the slow shock carry 15%: there
 /// the Borve term's momentum error (proportional to div B, Price 2012 §II.C)
-/// shifts the states by up to 12% without divergence cleaning (the same run
-/// with the conservative force gives them within 3% but clumps); the
-/// cleaning issue restores 5%.
+/// shifts the states, by 12% without divergence cleaning and 8% with it (the
+/// same run with the conservative force gives them within 3% but clumps).
 /// (name, x range, [rho, P, v_x, v_y, B_y], tolerance).
 type Plateau = (&'static str, (f64, f64), [f64; 5], f64);
 
@@ -67,6 +66,9 @@ fn run(
         tensile,
         ..MhdParams::default()
     });
+    // PHANTOM's default divergence control: the source term, resistivity
+    // and constrained cleaning.
+    physics.cleaning = Some(sph_cleaning::CleaningParams::default());
     let mut sim = Simulation::new(ic.domain, ic.particles, physics).unwrap();
     sim.advance_to(0.1, |_| {})?;
     Ok(sim.particles().clone())

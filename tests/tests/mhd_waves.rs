@@ -139,7 +139,11 @@ fn the_borve_correction_stops_the_tensile_instability() {
     // t = 10 h / v_A with v_A = |B|/sqrt(rho) = 1.
     let t_end = 10.0 * 1.2 * spacing;
     let mut growth = Vec::new();
-    for tensile in [TensileCorrection::Phantom, TensileCorrection::Never] {
+    for tensile in [
+        TensileCorrection::Phantom,
+        TensileCorrection::Morris,
+        TensileCorrection::Never,
+    ] {
         let ic = test.build().unwrap();
         let domain = ic.domain;
         let mhd = MhdParams {
@@ -169,10 +173,15 @@ fn the_borve_correction_stops_the_tensile_instability() {
     let (_, offset, spread) = growth[0];
     assert!(
         offset < 2.0 && spread < 2.0,
-        "with the correction: growth {offset}, {spread}"
+        "Phantom: growth {offset}, {spread}"
     );
-    // The negative control: without it the lattice clumps.
+    // Morris's form as Price (2012) prints Eq. 12 is recorded, not asserted:
+    // it clumps here (see docs/validation.md); the derivation from the Borve
+    // subtraction gives (B_b - B_a)(B_b . grad W(h_b)) instead.
     let (_, offset, spread) = growth[1];
+    eprintln!("Morris (Eq. 12 as printed): growth {offset:.1}x, {spread:.1}x");
+    // The negative control: without a correction the lattice clumps.
+    let (_, offset, spread) = growth[2];
     assert!(
         offset > 2.0 || spread > 2.0,
         "without the correction: growth {offset}, {spread}"

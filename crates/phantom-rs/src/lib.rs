@@ -34,7 +34,10 @@ pub fn physics_from_scene(scene: &Scene) -> Physics {
     physics.force.signal_speed = p.signal_speed;
     physics.force.conductivity = p.conductivity();
     physics.timestep = p.timestep;
-    physics.mhd = scene.mhd.map(|m| m.params());
+    if let Some((mhd, cleaning)) = scene.mhd.map(|m| m.params()) {
+        physics.mhd = Some(mhd);
+        physics.cleaning = cleaning;
+    }
     physics.loop_form = match p.loop_form {
         LoopChoice::Auto => {
             LoopForm::preferred(physics.force.conductivity.is_some() || physics.mhd.is_some())

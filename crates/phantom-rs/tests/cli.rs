@@ -602,9 +602,12 @@ fn an_mhd_scene_runs_and_writes_its_fields() {
         String::from_utf8_lossy(&out.stderr)
     );
     let ev = std::fs::read_to_string(dir.join("out/brio-wu.ev")).unwrap();
-    assert!(ev.lines().next().unwrap().contains("emag"), "{ev}");
+    let header = ev.lines().next().unwrap();
+    // Cleaning is the default divergence control: its energy is logged.
+    assert!(header.contains("emag") && header.contains("epsi"), "{ev}");
+    assert!(text.contains("divergence = \"cleaning\""));
     let (_, particles) = sph_io::snapshot::read(&dir.join("out/brio-wu_00001.h5")).unwrap();
-    assert!(particles.magnetic().is_some());
+    assert!(particles.magnetic().is_some() && particles.cleaning().is_some());
     // Without [mhd] the field would be dropped silently: refused instead.
     let without = text.split("[mhd]").next().unwrap().to_string();
     std::fs::write(dir.join("hydro.toml"), without).unwrap();

@@ -250,6 +250,14 @@ impl Particles {
         )
     }
 
+    /// The cleaning fields (mutable) with the boundary flags.
+    pub fn cleaning_mut_and_fixed(&mut self) -> (Option<&mut CleaningFields>, Option<&[bool]>) {
+        (
+            self.cleaning.as_mut(),
+            self.boundary.as_ref().map(|b| b.fixed.as_slice()),
+        )
+    }
+
     /// Whether particle `i` is a fixed boundary particle.
     #[inline]
     pub fn is_fixed(&self, i: usize) -> bool {

@@ -48,6 +48,9 @@ pub struct MagneticDiagnostics {
     pub div_b_mean: f64,
     /// Its maximum.
     pub div_b_max: f64,
+    /// sum m (psi/c_h)^2 / (2 rho), with cleaning (not in the total energy,
+    /// as in PHANTOM).
+    pub psi_energy: Option<f64>,
 }
 
 impl Diagnostics {
@@ -78,8 +81,11 @@ impl Diagnostics {
     /// The `.ev` column names of this run's physics.
     pub fn column_names(&self) -> Vec<&'static str> {
         let mut names = Self::COLUMN_NAMES.to_vec();
-        if self.magnetic.is_some() {
+        if let Some(m) = &self.magnetic {
             names.extend(Self::MAGNETIC_COLUMN_NAMES);
+            if m.psi_energy.is_some() {
+                names.push("epsi");
+            }
         }
         names
     }
@@ -89,6 +95,7 @@ impl Diagnostics {
         let mut values = self.hydro_columns().to_vec();
         if let Some(m) = &self.magnetic {
             values.extend([m.energy, m.div_b_mean, m.div_b_max]);
+            values.extend(m.psi_energy);
         }
         values
     }

@@ -8,6 +8,7 @@
 //! Newton-Raphson iterations for h touch only those.
 
 use rayon::prelude::*;
+use sph_cleaning::{CleaningParams, CleaningParticle, Conjugacy, gradient_pair};
 use sph_core::{Mat3, Vec3};
 use sph_hydro::density::{
     DensitySums, HSolveOutcome, SmoothingLengthSolver, VelocityDerivatives, VelocityGradientSums,
@@ -61,6 +62,10 @@ pub(crate) struct MhdResult {
     pub div_b_symmetric: f64,
     /// sum m_b grad_a W_ab(h_a) (outer) (B_a - B_b).
     pub grad_b: Mat3,
+    /// d(psi/c_h)/dt (with cleaning).
+    pub psi_over_ch_rate: f64,
+    /// The cleaning speed c_h (with cleaning), for the timestep.
+    pub cleaning_speed: f64,
 }
 
 impl Default for MhdResult {
@@ -70,6 +75,8 @@ impl Default for MhdResult {
             d_b_over_rho: Vec3::ZERO,
             div_b_symmetric: 0.0,
             grad_b: Mat3::ZERO,
+            psi_over_ch_rate: 0.0,
+            cleaning_speed: 0.0,
         }
     }
 }
@@ -79,6 +86,8 @@ impl Default for MhdResult {
 pub(crate) struct MhdInputs<'a> {
     pub particles: &'a [MhdParticle],
     pub params: &'a MhdParams,
+    /// Divergence cleaning: psi and the operator choice.
+    pub cleaning: Option<(&'a [CleaningParticle], Conjugacy)>,
 }
 
 /// Why a pass stopped.
@@ -128,6 +137,8 @@ pub(crate) struct MagneticInputs<'a> {
     pub b_over_rho: &'a [Vec3],
     pub alpha_b: &'a [f64],
     pub params: &'a MhdParams,
+    /// Predicted psi/c_h and the cleaning parameters, with cleaning.
+    pub cleaning: Option<(&'a [f64], &'a CleaningParams)>,
 }
 
 /// Where alpha comes from: one constant, or a per-particle array.
@@ -470,6 +481,10 @@ pub(crate) fn force_pass<K: Kernel>(
                             magnetic.d_b_over_rho += m_b * terms.d_b_over_rho;
                             magnetic.div_b_symmetric += m_b * terms.div_b_symmetric;
                             magnetic.grad_b += terms.grad_b * m_b;
+                            if let Some((psi, conjugacy)) = m.cleaning {
+                                magnetic.d_b_over_rho +=
+                                    m_b * gradient_pair(&psi[a], &psi[b], &geometry, conjugacy);
+                            }
                         }
                     }
                     if let (Some(m), Some(out)) = (&mhd, mhd_slice.as_deref_mut()) {

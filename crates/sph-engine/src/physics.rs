@@ -2,6 +2,7 @@
 
 use crate::EngineError;
 use serde::{Deserialize, Serialize};
+use sph_cleaning::CleaningParams;
 use sph_hydro::density::{H_TOLERANCE_RANGE, HFACT_RANGE};
 use sph_hydro::eos::EquationOfState;
 use sph_hydro::force::ForceParams;
@@ -65,6 +66,8 @@ pub struct Physics {
     pub loop_form: LoopForm,
     /// Magnetohydrodynamics; `None` for hydrodynamics (no B array exists).
     pub mhd: Option<MhdParams>,
+    /// Divergence cleaning (needs `mhd`); `None`: no psi array exists.
+    pub cleaning: Option<CleaningParams>,
 }
 
 impl Physics {
@@ -86,6 +89,7 @@ impl Physics {
             timestep: TimestepFactors::default(),
             loop_form: LoopForm::preferred(eos.evolves_energy()),
             mhd: None,
+            cleaning: None,
         }
     }
 
@@ -150,6 +154,17 @@ impl Physics {
                      \"two-pass\""
                         .into(),
                 );
+            }
+        }
+        if let Some(cleaning) = &self.cleaning {
+            if self.mhd.is_none() {
+                return invalid(
+                    "cleaning",
+                    "divergence cleaning needs MHD (a magnetic field to clean)".into(),
+                );
+            }
+            if let Some(reason) = cleaning.invalid_reason() {
+                return invalid("cleaning", reason);
             }
         }
         if let Some(reason) = self.timestep.invalid_reason() {

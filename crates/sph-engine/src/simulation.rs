@@ -7,6 +7,7 @@ use crate::passes::{
 };
 use crate::{Diagnostics, EngineError, LoopForm, MagneticDiagnostics, Physics};
 use rayon::prelude::*;
+use sph_cleaning::{CleaningParticle, psi_energy, psi_rate};
 use sph_core::{Domain, FieldGroups, Particles, Vec3};
 use sph_hydro::density::SmoothingLengthSolver;
 use sph_hydro::eos::ThermoState;
@@ -126,8 +127,8 @@ impl Simulation {
             thermal: physics.eos.evolves_energy(),
             viscosity_switch: physics.viscosity.per_particle(),
             magnetic: physics.mhd.is_some(),
+            cleaning: physics.cleaning.is_some(),
             boundary: particles.groups().boundary,
-            ..FieldGroups::default()
         };
         let mut particles = particles.with_groups(groups);
         particles.validate()?;
@@ -159,10 +160,35 @@ impl Simulation {
             max_dt: f64::INFINITY,
             grid_growth: GRID_MARGIN,
         };
+        // The field the initial conditions mean is B = (B/rho) x their
+        // density (where they give one); once the SPH density is known, B/rho
+        // is re-derived from it, so that B is exactly as set up (a uniform
+        // field across a density jump stays uniform, div B = 0).
+        let intended: Option<Vec<(u64, Vec3)>> = sim.particles.magnetic().map(|m| {
+            let p = &sim.particles;
+            (0..p.len())
+                .filter(|&i| p.density[i] > 0.0)
+                .map(|i| (p.id[i], m.b_over_rho[i] * p.density[i]))
+                .collect()
+        });
         sim.evaluate(0.0, 0.0)?;
-        if matches!(resistivity, Some(Resistivity::TriccoPrice { .. })) {
-            // The switch reads grad B of the previous evaluation; at t = 0
-            // that is the initial field's, so evaluate once more with it.
+        let mut again = matches!(resistivity, Some(Resistivity::TriccoPrice { .. }));
+        if let Some(intended) = intended.filter(|v| !v.is_empty()) {
+            let field: std::collections::HashMap<u64, Vec3> = intended.into_iter().collect();
+            let p = &mut sim.particles;
+            let (ids, density) = (p.id.clone(), p.density.clone());
+            if let Some(m) = p.magnetic_mut() {
+                for i in 0..ids.len() {
+                    if let Some(b) = field.get(&ids[i]) {
+                        m.b_over_rho[i] = *b / density[i];
+                    }
+                }
+            }
+            again = true;
+        }
+        if again {
+            // Evaluate with the re-derived B/rho (and, for the Tricco-Price
+            // switch, with alpha_B from the initial field's grad B).
             sim.evaluate(0.0, 0.0)?;
         }
         Ok(sim)
@@ -185,12 +211,13 @@ impl Simulation {
         if groups.thermal != physics.eos.evolves_energy()
             || groups.viscosity_switch != physics.viscosity.per_particle()
             || groups.magnetic != physics.mhd.is_some()
+            || groups.cleaning != physics.cleaning.is_some()
         {
             return Err(EngineError::InvalidParameter {
                 parameter: "restart",
                 reason: format!(
-                    "the restart's particles (internal energy: {}, per-particle alpha: {}, B/rho: {}) do not match the scene's physics",
-                    groups.thermal, groups.viscosity_switch, groups.magnetic
+                    "the restart's particles (internal energy: {}, per-particle alpha: {}, B/rho: {}, psi/c_h: {}) do not match the scene's physics",
+                    groups.thermal, groups.viscosity_switch, groups.magnetic, groups.cleaning
                 ),
             });
         }
@@ -373,6 +400,18 @@ impl Simulation {
                 }
             }
         }
+        if let (Some(c), fixed) = p.cleaning_mut_and_fixed() {
+            for (i, (psi, rate)) in c
+                .psi_over_ch
+                .iter_mut()
+                .zip(&c.psi_over_ch_rate)
+                .enumerate()
+            {
+                if !fixed.is_some_and(|f| f[i]) {
+                    *psi += dt * *rate;
+                }
+            }
+        }
     }
 
     /// Rebuild the grid, renumber the particles into cell order, and compute
@@ -407,44 +446,23 @@ impl Simulation {
             let cells = grid.occupied_cells();
 
             let p = &self.particles;
-            let velocity: Vec<Vec3> = (0..n)
-                .map(|i| {
-                    if p.is_fixed(i) {
-                        p.velocity[i]
-                    } else {
-                        p.velocity[i] + predict_dt * p.acceleration[i]
-                    }
-                })
-                .collect();
+            let velocity = predicted(p, &p.velocity, &p.acceleration, predict_dt);
             let internal_energy: Vec<f64> = match p.thermal() {
-                Some(t) => (0..n)
-                    .map(|i| {
-                        let u = t.internal_energy[i];
-                        if p.is_fixed(i) {
-                            u
-                        } else {
-                            u + predict_dt * t.internal_energy_rate[i]
-                        }
-                    })
-                    .collect(),
+                Some(t) => predicted(p, &t.internal_energy, &t.internal_energy_rate, predict_dt),
                 None => vec![0.0; n],
             };
-            let b_over_rho: Option<Vec<Vec3>> = p.magnetic().map(|m| {
-                (0..n)
-                    .map(|i| {
-                        if p.is_fixed(i) {
-                            m.b_over_rho[i]
-                        } else {
-                            m.b_over_rho[i] + predict_dt * m.b_over_rho_rate[i]
-                        }
-                    })
-                    .collect()
-            });
+            let b_over_rho: Option<Vec<Vec3>> = p
+                .magnetic()
+                .map(|m| predicted(p, &m.b_over_rho, &m.b_over_rho_rate, predict_dt));
+            let psi_over_ch: Option<Vec<f64>> = p
+                .cleaning()
+                .map(|c| predicted(p, &c.psi_over_ch, &c.psi_over_ch_rate, predict_dt));
             let magnetic = match (&b_over_rho, p.magnetic(), &self.physics.mhd) {
                 (Some(b), Some(m), Some(params)) => Some(MagneticInputs {
                     b_over_rho: b,
                     alpha_b: &m.alpha_b,
                     params,
+                    cleaning: psi_over_ch.as_deref().zip(self.physics.cleaning.as_ref()),
                 }),
                 _ => None,
             };
@@ -531,10 +549,12 @@ impl Simulation {
             }
             let f = &self.force[i];
             p.acceleration[i] = f.acceleration;
-            let limit = self
-                .physics
-                .timestep
-                .limit(d.h, f.signal_speed, f.acceleration.length());
+            let cleaning_speed = self.mhd.get(i).map_or(0.0, |m| m.cleaning_speed);
+            let limit = self.physics.timestep.limit(
+                d.h,
+                f.signal_speed.max(cleaning_speed),
+                f.acceleration.length(),
+            );
             dt_next = dt_next.min(limit);
         }
         let force = &self.force;
@@ -568,6 +588,16 @@ impl Simulation {
                 }
             }
         }
+        let mhd = &self.mhd;
+        if let (Some(c), fixed) = p.cleaning_mut_and_fixed() {
+            for (i, rate) in c.psi_over_ch_rate.iter_mut().enumerate() {
+                *rate = if fixed.is_some_and(|f| f[i]) {
+                    0.0
+                } else {
+                    mhd[i].psi_over_ch_rate
+                };
+            }
+        }
         self.dt_next = dt_next;
     }
 
@@ -599,6 +629,11 @@ impl Simulation {
                 if !m.b_over_rho_rate[i].is_finite() {
                     return Err(bad("d(B/rho)/dt", i, m.b_over_rho_rate[i].length()));
                 }
+            }
+            if let Some(c) = p.cleaning()
+                && !c.psi_over_ch[i].is_finite()
+            {
+                return Err(bad("psi/c_h", i, c.psi_over_ch[i]));
             }
             if let Some(t) = p.thermal() {
                 let (u, du) = (t.internal_energy[i], t.internal_energy_rate[i]);
@@ -659,6 +694,13 @@ impl Simulation {
                 }
             }
             magnetic.div_b_mean /= counted.max(1) as f64;
+            if let Some(c) = p.cleaning() {
+                magnetic.psi_energy = Some(
+                    (0..p.len())
+                        .map(|i| psi_energy(p.mass[i], c.psi_over_ch[i], p.density[i]))
+                        .sum(),
+                );
+            }
             d.total_energy += magnetic.energy;
             d.magnetic = Some(magnetic);
         }
@@ -722,6 +764,23 @@ fn check_particles(particles: &Particles) -> Result<(), EngineError> {
     Ok(())
 }
 
+/// `values + dt rates` for every particle but the fixed ones (the
+/// prediction of the kick-drift-kick's force evaluation).
+fn predicted<T>(particles: &Particles, values: &[T], rates: &[T], dt: f64) -> Vec<T>
+where
+    T: Copy + std::ops::Add<Output = T> + std::ops::Mul<f64, Output = T>,
+{
+    (0..values.len())
+        .map(|i| {
+            if particles.is_fixed(i) {
+                values[i]
+            } else {
+                values[i] + rates[i] * dt
+            }
+        })
+        .collect()
+}
+
 /// The median of `values` (0 when empty), in O(N).
 fn median(values: &[f64]) -> f64 {
     if values.is_empty() {
@@ -782,6 +841,22 @@ fn two_pass<K: Kernel>(
             p.sound_speed = m.fast_speed(p.sound_speed);
         }
     }
+    // Cleaning: psi = (psi/c_h) c_h with c_h = overclean x the fast speed
+    // (now in `sound_speed`).
+    let cleaning_inputs = inputs.magnetic.and_then(|m| m.cleaning);
+    let cleaning: Option<Vec<CleaningParticle>> = cleaning_inputs.map(|(psi, params)| {
+        (0..density.len())
+            .map(|a| {
+                let d = &density[a];
+                CleaningParticle::new(
+                    psi[a],
+                    params.cleaning_speed(particles[a].sound_speed),
+                    d.rho,
+                    d.omega,
+                )
+            })
+            .collect()
+    });
     let support: Vec<f64> = density.iter().map(|d| kernel.support(d.h)).collect();
     let force_inputs = ForceInputs {
         particles: &particles,
@@ -791,10 +866,14 @@ fn two_pass<K: Kernel>(
             (Some(particles), Some(m)) => Some(MhdInputs {
                 particles,
                 params: m.params,
+                cleaning: cleaning
+                    .as_deref()
+                    .zip(cleaning_inputs.map(|(_, params)| params.conjugacy)),
             }),
             _ => None,
         },
     };
+    let mut mhd_out = mhd_out;
     force_pass(
         kernel,
         context.grid,
@@ -802,8 +881,20 @@ fn two_pass<K: Kernel>(
         &force_inputs,
         physics.force,
         force,
-        mhd_out,
-    )
+        mhd_out.as_deref_mut(),
+    )?;
+    // d(psi/c_h)/dt needs the particle's complete div B.
+    if let (Some((psi, params)), Some(out)) = (cleaning_inputs, mhd_out) {
+        let particles = &particles;
+        out.par_iter_mut().enumerate().for_each(|(a, m)| {
+            let d = &density[a];
+            let (div_b, _, _) = field_derivatives(&m.grad_b, d.omega, d.rho);
+            let speed = params.cleaning_speed(particles[a].sound_speed);
+            m.cleaning_speed = speed;
+            m.psi_over_ch_rate = psi_rate(psi[a], div_b, d.derivatives.div_v, speed, d.h, params);
+        });
+    }
+    Ok(())
 }
 
 /// The number of cell groups of the single loop: at least

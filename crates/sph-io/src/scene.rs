@@ -23,6 +23,7 @@
 //! spelled out and commented ([`Scene::to_commented_toml`]).
 
 use serde::{Deserialize, Serialize};
+use sph_cleaning::{CleaningParams, Conjugacy};
 use sph_hydro::density::{H_TOLERANCE_RANGE, HFACT_RANGE};
 use sph_hydro::eos::EquationOfState;
 use sph_hydro::force::ViscositySignalSpeed;
@@ -64,16 +65,65 @@ pub struct MhdSection {
     /// Resistive signal speed: v-cross-r | alfven.
     #[serde(default)]
     pub resistive_signal_speed: ResistiveSignalSpeed,
+    /// How div B is controlled.
+    #[serde(default)]
+    pub divergence: DivergenceControl,
+    /// sigma and the overclean factor of the cleaning.
+    #[serde(default)]
+    pub cleaning: CleaningParams,
+}
+
+/// Which divergence-control mechanisms run (Price 2012 §II.E). `tensile`
+/// and `resistivity` choose the form of the source term and of the
+/// resistivity where a mode turns them on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DivergenceControl {
+    /// Nothing: the conservative force, ideal induction.
+    None,
+    /// The Borve source term only.
+    SourceTerm,
+    /// Source term and artificial resistivity (as Burzle et al.).
+    Resistivity,
+    /// Source term, resistivity and constrained hyperbolic/parabolic
+    /// cleaning (Tricco & Price 2012; PHANTOM's default).
+    #[default]
+    Cleaning,
+    /// As `cleaning` with the difference gradient of psi (not conjugate):
+    /// kept only to show why conjugacy matters.
+    CleaningNonconjugate,
 }
 
 impl MhdSection {
-    /// The parameters of the MHD terms.
-    pub fn params(&self) -> MhdParams {
-        MhdParams {
-            tensile: self.tensile,
-            resistivity: self.resistivity,
+    /// The parameters of the MHD terms and of the cleaning, as the
+    /// divergence mode turns them on.
+    pub fn params(&self) -> (MhdParams, Option<CleaningParams>) {
+        use DivergenceControl as D;
+        let tensile = match self.divergence {
+            D::None => TensileCorrection::Never,
+            _ => self.tensile,
+        };
+        let resistivity = match self.divergence {
+            D::None | D::SourceTerm => Resistivity::None,
+            _ => self.resistivity,
+        };
+        let cleaning = match self.divergence {
+            D::Cleaning => Some(CleaningParams {
+                conjugacy: Conjugacy::Symmetric,
+                ..self.cleaning
+            }),
+            D::CleaningNonconjugate => Some(CleaningParams {
+                conjugacy: Conjugacy::Difference,
+                ..self.cleaning
+            }),
+            _ => None,
+        };
+        let mhd = MhdParams {
+            tensile,
+            resistivity,
             resistive_signal_speed: self.resistive_signal_speed,
-        }
+        };
+        (mhd, cleaning)
     }
 }
 
@@ -561,6 +611,14 @@ impl Scene {
         }
         if let Some(reason) = self.mhd.and_then(|m| m.resistivity.invalid_reason()) {
             return fail("mhd.resistivity", reason);
+        }
+        if let Some(reason) = self.mhd.and_then(|m| m.cleaning.invalid_reason()) {
+            let key = if reason.starts_with("sigma") {
+                "mhd.cleaning.sigma"
+            } else {
+                "mhd.cleaning.overclean"
+            };
+            return fail(key, reason);
         }
         let p = &self.physics;
         if !HFACT_RANGE.contains(&p.hfact()) {
@@ -1303,6 +1361,20 @@ impl Scene {
                     ResistiveSignalSpeed::VCrossR => "v-cross-r",
                     ResistiveSignalSpeed::Alfven => "alfven",
                 }
+            ));
+            put(format!(
+                "divergence = {:?}  # none | source-term | resistivity | cleaning | cleaning-nonconjugate",
+                match m.divergence {
+                    DivergenceControl::None => "none",
+                    DivergenceControl::SourceTerm => "source-term",
+                    DivergenceControl::Resistivity => "resistivity",
+                    DivergenceControl::Cleaning => "cleaning",
+                    DivergenceControl::CleaningNonconjugate => "cleaning-nonconjugate",
+                }
+            ));
+            put(format!(
+                "cleaning = {{ sigma = {:?}, overclean = {:?} }}  # decay tau = h/(sigma c_h); c_h = overclean x fast speed",
+                m.cleaning.sigma, m.cleaning.overclean
             ));
         }
         out

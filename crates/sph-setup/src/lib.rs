@@ -27,7 +27,7 @@
 
 mod mhd;
 mod problems;
-pub use mhd::{AlfvenWave, MhdRotor, OrszagTang, TensileTest};
+pub use mhd::{AlfvenWave, DivbAdvection, MhdRotor, OrszagTang, TensileTest};
 pub use problems::{FluidState, InitialConditions, KelvinHelmholtz, Sedov, ShockTube, Uniform};
 
 use sph_core::rng::Xoshiro256StarStar;

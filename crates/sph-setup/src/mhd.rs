@@ -338,6 +338,90 @@ impl MhdRotor {
     }
 }
 
+/// The divergence-advection test (Dedner et al. 2002; PHYSICS_REFERENCE
+/// §6.4a) in a thin periodic slab [-0.5, 1.5]^2 x [0, T]: rho = 1, P = 6,
+/// gamma 5/3, v = (1, 1, 0) (or at rest), B_z = 1/sqrt(4 pi) and the
+/// non-solenoidal bump B_x = (1/sqrt(4 pi)) [(r/r0)^8 - 2 (r/r0)^4 + 1] for
+/// r < r0 = 1/sqrt(8) about (0.5, 0.5). With `density_jump` > 1 the
+/// particles with x > 0.5 are that much heavier (a density jump at x = 0.5
+/// and at the periodic face), at the same pressure.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DivbAdvection {
+    /// Lattice cells along x and y (the box is 2 long).
+    pub cells: usize,
+    /// Lattice cells through the slab.
+    pub layers: usize,
+    /// Advect at v = (1, 1, 0), or keep the gas at rest.
+    pub moving: bool,
+    /// Density ratio across x = 0.5 (1 = uniform).
+    pub density_jump: f64,
+    /// h = hfact x spacing.
+    pub hfact: f64,
+}
+
+impl DivbAdvection {
+    /// The bump's peak B_x (and the uniform B_z).
+    pub const B0: f64 = 0.282_094_791_773_878_14; // 1/sqrt(4 pi)
+
+    /// Build the particles (cubic lattice).
+    pub fn build(&self) -> Result<InitialConditions, SetupError> {
+        positive("hfact", self.hfact)?;
+        positive("density_jump", self.density_jump)?;
+        if self.cells < 8 || self.layers == 0 {
+            return Err(invalid("cells", "need at least 8 cells and 1 layer"));
+        }
+        let cell = 2.0 / self.cells as f64;
+        let domain = slab(
+            2.0,
+            2.0,
+            cell * self.layers as f64,
+            Vec3::new(-0.5, -0.5, 0.0),
+        )?;
+        let grid = lattice(&domain, LatticeKind::Cubic, self.cells)?;
+        let n = grid.positions.len();
+        let jump = self.density_jump;
+        let heavy = |x: Vec3| x.x > 0.5;
+        let density = |x: Vec3| if heavy(x) { jump } else { 1.0 };
+        let volume = domain.lengths().element_product();
+        let base_mass = volume / n as f64;
+        let r0 = 1.0 / 8f64.sqrt();
+        let field = |x: Vec3| {
+            let r = ((x.x - 0.5).powi(2) + (x.y - 0.5).powi(2)).sqrt() / r0;
+            let bump = if r < 1.0 {
+                r.powi(8) - 2.0 * r.powi(4) + 1.0
+            } else {
+                0.0
+            };
+            Vec3::new(Self::B0 * bump, 0.0, Self::B0)
+        };
+        let velocity = if self.moving {
+            Vec3::new(1.0, 1.0, 0.0)
+        } else {
+            Vec3::ZERO
+        };
+        let mut particles = Magnetised {
+            positions: grid.positions,
+            hfact: self.hfact,
+            density: &density,
+            pressure: &|_| 6.0,
+            gamma: 5.0 / 3.0,
+            velocity: &|_| velocity,
+            field: &field,
+            mass: base_mass,
+        }
+        .particles();
+        // Heavier particles carry the jump; h follows from their density.
+        for i in 0..particles.len() {
+            let x = particles.position[i];
+            if heavy(x) {
+                particles.mass[i] = base_mass * jump;
+                particles.smoothing_length[i] = self.hfact * (base_mass / 1.0).cbrt();
+            }
+        }
+        Ok(InitialConditions { domain, particles })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
