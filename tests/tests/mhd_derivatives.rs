@@ -188,6 +188,14 @@ fn ideal_and_resistive_mhd_conserve_energy_semi_discretely() {
         (2, Resistivity::Constant { alpha: 1.0 }),
         (3, Resistivity::Constant { alpha: 1.0 }),
         (4, Resistivity::TriccoPrice { alpha_max: 1.0 }),
+        (
+            5,
+            Resistivity::SourceTerm {
+                alpha_min: 0.5,
+                alpha_max: 1.0,
+                decay: 0.1,
+            },
+        ),
     ] {
         let (domain, p) = random_magnetised_state(seed);
         let mut physics = mhd_physics(TensileCorrection::Never, resistivity);

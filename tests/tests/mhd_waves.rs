@@ -94,15 +94,30 @@ fn alfven_wave_converges_at_second_order() {
 
 #[test]
 fn alfven_wave_keeps_its_amplitude_with_switched_dissipation() {
-    let switched = MhdParams {
-        resistivity: Resistivity::TriccoPrice { alpha_max: 1.0 },
-        ..MhdParams::default()
-    };
-    let (error, amplitude, steps) = run_wave(32, KernelChoice::QuinticM6, switched, 5.0);
-    eprintln!(
-        "Alfven wave, M6, 32 per wavelength, 5 periods, Cullen-Dehnen + Tricco-Price switches: amplitude {amplitude:.4}, L2 {error:.3e}, {steps} steps"
-    );
-    assert!(amplitude >= 0.95, "amplitude {amplitude} after 5 periods");
+    for (label, resistivity) in [
+        ("Tricco-Price", Resistivity::TriccoPrice { alpha_max: 1.0 }),
+        (
+            "Eq. 15 source",
+            Resistivity::SourceTerm {
+                alpha_min: 0.0,
+                alpha_max: 1.0,
+                decay: 0.1,
+            },
+        ),
+    ] {
+        let switched = MhdParams {
+            resistivity,
+            ..MhdParams::default()
+        };
+        let (error, amplitude, steps) = run_wave(32, KernelChoice::QuinticM6, switched, 5.0);
+        eprintln!(
+            "Alfven wave, M6, 32 per wavelength, 5 periods, Cullen-Dehnen + {label} switches: amplitude {amplitude:.4}, L2 {error:.3e}, {steps} steps"
+        );
+        assert!(
+            amplitude >= 0.95,
+            "{label}: amplitude {amplitude} after 5 periods"
+        );
+    }
 }
 
 /// rms distance from the unjittered lattice site (in spacings, minimum

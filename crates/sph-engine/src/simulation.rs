@@ -13,7 +13,7 @@ use sph_hydro::density::SmoothingLengthSolver;
 use sph_hydro::eos::ThermoState;
 use sph_hydro::force::ForceParticle;
 use sph_kernels::{Kernel, with_kernel};
-use sph_mhd::{MhdParticle, Resistivity, field_derivatives};
+use sph_mhd::{AlphaBInputs, MhdParticle, Resistivity, field_derivatives};
 use sph_neighbours::NeighbourGrid;
 
 /// The grid is built for this much more than the largest trial reach; a
@@ -142,7 +142,7 @@ impl Simulation {
         }
         let resistivity = physics.mhd.map(|m| m.resistivity);
         if let (Some(m), Some(r)) = (particles.magnetic_mut(), resistivity) {
-            m.alpha_b.fill(r.alpha(0.0, 0.0, 0.0));
+            m.alpha_b.fill(r.initial_alpha());
         }
         let n = particles.len();
         let mut sim = Self {
@@ -518,7 +518,7 @@ impl Simulation {
                 Ok(()) => {
                     self.grid_growth = (self.grid_growth * 0.99).max(GRID_MARGIN);
                     self.thermo = thermo;
-                    self.store(new_alpha);
+                    self.store(new_alpha, switch_dt);
                     return Ok(());
                 }
                 Err(PassFailure::NeedsLargerGrid { .. }) => self.grid_growth *= GRID_GROWTH_STEP,
@@ -536,7 +536,7 @@ impl Simulation {
     }
 
     /// Copy the pass results into the particles and find the next timestep.
-    fn store(&mut self, new_alpha: Vec<f64>) {
+    fn store(&mut self, new_alpha: Vec<f64>, switch_dt: f64) {
         let p = &mut self.particles;
         let mut dt_next = f64::INFINITY;
         for i in 0..p.len() {
@@ -578,8 +578,19 @@ impl Simulation {
                     let (div, curl, norm) = field_derivatives(&r.grad_b, d.omega, d.rho);
                     m.div_b[i] = div;
                     m.curl_b[i] = curl;
-                    let b = (m.b_over_rho[i] * rho[i]).length();
-                    m.alpha_b[i] = params.resistivity.alpha(d.h, b, norm);
+                    let b = m.b_over_rho[i] * rho[i];
+                    let sound = self.thermo[i].sound_speed;
+                    m.alpha_b[i] = params.resistivity.next_alpha(&AlphaBInputs {
+                        alpha: m.alpha_b[i],
+                        smoothing_length: d.h,
+                        density: d.rho,
+                        field: b.length(),
+                        grad_b: norm,
+                        curl_b: curl.length(),
+                        div_b: div.abs(),
+                        signal_speed: (sound * sound + b.length_squared() / d.rho).sqrt(),
+                        dt: switch_dt,
+                    });
                     m.b_over_rho_rate[i] = if fixed.is_some_and(|f| f[i]) {
                         Vec3::ZERO
                     } else {

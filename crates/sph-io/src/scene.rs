@@ -59,7 +59,8 @@ pub struct MhdSection {
     /// Tensile-instability correction: phantom | always | never | morris.
     #[serde(default)]
     pub tensile: TensileCorrection,
-    /// Artificial resistivity: none | constant (alpha) | tricco-price (alpha_max).
+    /// Artificial resistivity: none | constant (alpha) | tricco-price
+    /// (alpha_max) | source-term (alpha_min, alpha_max, decay).
     #[serde(default)]
     pub resistivity: Resistivity,
     /// Resistive signal speed: v-cross-r | alfven.
@@ -1353,6 +1354,13 @@ impl Scene {
                 ),
                 Resistivity::TriccoPrice { alpha_max } => format!(
                     "resistivity = {{ type = \"tricco-price\", alpha_max = {alpha_max:?} }}  # alpha_B = h |grad B|/|B|"
+                ),
+                Resistivity::SourceTerm {
+                    alpha_min,
+                    alpha_max,
+                    decay,
+                } => format!(
+                    "resistivity = {{ type = \"source-term\", alpha_min = {alpha_min:?}, alpha_max = {alpha_max:?}, decay = {decay:?} }}  # evolved, source max(|curl B|, |div B|)/sqrt(rho)"
                 ),
             });
             put(format!(

@@ -43,4 +43,4 @@ pub mod pair;
 pub mod params;
 
 pub use pair::{MhdPairTerms, MhdParticle, field_derivatives, mhd_pair};
-pub use params::{MhdParams, ResistiveSignalSpeed, Resistivity, TensileCorrection};
+pub use params::{AlphaBInputs, MhdParams, ResistiveSignalSpeed, Resistivity, TensileCorrection};

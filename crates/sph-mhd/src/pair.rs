@@ -38,7 +38,7 @@ impl MhdParticle {
             inv_omega_rho2: 1.0 / (omega * density * density),
             alfven_speed2: b2 / density,
             tensile_factor: params.tensile.factor(beta),
-            alpha_b: params.resistivity.alpha(0.0, 0.0, 0.0),
+            alpha_b: params.resistivity.initial_alpha(),
         }
     }
 

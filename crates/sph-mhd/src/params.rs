@@ -72,6 +72,41 @@ pub enum Resistivity {
         /// Upper limit of alpha_B.
         alpha_max: f64,
     },
+    /// An evolved alpha_B with the source of Price (2012) Eq. 15,
+    /// S = max(|curl B|, |div B|)/sqrt(rho), decaying to alpha_min on
+    /// tau = h/(C v_sig) as in Morris & Monaghan's viscosity switch:
+    /// d alpha_B/dt = -(alpha_B - alpha_min)/tau + S, limited to alpha_max.
+    SourceTerm {
+        /// Floor of alpha_B.
+        alpha_min: f64,
+        /// Upper limit of alpha_B.
+        alpha_max: f64,
+        /// C of the decay time (0.1 in Price & Monaghan 2005).
+        decay: f64,
+    },
+}
+
+/// What an alpha_B switch reads of one particle (from the last evaluation).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct AlphaBInputs {
+    /// alpha_B before the update.
+    pub alpha: f64,
+    /// Smoothing length.
+    pub smoothing_length: f64,
+    /// Density.
+    pub density: f64,
+    /// |B|.
+    pub field: f64,
+    /// |grad B| (Frobenius norm).
+    pub grad_b: f64,
+    /// |curl B|.
+    pub curl_b: f64,
+    /// |div B|.
+    pub div_b: f64,
+    /// Signal speed (the fast speed).
+    pub signal_speed: f64,
+    /// The step over which alpha_B evolves.
+    pub dt: f64,
 }
 
 impl Default for Resistivity {
@@ -91,21 +126,51 @@ impl Resistivity {
             Resistivity::None => None,
             Resistivity::Constant { alpha } => bad("alpha", alpha),
             Resistivity::TriccoPrice { alpha_max } => bad("alpha_max", alpha_max),
+            Resistivity::SourceTerm {
+                alpha_min,
+                alpha_max,
+                decay,
+            } => bad("alpha_min", alpha_min)
+                .or_else(|| bad("alpha_max", alpha_max))
+                .or_else(|| bad("decay", decay))
+                .or_else(|| {
+                    (alpha_min > alpha_max)
+                        .then(|| format!("alpha_min = {alpha_min} exceeds alpha_max = {alpha_max}"))
+                }),
         }
     }
 
-    /// alpha_B of one particle with smoothing length `h`, field strength
-    /// `b` and Frobenius norm `grad_b` of grad B (from the last evaluation).
-    pub fn alpha(&self, h: f64, b: f64, grad_b: f64) -> f64 {
+    /// alpha_B before any evaluation.
+    pub fn initial_alpha(&self) -> f64 {
+        match *self {
+            Resistivity::None | Resistivity::TriccoPrice { .. } => 0.0,
+            Resistivity::Constant { alpha } => alpha,
+            Resistivity::SourceTerm { alpha_min, .. } => alpha_min,
+        }
+    }
+
+    /// alpha_B of one particle for the next evaluation. The evolved switch
+    /// is integrated implicitly in the decay (stable for any dt).
+    pub fn next_alpha(&self, q: &AlphaBInputs) -> f64 {
         match *self {
             Resistivity::None => 0.0,
             Resistivity::Constant { alpha } => alpha,
             Resistivity::TriccoPrice { alpha_max } => {
-                if b > 0.0 {
-                    (h * grad_b / b).min(alpha_max)
+                if q.field > 0.0 {
+                    (q.smoothing_length * q.grad_b / q.field).min(alpha_max)
                 } else {
                     0.0
                 }
+            }
+            Resistivity::SourceTerm {
+                alpha_min,
+                alpha_max,
+                decay,
+            } => {
+                let source = q.curl_b.max(q.div_b) / q.density.sqrt();
+                let rate = decay * q.signal_speed / q.smoothing_length;
+                let next = (q.alpha + q.dt * (alpha_min * rate + source)) / (1.0 + q.dt * rate);
+                next.clamp(alpha_min, alpha_max)
             }
         }
     }
@@ -141,8 +206,46 @@ mod tests {
     #[test]
     fn tricco_price_switch_is_limited() {
         let r = Resistivity::TriccoPrice { alpha_max: 1.0 };
-        assert_eq!(r.alpha(0.1, 1.0, 2.0), 0.2);
-        assert_eq!(r.alpha(0.1, 1.0, 200.0), 1.0);
-        assert_eq!(r.alpha(0.1, 0.0, 2.0), 0.0);
+        let q = |field, grad_b| AlphaBInputs {
+            smoothing_length: 0.1,
+            field,
+            grad_b,
+            ..AlphaBInputs::default()
+        };
+        assert_eq!(r.next_alpha(&q(1.0, 2.0)), 0.2);
+        assert_eq!(r.next_alpha(&q(1.0, 200.0)), 1.0);
+        assert_eq!(r.next_alpha(&q(0.0, 2.0)), 0.0);
+    }
+
+    #[test]
+    fn source_switch_rises_at_a_current_sheet_and_decays_in_smooth_field() {
+        let r = Resistivity::SourceTerm {
+            alpha_min: 0.0,
+            alpha_max: 1.0,
+            decay: 0.1,
+        };
+        let base = AlphaBInputs {
+            alpha: 0.5,
+            smoothing_length: 0.1,
+            density: 1.0,
+            signal_speed: 1.0,
+            dt: 0.01,
+            ..AlphaBInputs::default()
+        };
+        // No source: exponential decay to alpha_min (implicit step).
+        let decayed = r.next_alpha(&base);
+        assert!((decayed - 0.5 / 1.01).abs() < 1e-15);
+        // A strong current: driven up, and limited to alpha_max.
+        let driven = r.next_alpha(&AlphaBInputs {
+            curl_b: 1e4,
+            ..base
+        });
+        assert_eq!(driven, 1.0);
+        assert!(
+            r.next_alpha(&AlphaBInputs {
+                curl_b: 10.0,
+                ..base
+            }) > 0.5
+        );
     }
 }
