@@ -382,35 +382,13 @@ impl Simulation {
             p.velocity[i] += dt * p.acceleration[i];
         }
         if let (Some(t), fixed) = p.thermal_mut_and_fixed() {
-            for (i, (u, du)) in t
-                .internal_energy
-                .iter_mut()
-                .zip(&t.internal_energy_rate)
-                .enumerate()
-            {
-                if !fixed.is_some_and(|f| f[i]) {
-                    *u += dt * du;
-                }
-            }
+            advance(&mut t.internal_energy, &t.internal_energy_rate, fixed, dt);
         }
         if let (Some(m), fixed, _) = p.magnetic_mut_and_fixed() {
-            for (i, (b, rate)) in m.b_over_rho.iter_mut().zip(&m.b_over_rho_rate).enumerate() {
-                if !fixed.is_some_and(|f| f[i]) {
-                    *b += dt * *rate;
-                }
-            }
+            advance(&mut m.b_over_rho, &m.b_over_rho_rate, fixed, dt);
         }
         if let (Some(c), fixed) = p.cleaning_mut_and_fixed() {
-            for (i, (psi, rate)) in c
-                .psi_over_ch
-                .iter_mut()
-                .zip(&c.psi_over_ch_rate)
-                .enumerate()
-            {
-                if !fixed.is_some_and(|f| f[i]) {
-                    *psi += dt * *rate;
-                }
-            }
+            advance(&mut c.psi_over_ch, &c.psi_over_ch_rate, fixed, dt);
         }
     }
 
@@ -773,6 +751,19 @@ fn check_particles(particles: &Particles) -> Result<(), EngineError> {
         }
     }
     Ok(())
+}
+
+/// values += dt rates for every particle but the fixed ones (the kicks of
+/// the kick-drift-kick for u, B/rho and psi/c_h).
+fn advance<T>(values: &mut [T], rates: &[T], fixed: Option<&[bool]>, dt: f64)
+where
+    T: Copy + std::ops::AddAssign + std::ops::Mul<f64, Output = T>,
+{
+    for (i, (value, rate)) in values.iter_mut().zip(rates).enumerate() {
+        if !fixed.is_some_and(|f| f[i]) {
+            *value += *rate * dt;
+        }
+    }
 }
 
 /// `values + dt rates` for every particle but the fixed ones (the
