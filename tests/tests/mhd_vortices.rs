@@ -7,21 +7,39 @@
 use sph_cleaning::CleaningParams;
 use sph_engine::{Physics, Simulation};
 use sph_hydro::eos::EquationOfState;
+use sph_io::scene::{DivergenceControl, MhdSection};
 use sph_kernels::KernelChoice;
-use sph_mhd::MhdParams;
 use sph_setup::{InitialConditions, MhdRotor, OrszagTang};
 
-/// (time-mean of the mean h|div B|/|B|, its largest value, largest max,
-/// |dp|/sum m|v|, dE/E).
+/// What one run measured.
+#[derive(Debug, Clone, Copy)]
+struct Measured {
+    /// Time-mean of the mean h|div B|/|B|.
+    mean: f64,
+    /// Its largest value.
+    worst_mean: f64,
+    /// The largest max h|div B|/|B|.
+    worst_max: f64,
+    /// |p(t_end) - p(0)| / sum m|v(0)|.
+    momentum: f64,
+    /// (E(t_end) - E(0)) / E(0), E without the psi energy.
+    energy: f64,
+    steps: u64,
+    wall_seconds: f64,
+}
+
+/// One run to `t_end`; an engine error (a run the mode cannot carry to the
+/// end) comes back as its message.
 fn run(
     label: &str,
     ic: InitialConditions,
     gamma: f64,
     t_end: f64,
-    cleaning: Option<CleaningParams>,
-) -> (f64, f64, f64, f64, f64) {
+    mhd: MhdSection,
+) -> Result<Measured, String> {
     let mut physics = Physics::new(KernelChoice::CubicM4, EquationOfState::Adiabatic { gamma });
-    physics.mhd = Some(MhdParams::default());
+    let (mhd, cleaning) = mhd.params();
+    physics.mhd = Some(mhd);
     physics.cleaning = cleaning;
     let start = std::time::Instant::now();
     let mut sim = Simulation::new(ic.domain, ic.particles, physics).unwrap();
@@ -34,7 +52,7 @@ fn run(
         .sum();
     let mut history = vec![sim.diagnostics()];
     sim.advance_to(t_end, |d| history.push(*d))
-        .unwrap_or_else(|e| panic!("{label}: {e}"));
+        .map_err(|e| format!("stopped at t = {:.3}: {e}", sim.time()))?;
     let last = history.last().unwrap();
     let magnetic: Vec<_> = history.iter().skip(1).filter_map(|d| d.magnetic).collect();
     let mean = magnetic.iter().map(|m| m.div_b_mean).sum::<f64>() / magnetic.len() as f64;
@@ -42,19 +60,30 @@ fn run(
     let worst_max = magnetic.iter().map(|m| m.div_b_max).fold(0.0, f64::max);
     let momentum = (last.linear_momentum - history[0].linear_momentum).length() / scale;
     let energy = (last.total_energy - history[0].total_energy) / history[0].total_energy;
+    let wall_seconds = start.elapsed().as_secs_f64();
     eprintln!(
         "{label}: {} particles, {} steps, {:.1} s; h|div B|/|B|: time-mean {mean:.3e}, largest mean {worst_mean:.3e}, largest max {worst_max:.3e}; |dp|/sum m|v| = {momentum:.2e}; dE/E = {energy:.2e}",
         sim.particles().len(),
         sim.steps(),
-        start.elapsed().as_secs_f64()
+        wall_seconds
     );
     assert!(last.magnetic.is_some_and(|m| m.energy.is_finite()));
-    // PHANTOM's abort thresholds (checkconserved.f90).
-    assert!(
-        worst_mean < 0.1 && worst_max < 100.0,
-        "{label}: divergence blew up"
-    );
-    (mean, worst_mean, worst_max, momentum, energy)
+    Ok(Measured {
+        mean,
+        worst_mean,
+        worst_max,
+        momentum,
+        energy,
+        steps: sim.steps(),
+        wall_seconds,
+    })
+}
+
+fn mode(divergence: DivergenceControl) -> MhdSection {
+    MhdSection {
+        divergence,
+        ..MhdSection::default()
+    }
 }
 
 fn compare(label: &str, build: impl Fn() -> InitialConditions, gamma: f64, t_end: f64) {
@@ -63,25 +92,34 @@ fn compare(label: &str, build: impl Fn() -> InitialConditions, gamma: f64, t_end
         build(),
         gamma,
         t_end,
-        None,
-    );
+        mode(DivergenceControl::Resistivity),
+    )
+    .unwrap_or_else(|e| panic!("{label}, resistivity: {e}"));
     let cleaned = run(
         &format!("{label}, cleaning"),
         build(),
         gamma,
         t_end,
-        Some(CleaningParams::default()),
-    );
+        mode(DivergenceControl::Cleaning),
+    )
+    .unwrap_or_else(|e| panic!("{label}, cleaning: {e}"));
+    // PHANTOM's abort thresholds (checkconserved.f90).
+    for (m, mode) in [(&resistive, "resistivity"), (&cleaned, "cleaning")] {
+        assert!(
+            m.worst_mean < 0.1 && m.worst_max < 100.0,
+            "{label}, {mode}: divergence blew up"
+        );
+    }
     eprintln!(
         "{label}: cleaning lowers the time-mean divergence error {:.1}x and the momentum error {:.1}x",
-        resistive.0 / cleaned.0,
-        resistive.3 / cleaned.3.max(1e-300)
+        resistive.mean / cleaned.mean,
+        resistive.momentum / cleaned.momentum.max(1e-300)
     );
     // Cleaning lowers the error. At these resolutions it does so by 1.3-2x,
     // not the 5x and the 1e-2 ceiling of Tricco & Price (2012) at 512^2:
     // see docs/validation.md (open in the cleaning issue).
     assert!(
-        cleaned.0 < resistive.0,
+        cleaned.mean < resistive.mean,
         "{label}: cleaning did not lower the error"
     );
 }
@@ -114,4 +152,98 @@ fn mhd_rotor_with_and_without_cleaning() {
         .unwrap()
     };
     compare("MHD rotor 48^2 x 6, t = 0.15", build, 1.4, 0.15);
+}
+
+/// The table of docs/validation.md: every `divergence` mode (and cleaning
+/// with overclean 2) on both problems. About 5 minutes on 2 cores, so not
+/// part of `cargo xtask test`:
+/// `cargo test --profile test -p phantom-rs-validation --test mhd_vortices -- --ignored --nocapture`.
+#[test]
+#[ignore = "about 5 minutes; prints the divergence-mode table of docs/validation.md"]
+fn divergence_mode_table() {
+    use DivergenceControl as D;
+    let modes = [
+        ("none", mode(D::None)),
+        ("source-term", mode(D::SourceTerm)),
+        ("resistivity", mode(D::Resistivity)),
+        (
+            "cleaning, no resistivity",
+            MhdSection {
+                resistivity: sph_mhd::Resistivity::None,
+                ..mode(D::Cleaning)
+            },
+        ),
+        ("cleaning", mode(D::Cleaning)),
+        (
+            "cleaning, overclean 2",
+            MhdSection {
+                cleaning: CleaningParams {
+                    overclean: 2.0,
+                    ..CleaningParams::default()
+                },
+                ..mode(D::Cleaning)
+            },
+        ),
+        ("cleaning-nonconjugate", mode(D::CleaningNonconjugate)),
+    ];
+    let problems: [(&str, Box<dyn Fn() -> InitialConditions>, f64, f64); 2] = [
+        (
+            "Orszag-Tang 32^2 x 16, t = 1",
+            Box::new(|| {
+                OrszagTang {
+                    cells: 32,
+                    layers: 16,
+                    gamma: 5.0 / 3.0,
+                    hfact: 1.2,
+                }
+                .build()
+                .unwrap()
+            }),
+            5.0 / 3.0,
+            1.0,
+        ),
+        (
+            "MHD rotor 48^2 x 6, t = 0.15",
+            Box::new(|| {
+                MhdRotor {
+                    cells: 48,
+                    layers: 6,
+                    gamma: 1.4,
+                    hfact: 1.2,
+                }
+                .build()
+                .unwrap()
+            }),
+            1.4,
+            0.15,
+        ),
+    ];
+    let mut table = String::new();
+    for (problem, build, gamma, t_end) in &problems {
+        table += &format!(
+            "\n{problem}\n\n| mode | time-mean <h|div B|/|B|> | largest mean | largest max | momentum error | energy error | steps | wall s |\n|---|---|---|---|---|---|---|---|\n"
+        );
+        for (name, section) in &modes {
+            table += &match run(
+                &format!("{problem}, {name}"),
+                build(),
+                *gamma,
+                *t_end,
+                *section,
+            ) {
+                Ok(m) => format!(
+                    "| {name} | {:.2e} | {:.2e} | {:.2e} | {:.1e} | {:.1e} | {} | {:.1} |\n",
+                    m.mean,
+                    m.worst_mean,
+                    m.worst_max,
+                    m.momentum,
+                    m.energy,
+                    m.steps,
+                    m.wall_seconds
+                ),
+                Err(e) => format!("| {name} | {e} | | | | | | |\n"),
+            };
+        }
+    }
+    println!("{table}");
 }
