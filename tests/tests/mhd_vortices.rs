@@ -186,7 +186,8 @@ fn divergence_mode_table() {
         ),
         ("cleaning-nonconjugate", mode(D::CleaningNonconjugate)),
     ];
-    let problems: [(&str, Box<dyn Fn() -> InitialConditions>, f64, f64); 2] = [
+    type Problem = (&'static str, Box<dyn Fn() -> InitialConditions>, f64, f64);
+    let problems: [Problem; 2] = [
         (
             "Orszag-Tang 32^2 x 16, t = 1",
             Box::new(|| {
