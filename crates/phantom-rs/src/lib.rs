@@ -193,6 +193,7 @@ pub fn initial_conditions(scene: &Scene) -> Result<InitialConditions> {
     ic.with_context(|| format!("setting up problem `{}`", scene.problem.type_name()))
 }
 
+pub mod analyse;
 mod run;
 pub use run::{
     RunEnd, RunOptions, RunSummary, fresh_ev_path, restart_path, resume_run, run_scene,

@@ -77,6 +77,87 @@ enum Command {
         #[arg(long)]
         end_time: Option<f64>,
     },
+    /// Statistics of snapshots: power spectra, density PDFs, div B errors.
+    Analyse {
+        #[command(subcommand)]
+        what: Analyse,
+    },
+    /// Draw a map of a snapshot: a column density (projection) or a slice.
+    Render {
+        /// The snapshot (phantom-rs HDF5 or PHANTOM dump).
+        snapshot: PathBuf,
+        /// density | speed | vx | vy | vz | b
+        #[arg(long, default_value = "density")]
+        field: String,
+        /// The axis to look along: x | y | z.
+        #[arg(long, default_value = "z")]
+        project: String,
+        /// Slice through this coordinate along the axis instead of projecting.
+        #[arg(long)]
+        slice: Option<f64>,
+        /// Pixels across the map.
+        #[arg(long, default_value_t = 512)]
+        pixels: usize,
+        /// The PNG to write.
+        #[arg(short, long, default_value = "map.png")]
+        output: PathBuf,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+    },
+}
+
+#[derive(Subcommand)]
+enum Analyse {
+    /// Shell-averaged power spectra, time-averaged over the snapshots.
+    Spectrum {
+        /// Snapshots to average.
+        #[arg(required = true)]
+        snapshots: Vec<PathBuf>,
+        /// Grid cells per side (default: N^(1/3)).
+        #[arg(long)]
+        grid: Option<usize>,
+        /// velocity | rho-third-velocity | density
+        #[arg(long, default_value = "velocity")]
+        field: String,
+        /// Compensate the plotted spectrum by k^this (2 for Burgers-like
+        /// supersonic turbulence, 1.6667 for Kolmogorov).
+        #[arg(long, default_value_t = 2.0)]
+        compensate: f64,
+        /// CSV table to write.
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+        /// PNG plot to write.
+        #[arg(long)]
+        plot: Option<PathBuf>,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+    },
+    /// Density PDF of s = ln(rho/rho0), time-averaged, with sigma_s and b.
+    Pdf {
+        /// Snapshots to average.
+        #[arg(required = true)]
+        snapshots: Vec<PathBuf>,
+        /// volume | mass
+        #[arg(long, default_value = "volume")]
+        weight: String,
+        /// CSV table to write.
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+        /// PNG plot to write.
+        #[arg(long)]
+        plot: Option<PathBuf>,
+    },
+    /// Mean and maximum of h|div B|/|B| per snapshot.
+    Divb {
+        /// Snapshots.
+        #[arg(required = true)]
+        snapshots: Vec<PathBuf>,
+        /// CSV table to write.
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+    },
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -153,6 +234,115 @@ fn report(summary: &RunSummary, output_dir: &Path) -> ExitCode {
         }
         _ => ExitCode::SUCCESS,
     }
+}
+
+fn write_png(path: &Path, png: &[u8]) -> Result<()> {
+    sph_io::atomic::write_bytes(path, png)
+        .with_context(|| format!("writing {}", path.display()))?;
+    eprintln!("wrote {}", path.display());
+    Ok(())
+}
+
+fn write_csv(path: &Path, text: &str) -> Result<()> {
+    phantom_rs::write_atomically(path, text)?;
+    eprintln!("wrote {}", path.display());
+    Ok(())
+}
+
+fn analyse(what: Analyse) -> Result<ExitCode> {
+    use phantom_rs::analyse as a;
+    match what {
+        Analyse::Spectrum {
+            snapshots,
+            grid,
+            field,
+            compensate,
+            output,
+            plot,
+            threads,
+        } => {
+            thread_pool(threads)?;
+            let field = match field.as_str() {
+                "velocity" => a::SpectrumField::Velocity,
+                "rho-third-velocity" => a::SpectrumField::DensityWeightedVelocity,
+                "density" => a::SpectrumField::Density,
+                other => bail!("--field {other}: expected velocity, rho-third-velocity or density"),
+            };
+            let snapshots = a::read_all(&snapshots)?;
+            let grid = grid.unwrap_or_else(|| a::default_grid(snapshots[0].particles.len()));
+            let report = a::spectra(&snapshots, grid, field)?;
+            match report.slope {
+                Some((slope, lo, hi)) => println!(
+                    "spectrum {field:?}: {grid}^3 grid, {} snapshots, slope {slope:.4} over k = {lo}..{hi}{}",
+                    report.total.samples,
+                    report
+                        .compressive_fraction
+                        .map_or(String::new(), |f| format!(", compressive fraction {f:.4}"))
+                ),
+                None => println!(
+                    "spectrum {field:?}: {grid}^3 grid, {} snapshots",
+                    report.total.samples
+                ),
+            }
+            if let Some(path) = output {
+                write_csv(&path, &report.csv())?;
+            }
+            if let Some(path) = plot {
+                let reference = match field {
+                    a::SpectrumField::Velocity => Some((-1.95, "k^-1.95 (Price & Federrath 2010)")),
+                    a::SpectrumField::DensityWeightedVelocity => Some((-5.0 / 3.0, "k^-5/3")),
+                    a::SpectrumField::Density => None,
+                };
+                write_png(&path, &report.plot(compensate, reference)?)?;
+            }
+        }
+        Analyse::Pdf {
+            snapshots,
+            weight,
+            output,
+            plot,
+        } => {
+            let weighting = match weight.as_str() {
+                "volume" => sph_analysis::pdf::Weighting::Volume,
+                "mass" => sph_analysis::pdf::Weighting::Mass,
+                other => bail!("--weight {other}: expected volume or mass"),
+            };
+            let snapshots = a::read_all(&snapshots)?;
+            let report = a::density_pdfs(&snapshots, weighting, Default::default())?;
+            println!(
+                "pdf ({}-weighted): {} snapshots, <s> = {:.4}, sigma_s = {:.4} +- {:.4}, rms Mach = {:.3}, b = {:.4}",
+                weighting.name(),
+                report.pdf.samples,
+                report.pdf.mean_s,
+                report.pdf.sigma,
+                report.pdf.sigma_spread,
+                report.mach,
+                report.b
+            );
+            if let Some(path) = output {
+                write_csv(&path, &report.csv())?;
+            }
+            if let Some(path) = plot {
+                write_png(&path, &report.plot()?)?;
+            }
+        }
+        Analyse::Divb { snapshots, output } => {
+            let snapshots = a::read_all(&snapshots)?;
+            let rows = a::divergence(&snapshots)?;
+            let mut csv = String::from("time,mean,max,counted\n");
+            for (t, s) in &rows {
+                println!(
+                    "t = {t:.5}: mean h|div B|/|B| = {:.4e}, max = {:.4e} ({} particles with B)",
+                    s.mean, s.max, s.counted
+                );
+                csv += &format!("{t},{:.8e},{:.8e},{}\n", s.mean, s.max, s.counted);
+            }
+            if let Some(path) = output {
+                write_csv(&path, &csv)?;
+            }
+        }
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 fn main() -> ExitCode {
@@ -242,6 +432,38 @@ fn real_main() -> Result<ExitCode> {
             };
             let summary = phantom_rs::resume_run(&file, scene.as_ref(), &options)?;
             Ok(report(&summary, &output_dir))
+        }
+        Command::Analyse { what } => analyse(what),
+        Command::Render {
+            snapshot,
+            field,
+            project,
+            slice,
+            pixels,
+            output,
+            threads,
+        } => {
+            use phantom_rs::analyse::RenderField;
+            thread_pool(threads)?;
+            let field = match field.as_str() {
+                "density" => RenderField::Density,
+                "speed" => RenderField::Speed,
+                "vx" => RenderField::Velocity(0),
+                "vy" => RenderField::Velocity(1),
+                "vz" => RenderField::Velocity(2),
+                "b" => RenderField::MagneticField,
+                other => bail!("--field {other}: expected density, speed, vx, vy, vz or b"),
+            };
+            let axis = match project.as_str() {
+                "x" => 0,
+                "y" => 1,
+                "z" => 2,
+                other => bail!("--project {other}: expected x, y or z"),
+            };
+            let snap = phantom_rs::analyse::Snapshot::read(&snapshot)?;
+            let png = phantom_rs::analyse::render(&snap, field, axis, pixels, slice)?;
+            write_png(&output, &png)?;
+            Ok(ExitCode::SUCCESS)
         }
     }
 }

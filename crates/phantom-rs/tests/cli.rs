@@ -618,3 +618,112 @@ fn an_mhd_scene_runs_and_writes_its_fields() {
         "{stderr}"
     );
 }
+
+/// Width and height from a PNG's IHDR chunk.
+fn png_size(path: &Path) -> (u32, u32) {
+    let bytes = std::fs::read(path).unwrap();
+    assert_eq!(
+        &bytes[..8],
+        b"\x89PNG\r\n\x1a\n",
+        "{} is not a PNG",
+        path.display()
+    );
+    let word =
+        |at: usize| u32::from_be_bytes([bytes[at], bytes[at + 1], bytes[at + 2], bytes[at + 3]]);
+    (word(16), word(20))
+}
+
+#[test]
+fn analyses_and_renders_the_phantom_fixture() {
+    let dump = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/fixtures/phantom/turb32_developed.dump");
+    if !dump.exists() {
+        eprintln!("fixture {} not present: skipped", dump.display());
+        return;
+    }
+    let dir = scratch("analyse");
+    let d = dump.to_str().unwrap();
+    let out = run(
+        &[
+            "analyse", "spectrum", d, "-o", "spec.csv", "--plot", "spec.png",
+        ],
+        &dir,
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        stdout.contains("32^3 grid") && stdout.contains("slope"),
+        "{stdout}"
+    );
+    let csv = std::fs::read_to_string(dir.join("spec.csv")).unwrap();
+    let rows: Vec<Vec<f64>> = csv
+        .lines()
+        .filter(|l| !l.starts_with('#') && !l.starts_with('k'))
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), 17, "shells 0..=16 of a 32^3 grid");
+    // Shell 1 (0.5 <= |k| < 1.5) holds |k| = 1 (6 modes) and sqrt 2 (12).
+    assert_eq!(rows[1][1], 18.0);
+    assert_eq!(png_size(&dir.join("spec.png")), (800, 600));
+
+    let out = run(
+        &["analyse", "pdf", d, "-o", "pdf.csv", "--plot", "pdf.png"],
+        &dir,
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // The developed state was benchmarked at Mach 7 (phantom_fixture.rs).
+    assert!(
+        stdout.contains("rms Mach = 6.99") || stdout.contains("rms Mach = 7.00"),
+        "{stdout}"
+    );
+    assert_eq!(png_size(&dir.join("pdf.png")), (800, 600));
+
+    let out = run(&["render", d, "--pixels", "256", "-o", "map.png"], &dir);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(png_size(&dir.join("map.png")), (760, 620));
+    let out = run(
+        &[
+            "render",
+            d,
+            "--field",
+            "vx",
+            "--slice",
+            "0",
+            "--project",
+            "x",
+            "-o",
+            "slice.png",
+        ],
+        &dir,
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+
+    // Bad input names the culprit and leaves no file behind.
+    let out = run(
+        &["render", d, "--field", "temperature", "-o", "bad.png"],
+        &dir,
+    );
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--field temperature"));
+    assert!(!dir.join("bad.png").exists());
+    let out = run(&["analyse", "pdf", "missing.h5"], &dir);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("missing.h5"));
+}

@@ -170,13 +170,14 @@ pub struct Deposited {
     pub fields: Vec<Array3<f64>>,
 }
 
-/// Kernel samples per cell and axis, ceil(2 dx/h) up to 4: the cell centre
-/// when h >= 2 dx, else the mean of s^3 points spread over the cell, so that a
+/// Kernel samples per cell and axis, ceil(1.2 dx/h) up to 4: the cell
+/// centre when h >= 1.2 dx (the lattice spacing of N^3 particles on an N^3
+/// grid), else the mean of s^3 points spread over the cell, so that a
 /// particle of h below the cell size still spreads its mass smoothly (the
 /// centre-only weights alias: a 1% density ripple for a 32^3 lattice on a
-/// 24^3 grid, 6.7e-4 with sub-samples).
+/// 24^3 grid, 9.5e-4 with 2^3 sub-samples).
 fn sub_samples(h: f64, dx: f64) -> usize {
-    ((2.0 * dx / h).ceil() as usize).clamp(1, 4)
+    ((1.2 * dx / h).ceil() as usize).clamp(1, 4)
 }
 
 /// The cells (unwrapped indices, may be negative or beyond `cells` in a
@@ -324,6 +325,7 @@ pub fn deposit<K: Kernel>(
                 let [(ilo, ihi), (jlo, jhi), (klo, khi)] = ranges[a];
                 let samples = sub_samples(h, dx);
                 let step = 1.0 / samples as f64;
+                let support2 = kernel.support(h).powi(2);
                 // Kernel weights over the whole support (for the normalisation).
                 weights.clear();
                 let mut sum = 0.0;
@@ -340,7 +342,10 @@ pub fn deposit<K: Kernel>(
                                             (sj as f64 + 0.5) * step,
                                             (sk as f64 + 0.5) * step,
                                         );
-                                        w += kernel.w((corner + offset * dx).distance(x), h);
+                                        let r2 = (corner + offset * dx).distance_squared(x);
+                                        if r2 < support2 {
+                                            w += kernel.w(r2.sqrt(), h);
+                                        }
                                     }
                                 }
                             }

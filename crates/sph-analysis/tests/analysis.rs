@@ -73,8 +73,8 @@ fn random_particles(count: usize, seed: u64, h_range: (f64, f64)) -> Owned {
 
 /// The naive oracle: every particle against every cell, minimum-image
 /// distances, each cell's weight the mean of the kernel over s^3 points
-/// spread over the cell with s = ceil(2 dx/h) up to 4 (one point, the
-/// centre, for h >= 2 dx), normalised to the particle's mass.
+/// spread over the cell with s = ceil(1.2 dx/h) up to 4 (one point, the
+/// centre, for h >= 1.2 dx), normalised to the particle's mass.
 fn naive_density<K: Kernel>(kernel: K, p: &Owned, grid: &GridSpec) -> Array3<f64> {
     let n = grid.cells;
     let mut out = Array3::zeros((n, n, n));
@@ -84,7 +84,7 @@ fn naive_density<K: Kernel>(kernel: K, p: &Owned, grid: &GridSpec) -> Array3<f64
             for j in 0..n {
                 for k in 0..n {
                     let dx = grid.spacing();
-                    let s = ((2.0 * dx / p.h[a]).ceil() as usize).clamp(1, 4);
+                    let s = ((1.2 * dx / p.h[a]).ceil() as usize).clamp(1, 4);
                     let mut w = 0.0;
                     for sub in 0..s * s * s {
                         let offset = Vec3::new(
