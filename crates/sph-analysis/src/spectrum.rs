@@ -244,12 +244,19 @@ pub fn velocity_spectra(velocity: [&Array3<f64>; 3]) -> Result<VelocitySpectra, 
         0.5 * projection.norm_sqr()
     };
     let compressive = shell_sums(&coefficients, parallel);
+    // |k_hat x v_k|^2 directly (not |v_k|^2 minus the parallel part, which
+    // leaves round-off of the whole power in a curl-free field).
     let solenoidal = shell_sums(&coefficients, |k, v| {
-        if k == [0.0; 3] {
-            0.0
-        } else {
-            0.5 * v.iter().map(|c| c.norm_sqr()).sum::<f64>() - parallel(k, v)
+        let k2 = k[0] * k[0] + k[1] * k[1] + k[2] * k[2];
+        if k2 == 0.0 {
+            return 0.0;
         }
+        let cross = [
+            v[2] * k[1] - v[1] * k[2],
+            v[0] * k[2] - v[2] * k[0],
+            v[1] * k[0] - v[0] * k[1],
+        ];
+        0.5 * cross.iter().map(|c| c.norm_sqr()).sum::<f64>() / k2
     });
     Ok(VelocitySpectra {
         total,
