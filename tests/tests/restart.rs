@@ -180,3 +180,34 @@ fn mhd_restart_is_bit_identical_with_other_threads() {
     };
     check_restart(build, 8, 3, 1, "mhd");
 }
+
+#[test]
+fn driven_turbulence_restart_is_bit_identical_with_other_threads() {
+    // The Ornstein-Uhlenbeck driving replays its state from the seed at the
+    // restart time: a driven box continues bit for bit (issue 8). Enough
+    // steps that the restart falls between OU updates (every 0.01).
+    let build = || {
+        let ic = Uniform {
+            cells: 8,
+            lattice: LatticeKind::Cubic,
+            density: 1.0,
+            velocity: Vec3::ZERO,
+            internal_energy: None,
+            hfact: 1.2,
+        }
+        .build()
+        .unwrap();
+        let particles = ic.particles.with_groups(FieldGroups::default());
+        let mut physics = Physics::new(
+            KernelChoice::CubicM4,
+            EquationOfState::Isothermal { sound_speed: 1.0 },
+        );
+        physics.viscosity = ViscositySwitch::CullenDehnen {
+            alpha_min: 0.05,
+            alpha_max: 1.0,
+        };
+        physics.driving = Some(sph_driving::DrivingParams::default());
+        Simulation::new(ic.domain, particles, physics).unwrap()
+    };
+    check_restart(build, 40, 23, 1, "driven");
+}

@@ -8,7 +8,8 @@
 //! * `interop`     — real clients (yt, h5py, sarracen, scikit-learn, splash)
 //!   open our files (`test` runs it too, when Python is present);
 //!   `interop-setup` makes their venv and installs splash.
-//! * `turb-mach10` — the headline job (arrives with the turbulence issue).
+//! * `turb-mach10` — the headline job: driven Mach-10 turbulence, run and
+//!   analysed, written up in `target/turb-mach10/report.md`.
 
 use anyhow::{Context, Result, bail};
 use std::path::{Path, PathBuf};
@@ -26,7 +27,7 @@ fn main() -> ExitCode {
         "deps" => deps().map(|_| ()),
         "interop" => interop(std::env::var("PHANTOM_RS_INTEROP").is_ok_and(|v| v == "required")),
         "interop-setup" => interop_setup(),
-        "turb-mach10" => turb_mach10(),
+        "turb-mach10" => turb_mach10(rest),
         "help" | "-h" | "--help" => {
             print_help();
             Ok(())
@@ -54,7 +55,8 @@ fn print_help() {
          deps          check (as root on Debian: install) the system libraries\n  \
          interop       check that yt, h5py, sarracen, scikit-learn and splash read our files\n  \
          interop-setup make target/interop-venv with those Python packages; install splash (root)\n  \
-         turb-mach10   driven Mach-10 isothermal turbulence, end to end (coming with issue #8)"
+         turb-mach10 [--resolution N] [--t-end T_CROSSINGS] [--output-dir DIR] [--threads N]
+                driven Mach-10 isothermal turbulence, set-up to report (DIR/report.md)"
     );
 }
 
@@ -391,11 +393,315 @@ fn format_time(ns: f64) -> String {
     }
 }
 
-fn turb_mach10() -> Result<()> {
-    bail!(
-        "`cargo xtask turb-mach10` (driven Mach-10 isothermal turbulence with time-averaged \
-         density PDFs and power spectra) is coming: it lands with the turbulence issue (#8), \
-         after the hydrodynamics engine (#3), snapshots (#4) and analysis (#7). \
-         Nothing was run. Until then, `cargo xtask test` runs the test suite."
-    )
+/// Options of `cargo xtask turb-mach10`.
+struct TurbOptions {
+    resolution: usize,
+    crossing_times: f64,
+    output_dir: PathBuf,
+    threads: Option<usize>,
+}
+
+fn parse_turb_options(args: &[String]) -> Result<TurbOptions> {
+    let mut options = TurbOptions {
+        resolution: 32,
+        crossing_times: 20.0,
+        output_dir: root().join("target/turb-mach10"),
+        threads: None,
+    };
+    let mut it = args.iter();
+    while let Some(flag) = it.next() {
+        let mut value = |name: &str| {
+            it.next()
+                .cloned()
+                .with_context(|| format!("{name} needs a value"))
+        };
+        match flag.as_str() {
+            "--resolution" => {
+                options.resolution = value("--resolution")?
+                    .parse()
+                    .context("--resolution: particles per side")?
+            }
+            "--t-end" => {
+                let t: f64 = value("--t-end")?
+                    .parse()
+                    .context("--t-end: time in crossing times T")?;
+                options.crossing_times = t;
+            }
+            "--output-dir" => options.output_dir = PathBuf::from(value("--output-dir")?),
+            "--threads" => {
+                options.threads = Some(value("--threads")?.parse().context("--threads")?)
+            }
+            other => bail!(
+                "unknown option `{other}`; usage: cargo xtask turb-mach10 [--resolution N] [--t-end T_CROSSINGS] [--output-dir DIR] [--threads N]"
+            ),
+        }
+    }
+    if !(8..=512).contains(&options.resolution) {
+        bail!("--resolution {} must be in 8..=512", options.resolution);
+    }
+    if !(options.crossing_times > 2.0 && options.crossing_times <= 200.0) {
+        bail!(
+            "--t-end {} must exceed the 2 crossing times the steady state is taken from (and be <= 200)",
+            options.crossing_times
+        );
+    }
+    Ok(options)
+}
+
+/// Runs the binary, echoing stderr, and returns its stdout.
+fn capture(mut command: Command) -> Result<String> {
+    let args: Vec<String> = command
+        .get_args()
+        .map(|a| a.to_string_lossy().to_string())
+        .collect();
+    let files = args.iter().filter(|a| a.ends_with(".h5")).count();
+    let shown: Vec<&String> = args.iter().filter(|a| !a.ends_with(".h5")).collect();
+    eprintln!("xtask: running phantom-rs {shown:?} on {files} snapshot(s)");
+    command.stderr(std::process::Stdio::inherit());
+    let out = command
+        .output()
+        .with_context(|| format!("could not start {command:?}"))?;
+    let stdout = String::from_utf8_lossy(&out.stdout).to_string();
+    print!("{stdout}");
+    if !out.status.success() {
+        bail!("{command:?} failed with {}", out.status);
+    }
+    Ok(stdout)
+}
+
+/// The number after `key` in `text` (e.g. "sigma_s = 1.23").
+fn number_after(text: &str, key: &str) -> Option<f64> {
+    let start = text.find(key)? + key.len();
+    let rest = text[start..].trim_start();
+    let end = rest
+        .find(|c: char| !(c.is_ascii_digit() || "+-.eE".contains(c)))
+        .unwrap_or(rest.len());
+    rest[..end].parse().ok()
+}
+
+/// `cargo xtask turb-mach10`: driven isothermal Mach-10 turbulence from set-up
+/// to report (issue 8; seed §III; PHYSICS_REFERENCE §9).
+fn turb_mach10(args: &[String]) -> Result<()> {
+    let options = parse_turb_options(args)?;
+    deps()?;
+    run({
+        let mut c = cargo();
+        c.args(["build", "--release", "--locked", "-p", "phantom-rs"]);
+        c
+    })?;
+    let binary = root().join("target/release/phantom-rs");
+    let dir = &options.output_dir;
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    // A fresh run: old snapshots of another resolution must not be averaged in.
+    for entry in std::fs::read_dir(dir)? {
+        let path = entry?.path();
+        let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
+        if name.starts_with("turbulence") {
+            std::fs::remove_file(&path).with_context(|| format!("removing {}", path.display()))?;
+        }
+    }
+    let crossing = 0.05; // T = L / (2 M c_s) at M = 10, L = c_s = 1
+    let t_end = options.crossing_times * crossing;
+    let snapshot_every = 0.1 * crossing;
+    let scene_path = dir.join("turbulence.toml");
+    run({
+        let mut c = Command::new(&binary);
+        c.args([
+            "setup",
+            "turbulence",
+            "--resolution",
+            &options.resolution.to_string(),
+            "-o",
+        ])
+        .arg(&scene_path);
+        c
+    })?;
+    let scene = std::fs::read_to_string(&scene_path)?;
+    let scene: String = scene
+        .lines()
+        .map(|line| {
+            if line.starts_with("end_time =") {
+                format!("end_time = {t_end}")
+            } else if line.starts_with("snapshot_every =") {
+                format!("snapshot_every = {snapshot_every}")
+            } else {
+                line.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    std::fs::write(&scene_path, scene + "\n")?;
+    let start = std::time::Instant::now();
+    let mut command = Command::new(&binary);
+    command
+        .arg("run")
+        .arg(&scene_path)
+        .arg("--output-dir")
+        .arg(dir);
+    if let Some(n) = options.threads {
+        command.args(["--threads", &n.to_string()]);
+    }
+    run(command)?;
+    let run_seconds = start.elapsed().as_secs_f64();
+    // Steps from the last row of the .ev file (column 2).
+    let ev = std::fs::read_to_string(dir.join("turbulence.ev"))?;
+    let steps: f64 = ev
+        .lines()
+        .rev()
+        .find(|l| !l.starts_with('#') && !l.trim().is_empty())
+        .and_then(|l| l.split_whitespace().nth(1))
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(f64::NAN);
+    let n3 = (options.resolution as f64).powi(3);
+    let rate = steps * n3 / run_seconds;
+    // Snapshots in order; the steady state from 2 T on.
+    let mut snapshots: Vec<PathBuf> = std::fs::read_dir(dir)?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            let name = p.file_name().and_then(|n| n.to_str()).unwrap_or("");
+            name.starts_with("turbulence_") && name.ends_with(".h5") && !name.contains("restart")
+        })
+        .collect();
+    snapshots.sort();
+    let first_steady = (2.0 / 0.1) as usize; // snapshot index of t = 2 T
+    let steady: Vec<PathBuf> = snapshots.iter().skip(first_steady).cloned().collect();
+    if steady.is_empty() {
+        bail!("no snapshots after 2 crossing times in {}", dir.display());
+    }
+    let analyse = |what: &[&str], files: &[PathBuf]| -> Result<String> {
+        let mut c = Command::new(&binary);
+        c.arg("analyse").args(what).args(files);
+        capture(c)
+    };
+    let mach = analyse(
+        &[
+            "mach",
+            "-o",
+            &path_str(&dir.join("mach.csv")),
+            "--plot",
+            &path_str(&dir.join("mach.png")),
+        ],
+        &snapshots,
+    )?;
+    let pdf = analyse(
+        &[
+            "pdf",
+            "-o",
+            &path_str(&dir.join("pdf.csv")),
+            "--plot",
+            &path_str(&dir.join("pdf.png")),
+        ],
+        &steady,
+    )?;
+    let spectrum = analyse(
+        &[
+            "spectrum",
+            "-o",
+            &path_str(&dir.join("spectrum.csv")),
+            "--plot",
+            &path_str(&dir.join("spectrum.png")),
+        ],
+        &steady,
+    )?;
+    let last = snapshots.last().expect("steady is not empty");
+    capture({
+        let mut c = Command::new(&binary);
+        c.arg("render")
+            .arg(last)
+            .args(["-o", &path_str(&dir.join("column_density.png"))]);
+        c
+    })?;
+    let total_seconds = start.elapsed().as_secs_f64();
+    let steady_mach = number_after(&mach, "last 80%:").unwrap_or(f64::NAN);
+    let sigma = number_after(&pdf, "sigma_s =").unwrap_or(f64::NAN);
+    let mean_s = number_after(&pdf, "<s> =").unwrap_or(f64::NAN);
+    let pdf_mach = number_after(&pdf, "rms Mach =").unwrap_or(f64::NAN);
+    let b = number_after(&pdf, "b =").unwrap_or(f64::NAN);
+    let slope = number_after(&spectrum, "slope").unwrap_or(f64::NAN);
+    let slope_range = spectrum
+        .split("over k = ")
+        .nth(1)
+        .and_then(|r| r.split([',', '\n']).next())
+        .unwrap_or("?")
+        .to_string();
+    let compressive = number_after(&spectrum, "compressive fraction").unwrap_or(f64::NAN);
+    let n = options.resolution;
+    let predicted = ((1.0 + (pdf_mach / 3.0).powi(2)).ln()).sqrt();
+    let report = format!(
+        r#"# Driven isothermal Mach-10 turbulence: phantom-rs report
+
+Made by `cargo xtask turb-mach10 --resolution {n} --t-end {ct}` (this page, the
+figures and the CSV tables beside it are written by that command).
+
+## Set-up
+- Unit periodic box, isothermal c_s = 1, rho0 = 1, {n}^3 = {np} particles on a
+  cubic lattice at rest; cubic M4 kernel, hfact 1.2; Cullen-Dehnen viscosity
+  (alpha 0.05-1, beta 2).
+- Driving (sph-driving): Ornstein-Uhlenbeck on the modes 1 <= kL/2pi <= 3
+  with a parabolic amplitude peaking at 2, purely solenoidal (zeta = 1),
+  autocorrelation time T = L/(2 M c_s) = {crossing} (the crossing time at M = 10),
+  energy parameter 20 (calibrated for M = 10 in this normalisation), updates
+  every 0.01, net momentum removed.
+- Run to t = {t_end} ({ct} T); snapshots every 0.1 T; the steady state is
+  taken from 2 T on ({ns} snapshots averaged).
+- The literature: Price & Federrath (2010) ran 128^3, 256^3 and 512^3
+  particles (and grid cells); the inertial range needs 512^3. This run is
+  {n}^3: the numbers below are a resolution study's first point, not a
+  converged result.
+
+## Cost
+- Wall time: run {run_seconds:.0} s, whole job {total_seconds:.0} s; {steps} steps;
+  {rate:.3e} particle-steps per second on this machine ({threads}).
+
+## Results (steady state, t >= 2 T)
+
+| quantity | phantom-rs ({n}^3) | literature |
+|---|---|---|
+| rms Mach number (mass-weighted) | {steady_mach:.2} | 10 (the target) |
+| sigma_s (volume-weighted PDF of s = ln rho/rho0) | {sigma:.3} | {predicted:.3} from b = 1/3 at the measured M (Price, Federrath & Brunt 2011) |
+| <s> (volume-weighted) | {mean_s:.3} | -sigma_s^2/2 = {half:.3} for a lognormal |
+| b from sigma_s^2 = ln(1 + b^2 M^2) | {b:.3} | 1/3 (solenoidal driving) |
+| slope of E(k) over k = {slope_range} | {slope:.2} | -1.95 (Price & Federrath 2010, 512^3) |
+| compressive fraction of the velocity power | {compressive:.3} | solenoidal driving |
+
+## Figures
+![rms Mach number against time](mach.png)
+
+![time-averaged density PDF with lognormals](pdf.png)
+
+![time-averaged velocity power spectrum compensated by k^2](spectrum.png)
+
+![column density of the last snapshot](column_density.png)
+
+## Data
+`mach.csv` (Mach number per snapshot), `pdf.csv` (PDF with spread and the
+two lognormals), `spectrum.csv` (E(k), spread, compensated, solenoidal and
+compressive parts), `turbulence.ev` (the run's time series), the scene
+`turbulence.toml` and the snapshots `turbulence_NNNNN.h5`.
+
+## Caveats
+- The volume-weighted PDF is built from the particles with weights m/rho;
+  at low resolution the particles' volumes sum to less than the box in a
+  clumped state (SPH over-estimates void densities), which biases <s> high.
+- The spectrum is deposited on an {n}^3 grid with the SPH kernel; above
+  k ~ {quarter} the kernel and the grid damp it, so the slope is fitted below.
+"#,
+        ct = options.crossing_times,
+        np = n * n * n,
+        crossing = crossing,
+        ns = steady.len(),
+        threads = options
+            .threads
+            .map_or("all cores".to_string(), |t| format!("{t} threads")),
+        half = -0.5 * sigma * sigma,
+        quarter = n / 4,
+    );
+    let report_path = dir.join("report.md");
+    std::fs::write(&report_path, report)?;
+    eprintln!("xtask: wrote {}", report_path.display());
+    Ok(())
+}
+
+fn path_str(path: &Path) -> String {
+    path.display().to_string()
 }

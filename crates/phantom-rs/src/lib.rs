@@ -38,6 +38,7 @@ pub fn physics_from_scene(scene: &Scene) -> Physics {
         physics.mhd = Some(mhd);
         physics.cleaning = cleaning;
     }
+    physics.driving = scene.driving;
     physics.loop_form = match p.loop_form {
         LoopChoice::Auto => {
             LoopForm::preferred(physics.force.conductivity.is_some() || physics.mhd.is_some())

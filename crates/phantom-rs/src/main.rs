@@ -149,6 +149,18 @@ enum Analyse {
         #[arg(long)]
         plot: Option<PathBuf>,
     },
+    /// The rms Mach number (mass- and volume-weighted) of each snapshot.
+    Mach {
+        /// Snapshots.
+        #[arg(required = true)]
+        snapshots: Vec<PathBuf>,
+        /// CSV table to write.
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+        /// PNG plot of Mach number against time.
+        #[arg(long)]
+        plot: Option<PathBuf>,
+    },
     /// Mean and maximum of h|div B|/|B| per snapshot.
     Divb {
         /// Snapshots.
@@ -324,6 +336,67 @@ fn analyse(what: Analyse) -> Result<ExitCode> {
             }
             if let Some(path) = plot {
                 write_png(&path, &report.plot()?)?;
+            }
+        }
+        Analyse::Mach {
+            snapshots,
+            output,
+            plot,
+        } => {
+            let mut csv = String::from("time,mach_mass_weighted,mach_volume_weighted\n");
+            let (mut times, mut mass, mut volume) = (Vec::new(), Vec::new(), Vec::new());
+            for path in &snapshots {
+                // One at a time: a long run's snapshots need not fit in memory together.
+                let s = a::Snapshot::read(path)?;
+                let p = &s.particles;
+                let weights: Vec<f64> = p.mass.iter().zip(&p.density).map(|(m, r)| m / r).collect();
+                let by_volume =
+                    sph_analysis::pdf::rms_mach(&p.velocity, &weights, s.mach_sound_speed());
+                csv += &format!("{},{:.6},{:.6}\n", s.time, s.rms_mach(), by_volume);
+                times.push(s.time);
+                mass.push(s.rms_mach());
+                volume.push(by_volume);
+            }
+            let steady = mass.len() / 5;
+            let mean = mass[steady..].iter().sum::<f64>() / (mass.len() - steady) as f64;
+            println!(
+                "mach: {} snapshots, t = {:.4} to {:.4}; mass-weighted rms Mach over the last 80%: {mean:.3}; last {:.3} (volume-weighted {:.3})",
+                times.len(),
+                times[0],
+                times[times.len() - 1],
+                mass[mass.len() - 1],
+                volume[volume.len() - 1]
+            );
+            if let Some(path) = output {
+                write_csv(&path, &csv)?;
+            }
+            if let Some(path) = plot {
+                use sph_analysis::plot::{LinePlot, Scale, Series, render_lines};
+                let png = render_lines(&LinePlot {
+                    title: "rms Mach number".into(),
+                    x_label: "t".into(),
+                    y_label: "M_rms".into(),
+                    x_scale: Scale::Linear,
+                    y_scale: Scale::Linear,
+                    series: vec![
+                        Series {
+                            label: "mass-weighted".into(),
+                            x: times.clone(),
+                            y: mass,
+                            spread: None,
+                            dashed: false,
+                        },
+                        Series {
+                            label: "volume-weighted".into(),
+                            x: times,
+                            y: volume,
+                            spread: None,
+                            dashed: false,
+                        },
+                    ],
+                    size: (800, 500),
+                })?;
+                write_png(&path, &png)?;
             }
         }
         Analyse::Divb { snapshots, output } => {

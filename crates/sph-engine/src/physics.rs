@@ -68,6 +68,8 @@ pub struct Physics {
     pub mhd: Option<MhdParams>,
     /// Divergence cleaning (needs `mhd`); `None`: no psi array exists.
     pub cleaning: Option<CleaningParams>,
+    /// Turbulence driving (needs a periodic box); `None`: no driving force.
+    pub driving: Option<sph_driving::DrivingParams>,
 }
 
 impl Physics {
@@ -90,6 +92,7 @@ impl Physics {
             loop_form: LoopForm::preferred(eos.evolves_energy()),
             mhd: None,
             cleaning: None,
+            driving: None,
         }
     }
 
@@ -111,6 +114,9 @@ impl Physics {
         }
         if let Some(reason) = self.viscosity.invalid_reason() {
             return invalid("viscosity", reason);
+        }
+        if let Some((key, reason)) = self.driving.as_ref().and_then(|d| d.invalid_reason()) {
+            return invalid("driving", format!("{key}: {reason}"));
         }
         if !(self.force.beta.is_finite() && self.force.beta >= 0.0) {
             return invalid(

@@ -110,6 +110,37 @@ pub struct Simulation {
     dt_next: f64,
     max_dt: f64,
     grid_growth: f64,
+    /// The driving force field, with turbulence driving.
+    driving: Option<sph_driving::Driving>,
+    /// The time the next evaluation is at (the end of the step being taken).
+    evaluation_time: f64,
+}
+
+/// The driving for a domain at a time (replayed from the seed).
+fn driving_at(
+    physics: &Physics,
+    domain: &Domain,
+    time: f64,
+) -> Result<Option<sph_driving::Driving>, EngineError> {
+    let Some(params) = physics.driving else {
+        return Ok(None);
+    };
+    if domain
+        .boundaries()
+        .iter()
+        .any(|b| *b != sph_core::Boundary::Periodic)
+    {
+        return Err(EngineError::InvalidParameter {
+            parameter: "driving",
+            reason: "turbulence driving needs a box periodic along x, y and z".into(),
+        });
+    }
+    sph_driving::Driving::at_time(params, domain.min(), domain.lengths(), time)
+        .map(Some)
+        .map_err(|e| EngineError::InvalidParameter {
+            parameter: "driving",
+            reason: e.to_string(),
+        })
 }
 
 impl Simulation {
@@ -159,7 +190,10 @@ impl Simulation {
             dt_next: f64::INFINITY,
             max_dt: f64::INFINITY,
             grid_growth: GRID_MARGIN,
+            driving: None,
+            evaluation_time: 0.0,
         };
+        sim.driving = driving_at(&sim.physics, &sim.domain, 0.0)?;
         // The field the initial conditions mean is B = (B/rho) x their
         // density (where they give one); once the SPH density is known, B/rho
         // is re-derived from it, so that B is exactly as set up (a uniform
@@ -222,7 +256,10 @@ impl Simulation {
             });
         }
         let n = particles.len();
+        let driving = driving_at(&physics, &domain, state.time)?;
         Ok(Self {
+            driving,
+            evaluation_time: state.time,
             mhd: vec![MhdResult::default(); if physics.mhd.is_some() { n } else { 0 }],
             physics,
             domain,
@@ -365,6 +402,7 @@ impl Simulation {
             }
         }
         self.steps += 1;
+        self.evaluation_time = self.time + dt;
         self.evaluate(half, dt)?;
         self.kick(half);
         self.time += dt;
@@ -515,6 +553,12 @@ impl Simulation {
 
     /// Copy the pass results into the particles and find the next timestep.
     fn store(&mut self, new_alpha: Vec<f64>, switch_dt: f64) {
+        // The driving force at the evaluation time joins the acceleration
+        // (and so the force timestep, as in PHANTOM).
+        let drive = self.driving.as_mut().map(|d| {
+            d.advance_to(self.evaluation_time);
+            d.accelerations(&self.particles.position, &self.particles.mass)
+        });
         let p = &mut self.particles;
         let mut dt_next = f64::INFINITY;
         for i in 0..p.len() {
@@ -526,12 +570,15 @@ impl Simulation {
                 continue;
             }
             let f = &self.force[i];
-            p.acceleration[i] = f.acceleration;
+            p.acceleration[i] = match &drive {
+                Some(drive) => f.acceleration + drive[i],
+                None => f.acceleration,
+            };
             let cleaning_speed = self.mhd.get(i).map_or(0.0, |m| m.cleaning_speed);
             let limit = self.physics.timestep.limit(
                 d.h,
                 f.signal_speed.max(cleaning_speed),
-                f.acceleration.length(),
+                p.acceleration[i].length(),
             );
             dt_next = dt_next.min(limit);
         }

@@ -50,6 +50,10 @@ pub struct Scene {
     /// the hydro-only loop runs.
     #[serde(default)]
     pub mhd: Option<MhdSection>,
+    /// Turbulence driving (sph-driving: an Ornstein-Uhlenbeck force on the
+    /// modes 1 <= kL/2pi <= 3 of a periodic box); absent: no driving.
+    #[serde(default)]
+    pub driving: Option<sph_driving::DrivingParams>,
 }
 
 /// The `[mhd]` section: the MHD terms' options (sph-mhd), PHANTOM's defaults.
@@ -610,6 +614,18 @@ impl Scene {
                 ),
             );
         }
+        if let Some((key, reason)) = self.driving.as_ref().and_then(|d| d.invalid_reason()) {
+            return fail(&format!("driving.{key}"), reason);
+        }
+        if self.driving.is_some() && !matches!(self.problem, Problem::Uniform { .. }) {
+            return fail(
+                "driving",
+                format!(
+                    "driving needs a periodic box: use problem `uniform`, not `{}`",
+                    self.problem.type_name()
+                ),
+            );
+        }
         if let Some(reason) = self.mhd.and_then(|m| m.resistivity.invalid_reason()) {
             return fail("mhd.resistivity", reason);
         }
@@ -922,6 +938,9 @@ impl Scene {
     /// A complete scene for `problem` at `resolution`, with the defaults the
     /// problem usually runs with (PHYSICS_REFERENCE §§2, 8).
     pub fn preset(problem: &str, resolution: Option<usize>) -> Option<Self> {
+        if problem == "turbulence" {
+            return Some(Self::turbulence(resolution.unwrap_or(32)));
+        }
         let adiabatic = EquationOfState::Adiabatic { gamma: 5.0 / 3.0 };
         let (problem, eos, end_time) = match problem {
             "sod" => (
@@ -1038,6 +1057,7 @@ impl Scene {
             name,
             problem,
             mhd,
+            driving: None,
             physics: PhysicsSection {
                 eos,
                 ..PhysicsSection::default()
@@ -1054,8 +1074,28 @@ impl Scene {
         })
     }
 
+    /// Driven isothermal supersonic turbulence (Price & Federrath 2010;
+    /// seed §III; PHYSICS_REFERENCE §9): a unit periodic box of `cells`^3
+    /// particles at rest, c_s = 1, rho0 = 1, Cullen-Dehnen viscosity
+    /// (alpha 0.05-1), solenoidal driving calibrated for Mach 10, to 20
+    /// crossing times T = L/(2 M c_s) = 0.05 with a snapshot every 0.1 T.
+    pub fn turbulence(cells: usize) -> Self {
+        let mut scene = Self::preset("uniform", Some(cells)).expect("uniform is a preset");
+        scene.name = "turbulence".into();
+        scene.physics.viscosity = ViscositySwitch::CullenDehnen {
+            alpha_min: 0.05,
+            alpha_max: 1.0,
+        };
+        scene.driving = Some(sph_driving::DrivingParams::default());
+        scene.run.end_time = 1.0;
+        scene.run.snapshot_every = Some(0.005);
+        scene.run.ev_every = 10;
+        scene
+    }
+
     /// The problem names [`Scene::preset`] knows.
-    pub const PRESETS: [&'static str; 10] = [
+    pub const PRESETS: [&'static str; 11] = [
+        "turbulence",
         "sod",
         "shock-tube",
         "sedov",
@@ -1333,6 +1373,39 @@ impl Scene {
             "compress = {}  # gzip the datasets of HDF5 snapshots",
             self.run.compress
         ));
+        if let Some(d) = &self.driving {
+            put(String::new());
+            put("[driving]".into());
+            put(format!(
+                "k_min = {:?}  # smallest driven |k| L/2pi",
+                d.k_min
+            ));
+            put(format!(
+                "k_max = {:?}  # largest driven |k| L/2pi (parabolic amplitude, peak midway)",
+                d.k_max
+            ));
+            put(format!(
+                "solenoidal_weight = {:?}  # zeta: 1 solenoidal, 0 compressive",
+                d.solenoidal_weight
+            ));
+            put(format!(
+                "decay_time = {:?}  # OU autocorrelation time T (L/(2 M c_s) at the target Mach)",
+                d.decay_time
+            ));
+            put(format!(
+                "energy = {:?}  # OU variance = energy / decay_time ({:?}: rms Mach ~10 with c_s = 1)",
+                d.energy,
+                sph_driving::DrivingParams::MACH_10_ENERGY
+            ));
+            put(format!(
+                "update_interval = {:?}  # time between OU updates",
+                d.update_interval
+            ));
+            put(format!(
+                "seed = {}  # seed of the driving's random sequence",
+                d.seed
+            ));
+        }
         if let Some(m) = &self.mhd {
             put(String::new());
             put("[mhd]".into());
