@@ -583,14 +583,21 @@ fn turb_mach10(args: &[String]) -> Result<()> {
         ],
         &snapshots,
     )?;
+    let grid = options.resolution.to_string();
     let pdf = analyse(
         &[
             "pdf",
+            "--grid",
+            &grid,
             "-o",
             &path_str(&dir.join("pdf.csv")),
             "--plot",
             &path_str(&dir.join("pdf.png")),
         ],
+        &steady,
+    )?;
+    let particle_pdf = analyse(
+        &["pdf", "-o", &path_str(&dir.join("pdf_particles.csv"))],
         &steady,
     )?;
     let spectrum = analyse(
@@ -617,6 +624,8 @@ fn turb_mach10(args: &[String]) -> Result<()> {
     let mean_s = number_after(&pdf, "<s> =").unwrap_or(f64::NAN);
     let pdf_mach = number_after(&pdf, "rms Mach =").unwrap_or(f64::NAN);
     let b = number_after(&pdf, "b =").unwrap_or(f64::NAN);
+    let particle_sigma = number_after(&particle_pdf, "sigma_s =").unwrap_or(f64::NAN);
+    let particle_mean_s = number_after(&particle_pdf, "<s> =").unwrap_or(f64::NAN);
     let slope = number_after(&spectrum, "slope").unwrap_or(f64::NAN);
     let slope_range = spectrum
         .split("over k = ")
@@ -658,8 +667,9 @@ figures and the CSV tables beside it are written by that command).
 | quantity | phantom-rs ({n}^3) | literature |
 |---|---|---|
 | rms Mach number (mass-weighted) | {steady_mach:.2} | 10 (the target) |
-| sigma_s (volume-weighted PDF of s = ln rho/rho0) | {sigma:.3} | {predicted:.3} from b = 1/3 at the measured M (Price, Federrath & Brunt 2011) |
-| <s> (volume-weighted) | {mean_s:.3} | -sigma_s^2/2 = {half:.3} for a lognormal |
+| sigma_s (volume-weighted PDF of s = ln rho/rho0, density deposited on a {n}^3 grid) | {sigma:.3} | {predicted:.3} from b = 1/3 at the measured M (Price, Federrath & Brunt 2011) |
+| <s> (the same) | {mean_s:.3} | -sigma_s^2/2 = {half:.3} for a lognormal |
+| sigma_s and <s> from the particles weighted by m/rho | {particle_sigma:.3}, {particle_mean_s:.3} | (biased: see the caveats) |
 | b from sigma_s^2 = ln(1 + b^2 M^2) | {b:.3} | 1/3 (solenoidal driving) |
 | slope of E(k) over k = {slope_range} | {slope:.2} | -1.95 (Price & Federrath 2010, 512^3) |
 | compressive fraction of the velocity power | {compressive:.3} | solenoidal driving |
@@ -674,15 +684,19 @@ figures and the CSV tables beside it are written by that command).
 ![column density of the last snapshot](column_density.png)
 
 ## Data
-`mach.csv` (Mach number per snapshot), `pdf.csv` (PDF with spread and the
-two lognormals), `spectrum.csv` (E(k), spread, compensated, solenoidal and
+`mach.csv` (Mach number per snapshot), `pdf.csv` (grid PDF with spread and the
+two lognormals), `pdf_particles.csv` (the particle estimate), `spectrum.csv` (E(k), spread, compensated, solenoidal and
 compressive parts), `turbulence.ev` (the run's time series), the scene
 `turbulence.toml` and the snapshots `turbulence_NNNNN.h5`.
 
 ## Caveats
-- The volume-weighted PDF is built from the particles with weights m/rho;
-  at low resolution the particles' volumes sum to less than the box in a
-  clumped state (SPH over-estimates void densities), which biases <s> high.
+- The volume-weighted PDF is taken from the density deposited on a grid
+  (every cell the same volume). Built from the particles with weights m/rho
+  instead, the particles' volumes sum to less than the box in a clumped
+  state (SPH over-estimates the void densities), which biases <s> high and
+  sigma_s low; both are given. On PHANTOM's own 32^3 Mach-7 dump
+  (`../shared/fixtures/phantom/`) the two estimators give sigma_s = 1.29 (grid)
+  and 0.93 (particles), b = 0.30 and 0.17.
 - The spectrum is deposited on an {n}^3 grid with the SPH kernel; above
   k ~ {quarter} the kernel and the grid damp it, so the slope is fitted below.
 "#,

@@ -413,21 +413,54 @@ pub struct PdfReport {
     pub b: f64,
     /// Snapshot times.
     pub times: Vec<f64>,
+    /// Particles or a grid.
+    pub source: PdfSource,
 }
 
-/// The density PDFs of the snapshots (particles, weighted as asked),
-/// averaged.
-pub fn density_pdfs(snapshots: &[Snapshot], weighting: Weighting, bins: Bins) -> Result<PdfReport> {
+/// Where the densities of a PDF come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PdfSource {
+    /// The particles, weighted by m/rho (volume) or m (mass).
+    Particles,
+    /// The density deposited on a grid of this many cells per side (every
+    /// cell the same volume).
+    Grid(usize),
+}
+
+impl PdfSource {
+    fn describe(self) -> String {
+        match self {
+            Self::Particles => "particles".into(),
+            Self::Grid(n) => format!("{n}^3 grid"),
+        }
+    }
+}
+
+/// The density PDFs of the snapshots, averaged.
+pub fn density_pdfs(
+    snapshots: &[Snapshot],
+    weighting: Weighting,
+    bins: Bins,
+    source: PdfSource,
+) -> Result<PdfReport> {
     let pdfs: Vec<pdf::DensityPdf> = snapshots
         .iter()
         .map(|s| {
-            pdf::particle_pdf(
-                &s.particles.density,
-                &s.particles.mass,
-                s.mean_density(),
-                weighting,
-                bins,
-            )
+            let rho0 = s.mean_density();
+            match source {
+                PdfSource::Particles => pdf::particle_pdf(
+                    &s.particles.density,
+                    &s.particles.mass,
+                    rho0,
+                    weighting,
+                    bins,
+                )
+                .map_err(anyhow::Error::from),
+                PdfSource::Grid(cells) => {
+                    let grid = s.deposit(cells, &[], Normalisation::Plain)?;
+                    pdf::grid_pdf(&grid.density, rho0, weighting, bins).map_err(anyhow::Error::from)
+                }
+            }
             .with_context(|| s.path.display().to_string())
         })
         .collect::<Result<_>>()?;
@@ -438,6 +471,7 @@ pub fn density_pdfs(snapshots: &[Snapshot], weighting: Weighting, bins: Bins) ->
         pdf: averaged,
         mach,
         times: snapshots.iter().map(|s| s.time).collect(),
+        source,
     })
 }
 
@@ -449,8 +483,9 @@ impl PdfReport {
         let mut out = String::new();
         let _ = writeln!(
             out,
-            "# {}-weighted PDF of s = ln(rho/rho0) over {} snapshots: <s> = {:.4}, sigma_s = {:.4} +- {:.4}, rms Mach (mass-weighted) = {:.3}, b = {:.4}; b = 1/3 predicts sigma_s = {predicted:.4}",
+            "# {}-weighted PDF of s = ln(rho/rho0) from the {} over {} snapshots: <s> = {:.4}, sigma_s = {:.4} +- {:.4}, rms Mach (mass-weighted) = {:.3}, b = {:.4}; b = 1/3 predicts sigma_s = {predicted:.4}",
             self.pdf.weighting.name(),
+            self.source.describe(),
             self.pdf.samples,
             self.pdf.mean_s,
             self.pdf.sigma,
@@ -483,8 +518,9 @@ impl PdfReport {
         };
         Ok(render_lines(&LinePlot {
             title: format!(
-                "{}-weighted density PDF: sigma_s = {:.3}, M = {:.2}, b = {:.3}",
+                "{}-weighted density PDF ({}): sigma_s = {:.3}, M = {:.2}, b = {:.3}",
                 self.pdf.weighting.name(),
+                self.source.describe(),
                 self.pdf.sigma,
                 self.mach,
                 self.b

@@ -142,6 +142,10 @@ enum Analyse {
         /// volume | mass
         #[arg(long, default_value = "volume")]
         weight: String,
+        /// Deposit the density on a grid of this many cells per side and take
+        /// the PDF of the cells (default: the particles, weighted by m/rho).
+        #[arg(long)]
+        grid: Option<usize>,
         /// CSV table to write.
         #[arg(short, long)]
         output: Option<PathBuf>,
@@ -311,6 +315,7 @@ fn analyse(what: Analyse) -> Result<ExitCode> {
         Analyse::Pdf {
             snapshots,
             weight,
+            grid,
             output,
             plot,
         } => {
@@ -320,10 +325,12 @@ fn analyse(what: Analyse) -> Result<ExitCode> {
                 other => bail!("--weight {other}: expected volume or mass"),
             };
             let snapshots = a::read_all(&snapshots)?;
-            let report = a::density_pdfs(&snapshots, weighting, Default::default())?;
+            let source = grid.map_or(a::PdfSource::Particles, a::PdfSource::Grid);
+            let report = a::density_pdfs(&snapshots, weighting, Default::default(), source)?;
             println!(
-                "pdf ({}-weighted): {} snapshots, <s> = {:.4}, sigma_s = {:.4} +- {:.4}, rms Mach = {:.3}, b = {:.4}",
+                "pdf ({}-weighted, {:?}): {} snapshots, <s> = {:.4}, sigma_s = {:.4} +- {:.4}, rms Mach = {:.3}, b = {:.4}",
                 weighting.name(),
+                source,
                 report.pdf.samples,
                 report.pdf.mean_s,
                 report.pdf.sigma,
