@@ -28,6 +28,7 @@ fn main() -> ExitCode {
         "interop" => interop(std::env::var("PHANTOM_RS_INTEROP").is_ok_and(|v| v == "required")),
         "interop-setup" => interop_setup(),
         "turb-mach10" => turb_mach10(rest),
+        "turb-subsonic" => turb_subsonic(rest),
         "help" | "-h" | "--help" => {
             print_help();
             Ok(())
@@ -56,7 +57,8 @@ fn print_help() {
          interop       check that yt, h5py, sarracen, scikit-learn and splash read our files\n  \
          interop-setup make target/interop-venv with those Python packages; install splash (root)\n  \
          turb-mach10 [--resolution N] [--t-end T_CROSSINGS] [--output-dir DIR] [--threads N]
-                driven Mach-10 isothermal turbulence, set-up to report (DIR/report.md)"
+                driven Mach-10 isothermal turbulence, set-up to report (DIR/report.md)
+  turb-subsonic [same options]  driven Mach-0.3 turbulence with the viscosity switch"
     );
 }
 
@@ -399,12 +401,15 @@ struct TurbOptions {
     crossing_times: f64,
     output_dir: PathBuf,
     threads: Option<usize>,
+    /// Analyse the snapshots already in the output directory (no run).
+    analyse_only: bool,
 }
 
 fn parse_turb_options(args: &[String]) -> Result<TurbOptions> {
     let mut options = TurbOptions {
         resolution: 32,
         crossing_times: 20.0,
+        analyse_only: false,
         output_dir: root().join("target/turb-mach10"),
         threads: None,
     };
@@ -428,11 +433,12 @@ fn parse_turb_options(args: &[String]) -> Result<TurbOptions> {
                 options.crossing_times = t;
             }
             "--output-dir" => options.output_dir = PathBuf::from(value("--output-dir")?),
+            "--analyse-only" => options.analyse_only = true,
             "--threads" => {
                 options.threads = Some(value("--threads")?.parse().context("--threads")?)
             }
             other => bail!(
-                "unknown option `{other}`; usage: cargo xtask turb-mach10 [--resolution N] [--t-end T_CROSSINGS] [--output-dir DIR] [--threads N]"
+                "unknown option `{other}`; usage: cargo xtask turb-mach10 [--resolution N] [--t-end T_CROSSINGS] [--output-dir DIR] [--threads N] [--analyse-only]"
             ),
         }
     }
@@ -479,10 +485,50 @@ fn number_after(text: &str, key: &str) -> Option<f64> {
     rest[..end].parse().ok()
 }
 
-/// `cargo xtask turb-mach10`: driven isothermal Mach-10 turbulence from set-up
-/// to report (issue 8; seed §III; PHYSICS_REFERENCE §9).
-fn turb_mach10(args: &[String]) -> Result<()> {
-    let options = parse_turb_options(args)?;
+/// Which turbulence job.
+struct TurbJob {
+    /// The xtask command (and the default output directory under target/).
+    command: &'static str,
+    /// The scene preset.
+    preset: &'static str,
+    /// The target rms Mach number (T = L/(2 M c_s)).
+    mach: f64,
+    /// The spectrum's compensation exponent and reference slope.
+    compensation: f64,
+    reference: f64,
+}
+
+/// What the pipeline measured, as the analysis commands printed it.
+struct TurbOutputs {
+    options: TurbOptions,
+    crossing: f64,
+    t_end: f64,
+    steady: usize,
+    run_seconds: f64,
+    total_seconds: f64,
+    steps: f64,
+    rate: f64,
+    mach: String,
+    pdf: String,
+    particle_pdf: String,
+    spectrum: String,
+    ev: String,
+}
+
+/// Set-up, run and analysis of a driven box: the shared part of
+/// `turb-mach10` and `turb-subsonic`.
+fn turbulence_pipeline(
+    job: &TurbJob,
+    args: &[String],
+    default_crossings: f64,
+) -> Result<TurbOutputs> {
+    let mut options = parse_turb_options(args)?;
+    if !args.iter().any(|a| a == "--t-end") {
+        options.crossing_times = default_crossings;
+    }
+    if !args.iter().any(|a| a == "--output-dir") {
+        options.output_dir = root().join("target").join(job.command);
+    }
     deps()?;
     run({
         let mut c = cargo();
@@ -492,59 +538,72 @@ fn turb_mach10(args: &[String]) -> Result<()> {
     let binary = root().join("target/release/phantom-rs");
     let dir = &options.output_dir;
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    // A fresh run: old snapshots of another resolution must not be averaged in.
-    for entry in std::fs::read_dir(dir)? {
-        let path = entry?.path();
-        let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
-        if name.starts_with("turbulence") {
-            std::fs::remove_file(&path).with_context(|| format!("removing {}", path.display()))?;
-        }
-    }
-    let crossing = 0.05; // T = L / (2 M c_s) at M = 10, L = c_s = 1
+    let crossing = 1.0 / (2.0 * job.mach); // T = L / (2 M c_s), L = c_s = 1
     let t_end = options.crossing_times * crossing;
     let snapshot_every = 0.1 * crossing;
-    let scene_path = dir.join("turbulence.toml");
-    run({
-        let mut c = Command::new(&binary);
-        c.args([
-            "setup",
-            "turbulence",
-            "--resolution",
-            &options.resolution.to_string(),
-            "-o",
-        ])
-        .arg(&scene_path);
-        c
-    })?;
-    let scene = std::fs::read_to_string(&scene_path)?;
-    let scene: String = scene
-        .lines()
-        .map(|line| {
-            if line.starts_with("end_time =") {
-                format!("end_time = {t_end}")
-            } else if line.starts_with("snapshot_every =") {
-                format!("snapshot_every = {snapshot_every}")
-            } else {
-                line.to_string()
+    let job_start = std::time::Instant::now();
+    // The run's wall time is kept beside its snapshots, for --analyse-only.
+    let wall_path = dir.join("run_seconds.txt");
+    let run_seconds = if options.analyse_only {
+        std::fs::read_to_string(&wall_path)
+            .ok()
+            .and_then(|t| t.trim().parse().ok())
+            .unwrap_or(f64::NAN)
+    } else {
+        // A fresh run: old snapshots of another resolution must not be averaged in.
+        for entry in std::fs::read_dir(dir)? {
+            let path = entry?.path();
+            let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
+            if name.starts_with(job.preset) {
+                std::fs::remove_file(&path)
+                    .with_context(|| format!("removing {}", path.display()))?;
             }
-        })
-        .collect::<Vec<_>>()
-        .join("\n");
-    std::fs::write(&scene_path, scene + "\n")?;
-    let start = std::time::Instant::now();
-    let mut command = Command::new(&binary);
-    command
-        .arg("run")
-        .arg(&scene_path)
-        .arg("--output-dir")
-        .arg(dir);
-    if let Some(n) = options.threads {
-        command.args(["--threads", &n.to_string()]);
-    }
-    run(command)?;
-    let run_seconds = start.elapsed().as_secs_f64();
+        }
+        let scene_path = dir.join(format!("{}.toml", job.preset));
+        run({
+            let mut c = Command::new(&binary);
+            c.args([
+                "setup",
+                job.preset,
+                "--resolution",
+                &options.resolution.to_string(),
+                "-o",
+            ])
+            .arg(&scene_path);
+            c
+        })?;
+        let scene = std::fs::read_to_string(&scene_path)?;
+        let scene: String = scene
+            .lines()
+            .map(|line| {
+                if line.starts_with("end_time =") {
+                    format!("end_time = {t_end}")
+                } else if line.starts_with("snapshot_every =") {
+                    format!("snapshot_every = {snapshot_every}")
+                } else {
+                    line.to_string()
+                }
+            })
+            .collect::<Vec<_>>()
+            .join("\n");
+        std::fs::write(&scene_path, scene + "\n")?;
+        let start = std::time::Instant::now();
+        let mut command = Command::new(&binary);
+        command
+            .arg("run")
+            .arg(&scene_path)
+            .arg("--output-dir")
+            .arg(dir);
+        if let Some(n) = options.threads {
+            command.args(["--threads", &n.to_string()]);
+        }
+        run(command)?;
+        let run_seconds = start.elapsed().as_secs_f64();
+        std::fs::write(&wall_path, format!("{run_seconds}\n"))?;
+        run_seconds
+    };
     // Steps from the last row of the .ev file (column 2).
-    let ev = std::fs::read_to_string(dir.join("turbulence.ev"))?;
+    let ev = std::fs::read_to_string(dir.join(format!("{}.ev", job.preset)))?;
     let steps: f64 = ev
         .lines()
         .rev()
@@ -559,7 +618,9 @@ fn turb_mach10(args: &[String]) -> Result<()> {
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| {
             let name = p.file_name().and_then(|n| n.to_str()).unwrap_or("");
-            name.starts_with("turbulence_") && name.ends_with(".h5") && !name.contains("restart")
+            name.starts_with(&format!("{}_", job.preset))
+                && name.ends_with(".h5")
+                && !name.contains("restart")
         })
         .collect();
     snapshots.sort();
@@ -603,6 +664,8 @@ fn turb_mach10(args: &[String]) -> Result<()> {
     let spectrum = analyse(
         &[
             "spectrum",
+            &format!("--compensate={}", job.compensation),
+            &format!("--reference={}", job.reference),
             "-o",
             &path_str(&dir.join("spectrum.csv")),
             "--plot",
@@ -618,7 +681,55 @@ fn turb_mach10(args: &[String]) -> Result<()> {
             .args(["-o", &path_str(&dir.join("column_density.png"))]);
         c
     })?;
-    let total_seconds = start.elapsed().as_secs_f64();
+    Ok(TurbOutputs {
+        crossing,
+        t_end,
+        steady: steady.len(),
+        run_seconds,
+        total_seconds: job_start.elapsed().as_secs_f64()
+            + if options.analyse_only {
+                run_seconds
+            } else {
+                0.0
+            },
+        steps,
+        rate,
+        mach,
+        pdf,
+        particle_pdf,
+        spectrum,
+        ev,
+        options,
+    })
+}
+
+/// `cargo xtask turb-mach10`: driven isothermal Mach-10 turbulence from set-up
+/// to report (issue 8; seed §III; PHYSICS_REFERENCE §9).
+fn turb_mach10(args: &[String]) -> Result<()> {
+    let job = TurbJob {
+        command: "turb-mach10",
+        preset: "turbulence",
+        mach: 10.0,
+        compensation: 2.0,
+        reference: -1.95,
+    };
+    let out = turbulence_pipeline(&job, args, 20.0)?;
+    let TurbOutputs {
+        options,
+        crossing,
+        t_end,
+        steady,
+        run_seconds,
+        total_seconds,
+        steps,
+        rate,
+        mach,
+        pdf,
+        particle_pdf,
+        spectrum,
+        ..
+    } = out;
+    let dir = &options.output_dir;
     let steady_mach = number_after(&mach, "last 80%:").unwrap_or(f64::NAN);
     let sigma = number_after(&pdf, "sigma_s =").unwrap_or(f64::NAN);
     let mean_s = number_after(&pdf, "<s> =").unwrap_or(f64::NAN);
@@ -703,7 +814,7 @@ compressive parts), `turbulence.ev` (the run's time series), the scene
         ct = options.crossing_times,
         np = n * n * n,
         crossing = crossing,
-        ns = steady.len(),
+        ns = steady,
         threads = options
             .threads
             .map_or("all cores".to_string(), |t| format!("{t} threads")),
@@ -713,6 +824,112 @@ compressive parts), `turbulence.ev` (the run's time series), the scene
     let report_path = dir.join("report.md");
     std::fs::write(&report_path, report)?;
     eprintln!("xtask: wrote {}", report_path.display());
+    Ok(())
+}
+
+/// The time-mean of an .ev column over rows with time >= `from`.
+fn ev_mean(ev: &str, column: &str, from: f64) -> Option<f64> {
+    let header = ev.lines().next()?;
+    // Headers read "[01         time] [02         step] ...".
+    let names: Vec<&str> = header
+        .split('[')
+        .filter_map(|c| c.split(']').next())
+        .filter_map(|c| c.split_whitespace().nth(1))
+        .collect();
+    let index = names.iter().position(|n| *n == column)?;
+    let time = names.iter().position(|n| *n == "time")?;
+    let values: Vec<f64> = ev
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .filter_map(|l| {
+            let v: Vec<&str> = l.split_whitespace().collect();
+            let t: f64 = v.get(time)?.parse().ok()?;
+            (t >= from).then(|| v.get(index)?.parse().ok())?
+        })
+        .collect();
+    (!values.is_empty()).then(|| values.iter().sum::<f64>() / values.len() as f64)
+}
+
+/// `cargo xtask turb-subsonic`: driven Mach-0.3 turbulence, where the
+/// viscosity switch decides whether an inertial range appears (issue 8;
+/// seed §III.D, Eqs. 33-34, Fig. 4; PHYSICS_REFERENCE §10).
+fn turb_subsonic(args: &[String]) -> Result<()> {
+    let job = TurbJob {
+        command: "turb-subsonic",
+        preset: "turbulence-subsonic",
+        mach: 0.3,
+        compensation: 5.0 / 3.0,
+        reference: -5.0 / 3.0,
+    };
+    let out = turbulence_pipeline(&job, args, 10.0)?;
+    let n = out.options.resolution;
+    let steady_mach = number_after(&out.mach, "last 80%:").unwrap_or(f64::NAN);
+    let slope = number_after(&out.spectrum, "slope").unwrap_or(f64::NAN);
+    let compressive = number_after(&out.spectrum, "compressive fraction").unwrap_or(f64::NAN);
+    let sigma = number_after(&out.pdf, "sigma_s =").unwrap_or(f64::NAN);
+    let alpha = ev_mean(&out.ev, "alphamean", 2.0 * out.crossing).unwrap_or(f64::NAN);
+    // Eq. 34: Re = (10 / alpha) M L / h, h = hfact L / N^(1/3) at rho0.
+    let l_over_h = n as f64 / 1.2;
+    let reynolds = |a: f64| 10.0 / a * steady_mach * l_over_h;
+    let report = format!(
+        r#"# Driven subsonic (Mach 0.3) turbulence: phantom-rs report
+
+Made by `cargo xtask turb-subsonic --resolution {n} --t-end {ct}` (this page, the
+figures and the CSV tables beside it are written by that command).
+
+## Set-up
+- Unit periodic box, isothermal c_s = 1, rho0 = 1, {n}^3 particles on a cubic
+  lattice at rest; M4, hfact 1.2; Cullen-Dehnen viscosity switch with
+  alpha from 0 to 1 (beta 2).
+- Solenoidal OU driving on 1 <= kL/2pi <= 3, autocorrelation time
+  T = L/(2 M c_s) = {crossing:.4}, energy parameter 6.5e-4 (calibrated for M = 0.3 at 16^3).
+- Run to t = {t_end:.3} ({ct} T); snapshots every 0.1 T; steady state from 2 T ({ns} snapshots).
+
+## Cost
+- Run {run:.0} s, whole job {total:.0} s; {steps} steps; {rate:.3e} particle-steps/s.
+
+## Results (t >= 2 T)
+
+| quantity | phantom-rs ({n}^3) | expectation |
+|---|---|---|
+| rms Mach number (mass-weighted) | {steady_mach:.3} | 0.3 (the target) |
+| time-mean alpha of the switch | {alpha:.4} | << 1 away from shocks |
+| Reynolds number, Eq. 34, with that alpha | {re_switch:.0} | |
+| Reynolds number, Eq. 34, with constant alpha = 1 | {re_one:.0} | too low for an inertial range (Price 2012) |
+| slope of E(k) over k = 3..{quarter} | {slope:.2} | -5/3 (Kolmogorov) once Re is high enough |
+| compressive fraction of the velocity power | {compressive:.3} | small (solenoidal driving, subsonic) |
+| sigma_s of the volume-weighted density PDF | {sigma:.4} | small at M = 0.3 |
+
+## Figures
+![rms Mach number against time](mach.png)
+
+![time-averaged velocity power spectrum compensated by k^5/3](spectrum.png)
+
+![density PDF](pdf.png)
+
+![column density of the last snapshot](column_density.png)
+
+## Caveats
+- Eq. 34 uses the mean-density h = 1.2 L/N^(1/3); Price (2012) quotes
+  Re ~ 600 at 256^3 with alpha = 1 at this Mach number, and a short k^-5/3
+  range at 128^3-256^3 with the switch. At {n}^3 the range k = 3..{quarter} is
+  mostly dissipation range: compare resolutions before reading the slope.
+"#,
+        ct = out.options.crossing_times,
+        crossing = out.crossing,
+        t_end = out.t_end,
+        ns = out.steady,
+        run = out.run_seconds,
+        total = out.total_seconds,
+        steps = out.steps,
+        rate = out.rate,
+        re_switch = reynolds(alpha),
+        re_one = reynolds(1.0),
+        quarter = (n / 4).max(4),
+    );
+    let path = out.options.output_dir.join("report.md");
+    std::fs::write(&path, report)?;
+    eprintln!("xtask: wrote {}", path.display());
     Ok(())
 }
 

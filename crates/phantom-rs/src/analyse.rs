@@ -443,6 +443,7 @@ pub fn density_pdfs(
     bins: Bins,
     source: PdfSource,
 ) -> Result<PdfReport> {
+    let (empty_cells, all_cells) = (std::cell::Cell::new(0usize), std::cell::Cell::new(0usize));
     let pdfs: Vec<pdf::DensityPdf> = snapshots
         .iter()
         .map(|s| {
@@ -458,12 +459,24 @@ pub fn density_pdfs(
                 .map_err(anyhow::Error::from),
                 PdfSource::Grid(cells) => {
                     let grid = s.deposit(cells, &[], Normalisation::Plain)?;
+                    empty_cells.set(
+                        empty_cells.get() + grid.density.iter().filter(|&&r| r == 0.0).count(),
+                    );
+                    all_cells.set(all_cells.get() + grid.density.len());
                     pdf::grid_pdf(&grid.density, rho0, weighting, bins).map_err(anyhow::Error::from)
                 }
             }
             .with_context(|| s.path.display().to_string())
         })
         .collect::<Result<_>>()?;
+    if empty_cells.get() > 0 {
+        // Voids deeper than the kernels of the particles around them.
+        eprintln!(
+            "{} of {} grid cells over the snapshots are empty (no kernel reaches them): counted at s = -inf, outside the bins",
+            empty_cells.get(),
+            all_cells.get()
+        );
+    }
     let averaged = pdf::average(&pdfs)?;
     let mach = snapshots.iter().map(Snapshot::rms_mach).sum::<f64>() / snapshots.len() as f64;
     Ok(PdfReport {

@@ -124,6 +124,10 @@ enum Analyse {
         /// supersonic turbulence, 1.6667 for Kolmogorov).
         #[arg(long, default_value_t = 2.0)]
         compensate: f64,
+        /// Draw a reference power law of this slope (default: -1.95 for
+        /// velocity, -5/3 for rho^(1/3) v, none for density).
+        #[arg(long)]
+        reference: Option<f64>,
         /// CSV table to write.
         #[arg(short, long)]
         output: Option<PathBuf>,
@@ -164,6 +168,20 @@ enum Analyse {
         /// PNG plot of Mach number against time.
         #[arg(long)]
         plot: Option<PathBuf>,
+    },
+    /// Plot columns of a .ev time series against time.
+    Ev {
+        /// The .ev file.
+        file: PathBuf,
+        /// Comma-separated column names (e.g. ekin,etot or emag,hdivB_mean).
+        #[arg(long, default_value = "ekin")]
+        columns: String,
+        /// Logarithmic vertical axis.
+        #[arg(long)]
+        log: bool,
+        /// PNG plot to write.
+        #[arg(long, default_value = "ev.png")]
+        plot: PathBuf,
     },
     /// Mean and maximum of h|div B|/|B| per snapshot.
     Divb {
@@ -273,6 +291,7 @@ fn analyse(what: Analyse) -> Result<ExitCode> {
             grid,
             field,
             compensate,
+            reference,
             output,
             plot,
             threads,
@@ -304,10 +323,20 @@ fn analyse(what: Analyse) -> Result<ExitCode> {
                 write_csv(&path, &report.csv())?;
             }
             if let Some(path) = plot {
-                let reference = match field {
-                    a::SpectrumField::Velocity => Some((-1.95, "k^-1.95 (Price & Federrath 2010)")),
-                    a::SpectrumField::DensityWeightedVelocity => Some((-5.0 / 3.0, "k^-5/3")),
-                    a::SpectrumField::Density => None,
+                let label = reference.map(|r| match r {
+                    r if (r + 1.95).abs() < 1e-9 => "k^-1.95 (Price & Federrath 2010)".to_string(),
+                    r if (r + 5.0 / 3.0).abs() < 1e-6 => "k^-5/3 (Kolmogorov)".to_string(),
+                    r => format!("k^{r}"),
+                });
+                let reference = match (reference, field) {
+                    (Some(r), _) => Some((r, label.as_deref().unwrap_or(""))),
+                    (None, a::SpectrumField::Velocity) => {
+                        Some((-1.95, "k^-1.95 (Price & Federrath 2010)"))
+                    }
+                    (None, a::SpectrumField::DensityWeightedVelocity) => {
+                        Some((-5.0 / 3.0, "k^-5/3"))
+                    }
+                    (None, a::SpectrumField::Density) => None,
                 };
                 write_png(&path, &report.plot(compensate, reference)?)?;
             }
@@ -405,6 +434,47 @@ fn analyse(what: Analyse) -> Result<ExitCode> {
                 })?;
                 write_png(&path, &png)?;
             }
+        }
+        Analyse::Ev {
+            file,
+            columns,
+            log,
+            plot,
+        } => {
+            use sph_analysis::plot::{LinePlot, Scale, Series, render_lines};
+            let (names, rows) =
+                sph_io::ev::read(&file).with_context(|| format!("reading {}", file.display()))?;
+            let column = |name: &str| {
+                names.iter().position(|n| n == name).ok_or_else(|| {
+                    anyhow::anyhow!(
+                        "{}: no column `{name}`; it has: {}",
+                        file.display(),
+                        names.join(", ")
+                    )
+                })
+            };
+            let time = column("time")?;
+            let mut series = Vec::new();
+            for name in columns.split(',').map(str::trim).filter(|n| !n.is_empty()) {
+                let c = column(name)?;
+                series.push(Series {
+                    label: name.to_string(),
+                    x: rows.iter().map(|r| r[time]).collect(),
+                    y: rows.iter().map(|r| r[c]).collect(),
+                    spread: None,
+                    dashed: false,
+                });
+            }
+            let png = render_lines(&LinePlot {
+                title: format!("{}", file.display()),
+                x_label: "t".into(),
+                y_label: columns.clone(),
+                x_scale: Scale::Linear,
+                y_scale: if log { Scale::Log } else { Scale::Linear },
+                series,
+                size: (800, 500),
+            })?;
+            write_png(&plot, &png)?;
         }
         Analyse::Divb { snapshots, output } => {
             let snapshots = a::read_all(&snapshots)?;

@@ -56,6 +56,31 @@ fn setup_then_run_writes_an_ev_file() {
     let out = run(&["run", "sod.toml", "--output-dir", "out"], &dir);
     assert!(out.status.success());
     assert!(dir.join("out/sod_01.ev").exists());
+    // The time series plots; a mistyped column is named with the ones there are.
+    let out = run(
+        &[
+            "analyse",
+            "ev",
+            "out/sod.ev",
+            "--columns",
+            "ekin,etherm",
+            "--plot",
+            "ev.png",
+        ],
+        &dir,
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(png_size(&dir.join("ev.png")), (800, 500));
+    let out = run(&["analyse", "ev", "out/sod.ev", "--columns", "ekinn"], &dir);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && stderr.contains("`ekinn`") && stderr.contains("etot"),
+        "{stderr}"
+    );
 }
 
 #[test]

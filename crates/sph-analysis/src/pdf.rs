@@ -180,19 +180,33 @@ pub fn particle_pdf(
     weighted_pdf(density, &weight, rho0, bins, weighting)
 }
 
-/// The PDF of a gridded density (every cell the same volume).
+/// The PDF of a gridded density (every cell the same volume). Empty cells
+/// (rho = 0, no particle's kernel reaches them: deep voids) have s = -inf:
+/// they count in `outside` and not in the moments.
 pub fn grid_pdf(
     density: &Array3<f64>,
     rho0: f64,
     weighting: Weighting,
     bins: Bins,
 ) -> Result<DensityPdf, AnalysisError> {
-    let values: Vec<f64> = density.iter().copied().collect();
+    let values: Vec<f64> = density.iter().copied().filter(|&r| r != 0.0).collect();
+    let empty = density.len() - values.len();
+    if values.is_empty() {
+        return Err(AnalysisError::Parameter("every grid cell is empty".into()));
+    }
     let weight = match weighting {
         Weighting::Volume => vec![1.0; values.len()],
         Weighting::Mass => values.clone(),
     };
-    weighted_pdf(&values, &weight, rho0, bins, weighting)
+    let mut pdf = weighted_pdf(&values, &weight, rho0, bins, weighting)?;
+    if weighting == Weighting::Volume && empty > 0 {
+        let kept = values.len() as f64 / density.len() as f64;
+        for p in &mut pdf.pdf {
+            *p *= kept;
+        }
+        pdf.outside = pdf.outside * kept + (1.0 - kept);
+    }
+    Ok(pdf)
 }
 
 /// sigma_s predicted by sigma_s^2 = ln(1 + b^2 M^2).

@@ -278,6 +278,28 @@ const PALETTE: [RGBColor; 6] = [
     RGBColor(23, 190, 207),
 ];
 
+/// A tick label with at most 3 significant digits ("1e-5", "0.25", "300").
+fn tick_label(value: f64) -> String {
+    let magnitude = value.abs();
+    if value == 0.0 {
+        "0".into()
+    } else if !(1e-3..1e4).contains(&magnitude) {
+        let exponent = magnitude.log10().floor() as i32;
+        let mantissa = value / 10f64.powi(exponent);
+        if (mantissa.abs() - 1.0).abs() < 1e-6 {
+            format!("{}1e{exponent}", if value < 0.0 { "-" } else { "" })
+        } else {
+            format!("{mantissa:.2}e{exponent}")
+        }
+    } else {
+        let text = format!("{value:.3}");
+        text.trim_end_matches('0').trim_end_matches('.').to_string()
+    }
+}
+
+/// The deepest a logarithmic axis goes below its largest value.
+const LOG_DEPTH: f64 = 1e-12;
+
 fn drawable(value: f64, scale: Scale) -> bool {
     value.is_finite() && (scale == Scale::Linear || value > 0.0)
 }
@@ -304,6 +326,9 @@ fn data_range(
             (lo - pad)..(hi + pad)
         }
         Scale::Log => {
+            // At most 12 decades: a PDF's lognormal tail reaches 1e-300,
+            // and a mesh over hundreds of decades draws for minutes.
+            let lo = lo.max(hi * LOG_DEPTH);
             let (lo, hi) = if hi > lo {
                 (lo, hi)
             } else {
@@ -344,12 +369,17 @@ pub fn render_lines(plot: &LinePlot) -> Result<Vec<u8>, AnalysisError> {
     {
         let root = BitMapBackend::with_buffer(&mut buffer, plot.size).into_drawing_area();
         root.fill(&WHITE).map_err(plot_error)?;
+        let floor = y_range.start;
         match (plot.x_scale, plot.y_scale) {
-            (Scale::Linear, Scale::Linear) => draw_lines(&root, plot, x_range, y_range)?,
-            (Scale::Log, Scale::Linear) => draw_lines(&root, plot, x_range.log_scale(), y_range)?,
-            (Scale::Linear, Scale::Log) => draw_lines(&root, plot, x_range, y_range.log_scale())?,
+            (Scale::Linear, Scale::Linear) => draw_lines(&root, plot, x_range, y_range, floor)?,
+            (Scale::Log, Scale::Linear) => {
+                draw_lines(&root, plot, x_range.log_scale(), y_range, floor)?
+            }
+            (Scale::Linear, Scale::Log) => {
+                draw_lines(&root, plot, x_range, y_range.log_scale(), floor)?
+            }
             (Scale::Log, Scale::Log) => {
-                draw_lines(&root, plot, x_range.log_scale(), y_range.log_scale())?
+                draw_lines(&root, plot, x_range.log_scale(), y_range.log_scale(), floor)?
             }
         }
         root.present().map_err(plot_error)?;
@@ -362,6 +392,7 @@ fn draw_lines<'a, X, Y>(
     plot: &LinePlot,
     x: X,
     y: Y,
+    y_floor: f64,
 ) -> Result<(), AnalysisError>
 where
     X: plotters::coord::ranged1d::AsRangedCoord<Value = f64>,
@@ -380,6 +411,8 @@ where
         .configure_mesh()
         .x_desc(&plot.x_label)
         .y_desc(&plot.y_label)
+        .x_label_formatter(&|v| tick_label(*v))
+        .y_label_formatter(&|v| tick_label(*v))
         .label_style(("sans-serif", 13))
         .light_line_style(RGBColor(235, 235, 235))
         .draw()
@@ -391,6 +424,7 @@ where
             .iter()
             .zip(&series.y)
             .filter(|(x, y)| drawable(**x, plot.x_scale) && drawable(**y, plot.y_scale))
+            .filter(|(_, y)| plot.y_scale == Scale::Linear || **y >= y_floor)
             .map(|(x, y)| (*x, *y))
             .collect();
         let style = colour.stroke_width(2);

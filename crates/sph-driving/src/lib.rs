@@ -119,6 +119,11 @@ impl DrivingParams {
     /// docs/turbulence.md, `cargo xtask turb-mach10`).
     pub const MACH_10_ENERGY: f64 = 20.0;
 
+    /// The energy parameter that gives a steady rms Mach number of about
+    /// 0.3 with T = 5/3, the crossing time at Mach 0.3 (measured at 16^3:
+    /// 0.297; the steady Mach number scales as energy^0.3 here).
+    pub const MACH_0_3_ENERGY: f64 = 6.5e-4;
+
     /// Why the parameters are impossible, if they are: (key, reason).
     pub fn invalid_reason(&self) -> Option<(&'static str, String)> {
         let positive = |x: f64| x.is_finite() && x > 0.0;

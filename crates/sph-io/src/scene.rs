@@ -941,6 +941,9 @@ impl Scene {
         if problem == "turbulence" {
             return Some(Self::turbulence(resolution.unwrap_or(32)));
         }
+        if problem == "turbulence-subsonic" {
+            return Some(Self::turbulence_subsonic(resolution.unwrap_or(32)));
+        }
         let adiabatic = EquationOfState::Adiabatic { gamma: 5.0 / 3.0 };
         let (problem, eos, end_time) = match problem {
             "sod" => (
@@ -1093,9 +1096,35 @@ impl Scene {
         scene
     }
 
+    /// Driven subsonic turbulence at Mach 0.3 (Price 2012, MNRAS 420, L33;
+    /// seed §III.D, Fig. 4; PHYSICS_REFERENCE §10): as [`Scene::turbulence`]
+    /// with the crossing time T = L/(2 M c_s) = 5/3 as the autocorrelation
+    /// time, the energy scaled for M = 0.3, and the Cullen-Dehnen switch
+    /// from alpha = 0 (the switch is what lets an inertial range appear), to
+    /// 10 T with a snapshot every 0.1 T.
+    pub fn turbulence_subsonic(cells: usize) -> Self {
+        let mut scene = Self::turbulence(cells);
+        scene.name = "turbulence-subsonic".into();
+        scene.physics.viscosity = ViscositySwitch::CullenDehnen {
+            alpha_min: 0.0,
+            alpha_max: 1.0,
+        };
+        let crossing = 1.0 / (2.0 * 0.3);
+        scene.driving = Some(sph_driving::DrivingParams {
+            decay_time: crossing,
+            energy: sph_driving::DrivingParams::MACH_0_3_ENERGY,
+            update_interval: crossing / 5.0,
+            ..sph_driving::DrivingParams::default()
+        });
+        scene.run.end_time = 10.0 * crossing;
+        scene.run.snapshot_every = Some(0.1 * crossing);
+        scene
+    }
+
     /// The problem names [`Scene::preset`] knows.
-    pub const PRESETS: [&'static str; 11] = [
+    pub const PRESETS: [&'static str; 12] = [
         "turbulence",
+        "turbulence-subsonic",
         "sod",
         "shock-tube",
         "sedov",
