@@ -882,7 +882,7 @@ figures and the CSV tables beside it are written by that command).
   lattice at rest; M4, hfact 1.2; Cullen-Dehnen viscosity switch with
   alpha from 0 to 1 (beta 2).
 - Solenoidal OU driving on 1 <= kL/2pi <= 3, autocorrelation time
-  T = L/(2 M c_s) = {crossing:.4}, energy parameter 6.5e-4 (calibrated for M = 0.3 at 16^3).
+  T = L/(2 M c_s) = {crossing:.4}, energy parameter 3.5e-4 (calibrated for M = 0.3 at 32^3).
 - Run to t = {t_end:.3} ({ct} T); snapshots every 0.1 T; steady state from 2 T ({ns} snapshots).
 
 ## Cost

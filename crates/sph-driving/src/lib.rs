@@ -120,9 +120,10 @@ impl DrivingParams {
     pub const MACH_10_ENERGY: f64 = 20.0;
 
     /// The energy parameter that gives a steady rms Mach number of about
-    /// 0.3 with T = 5/3, the crossing time at Mach 0.3 (measured at 16^3:
-    /// 0.297; the steady Mach number scales as energy^0.3 here).
-    pub const MACH_0_3_ENERGY: f64 = 6.5e-4;
+    /// 0.3 with T = 5/3, the crossing time at Mach 0.3, at 32^3 (6.5e-4 gave
+    /// 0.297 at 16^3 and 0.363 at 32^3; the steady Mach number scales as
+    /// energy^0.3, hence 3.5e-4: docs/turbulence.md).
+    pub const MACH_0_3_ENERGY: f64 = 3.5e-4;
 
     /// Why the parameters are impossible, if they are: (key, reason).
     pub fn invalid_reason(&self) -> Option<(&'static str, String)> {
@@ -197,6 +198,9 @@ pub struct Mode {
     /// Parabolic amplitude A(|n|).
     pub amplitude: f64,
 }
+
+/// The largest |n| along an axis (k_max <= 16).
+const MAX_N: usize = 16;
 
 /// Normal deviates with portable transcendental functions (libm), so the
 /// sequence is the same on every machine.
@@ -367,15 +371,16 @@ impl Driving {
     /// The driving acceleration at a point (before the mean is removed).
     pub fn acceleration(&self, x: Vec3) -> Vec3 {
         let m = self.max_n as usize;
-        // e^(i 2 pi n x_d / L_d) for n = 0..=max_n, by repeated products.
-        let phases = |d: usize| -> Vec<(f64, f64)> {
+        // e^(i 2 pi n x_d / L_d) for n = 0..=max_n, by repeated products
+        // (a fixed array: no allocation per particle; k_max <= 16).
+        let phases = |d: usize| -> [(f64, f64); MAX_N + 1] {
             let theta = std::f64::consts::TAU * (x[d] - self.box_min[d]) / self.box_length[d];
             let (s, c) = theta.sin_cos();
-            let mut out = Vec::with_capacity(m + 1);
-            out.push((1.0, 0.0));
+            let mut out = [(0.0, 0.0); MAX_N + 1];
+            out[0] = (1.0, 0.0);
             for j in 1..=m {
                 let (pr, pi) = out[j - 1];
-                out.push((pr * c - pi * s, pr * s + pi * c));
+                out[j] = (pr * c - pi * s, pr * s + pi * c);
             }
             out
         };
