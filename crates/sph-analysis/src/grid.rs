@@ -183,7 +183,7 @@ fn sub_samples(h: f64, dx: f64) -> usize {
 /// The cells (unwrapped indices, may be negative or beyond `cells` in a
 /// periodic grid) holding sample points within `radius` of `x` along one
 /// axis: centres for one sample per cell, else any cell the support reaches.
-fn cell_range(x: f64, radius: f64, min: f64, dx: f64, samples: usize) -> (i64, i64) {
+pub(crate) fn cell_range(x: f64, radius: f64, min: f64, dx: f64, samples: usize) -> (i64, i64) {
     let inset = if samples == 1 { 0.5 } else { 0.0 };
     let lo = ((x - radius - min) / dx - inset).ceil() as i64 - i64::from(samples > 1);
     let hi = ((x + radius - min) / dx - inset).floor() as i64;
@@ -198,7 +198,7 @@ fn cell_range(x: f64, radius: f64, min: f64, dx: f64, samples: usize) -> (i64, i
 /// Wraps an unwrapped cell index into the grid, or `None` outside a
 /// non-periodic grid.
 #[inline]
-fn wrap(index: i64, cells: usize, periodic: bool) -> Option<usize> {
+pub(crate) fn wrap(index: i64, cells: usize, periodic: bool) -> Option<usize> {
     let n = cells as i64;
     if periodic {
         Some(index.rem_euclid(n) as usize)

@@ -8,7 +8,7 @@
 //! total mass to round-off (the seed's Fig. 1 is such a map).
 
 use crate::AnalysisError;
-use crate::grid::{ParticleView, slab_lists, slab_width};
+use crate::grid::{ParticleView, cell_range, slab_lists, slab_width, wrap};
 use ndarray::{Array2, Axis};
 use rayon::prelude::*;
 use sph_kernels::Kernel;
@@ -125,29 +125,6 @@ impl ColumnKernel {
     }
 }
 
-/// One particle's footprint on the map: the pixels (unwrapped indices) and
-/// its weight function.
-fn pixel_range(centre: f64, radius: f64, min: f64, size: f64) -> (i64, i64) {
-    let lo = ((centre - radius - min) / size - 0.5).ceil() as i64;
-    let hi = ((centre + radius - min) / size - 0.5).floor() as i64;
-    if hi < lo {
-        let nearest = ((centre - min) / size).floor() as i64;
-        (nearest, nearest)
-    } else {
-        (lo, hi)
-    }
-}
-
-fn wrap(index: i64, n: usize, periodic: bool) -> Option<usize> {
-    if periodic {
-        Some(index.rem_euclid(n as i64) as usize)
-    } else if (0..n as i64).contains(&index) {
-        Some(index as usize)
-    } else {
-        None
-    }
-}
-
 /// What a particle puts on the map at in-plane offset (dx, dy).
 enum Footprint<'k> {
     /// Column density: m F(r/h)/h^2, normalised to carry m exactly.
@@ -175,8 +152,9 @@ fn splat<K: Kernel>(
             let x = particles.position[a as usize];
             let radius = kernel.support(particles.smoothing_length[a as usize]);
             [
-                pixel_range(x[ax], radius, spec.min[0], size[0]),
-                pixel_range(x[ay], radius, spec.min[1], size[1]),
+                // Pixel centres inside the support (one sample per pixel).
+                cell_range(x[ax], radius, spec.min[0], size[0], 1),
+                cell_range(x[ay], radius, spec.min[1], size[1], 1),
             ]
         })
         .collect();
