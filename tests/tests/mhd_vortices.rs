@@ -38,6 +38,7 @@ fn run(
     mhd: MhdSection,
 ) -> Result<Measured, String> {
     let mut physics = Physics::new(KernelChoice::CubicM4, EquationOfState::Adiabatic { gamma });
+    physics.euler_potentials = mhd.euler_potentials();
     let (mhd, cleaning) = mhd.params();
     physics.mhd = Some(mhd);
     physics.cleaning = cleaning;
@@ -185,6 +186,7 @@ fn divergence_mode_table() {
             },
         ),
         ("cleaning-nonconjugate", mode(D::CleaningNonconjugate)),
+        ("euler-potentials", mode(D::EulerPotentials)),
     ];
     type Problem = (&'static str, Box<dyn Fn() -> InitialConditions>, f64, f64);
     let problems: [Problem; 2] = [
@@ -225,13 +227,19 @@ fn divergence_mode_table() {
             "\n{problem}\n\n| mode | time-mean <h|div B|/|B|> | largest mean | largest max | momentum error | energy error | steps | wall s |\n|---|---|---|---|---|---|---|---|\n"
         );
         for (name, section) in &modes {
-            table += &match run(
-                &format!("{problem}, {name}"),
-                build(),
-                *gamma,
-                *t_end,
-                *section,
-            ) {
+            let euler = section.divergence == D::EulerPotentials;
+            if euler && !problem.starts_with("Orszag") {
+                table += &format!(
+                    "| {name} | not run: the rotor's field has no planar potential set up |||||||\n"
+                );
+                continue;
+            }
+            let ic = if euler {
+                sph_setup::with_planar_potentials(build(), OrszagTang::vector_potential)
+            } else {
+                build()
+            };
+            table += &match run(&format!("{problem}, {name}"), ic, *gamma, *t_end, *section) {
                 Ok(m) => format!(
                     "| {name} | {:.2e} | {:.2e} | {:.2e} | {:.1e} | {:.1e} | {} | {:.1} |\n",
                     m.mean,

@@ -18,8 +18,8 @@ use sph_engine::{LoopForm, Physics};
 use sph_hydro::eos::EquationOfState;
 use sph_io::scene::{LatticeChoice, LoopChoice, Problem, Scene};
 use sph_setup::{
-    AlfvenWave, FluidState, InitialConditions, KelvinHelmholtz, LatticeKind, MhdRotor, OrszagTang,
-    Sedov, ShockTube, TensileTest, Uniform,
+    AlfvenWave, FieldLoop, FluidState, InitialConditions, KelvinHelmholtz, LatticeKind, MhdRotor,
+    OrszagTang, Sedov, ShockTube, TensileTest, Uniform, with_planar_potentials,
 };
 use std::path::Path;
 
@@ -34,9 +34,11 @@ pub fn physics_from_scene(scene: &Scene) -> Physics {
     physics.force.signal_speed = p.signal_speed;
     physics.force.conductivity = p.conductivity();
     physics.timestep = p.timestep;
-    if let Some((mhd, cleaning)) = scene.mhd.map(|m| m.params()) {
+    if let Some(section) = &scene.mhd {
+        let (mhd, cleaning) = section.params();
         physics.mhd = Some(mhd);
         physics.cleaning = cleaning;
+        physics.euler_potentials = section.euler_potentials();
     }
     physics.driving = scene.driving;
     physics.loop_form = match p.loop_form {
@@ -175,6 +177,17 @@ pub fn initial_conditions(scene: &Scene) -> Result<InitialConditions> {
             hfact: p.hfact(),
         }
         .build(),
+        Problem::FieldLoop {
+            cells,
+            layers,
+            jitter,
+        } => FieldLoop {
+            cells: *cells,
+            layers: *layers,
+            jitter: *jitter,
+            hfact: p.hfact(),
+        }
+        .build(),
         Problem::Uniform {
             cells,
             density,
@@ -191,7 +204,21 @@ pub fn initial_conditions(scene: &Scene) -> Result<InitialConditions> {
         }
         .build(),
     };
-    ic.with_context(|| format!("setting up problem `{}`", scene.problem.type_name()))
+    let ic = ic.with_context(|| format!("setting up problem `{}`", scene.problem.type_name()))?;
+    // Euler potentials from the problem's planar vector potential (the scene
+    // check has refused the mode for problems without one).
+    let euler = scene
+        .mhd
+        .is_some_and(|m| m.divergence == sph_io::scene::DivergenceControl::EulerPotentials);
+    Ok(match (&scene.problem, euler) {
+        (Problem::OrszagTang { .. }, true) => {
+            with_planar_potentials(ic, OrszagTang::vector_potential)
+        }
+        (Problem::FieldLoop { .. }, true) => {
+            with_planar_potentials(ic, FieldLoop::vector_potential)
+        }
+        _ => ic,
+    })
 }
 
 pub mod analyse;

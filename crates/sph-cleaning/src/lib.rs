@@ -16,6 +16,9 @@
 //! of the gradient in place of the symmetric one ([`Conjugacy::Difference`])
 //! is kept to show what breaks without conjugacy.
 //!
+//! The Euler-potential formulation (Price 2012 Eqs. 21-22), which needs no
+//! cleaning, is in [`euler`].
+//!
 //! ```
 //! use sph_cleaning::{CleaningParams, psi_rate};
 //! let params = CleaningParams::default();
@@ -25,6 +28,9 @@
 //! assert_eq!(rate, -2.0);
 //! ```
 
+pub mod euler;
+
+pub use euler::EulerPotentialParams;
 use serde::{Deserialize, Serialize};
 use sph_core::Vec3;
 use sph_hydro::force::PairGeometry;

@@ -37,8 +37,8 @@ pub mod units;
 pub use domain::{Axis, Boundary, Domain};
 pub use error::CoreError;
 pub use particles::{
-    BoundaryFields, CleaningFields, FieldGroups, MagneticFields, Particles, ThermalFields,
-    ViscositySwitchFields,
+    BoundaryFields, CleaningFields, EulerPotentialFields, FieldGroups, MagneticFields, Particles,
+    ThermalFields, ViscositySwitchFields,
 };
 
 /// The vector type of phantom-rs: three `f64` components.

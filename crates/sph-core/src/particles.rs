@@ -16,6 +16,9 @@ pub struct FieldGroups {
     pub cleaning: bool,
     /// A per-particle flag for fixed boundary particles (e.g. the walls of a shock tube).
     pub boundary: bool,
+    /// Euler potentials alpha_E, beta_E with B = grad alpha_E x grad beta_E
+    /// (Price 2012 Eq. 21); needs `magnetic` (which then holds the derived B/rho).
+    pub euler_potentials: bool,
 }
 
 /// Specific internal energy `u` and `du/dt`.
@@ -59,6 +62,23 @@ pub struct CleaningFields {
     pub psi_over_ch_rate: Vec<f64>,
 }
 
+/// The Euler potentials (Price 2012 Eqs. 21-22) and their rates. Each is
+/// stored as its part beyond a constant background gradient (the physics
+/// holds the gradients), so that a potential such as beta_E = z stays
+/// single-valued in a periodic box.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct EulerPotentialFields {
+    /// alpha_E minus its background.
+    pub alpha: Vec<f64>,
+    /// beta_E minus its background.
+    pub beta: Vec<f64>,
+    /// d alpha/dt from the last force evaluation (dissipation and the
+    /// advection of the background).
+    pub alpha_rate: Vec<f64>,
+    /// d beta/dt from the last force evaluation.
+    pub beta_rate: Vec<f64>,
+}
+
 /// Which particles are fixed boundary particles: they take part in every
 /// sum as neighbours but are neither kicked nor drifted.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -93,6 +113,7 @@ pub struct Particles {
     magnetic: Option<MagneticFields>,
     cleaning: Option<CleaningFields>,
     boundary: Option<BoundaryFields>,
+    euler_potentials: Option<EulerPotentialFields>,
 }
 
 impl Particles {
@@ -128,6 +149,12 @@ impl Particles {
             boundary: groups.boundary.then(|| BoundaryFields {
                 fixed: vec![false; n],
             }),
+            euler_potentials: groups.euler_potentials.then(|| EulerPotentialFields {
+                alpha: vec![0.0; n],
+                beta: vec![0.0; n],
+                alpha_rate: vec![0.0; n],
+                beta_rate: vec![0.0; n],
+            }),
         }
     }
 
@@ -162,6 +189,11 @@ impl Particles {
         } else {
             fresh.boundary
         };
+        self.euler_potentials = if keep(current.euler_potentials, groups.euler_potentials) {
+            self.euler_potentials
+        } else {
+            fresh.euler_potentials
+        };
         self
     }
 
@@ -183,6 +215,7 @@ impl Particles {
             magnetic: self.magnetic.is_some(),
             cleaning: self.cleaning.is_some(),
             boundary: self.boundary.is_some(),
+            euler_potentials: self.euler_potentials.is_some(),
         }
     }
 
@@ -217,6 +250,15 @@ impl Particles {
     /// Mutable cleaning fields.
     pub fn cleaning_mut(&mut self) -> Option<&mut CleaningFields> {
         self.cleaning.as_mut()
+    }
+
+    /// Euler potentials, if the scene evolves B through them.
+    pub fn euler_potentials(&self) -> Option<&EulerPotentialFields> {
+        self.euler_potentials.as_ref()
+    }
+    /// Mutable Euler potentials.
+    pub fn euler_potentials_mut(&mut self) -> Option<&mut EulerPotentialFields> {
+        self.euler_potentials.as_mut()
     }
 
     /// Boundary flags, if the scene has fixed particles.
@@ -254,6 +296,16 @@ impl Particles {
     pub fn cleaning_mut_and_fixed(&mut self) -> (Option<&mut CleaningFields>, Option<&[bool]>) {
         (
             self.cleaning.as_mut(),
+            self.boundary.as_ref().map(|b| b.fixed.as_slice()),
+        )
+    }
+
+    /// The Euler potentials (mutable) with the boundary flags.
+    pub fn euler_potentials_mut_and_fixed(
+        &mut self,
+    ) -> (Option<&mut EulerPotentialFields>, Option<&[bool]>) {
+        (
+            self.euler_potentials.as_mut(),
             self.boundary.as_ref().map(|b| b.fixed.as_slice()),
         )
     }
@@ -301,6 +353,12 @@ impl Particles {
         if let Some(b) = &mut self.boundary {
             apply(&mut b.fixed, order);
         }
+        if let Some(e) = &mut self.euler_potentials {
+            apply(&mut e.alpha, order);
+            apply(&mut e.beta, order);
+            apply(&mut e.alpha_rate, order);
+            apply(&mut e.beta_rate, order);
+        }
     }
 
     /// Check that every allocated array has one entry per particle and that
@@ -345,6 +403,12 @@ impl Particles {
         if let Some(b) = &self.boundary {
             check("fixed", b.fixed.len())?;
         }
+        if let Some(e) = &self.euler_potentials {
+            check("euler_alpha", e.alpha.len())?;
+            check("euler_beta", e.beta.len())?;
+            check("euler_alpha_rate", e.alpha_rate.len())?;
+            check("euler_beta_rate", e.beta_rate.len())?;
+        }
         if let Some(index) = self.position.iter().position(|x| !x.is_finite()) {
             return Err(CoreError::NonFinitePosition {
                 index,
@@ -383,6 +447,9 @@ impl Particles {
         if let Some(f) = &self.boundary {
             total += b(&f.fixed);
         }
+        if let Some(e) = &self.euler_potentials {
+            total += b(&e.alpha) + b(&e.beta) + b(&e.alpha_rate) + b(&e.beta_rate);
+        }
         total
     }
 }
@@ -402,6 +469,7 @@ mod tests {
                 cleaning: true,
                 viscosity_switch: true,
                 boundary: false,
+                euler_potentials: false,
             },
         );
         assert_eq!(hydro.groups(), FieldGroups::default());

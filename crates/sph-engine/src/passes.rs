@@ -8,7 +8,10 @@
 //! Newton-Raphson iterations for h touch only those.
 
 use rayon::prelude::*;
-use sph_cleaning::{CleaningParams, CleaningParticle, Conjugacy, gradient_pair};
+use sph_cleaning::euler::{PotentialGradientSums, dissipation_pair};
+use sph_cleaning::{
+    CleaningParams, CleaningParticle, Conjugacy, EulerPotentialParams, gradient_pair,
+};
 use sph_core::{Mat3, Vec3};
 use sph_hydro::density::{
     DensitySums, HSolveOutcome, SmoothingLengthSolver, VelocityDerivatives, VelocityGradientSums,
@@ -66,6 +69,9 @@ pub(crate) struct MhdResult {
     pub psi_over_ch_rate: f64,
     /// The cleaning speed c_h (with cleaning), for the timestep.
     pub cleaning_speed: f64,
+    /// d/dt of both Euler potentials from their dissipation (with Euler
+    /// potentials).
+    pub potential_dissipation: [f64; 2],
 }
 
 impl Default for MhdResult {
@@ -77,6 +83,7 @@ impl Default for MhdResult {
             grad_b: Mat3::ZERO,
             psi_over_ch_rate: 0.0,
             cleaning_speed: 0.0,
+            potential_dissipation: [0.0; 2],
         }
     }
 }
@@ -88,6 +95,43 @@ pub(crate) struct MhdInputs<'a> {
     pub params: &'a MhdParams,
     /// Divergence cleaning: psi and the operator choice.
     pub cleaning: Option<(&'a [CleaningParticle], Conjugacy)>,
+    /// Euler potentials: their dissipation joins the same pair loop.
+    pub euler: Option<EulerInputs<'a>>,
+}
+
+/// The predicted Euler potentials (remainders beyond the background) and
+/// their parameters, in cell order.
+#[derive(Clone, Copy)]
+pub(crate) struct EulerInputs<'a> {
+    pub potentials: &'a [[f64; 2]],
+    pub params: &'a EulerPotentialParams,
+}
+
+impl EulerInputs<'_> {
+    /// grad alpha_E and grad beta_E of particle `a` at its converged h, from
+    /// its final neighbour list (the density pass's last sums).
+    fn gradients<K: Kernel>(
+        &self,
+        kernel: K,
+        mass: &[f64],
+        a: usize,
+        d: &DensityResult,
+        local: &[Local],
+    ) -> [Vec3; 2] {
+        let mut sums = PotentialGradientSums::default();
+        for n in local {
+            if n.r == 0.0 {
+                continue;
+            }
+            let b = n.index as usize;
+            let a_minus_b =
+                self.params
+                    .difference(self.potentials[a], self.potentials[b], n.separation);
+            let grad_w = n.separation * (kernel.dw_dr(n.r, d.h) / n.r);
+            sums.add(mass[b], a_minus_b, n.separation, grad_w);
+        }
+        sums.finish(d.omega, d.rho)
+    }
 }
 
 /// Why a pass stopped.
@@ -129,6 +173,8 @@ pub(crate) struct PassInputs<'a> {
     pub fixed: Option<&'a [bool]>,
     /// Predicted B/rho and alpha_B, with MHD.
     pub magnetic: Option<MagneticInputs<'a>>,
+    /// Predicted Euler potentials, with B from them.
+    pub euler: Option<EulerInputs<'a>>,
 }
 
 /// The magnetic inputs of a pass, in cell order.
@@ -370,22 +416,43 @@ fn density_cell<K: Kernel>(
     Ok(())
 }
 
-/// The density pass of the two-pass form, in parallel over cells.
+/// The density pass of the two-pass form, in parallel over cells; with
+/// Euler potentials it also fills `potential_gradients` (grad alpha_E,
+/// grad beta_E at the converged h).
 pub(crate) fn density_pass<K: Kernel>(
     kernel: K,
     context: &DensityContext<'_>,
     cells: &[usize],
     out: &mut [DensityResult],
+    potential_gradients: Option<&mut [[Vec3; 2]]>,
 ) -> Result<(), PassFailure> {
     let grid = context.grid;
     let groups: Vec<Vec<usize>> = cells.iter().map(|&c| vec![c]).collect();
     let slices = split_by_groups(out, grid, &groups);
+    let gradient_slices: Vec<Option<&mut [[Vec3; 2]]>> = match potential_gradients {
+        Some(g) => split_by_groups(g, grid, &groups)
+            .into_iter()
+            .map(Some)
+            .collect(),
+        None => (0..cells.len()).map(|_| None).collect(),
+    };
+    let euler = context.inputs.euler;
+    let mass = context.inputs.mass;
     cells
         .par_iter()
         .zip(slices)
-        .map_init(Scratch::default, |scratch, (&cell, slice)| {
-            density_cell(kernel, context, cell, scratch, slice, |_, _, _| {})
-        })
+        .zip(gradient_slices)
+        .map_init(
+            Scratch::default,
+            |scratch, ((&cell, slice), mut gradients)| {
+                let first = grid.cell_range(cell).start;
+                density_cell(kernel, context, cell, scratch, slice, |a, d, local| {
+                    if let (Some(e), Some(g)) = (&euler, gradients.as_deref_mut()) {
+                        g[a - first] = e.gradients(kernel, mass, a, d, local);
+                    }
+                })
+            },
+        )
         .collect::<Result<(), PassFailure>>()
 }
 
@@ -485,6 +552,32 @@ pub(crate) fn force_pass<K: Kernel>(
                                 magnetic.d_b_over_rho +=
                                     m_b * gradient_pair(&psi[a], &psi[b], &geometry, conjugacy);
                             }
+                            if let Some(e) = &m.euler
+                                && e.params.dissipation > 0.0
+                            {
+                                let (mp_a, mp_b) = (&m.particles[a], &m.particles[b]);
+                                let v_sig = m.params.resistive_signal_speed.speed(
+                                    mp_a,
+                                    mp_b,
+                                    p_a.velocity - p_b.velocity,
+                                    geometry.r_hat,
+                                );
+                                // The remainders only: the background is
+                                // linear, its Laplacian zero (its SPH
+                                // estimate on disordered particles is not).
+                                let (pa, pb) = (e.potentials[a], e.potentials[b]);
+                                let rates = dissipation_pair(
+                                    [pa[0] - pb[0], pa[1] - pb[1]],
+                                    e.params.dissipation * v_sig,
+                                    &geometry,
+                                    [
+                                        p_a.inv_omega_rho2 * p_a.density,
+                                        p_b.inv_omega_rho2 * p_b.density,
+                                    ],
+                                );
+                                magnetic.potential_dissipation[0] += m_b * rates[0];
+                                magnetic.potential_dissipation[1] += m_b * rates[1];
+                            }
                         }
                     }
                     if let (Some(m), Some(out)) = (&mhd, mhd_slice.as_deref_mut()) {
@@ -510,6 +603,8 @@ pub(crate) struct PassOutputs<'a> {
     pub alpha: &'a mut [f64],
     /// MHD results (two-pass form only).
     pub mhd: Option<&'a mut [MhdResult]>,
+    /// B = grad alpha_E x grad beta_E (with Euler potentials).
+    pub euler_field: Option<&'a mut [Vec3]>,
 }
 
 /// The seed's single global loop (Price 2012, §III.B): per cell, the density
@@ -538,6 +633,7 @@ pub(crate) fn single_loop<K: Kernel>(
         thermo,
         alpha,
         mhd: _,
+        euler_field: _,
     } = outputs;
     let density = split_by_groups(density, grid, groups);
     let force = split_by_groups(&mut *force_out, grid, groups);

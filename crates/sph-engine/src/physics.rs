@@ -2,7 +2,7 @@
 
 use crate::EngineError;
 use serde::{Deserialize, Serialize};
-use sph_cleaning::CleaningParams;
+use sph_cleaning::{CleaningParams, EulerPotentialParams};
 use sph_hydro::density::{H_TOLERANCE_RANGE, HFACT_RANGE};
 use sph_hydro::eos::EquationOfState;
 use sph_hydro::force::ForceParams;
@@ -70,6 +70,9 @@ pub struct Physics {
     pub cleaning: Option<CleaningParams>,
     /// Turbulence driving (needs a periodic box); `None`: no driving force.
     pub driving: Option<sph_driving::DrivingParams>,
+    /// B from Euler potentials (needs `mhd`, excludes `cleaning`); `None`:
+    /// B/rho is evolved by the induction equation.
+    pub euler_potentials: Option<EulerPotentialParams>,
 }
 
 impl Physics {
@@ -93,6 +96,7 @@ impl Physics {
             mhd: None,
             cleaning: None,
             driving: None,
+            euler_potentials: None,
         }
     }
 
@@ -171,6 +175,32 @@ impl Physics {
             }
             if let Some(reason) = cleaning.invalid_reason() {
                 return invalid("cleaning", reason);
+            }
+        }
+        if let Some(euler) = &self.euler_potentials {
+            let Some(mhd) = &self.mhd else {
+                return invalid(
+                    "euler_potentials",
+                    "Euler potentials need MHD (they define the magnetic field)".into(),
+                );
+            };
+            if self.cleaning.is_some() {
+                return invalid(
+                    "euler_potentials",
+                    "Euler potentials give a field without a divergence to clean; turn cleaning off"
+                        .into(),
+                );
+            }
+            if mhd.resistivity != sph_mhd::Resistivity::None {
+                return invalid(
+                    "euler_potentials",
+                    "with Euler potentials the dissipation acts on the potentials \
+                     (EulerPotentialParams::dissipation), not on B: set the MHD resistivity to none"
+                        .into(),
+                );
+            }
+            if let Some(reason) = euler.invalid_reason() {
+                return invalid("euler_potentials", reason);
             }
         }
         if let Some(reason) = self.timestep.invalid_reason() {

@@ -1,9 +1,9 @@
 //! The simulation state and the kick-drift-kick leapfrog.
 
 use crate::passes::{
-    AlphaSource, DensityContext, DensityResult, ForceInputs, ForceResult, MagneticInputs,
-    MhdInputs, MhdResult, PassFailure, PassInputs, PassOutputs, PassPhysics, TRIAL_HEADROOM,
-    density_pass, force_pass, single_loop,
+    AlphaSource, DensityContext, DensityResult, EulerInputs, ForceInputs, ForceResult,
+    MagneticInputs, MhdInputs, MhdResult, PassFailure, PassInputs, PassOutputs, PassPhysics,
+    TRIAL_HEADROOM, density_pass, force_pass, single_loop,
 };
 use crate::{Diagnostics, EngineError, LoopForm, MagneticDiagnostics, Physics};
 use rayon::prelude::*;
@@ -114,6 +114,9 @@ pub struct Simulation {
     driving: Option<sph_driving::Driving>,
     /// The time the next evaluation is at (the end of the step being taken).
     evaluation_time: f64,
+    /// B = grad alpha_E x grad beta_E from the last evaluation (empty
+    /// without Euler potentials).
+    euler_field: Vec<Vec3>,
 }
 
 /// The driving for a domain at a time (replayed from the seed).
@@ -160,7 +163,16 @@ impl Simulation {
             magnetic: physics.mhd.is_some(),
             cleaning: physics.cleaning.is_some(),
             boundary: particles.groups().boundary,
+            euler_potentials: physics.euler_potentials.is_some(),
         };
+        if groups.euler_potentials && !particles.groups().euler_potentials {
+            return Err(EngineError::InvalidParameter {
+                parameter: "euler_potentials",
+                reason: "the particles carry no Euler potentials: the problem must set them \
+                         (sph_setup::with_planar_potentials, or a problem that defines A_z)"
+                    .into(),
+            });
+        }
         let mut particles = particles.with_groups(groups);
         particles.validate()?;
         check_particles(&particles)?;
@@ -192,19 +204,23 @@ impl Simulation {
             grid_growth: GRID_MARGIN,
             driving: None,
             evaluation_time: 0.0,
+            euler_field: Vec::new(),
         };
         sim.driving = driving_at(&sim.physics, &sim.domain, 0.0)?;
         // The field the initial conditions mean is B = (B/rho) x their
         // density (where they give one); once the SPH density is known, B/rho
         // is re-derived from it, so that B is exactly as set up (a uniform
         // field across a density jump stays uniform, div B = 0).
-        let intended: Option<Vec<(u64, Vec3)>> = sim.particles.magnetic().map(|m| {
-            let p = &sim.particles;
-            (0..p.len())
-                .filter(|&i| p.density[i] > 0.0)
-                .map(|i| (p.id[i], m.b_over_rho[i] * p.density[i]))
-                .collect()
-        });
+        // With Euler potentials B is derived from them at every evaluation.
+        let derives_b = sim.physics.euler_potentials.is_none();
+        let intended: Option<Vec<(u64, Vec3)>> =
+            sim.particles.magnetic().filter(|_| derives_b).map(|m| {
+                let p = &sim.particles;
+                (0..p.len())
+                    .filter(|&i| p.density[i] > 0.0)
+                    .map(|i| (p.id[i], m.b_over_rho[i] * p.density[i]))
+                    .collect()
+            });
         sim.evaluate(0.0, 0.0)?;
         let mut again = matches!(resistivity, Some(Resistivity::TriccoPrice { .. }));
         if let Some(intended) = intended.filter(|v| !v.is_empty()) {
@@ -246,6 +262,7 @@ impl Simulation {
             || groups.viscosity_switch != physics.viscosity.per_particle()
             || groups.magnetic != physics.mhd.is_some()
             || groups.cleaning != physics.cleaning.is_some()
+            || groups.euler_potentials != physics.euler_potentials.is_some()
         {
             return Err(EngineError::InvalidParameter {
                 parameter: "restart",
@@ -267,6 +284,7 @@ impl Simulation {
             thermo: vec![ThermoState::default(); n],
             density: vec![DensityResult::default(); n],
             force: vec![ForceResult::default(); n],
+            euler_field: Vec::new(),
             time: state.time,
             steps: state.steps,
             last_dt: state.last_dt,
@@ -396,6 +414,30 @@ impl Simulation {
         self.kick(half);
         let domain = self.domain;
         let p = &mut self.particles;
+        // A full Euler potential g.x + remainder is constant along the
+        // particle's path (Price 2012 Eq. 22): the remainder takes up the
+        // background's change over the drift, exactly.
+        if let Some(params) = &self.physics.euler_potentials {
+            let shifts: Vec<[f64; 2]> = (0..p.len())
+                .map(|i| {
+                    let moved = if p.is_fixed(i) {
+                        Vec3::ZERO
+                    } else {
+                        dt * p.velocity[i]
+                    };
+                    [
+                        params.background[0].dot(moved),
+                        params.background[1].dot(moved),
+                    ]
+                })
+                .collect();
+            if let Some(e) = p.euler_potentials_mut() {
+                for (i, shift) in shifts.iter().enumerate() {
+                    e.alpha[i] -= shift[0];
+                    e.beta[i] -= shift[1];
+                }
+            }
+        }
         for i in 0..p.len() {
             if !p.is_fixed(i) {
                 p.position[i] = domain.wrap(p.position[i] + dt * p.velocity[i]);
@@ -427,6 +469,10 @@ impl Simulation {
         }
         if let (Some(c), fixed) = p.cleaning_mut_and_fixed() {
             advance(&mut c.psi_over_ch, &c.psi_over_ch_rate, fixed, dt);
+        }
+        if let (Some(e), fixed) = p.euler_potentials_mut_and_fixed() {
+            advance(&mut e.alpha, &e.alpha_rate, fixed, dt);
+            advance(&mut e.beta, &e.beta_rate, fixed, dt);
         }
     }
 
@@ -482,6 +528,15 @@ impl Simulation {
                 }),
                 _ => None,
             };
+            let potentials: Option<Vec<[f64; 2]>> = p.euler_potentials().map(|e| {
+                let alpha = predicted(p, &e.alpha, &e.alpha_rate, predict_dt);
+                let beta = predicted(p, &e.beta, &e.beta_rate, predict_dt);
+                alpha.into_iter().zip(beta).map(|(a, b)| [a, b]).collect()
+            });
+            let euler = match (&potentials, &self.physics.euler_potentials) {
+                (Some(potentials), Some(params)) => Some(EulerInputs { potentials, params }),
+                _ => None,
+            };
             let alpha = match (p.viscosity_switch(), self.physics.viscosity.initial_alpha()) {
                 (Some(v), _) => AlphaSource::PerParticle(&v.alpha),
                 (None, alpha) => AlphaSource::Constant(alpha),
@@ -495,6 +550,7 @@ impl Simulation {
                 alpha,
                 fixed: p.boundary().map(|b| b.fixed.as_slice()),
                 magnetic,
+                euler,
             };
             let physics = PassPhysics {
                 solver: SmoothingLengthSolver {
@@ -509,6 +565,9 @@ impl Simulation {
             };
             let mut thermo = vec![ThermoState::default(); n];
             let mut new_alpha = vec![0.0; n];
+            if euler.is_some() {
+                self.euler_field.resize(n, Vec3::ZERO);
+            }
             let context = DensityContext {
                 grid: &grid,
                 inputs: &inputs,
@@ -520,6 +579,7 @@ impl Simulation {
                 thermo: &mut thermo,
                 alpha: &mut new_alpha,
                 mhd: (!self.mhd.is_empty()).then_some(self.mhd.as_mut_slice()),
+                euler_field: euler.map(|_| self.euler_field.as_mut_slice()),
             };
             let outcome = match self.physics.loop_form {
                 LoopForm::TwoPass => {
@@ -622,6 +682,28 @@ impl Simulation {
                         r.d_b_over_rho
                     };
                 }
+                // With Euler potentials B/rho is derived, not evolved.
+                if !self.euler_field.is_empty() {
+                    for i in 0..m.b_over_rho.len() {
+                        m.b_over_rho[i] = self.euler_field[i] / rho[i];
+                        m.b_over_rho_rate[i] = Vec3::ZERO;
+                    }
+                }
+            }
+        }
+        if let (Some(e), fixed) = p.euler_potentials_mut_and_fixed() {
+            for (i, r) in self.mhd.iter().enumerate() {
+                let moving = !fixed.is_some_and(|f| f[i]);
+                e.alpha_rate[i] = if moving {
+                    r.potential_dissipation[0]
+                } else {
+                    0.0
+                };
+                e.beta_rate[i] = if moving {
+                    r.potential_dissipation[1]
+                } else {
+                    0.0
+                };
             }
         }
         let mhd = &self.mhd;
@@ -670,6 +752,11 @@ impl Simulation {
                 && !c.psi_over_ch[i].is_finite()
             {
                 return Err(bad("psi/c_h", i, c.psi_over_ch[i]));
+            }
+            if let Some(e) = p.euler_potentials()
+                && !(e.alpha[i].is_finite() && e.beta[i].is_finite())
+            {
+                return Err(bad("Euler potentials", i, e.alpha[i] + e.beta[i]));
             }
             if let Some(t) = p.thermal() {
                 let (u, du) = (t.internal_energy[i], t.internal_energy_rate[i]);
@@ -853,8 +940,24 @@ fn two_pass<K: Kernel>(
         thermo,
         alpha,
         mhd: mhd_out,
+        euler_field,
     } = outputs;
-    density_pass(kernel, context, cells, density)?;
+    let mut gradients = context
+        .inputs
+        .euler
+        .map(|_| vec![[Vec3::ZERO; 2]; density.len()]);
+    density_pass(kernel, context, cells, density, gradients.as_deref_mut())?;
+    // With Euler potentials B = grad alpha_E x grad beta_E (Price 2012
+    // Eq. 21) replaces rho (B/rho).
+    let potential_field: Option<&[Vec3]> = match (&gradients, euler_field) {
+        (Some(gradients), Some(field)) => {
+            for (b, g) in field.iter_mut().zip(gradients) {
+                *b = sph_cleaning::euler::field(*g);
+            }
+            Some(field)
+        }
+        _ => None,
+    };
     let (inputs, physics) = (context.inputs, context.physics);
     let finished: Vec<(ThermoState, f64, ForceParticle)> = (0..density.len())
         .into_par_iter()
@@ -875,7 +978,7 @@ fn two_pass<K: Kernel>(
                 MhdParticle {
                     alpha_b: m.alpha_b[a],
                     ..MhdParticle::new(
-                        m.b_over_rho[a] * d.rho,
+                        potential_field.map_or(m.b_over_rho[a] * d.rho, |b| b[a]),
                         d.rho,
                         d.omega,
                         thermo[a].pressure,
@@ -918,6 +1021,7 @@ fn two_pass<K: Kernel>(
                 cleaning: cleaning
                     .as_deref()
                     .zip(cleaning_inputs.map(|(_, params)| params.conjugacy)),
+                euler: inputs.euler,
             }),
             _ => None,
         },

@@ -19,6 +19,8 @@ pub enum Owner {
     Cleaning,
     /// Fixed boundary particles.
     Boundary,
+    /// Euler potentials.
+    EulerPotentials,
 }
 
 /// Powers of the code units of length, mass and time.
@@ -288,6 +290,46 @@ pub const FIELDS: &[FieldSpec] = &[
         phantom: None,
     },
     FieldSpec {
+        name: "EulerPotentialAlpha",
+        components: 1,
+        dimensions: dims(0, 0, 0),
+        owner: Owner::EulerPotentials,
+        description: "alpha_E less its background gradient (B = grad alpha_E x grad beta_E)",
+        kind: Kind::Real,
+        derived: false,
+        phantom: None,
+    },
+    FieldSpec {
+        name: "EulerPotentialBeta",
+        components: 1,
+        dimensions: dims(0, 0, 0),
+        owner: Owner::EulerPotentials,
+        description: "beta_E less its background gradient",
+        kind: Kind::Real,
+        derived: false,
+        phantom: None,
+    },
+    FieldSpec {
+        name: "EulerPotentialAlphaRate",
+        components: 1,
+        dimensions: dims(0, 0, -1),
+        owner: Owner::EulerPotentials,
+        description: "d alpha_E/dt (dissipation and background advection)",
+        kind: Kind::Real,
+        derived: false,
+        phantom: None,
+    },
+    FieldSpec {
+        name: "EulerPotentialBetaRate",
+        components: 1,
+        dimensions: dims(0, 0, -1),
+        owner: Owner::EulerPotentials,
+        description: "d beta_E/dt",
+        kind: Kind::Real,
+        derived: false,
+        phantom: None,
+    },
+    FieldSpec {
         name: "Fixed",
         components: 1,
         dimensions: dims(0, 0, 0),
@@ -309,6 +351,7 @@ pub fn present(particles: &Particles, owner: Owner) -> bool {
         Owner::Magnetic => g.magnetic,
         Owner::Cleaning => g.cleaning,
         Owner::Boundary => g.boundary,
+        Owner::EulerPotentials => g.euler_potentials,
     }
 }
 
@@ -357,6 +400,10 @@ pub fn extract(spec: &FieldSpec, p: &Particles, radius: f64) -> Option<Vec<f64>>
         "ResistivityAlpha" => p.magnetic()?.alpha_b.clone(),
         "DivergenceCleaningPsiOverCh" => p.cleaning()?.psi_over_ch.clone(),
         "DivergenceCleaningPsiOverChRate" => p.cleaning()?.psi_over_ch_rate.clone(),
+        "EulerPotentialAlpha" => p.euler_potentials()?.alpha.clone(),
+        "EulerPotentialBeta" => p.euler_potentials()?.beta.clone(),
+        "EulerPotentialAlphaRate" => p.euler_potentials()?.alpha_rate.clone(),
+        "EulerPotentialBetaRate" => p.euler_potentials()?.beta_rate.clone(),
         "Fixed" => p
             .boundary()?
             .fixed
@@ -439,6 +486,26 @@ pub fn inject(spec: &FieldSpec, p: &mut Particles, values: &[f64]) {
         "DivergenceCleaningPsiOverChRate" => {
             if let Some(c) = p.cleaning_mut() {
                 c.psi_over_ch_rate = values.to_vec();
+            }
+        }
+        "EulerPotentialAlpha" => {
+            if let Some(e) = p.euler_potentials_mut() {
+                e.alpha = values.to_vec();
+            }
+        }
+        "EulerPotentialBeta" => {
+            if let Some(e) = p.euler_potentials_mut() {
+                e.beta = values.to_vec();
+            }
+        }
+        "EulerPotentialAlphaRate" => {
+            if let Some(e) = p.euler_potentials_mut() {
+                e.alpha_rate = values.to_vec();
+            }
+        }
+        "EulerPotentialBetaRate" => {
+            if let Some(e) = p.euler_potentials_mut() {
+                e.beta_rate = values.to_vec();
             }
         }
         "Fixed" => {

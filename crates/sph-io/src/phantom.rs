@@ -185,6 +185,7 @@ impl PhantomDump {
             magnetic: has("MagneticField"),
             cleaning: has("DivergenceCleaningPsiOverCh"),
             boundary: types.contains(&IBOUNDARY),
+            euler_potentials: false,
         };
         let mut particles = Particles::new(n, groups);
         for (i, &t) in types.iter().enumerate() {

@@ -23,7 +23,7 @@
 //! spelled out and commented ([`Scene::to_commented_toml`]).
 
 use serde::{Deserialize, Serialize};
-use sph_cleaning::{CleaningParams, Conjugacy};
+use sph_cleaning::{CleaningParams, Conjugacy, EulerPotentialParams};
 use sph_hydro::density::{H_TOLERANCE_RANGE, HFACT_RANGE};
 use sph_hydro::eos::EquationOfState;
 use sph_hydro::force::ViscositySignalSpeed;
@@ -97,6 +97,12 @@ pub enum DivergenceControl {
     /// As `cleaning` with the difference gradient of psi (not conjugate):
     /// kept only to show why conjugacy matters.
     CleaningNonconjugate,
+    /// B = grad alpha_E x grad beta_E from advected Euler potentials
+    /// (Price 2012 Eqs. 21-22): no divergence to clean; `resistivity`'s
+    /// constant alpha dissipates the potentials instead of B. Only for
+    /// problems that define a planar vector potential A_z (`orszag-tang`,
+    /// `field-loop`).
+    EulerPotentials,
 }
 
 impl MhdSection {
@@ -109,7 +115,7 @@ impl MhdSection {
             _ => self.tensile,
         };
         let resistivity = match self.divergence {
-            D::None | D::SourceTerm => Resistivity::None,
+            D::None | D::SourceTerm | D::EulerPotentials => Resistivity::None,
             _ => self.resistivity,
         };
         let cleaning = match self.divergence {
@@ -129,6 +135,18 @@ impl MhdSection {
             resistive_signal_speed: self.resistive_signal_speed,
         };
         (mhd, cleaning)
+    }
+
+    /// The Euler-potential parameters when the mode is `euler-potentials`:
+    /// the planar potentials alpha_E = A_z, beta_E = z, dissipated with the
+    /// constant alpha of `resistivity` (0 for `none`).
+    pub fn euler_potentials(&self) -> Option<EulerPotentialParams> {
+        (self.divergence == DivergenceControl::EulerPotentials).then(|| {
+            EulerPotentialParams::planar(match self.resistivity {
+                Resistivity::Constant { alpha } => alpha,
+                _ => 0.0,
+            })
+        })
     }
 }
 
@@ -157,6 +175,10 @@ pub struct SideState {
     /// Magnetic field (x, y, z), mu0 = 1 code units; needs an `[mhd]` section.
     #[serde(default)]
     pub magnetic_field: [f64; 3],
+}
+
+fn default_loop_layers() -> usize {
+    4
 }
 
 fn default_transverse() -> usize {
@@ -295,6 +317,18 @@ pub enum Problem {
         #[serde(default = "default_transverse")]
         layers: usize,
     },
+    /// The field loop of Gardiner & Stone (2005): a passive loop of B
+    /// advected diagonally across a thin periodic slab [-1, 1] x [-0.5, 0.5].
+    FieldLoop {
+        /// Close-packed cells along y (twice as many along x).
+        cells: usize,
+        /// Close-packed cells through the slab.
+        #[serde(default = "default_loop_layers")]
+        layers: usize,
+        /// Lattice jitter in spacings.
+        #[serde(default)]
+        jitter: f64,
+    },
     /// A uniform gas in the unit periodic box, at rest or in uniform motion.
     Uniform {
         /// Lattice cells per axis.
@@ -315,6 +349,12 @@ pub enum Problem {
 }
 
 impl Problem {
+    /// Whether the problem defines a planar vector potential A_z (and so
+    /// can run with `divergence = "euler-potentials"`).
+    pub fn has_vector_potential(&self) -> bool {
+        matches!(self, Problem::OrszagTang { .. } | Problem::FieldLoop { .. })
+    }
+
     /// The problem's `type` name.
     pub fn type_name(&self) -> &'static str {
         match self {
@@ -328,6 +368,7 @@ impl Problem {
             Problem::TensileTest { .. } => "tensile-test",
             Problem::OrszagTang { .. } => "orszag-tang",
             Problem::MhdRotor { .. } => "mhd-rotor",
+            Problem::FieldLoop { .. } => "field-loop",
         }
     }
 
@@ -341,7 +382,8 @@ impl Problem {
             | Problem::AlfvenWave { .. }
             | Problem::TensileTest { .. }
             | Problem::OrszagTang { .. }
-            | Problem::MhdRotor { .. } => true,
+            | Problem::MhdRotor { .. }
+            | Problem::FieldLoop { .. } => true,
             _ => false,
         }
     }
@@ -629,6 +671,32 @@ impl Scene {
         if let Some(reason) = self.mhd.and_then(|m| m.resistivity.invalid_reason()) {
             return fail("mhd.resistivity", reason);
         }
+        if let Some(m) = self
+            .mhd
+            .filter(|m| m.divergence == DivergenceControl::EulerPotentials)
+        {
+            if !self.problem.has_vector_potential() {
+                return fail(
+                    "mhd.divergence",
+                    format!(
+                        "`euler-potentials` needs a problem that defines a planar vector potential \
+                         (orszag-tang, field-loop), not `{}`",
+                        self.problem.type_name()
+                    ),
+                );
+            }
+            if !matches!(
+                m.resistivity,
+                Resistivity::None | Resistivity::Constant { .. }
+            ) {
+                return fail(
+                    "mhd.resistivity",
+                    "with `euler-potentials` the resistivity must be `none` or `constant` (its \
+                     alpha dissipates the potentials)"
+                        .into(),
+                );
+            }
+        }
         if let Some(reason) = self.mhd.and_then(|m| m.cleaning.invalid_reason()) {
             let key = if reason.starts_with("sigma") {
                 "mhd.cleaning.sigma"
@@ -850,6 +918,18 @@ impl Scene {
                 at_least("cells", *cells, 8)?;
                 at_least("layers", *layers, 1)
             }
+            Problem::FieldLoop {
+                cells,
+                layers,
+                jitter,
+            } => {
+                at_least("cells", *cells, 4)?;
+                at_least("layers", *layers, 1)?;
+                if !(jitter.is_finite() && (0.0..0.5).contains(jitter)) {
+                    return fail("jitter", format!("{jitter} must be in [0, 0.5)"));
+                }
+                Ok(())
+            }
             Problem::Uniform {
                 cells,
                 density,
@@ -1052,6 +1132,15 @@ impl Scene {
                 EquationOfState::Adiabatic { gamma: 1.4 },
                 0.15,
             ),
+            "field-loop" => (
+                Problem::FieldLoop {
+                    cells: resolution.unwrap_or(32),
+                    layers: 4,
+                    jitter: 0.0,
+                },
+                adiabatic,
+                2.0,
+            ),
             _ => return None,
         };
         let name = problem.type_name().to_string();
@@ -1122,7 +1211,7 @@ impl Scene {
     }
 
     /// The problem names [`Scene::preset`] knows.
-    pub const PRESETS: [&'static str; 12] = [
+    pub const PRESETS: [&'static str; 13] = [
         "turbulence",
         "turbulence-subsonic",
         "sod",
@@ -1135,6 +1224,7 @@ impl Scene {
         "tensile-test",
         "orszag-tang",
         "mhd-rotor",
+        "field-loop",
     ];
 
     /// The scene as TOML with every default spelled out and a comment on each key.
@@ -1277,6 +1367,21 @@ impl Scene {
                 put(format!("cells = {cells}  # lattice cells along x and y"));
                 put(format!(
                     "layers = {layers}  # lattice cells through the thin periodic slab"
+                ));
+            }
+            Problem::FieldLoop {
+                cells,
+                layers,
+                jitter,
+            } => {
+                put(format!(
+                    "cells = {cells}  # close-packed cells along y (twice as many along x)"
+                ));
+                put(format!(
+                    "layers = {layers}  # close-packed cells through the thin periodic slab"
+                ));
+                put(format!(
+                    "jitter = {jitter:?}  # position jitter, in spacings"
                 ));
             }
             Problem::Uniform {
@@ -1473,13 +1578,14 @@ impl Scene {
                 }
             ));
             put(format!(
-                "divergence = {:?}  # none | source-term | resistivity | cleaning | cleaning-nonconjugate",
+                "divergence = {:?}  # none | source-term | resistivity | cleaning | cleaning-nonconjugate | euler-potentials",
                 match m.divergence {
                     DivergenceControl::None => "none",
                     DivergenceControl::SourceTerm => "source-term",
                     DivergenceControl::Resistivity => "resistivity",
                     DivergenceControl::Cleaning => "cleaning",
                     DivergenceControl::CleaningNonconjugate => "cleaning-nonconjugate",
+                    DivergenceControl::EulerPotentials => "euler-potentials",
                 }
             ));
             put(format!(
@@ -1552,5 +1658,39 @@ mod tests {
         assert!(e.to_string().contains("unknown_option"), "{e}");
         let e = error_of(&SOD.replace("type = \"sod\"", "type = \"sodd\""));
         assert!(e.to_string().contains("sodd"), "{e}");
+    }
+
+    #[test]
+    fn euler_potentials_need_a_vector_potential_and_a_constant_alpha() {
+        let with_mode = |scene: &Scene, extra: &str| {
+            let text = scene.to_commented_toml().replace(
+                "divergence = \"cleaning\"",
+                "divergence = \"euler-potentials\"",
+            );
+            Scene::parse(&format!("{text}{extra}"))
+        };
+        let field_loop = Scene::preset("field-loop", Some(8)).unwrap();
+        let parsed = with_mode(&field_loop, "").unwrap();
+        let params = parsed.mhd.unwrap().euler_potentials().unwrap();
+        assert_eq!(params.dissipation, 1.0);
+        assert_eq!(
+            parsed.mhd.unwrap().params().0.resistivity,
+            Resistivity::None
+        );
+        let rotor = Scene::preset("mhd-rotor", Some(16)).unwrap();
+        let e = with_mode(&rotor, "").unwrap_err();
+        assert_eq!(e.key, "mhd.divergence", "{e}");
+        let switched = field_loop
+            .to_commented_toml()
+            .replace(
+                "divergence = \"cleaning\"",
+                "divergence = \"euler-potentials\"",
+            )
+            .replace(
+                "resistivity = { type = \"constant\", alpha = 1.0 }",
+                "resistivity = { type = \"tricco-price\", alpha_max = 1.0 }",
+            );
+        let e = Scene::parse(&switched).unwrap_err();
+        assert_eq!(e.key, "mhd.resistivity", "{e}");
     }
 }

@@ -440,6 +440,7 @@ pub fn read(path: &Path) -> Result<(SnapshotMeta, Particles), SnapshotError> {
         magnetic: has("MagneticFieldOverDensity"),
         cleaning: has("DivergenceCleaningPsiOverCh"),
         boundary: has("Fixed"),
+        euler_potentials: has("EulerPotentialAlpha"),
     };
     let mut particles = Particles::new(n, groups);
     let wanted: Vec<_> = FIELDS

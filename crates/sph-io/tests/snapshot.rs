@@ -20,6 +20,7 @@ fn random_particles(n: usize) -> Particles {
         magnetic: true,
         cleaning: true,
         boundary: true,
+        euler_potentials: true,
     };
     let mut p = Particles::new(n, groups);
     let mut rng = Xoshiro256StarStar::seed_from_u64(5);
@@ -44,6 +45,11 @@ fn random_particles(n: usize) -> Particles {
     p.cleaning_mut().unwrap().psi_over_ch = values.iter().map(|v| v * v).collect();
     p.cleaning_mut().unwrap().psi_over_ch_rate = values.iter().map(|v| -v).collect();
     p.boundary_mut().unwrap().fixed = (0..n).map(|i| i % 3 == 0).collect();
+    let e = p.euler_potentials_mut().unwrap();
+    e.alpha = values.iter().map(|v| 2.0 * v).collect();
+    e.beta = values.iter().map(|v| v - 1.0).collect();
+    e.alpha_rate = values.iter().map(|v| v * 0.5).collect();
+    e.beta_rate = values.iter().map(|v| -3.0 * v).collect();
     p
 }
 

@@ -1,6 +1,18 @@
 //! One neighbour's contribution to the MHD terms of a particle.
 
 use crate::params::{MhdParams, ResistiveSignalSpeed, TensileCorrection};
+
+impl ResistiveSignalSpeed {
+    /// The signal speed of pair (a, b) for the pair velocity v_a - v_b and
+    /// the unit vector from b to a.
+    #[inline]
+    pub fn speed(self, a: &MhdParticle, b: &MhdParticle, v_ab: Vec3, r_hat: Vec3) -> f64 {
+        match self {
+            ResistiveSignalSpeed::VCrossR => v_ab.cross(r_hat).length(),
+            ResistiveSignalSpeed::Alfven => 0.5 * (a.alfven_speed2 + b.alfven_speed2).sqrt(),
+        }
+    }
+}
 use sph_core::{Mat3, Vec3};
 use sph_hydro::force::PairGeometry;
 
@@ -102,10 +114,7 @@ pub fn mhd_pair(
     let mut du_resistive = 0.0;
     let alpha = 0.5 * (a.alpha_b + b.alpha_b);
     if alpha > 0.0 {
-        let v_sig = match params.resistive_signal_speed {
-            ResistiveSignalSpeed::VCrossR => v_ab.cross(r_hat).length(),
-            ResistiveSignalSpeed::Alfven => 0.5 * (a.alfven_speed2 + b.alfven_speed2).sqrt(),
-        };
+        let v_sig = params.resistive_signal_speed.speed(a, b, v_ab, r_hat);
         let k = 0.5 * alpha * v_sig * (wa + wb);
         d_b_over_rho += k * delta_b;
         du_resistive = -0.5 * k * delta_b.length_squared();

@@ -8,8 +8,9 @@
 //! The standard problems are built on them: a generic [`ShockTube`] (of which
 //! Sod and Brio-Wu are presets), the [`Sedov`] blast wave, the
 //! [`KelvinHelmholtz`] shear layer and a [`Uniform`] gas; and the magnetised
-//! [`AlfvenWave`], [`TensileTest`], [`OrszagTang`] and [`MhdRotor`]; each
-//! returns [`InitialConditions`].
+//! [`AlfvenWave`], [`TensileTest`], [`OrszagTang`], [`MhdRotor`],
+//! [`DivbAdvection`] and [`FieldLoop`]; each returns [`InitialConditions`]
+//! ([`with_planar_potentials`] adds Euler potentials to a planar field).
 //!
 //! ```
 //! use sph_core::Domain;
@@ -27,7 +28,9 @@
 
 mod mhd;
 mod problems;
-pub use mhd::{AlfvenWave, DivbAdvection, MhdRotor, OrszagTang, TensileTest};
+pub use mhd::{
+    AlfvenWave, DivbAdvection, FieldLoop, MhdRotor, OrszagTang, TensileTest, with_planar_potentials,
+};
 pub use problems::{FluidState, InitialConditions, KelvinHelmholtz, Sedov, ShockTube, Uniform};
 
 use sph_core::rng::Xoshiro256StarStar;

@@ -223,6 +223,14 @@ pub struct OrszagTang {
 }
 
 impl OrszagTang {
+    /// The vector potential of the initial field,
+    /// A_z = B0 [cos(2 pi y)/(2 pi) + cos(4 pi x)/(4 pi)], so that
+    /// B = grad A_z x z_hat (the alpha_E of [`with_planar_potentials`]).
+    pub fn vector_potential(x: Vec3) -> f64 {
+        let b0 = 1.0 / (4.0 * PI).sqrt();
+        b0 * ((2.0 * PI * x.y).cos() / (2.0 * PI) + (4.0 * PI * x.x).cos() / (4.0 * PI))
+    }
+
     /// Build the particles (cubic lattice).
     pub fn build(&self) -> Result<InitialConditions, SetupError> {
         positive("hfact", self.hfact)?;
@@ -418,6 +426,117 @@ impl DivbAdvection {
                 particles.smoothing_length[i] = self.hfact * (base_mass / 1.0).cbrt();
             }
         }
+        Ok(InitialConditions { domain, particles })
+    }
+}
+
+/// Give magnetised initial conditions Euler potentials for a field in the
+/// x-y plane, B = grad A_z x z_hat: alpha_E = A_z (carried by the
+/// particles) and beta_E = z (the background gradient of
+/// `sph_cleaning::EulerPotentialParams::planar`, so the stored remainder is
+/// 0). PHYSICS_REFERENCE §12. B/rho is left as set: the engine derives B from
+/// the potentials at every evaluation.
+pub fn with_planar_potentials(
+    mut ic: InitialConditions,
+    vector_potential: impl Fn(Vec3) -> f64,
+) -> InitialConditions {
+    let groups = FieldGroups {
+        euler_potentials: true,
+        ..ic.particles.groups()
+    };
+    let mut particles = ic.particles.with_groups(groups);
+    let alpha: Vec<f64> = particles
+        .position
+        .iter()
+        .map(|&x| vector_potential(x))
+        .collect();
+    if let Some(e) = particles.euler_potentials_mut() {
+        e.alpha = alpha;
+    }
+    ic.particles = particles;
+    ic
+}
+
+/// The field loop (Gardiner & Stone 2005) in a thin periodic slab
+/// [-1, 1] x [-0.5, 0.5] x [0, T]: rho = 1, P = 1, gamma 5/3, the whole gas
+/// moving at v = (2, 1, 0) (one crossing of the box per unit time along
+/// both axes), B = grad A_z x z_hat with A_z = A0 (R - r) inside r < R =
+/// 0.3 about the origin, A0 = 1e-3: |B| = A0 inside the loop and 0 outside,
+/// plasma beta 2e6 (a passive field). The loop's energy is
+/// A0^2 pi R^2 T / 2 for any advection scheme that keeps it; a lattice
+/// jitter makes the particles move relative to each other, so dissipation
+/// has something to act on.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FieldLoop {
+    /// Close-packed lattice cells along y (twice as many along x; 4
+    /// particles each).
+    pub cells: usize,
+    /// Close-packed cells through the slab.
+    pub layers: usize,
+    /// Jitter amplitude as a fraction of the spacing (0: a perfect lattice).
+    pub jitter: f64,
+    /// h = hfact x spacing.
+    pub hfact: f64,
+}
+
+impl FieldLoop {
+    /// A0.
+    pub const AMPLITUDE: f64 = 1e-3;
+    /// R.
+    pub const RADIUS: f64 = 0.3;
+
+    /// The vector potential A_z (the alpha_E of [`with_planar_potentials`]).
+    pub fn vector_potential(x: Vec3) -> f64 {
+        let r = (x.x * x.x + x.y * x.y).sqrt();
+        Self::AMPLITUDE * (Self::RADIUS - r).max(0.0)
+    }
+
+    /// B = grad A_z x z_hat = A0 (-y, x, 0)/r inside the loop.
+    pub fn field(x: Vec3) -> Vec3 {
+        let r = (x.x * x.x + x.y * x.y).sqrt();
+        if r < Self::RADIUS && r > 0.0 {
+            Self::AMPLITUDE * Vec3::new(-x.y, x.x, 0.0) / r
+        } else {
+            Vec3::ZERO
+        }
+    }
+
+    /// Build the particles (close-packed lattice) with B/rho set; add the
+    /// potentials with [`with_planar_potentials`] and
+    /// [`FieldLoop::vector_potential`].
+    pub fn build(&self) -> Result<InitialConditions, SetupError> {
+        positive("hfact", self.hfact)?;
+        if self.cells < 4 || self.layers == 0 {
+            return Err(invalid("cells", "need at least 4 cells and 1 layer"));
+        }
+        if !(self.jitter.is_finite() && (0.0..0.5).contains(&self.jitter)) {
+            return Err(invalid("jitter", "must be in [0, 0.5)"));
+        }
+        let cell = 1.0 / self.cells as f64;
+        let domain = slab(
+            2.0,
+            1.0,
+            cell * self.layers as f64,
+            Vec3::new(-1.0, -0.5, 0.0),
+        )?;
+        // Close-packed: a perfect cubic lattice in uniform motion drifts off
+        // its equilibrium (velocity noise 3e-2 after two crossings at 32
+        // cells, against 8e-5 close-packed), and the noise then drives the
+        // dissipation.
+        let mut grid = lattice(&domain, LatticeKind::ClosePacked, 2 * self.cells)?;
+        perturb(&mut grid.positions, &domain, self.jitter * grid.spacing, 7);
+        let mass = domain.lengths().element_product() / grid.positions.len() as f64;
+        let particles = Magnetised {
+            positions: grid.positions,
+            hfact: self.hfact,
+            density: &|_| 1.0,
+            pressure: &|_| 1.0,
+            gamma: 5.0 / 3.0,
+            velocity: &|_| Vec3::new(2.0, 1.0, 0.0),
+            field: &Self::field,
+            mass,
+        }
+        .particles();
         Ok(InitialConditions { domain, particles })
     }
 }
