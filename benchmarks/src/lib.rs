@@ -29,6 +29,12 @@ use sph_kernels::KernelChoice;
 /// velocities of rms Mach `mach` (seeded), Cullen-Dehnen viscosity switch,
 /// M4 kernel; built with the given loop form.
 pub fn stirred_box(n: usize, mach: f64, loop_form: LoopForm) -> Simulation {
+    let (domain, particles) = stirred_box_particles(n, mach);
+    Simulation::new(domain, particles, turbulence_physics(loop_form)).expect("a valid stirred box")
+}
+
+/// The particles of [`stirred_box`], before a simulation is built from them.
+pub fn stirred_box_particles(n: usize, mach: f64) -> (Domain, Particles) {
     let (domain, positions, spacing) = perturbed_lattice(n);
     let mut particles = Particles::new(positions.len(), FieldGroups::default());
     let count = positions.len() as f64;
@@ -40,7 +46,7 @@ pub fn stirred_box(n: usize, mach: f64, loop_form: LoopForm) -> Simulation {
     for v in &mut particles.velocity {
         *v = Vec3::new(rng.normal(), rng.normal(), rng.normal()) * sigma;
     }
-    Simulation::new(domain, particles, turbulence_physics(loop_form)).expect("a valid stirred box")
+    (domain, particles)
 }
 
 /// PHANTOM's developed Mach-7 turbulence state
@@ -49,10 +55,15 @@ pub fn stirred_box(n: usize, mach: f64, loop_form: LoopForm) -> Simulation {
 /// parameters (isothermal c_s = 1, M4, hfact 1.2, Cullen-Dehnen alpha in
 /// [0, 1], beta 2). `None` when the fixture is not beside the checkout.
 pub fn phantom_turb32(loop_form: LoopForm) -> Option<Simulation> {
+    let (domain, particles) = phantom_turb32_particles()?;
+    Simulation::new(domain, particles, turbulence_physics(loop_form)).ok()
+}
+
+/// The particles of [`phantom_turb32`] as read from the dump.
+pub fn phantom_turb32_particles() -> Option<(Domain, Particles)> {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../../shared/fixtures/phantom/turb32_developed.dump");
-    let (domain, particles) = sph_io::phantom::read(&path).ok()?.gas_particles().ok()?;
-    Simulation::new(domain, particles, turbulence_physics(loop_form)).ok()
+    sph_io::phantom::read(&path).ok()?.gas_particles().ok()
 }
 
 /// PHANTOM's turbulence parameters: isothermal c_s = 1, M4, hfact 1.2,

@@ -3,6 +3,7 @@
 //! they are measured against. The tests live in `tests/tests/*.rs` and run in
 //! the optimised test profile.
 
+pub mod atlas;
 pub mod riemann;
 
 /// Mean absolute difference between `values` and `exact` (the particle-averaged

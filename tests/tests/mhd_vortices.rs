@@ -37,8 +37,14 @@ fn run(
     t_end: f64,
     mhd: MhdSection,
 ) -> Result<Measured, String> {
+    let rotor = label.starts_with("MHD rotor");
     let mut physics = Physics::new(KernelChoice::CubicM4, EquationOfState::Adiabatic { gamma });
-    physics.euler_potentials = mhd.euler_potentials();
+    physics.euler_potentials = mhd.euler_potentials().map(|mut e| {
+        if rotor {
+            e.background[0] = MhdRotor::potential_background();
+        }
+        e
+    });
     let (mhd, cleaning) = mhd.params();
     physics.mhd = Some(mhd);
     physics.cleaning = cleaning;
@@ -228,16 +234,12 @@ fn divergence_mode_table() {
         );
         for (name, section) in &modes {
             let euler = section.divergence == D::EulerPotentials;
-            if euler && !problem.starts_with("Orszag") {
-                table += &format!(
-                    "| {name} | not run: the rotor's field has no planar potential set up |||||||\n"
-                );
-                continue;
-            }
-            let ic = if euler {
-                sph_setup::with_planar_potentials(build(), OrszagTang::vector_potential)
-            } else {
-                build()
+            let ic = match (euler, problem.starts_with("Orszag")) {
+                (true, true) => {
+                    sph_setup::with_planar_potentials(build(), OrszagTang::vector_potential)
+                }
+                (true, false) => sph_setup::with_planar_potentials(build(), |_| 0.0),
+                _ => build(),
             };
             table += &match run(&format!("{problem}, {name}"), ic, *gamma, *t_end, *section) {
                 Ok(m) => format!(

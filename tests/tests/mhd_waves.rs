@@ -3,13 +3,14 @@
 //! amplitude; a low-beta uniform field stays a lattice with the Borve
 //! correction and clumps without it.
 
+use phantom_rs_validation::atlas;
 use sph_core::{Domain, Particles, Vec3};
 use sph_engine::{Physics, Simulation};
 use sph_hydro::eos::EquationOfState;
 use sph_hydro::switches::ViscositySwitch;
 use sph_kernels::KernelChoice;
 use sph_mhd::{MhdParams, Resistivity, TensileCorrection};
-use sph_setup::{AlfvenWave, TensileTest};
+use sph_setup::TensileTest;
 
 fn physics(kernel: KernelChoice, mhd: MhdParams, viscosity: ViscositySwitch) -> Physics {
     let mut p = Physics::new(kernel, EquationOfState::Adiabatic { gamma: 5.0 / 3.0 });
@@ -23,45 +24,16 @@ fn physics(kernel: KernelChoice, mhd: MhdParams, viscosity: ViscositySwitch) -> 
     p
 }
 
-/// L2 error of B_perp against the exact wave, and the rms amplitude of
-/// B_perp over the initial amplitude.
-fn wave_error(wave: &AlfvenWave, p: &Particles, t: f64) -> (f64, f64) {
-    let m = p.magnetic().unwrap();
-    let (mut error, mut power) = (0.0, 0.0);
-    for i in 0..p.len() {
-        let b = m.b_over_rho[i] * p.density[i];
-        let (by, bz) = wave.exact_b_perp(p.position[i].x, t);
-        error += (b.y - by).powi(2) + (b.z - bz).powi(2);
-        power += b.y * b.y + b.z * b.z;
-    }
-    let n = p.len() as f64;
-    ((error / n).sqrt(), (power / n).sqrt() / wave.amplitude)
-}
-
+/// The wave after `periods` (`atlas::alfven`): L2(B_perp), the amplitude
+/// kept, and the steps.
 fn run_wave(cells: usize, kernel: KernelChoice, mhd: MhdParams, periods: f64) -> (f64, f64, u64) {
-    let hfact = if kernel == KernelChoice::QuinticM6 {
-        1.0
-    } else {
-        1.2
+    let config = atlas::Config {
+        kernel,
+        resolution: cells,
+        knob: atlas::Knob::Default,
     };
-    let wave = AlfvenWave {
-        transverse_cells: if kernel == KernelChoice::QuinticM6 {
-            8
-        } else {
-            6
-        },
-        ..AlfvenWave::new(cells, hfact)
-    };
-    let ic = wave.build().unwrap();
-    let viscosity = ViscositySwitch::CullenDehnen {
-        alpha_min: 0.0,
-        alpha_max: 1.0,
-    };
-    let mut sim =
-        Simulation::new(ic.domain, ic.particles, physics(kernel, mhd, viscosity)).unwrap();
-    sim.advance_to(periods, |_| {}).unwrap();
-    let (error, amplitude) = wave_error(&wave, sim.particles(), periods);
-    (error, amplitude, sim.steps())
+    let (o, amplitude) = atlas::alfven(config, mhd, periods).unwrap();
+    (o.error, amplitude, o.steps)
 }
 
 #[test]

@@ -1,6 +1,7 @@
 //! The 3D Sedov-Taylor blast wave (PHYSICS_REFERENCE §8; PHANTOM's
 //! `test_sedov`: alpha = 1, alpha_u = 1, beta = 2, C_cour = 0.1, t = 0.1).
 
+use phantom_rs_validation::atlas;
 use sph_engine::{Diagnostics, Physics, Simulation};
 use sph_hydro::eos::EquationOfState;
 use sph_kernels::KernelChoice;
@@ -31,22 +32,9 @@ fn run_sedov(cells: usize) -> Blast {
     let last = sim.advance_to(t_end, |_| {}).unwrap();
     let elapsed = start.elapsed().as_secs_f64();
 
-    // Radius of the density peak, from the radially binned mean density.
+    // Radius of the density peak: 100 radial bins, refined by a parabola.
+    let (radius, peak_density) = atlas::blast_radius(&sim, 100);
     let p = sim.particles();
-    let bins = 40;
-    let (mut sum, mut count) = (vec![0.0; bins], vec![0usize; bins]);
-    for (x, rho) in p.position.iter().zip(&p.density) {
-        let b = (x.length() / 0.5 * bins as f64) as usize;
-        if b < bins {
-            sum[b] += rho;
-            count[b] += 1;
-        }
-    }
-    let mean = |b: usize| sum[b] / count[b].max(1) as f64;
-    let peak = (0..bins)
-        .max_by(|&a, &b| mean(a).total_cmp(&mean(b)))
-        .unwrap();
-    let radius = (peak as f64 + 0.5) * 0.5 / bins as f64;
     let momentum_scale: f64 = p
         .mass
         .iter()
@@ -66,7 +54,7 @@ fn run_sedov(cells: usize) -> Blast {
         blast.radius,
         blast.exact,
         (blast.radius - blast.exact).abs() / h0,
-        mean(peak),
+        peak_density,
         blast.energy_error,
         blast.momentum_error,
         sim.steps(),

@@ -2,16 +2,8 @@
 //! (PHYSICS_REFERENCE §2; PHANTOM's `setup_shock`: gamma 5/3, t = 0.2,
 //! close-packed lattice, alpha = 1, beta = 2, alpha_u = 1, hfact of the kernel).
 
-use phantom_rs_validation::l1_error;
-use phantom_rs_validation::riemann::{ExactRiemann, sod_states};
-use sph_engine::{Physics, Simulation};
-use sph_hydro::eos::EquationOfState;
-use sph_hydro::switches::ViscositySwitch;
+use phantom_rs_validation::atlas::{self, Config, Knob};
 use sph_kernels::KernelChoice;
-use sph_setup::ShockTube;
-use std::time::Instant;
-
-const GAMMA: f64 = 5.0 / 3.0;
 
 #[derive(Debug, Clone, Copy)]
 struct SodErrors {
@@ -20,62 +12,28 @@ struct SodErrors {
     pressure: f64,
 }
 
-/// Run Sod to t = 0.2 and measure the particle-averaged L1 errors of rho,
-/// v_x and P over the particles in [-0.5, 0.5].
-fn run_sod(kernel: KernelChoice, resolution: usize, viscosity: ViscositySwitch) -> SodErrors {
-    let mut setup = ShockTube::sod(resolution, GAMMA, kernel);
-    if kernel == KernelChoice::QuinticM6 {
-        // M6's support (3h) needs a thicker slab.
-        setup.transverse_spacings = 10;
-    }
-    let ic = setup.build().unwrap();
-    let mut physics = Physics::new(kernel, EquationOfState::Adiabatic { gamma: GAMMA });
-    physics.viscosity = viscosity;
-    let start = Instant::now();
-    let mut sim = Simulation::new(ic.domain, ic.particles, physics).unwrap();
-    let t_end = 0.2;
-    sim.advance_to(t_end, |_| {}).unwrap();
-    let elapsed = start.elapsed().as_secs_f64();
-
-    let (left, right) = sod_states();
-    let exact = ExactRiemann::solve(left, right, GAMMA).unwrap();
-    let p = sim.particles();
-    let u = &p.thermal().unwrap().internal_energy;
-    let (mut simulated, mut expected) = ([vec![], vec![], vec![]], [vec![], vec![], vec![]]);
-    for i in 0..p.len() {
-        let x = p.position[i].x;
-        if p.is_fixed(i) || x.abs() > 0.5 {
-            continue;
-        }
-        let e = exact.sample(x / t_end);
-        let values = [
-            p.density[i],
-            p.velocity[i].x,
-            (GAMMA - 1.0) * p.density[i] * u[i],
-        ];
-        for (k, v) in values.into_iter().enumerate() {
-            simulated[k].push(v);
-        }
-        for (k, v) in [e.density, e.velocity, e.pressure].into_iter().enumerate() {
-            expected[k].push(v);
-        }
-    }
-    let errors = SodErrors {
-        density: l1_error(&simulated[0], &expected[0]),
-        velocity: l1_error(&simulated[1], &expected[1]),
-        pressure: l1_error(&simulated[2], &expected[2]),
-    };
+/// Run Sod to t = 0.2 (`atlas::sod`) and return the particle-averaged L1
+/// errors of rho, v_x and P over the particles in [-0.5, 0.5].
+fn run_sod(kernel: KernelChoice, resolution: usize, knob: Knob) -> SodErrors {
+    let (o, [density, velocity, pressure]) = atlas::sod(Config {
+        kernel,
+        resolution,
+        knob,
+    })
+    .unwrap();
     eprintln!(
-        "sod {kernel} N_L = {resolution} {viscosity:?}: L1 rho {:.3e} v {:.3e} P {:.3e}; {} particles, {} steps, \
-         {elapsed:.1} s, {:.3e} particle-steps/s",
-        errors.density,
-        errors.velocity,
-        errors.pressure,
-        p.len(),
-        sim.steps(),
-        p.len() as f64 * sim.steps() as f64 / elapsed
+        "sod {kernel} N_L = {resolution} {knob:?}: L1 rho {density:.3e} v {velocity:.3e} P {pressure:.3e}; {} particles, {} steps, \
+         {:.1} s, {:.3e} particle-steps/s",
+        o.particles,
+        o.steps,
+        o.wall_seconds,
+        o.particle_steps() / o.wall_seconds
     );
-    errors
+    SodErrors {
+        density,
+        velocity,
+        pressure,
+    }
 }
 
 /// PHYSICS_REFERENCE §2 targets for N_L = 256 (3D, close-packed, M4, as
@@ -90,7 +48,7 @@ fn run_sod(kernel: KernelChoice, resolution: usize, viscosity: ViscositySwitch) 
 /// tested with M6 (next test); for M4 this test asks that every error falls.
 #[test]
 fn sod_shock_tube_matches_the_exact_solution() {
-    let constant = ViscositySwitch::Constant { alpha: 1.0 };
+    let constant = Knob::Default;
     let m4 = KernelChoice::CubicM4;
     let coarse = run_sod(m4, 128, constant);
     let fine = run_sod(m4, 256, constant);
@@ -110,14 +68,7 @@ fn sod_shock_tube_matches_the_exact_solution() {
     }
     // The Cullen & Dehnen switch: within 25% of constant alpha = 1 (the
     // reference sheet's "comparable (within ~20%)", with room for lattice noise).
-    let switch = run_sod(
-        m4,
-        128,
-        ViscositySwitch::CullenDehnen {
-            alpha_min: 0.0,
-            alpha_max: 1.0,
-        },
-    );
+    let switch = run_sod(m4, 128, Knob::ViscositySwitch);
     let pairs = [
         ("rho", switch.density, coarse.density),
         ("v", switch.velocity, coarse.velocity),
@@ -134,7 +85,7 @@ fn sod_shock_tube_matches_the_exact_solution() {
 /// With M6 the errors fall by at least 1.4x per doubling of the resolution.
 #[test]
 fn sod_converges_with_the_quintic_kernel() {
-    let constant = ViscositySwitch::Constant { alpha: 1.0 };
+    let constant = Knob::Default;
     let coarse = run_sod(KernelChoice::QuinticM6, 64, constant);
     let fine = run_sod(KernelChoice::QuinticM6, 128, constant);
     let pairs = [

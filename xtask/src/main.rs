@@ -11,6 +11,8 @@
 //! * `turb-mach10` — the headline job: driven Mach-10 turbulence, run and
 //!   analysed, written up in `target/turb-mach10/report.md`.
 
+mod macro_bench;
+
 use anyhow::{Context, Result, bail};
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
@@ -29,6 +31,7 @@ fn main() -> ExitCode {
         "interop-setup" => interop_setup(),
         "turb-mach10" => turb_mach10(rest),
         "turb-subsonic" => turb_subsonic(rest),
+        "accuracy" => accuracy(rest),
         "help" | "-h" | "--help" => {
             print_help();
             Ok(())
@@ -53,6 +56,8 @@ fn print_help() {
          commands:\n  \
          test          check system libraries, then run every test (optimised test profile)\n  \
          bench [--quick] [FILTER]  run the criterion benchmarks and print a table\n  \
+         bench --macro [--large]   the macro benchmark (32^3, 64^3, 128^3 with --large): target/bench/macro.md\n  \
+         accuracy [--quick]        the accuracy-cost atlas: docs/accuracy.md and docs/figures/accuracy/\n                   (--quick: a 3-minute smoke run into target/accuracy-quick/)\n  \
          deps          check (as root on Debian: install) the system libraries\n  \
          interop       check that yt, h5py, sarracen, scikit-learn and splash read our files\n  \
          interop-setup make target/interop-venv with those Python packages; install splash (root)\n  \
@@ -97,6 +102,8 @@ fn test(extra: &[String]) -> Result<()> {
     let mut all = cargo();
     all.args(["test", "--workspace", "--locked"]).args(extra);
     run(all)?;
+    // The accuracy atlas's smoke run: every row present, every order > 0.
+    accuracy(&["--quick".to_string()])?;
     // Real clients (yt, h5py, sarracen, scikit-learn, splash) when present;
     // required when PHANTOM_RS_INTEROP=required (as .ci/run sets it).
     let required = std::env::var("PHANTOM_RS_INTEROP").is_ok_and(|v| v == "required");
@@ -303,7 +310,48 @@ fn deps() -> Result<Vec<&'static str>> {
     Ok(still_missing)
 }
 
+/// `cargo xtask accuracy [--quick]`: the accuracy-cost atlas
+/// (tests/src/bin/accuracy.rs).
+fn accuracy(args: &[String]) -> Result<()> {
+    let quick = args.iter().any(|a| a == "--quick");
+    let (output, figures) = if quick {
+        let dir = root().join("target").join("accuracy-quick");
+        (dir.join("accuracy.md"), dir.join("figures"))
+    } else {
+        (
+            root().join("docs").join("accuracy.md"),
+            root().join("docs").join("figures").join("accuracy"),
+        )
+    };
+    if let Some(dir) = output.parent() {
+        std::fs::create_dir_all(dir)?;
+    }
+    // The smoke run reuses the optimised test build; the atlas proper is
+    // timed in the release build.
+    let mut command = cargo();
+    command.args([
+        "run",
+        "--locked",
+        "--profile",
+        if quick { "test" } else { "release" },
+        "-p",
+        "phantom-rs-validation",
+        "--bin",
+        "accuracy",
+        "--",
+    ]);
+    if quick {
+        command.arg("--quick");
+    }
+    command.arg("--output").arg(&output);
+    command.arg("--figures").arg(&figures);
+    run(command)
+}
+
 fn bench(args: &[String]) -> Result<()> {
+    if args.iter().any(|a| a == "--macro") {
+        return macro_bench::run(&root(), args.iter().any(|a| a == "--large"));
+    }
     let quick = args.iter().any(|a| a == "--quick");
     let filters: Vec<&String> = args.iter().filter(|a| !a.starts_with("--")).collect();
     let mut command = cargo();

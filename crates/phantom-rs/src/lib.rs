@@ -38,7 +38,13 @@ pub fn physics_from_scene(scene: &Scene) -> Physics {
         let (mhd, cleaning) = section.params();
         physics.mhd = Some(mhd);
         physics.cleaning = cleaning;
-        physics.euler_potentials = section.euler_potentials();
+        // The rotor's uniform B_x is alpha_E = B_x y: a background gradient.
+        physics.euler_potentials = section.euler_potentials().map(|mut e| {
+            if matches!(scene.problem, Problem::MhdRotor { .. }) {
+                e.background[0] = MhdRotor::potential_background();
+            }
+            e
+        });
     }
     physics.driving = scene.driving;
     physics.loop_form = match p.loop_form {
@@ -217,6 +223,7 @@ pub fn initial_conditions(scene: &Scene) -> Result<InitialConditions> {
         (Problem::FieldLoop { .. }, true) => {
             with_planar_potentials(ic, FieldLoop::vector_potential)
         }
+        (Problem::MhdRotor { .. }, true) => with_planar_potentials(ic, |_| 0.0),
         _ => ic,
     })
 }

@@ -122,3 +122,38 @@ impl Diagnostics {
         ]
     }
 }
+
+/// Wall time spent in each part of the steps since the simulation was built
+/// (or since [`crate::Simulation::reset_timings`]), for the macro benchmark's
+/// split by pass. Measured with `Instant` around each phase: the cost is a
+/// few clock reads per step.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StepTimings {
+    /// Steps timed.
+    pub steps: u64,
+    /// Building the neighbour grid and putting the particles in cell order.
+    pub neighbours: std::time::Duration,
+    /// The density pass with its h iteration (two-pass form).
+    pub density: std::time::Duration,
+    /// The force pass (two-pass form), including the MHD and cleaning terms.
+    pub force: std::time::Duration,
+    /// The single loop (density and force fused).
+    pub single_loop: std::time::Duration,
+    /// Evaluating the turbulence driving at every particle.
+    pub driving: std::time::Duration,
+    /// Kicks, drift, predictions, storing results, the timestep and the
+    /// finiteness checks.
+    pub integration: std::time::Duration,
+}
+
+impl StepTimings {
+    /// Everything timed.
+    pub fn total(&self) -> std::time::Duration {
+        self.neighbours
+            + self.density
+            + self.force
+            + self.single_loop
+            + self.driving
+            + self.integration
+    }
+}

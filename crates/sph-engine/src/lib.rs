@@ -39,7 +39,7 @@ mod passes;
 mod physics;
 mod simulation;
 
-pub use diagnostics::{Diagnostics, MagneticDiagnostics};
+pub use diagnostics::{Diagnostics, MagneticDiagnostics, StepTimings};
 pub use error::EngineError;
 pub use physics::{LoopForm, Physics};
 pub use simulation::{IntegratorState, MIN_SINGLE_LOOP_GROUPS, ParticleRates, Simulation};

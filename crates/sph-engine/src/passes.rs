@@ -270,6 +270,22 @@ fn split_by_groups<'a, T>(
     out
 }
 
+/// Split `data` (in cell order) into one mutable slice per cell of `cells`
+/// (consecutive occupied cells, each its own slice).
+fn split_by_cells<'a, T>(
+    mut data: &'a mut [T],
+    grid: &NeighbourGrid,
+    cells: &[usize],
+) -> Vec<&'a mut [T]> {
+    let mut out = Vec::with_capacity(cells.len());
+    for &cell in cells {
+        let (head, tail) = data.split_at_mut(grid.cell_range(cell).len());
+        out.push(head);
+        data = tail;
+    }
+    out
+}
+
 /// The candidates of `trial` within `reach` of `x`.
 #[inline]
 fn collect_local(trial: &TrialList, x: Vec3, reach: f64, out: &mut Vec<Local>) {
@@ -427,10 +443,9 @@ pub(crate) fn density_pass<K: Kernel>(
     potential_gradients: Option<&mut [[Vec3; 2]]>,
 ) -> Result<(), PassFailure> {
     let grid = context.grid;
-    let groups: Vec<Vec<usize>> = cells.iter().map(|&c| vec![c]).collect();
-    let slices = split_by_groups(out, grid, &groups);
+    let slices = split_by_cells(out, grid, cells);
     let gradient_slices: Vec<Option<&mut [[Vec3; 2]]>> = match potential_gradients {
-        Some(g) => split_by_groups(g, grid, &groups)
+        Some(g) => split_by_cells(g, grid, cells)
             .into_iter()
             .map(Some)
             .collect(),
@@ -457,8 +472,37 @@ pub(crate) fn density_pass<K: Kernel>(
 }
 
 /// The force pass of the two-pass form: every particle gathers both halves
-/// of each pair with r < max(R h_a, R h_b).
+/// of each pair with r < max(R h_a, R h_b). The physics set is chosen here,
+/// once: the pair loop is compiled separately for hydro, MHD, MHD with
+/// cleaning and MHD with Euler potentials, so a module that is off costs no
+/// branch per pair.
 pub(crate) fn force_pass<K: Kernel>(
+    kernel: K,
+    grid: &NeighbourGrid,
+    cells: &[usize],
+    inputs: &ForceInputs<'_>,
+    params: &ForceParams,
+    out: &mut [ForceResult],
+    mhd_out: Option<&mut [MhdResult]>,
+) -> Result<(), PassFailure> {
+    let mhd = inputs.mhd.as_ref();
+    let cleaning = mhd.is_some_and(|m| m.cleaning.is_some());
+    let euler = mhd.is_some_and(|m| m.euler.is_some_and(|e| e.params.dissipation > 0.0));
+    let run = force_pass_for::<K, false, false, false>;
+    let run = match (mhd.is_some(), cleaning, euler) {
+        (false, _, _) => run,
+        (true, false, false) => force_pass_for::<K, true, false, false>,
+        (true, true, false) => force_pass_for::<K, true, true, false>,
+        (true, false, true) => force_pass_for::<K, true, false, true>,
+        (true, true, true) => force_pass_for::<K, true, true, true>,
+    };
+    run(kernel, grid, cells, inputs, params, out, mhd_out)
+}
+
+/// [`force_pass`] for one physics set: `MHD` (the stress, induction and
+/// resistivity), `CLEANING` (the psi gradient) and `EULER` (dissipation of
+/// the Euler potentials) are compile-time switches.
+fn force_pass_for<K: Kernel, const MHD: bool, const CLEANING: bool, const EULER: bool>(
     kernel: K,
     grid: &NeighbourGrid,
     cells: &[usize],
@@ -473,10 +517,9 @@ pub(crate) fn force_pass<K: Kernel>(
         support,
         mhd,
     } = *inputs;
-    let groups: Vec<Vec<usize>> = cells.iter().map(|&c| vec![c]).collect();
-    let slices = split_by_groups(out, grid, &groups);
+    let slices = split_by_cells(out, grid, cells);
     let mhd_slices: Vec<Option<&mut [MhdResult]>> = match mhd_out {
-        Some(m) => split_by_groups(m, grid, &groups)
+        Some(m) => split_by_cells(m, grid, cells)
             .into_iter()
             .map(Some)
             .collect(),
@@ -535,6 +578,9 @@ pub(crate) fn force_pass<K: Kernel>(
                         if r < s_a {
                             result.signal_speed = result.signal_speed.max(pair.signal_speed);
                         }
+                        if !MHD {
+                            continue;
+                        }
                         if let Some(m) = &mhd {
                             let terms = mhd_pair(
                                 &m.particles[a],
@@ -548,13 +594,11 @@ pub(crate) fn force_pass<K: Kernel>(
                             magnetic.d_b_over_rho += m_b * terms.d_b_over_rho;
                             magnetic.div_b_symmetric += m_b * terms.div_b_symmetric;
                             magnetic.grad_b += terms.grad_b * m_b;
-                            if let Some((psi, conjugacy)) = m.cleaning {
+                            if CLEANING && let Some((psi, conjugacy)) = m.cleaning {
                                 magnetic.d_b_over_rho +=
                                     m_b * gradient_pair(&psi[a], &psi[b], &geometry, conjugacy);
                             }
-                            if let Some(e) = &m.euler
-                                && e.params.dissipation > 0.0
-                            {
+                            if EULER && let Some(e) = &m.euler {
                                 let (mp_a, mp_b) = (&m.particles[a], &m.particles[b]);
                                 let v_sig = m.params.resistive_signal_speed.speed(
                                     mp_a,

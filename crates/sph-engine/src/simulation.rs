@@ -5,7 +5,7 @@ use crate::passes::{
     MagneticInputs, MhdInputs, MhdResult, PassFailure, PassInputs, PassOutputs, PassPhysics,
     TRIAL_HEADROOM, density_pass, force_pass, single_loop,
 };
-use crate::{Diagnostics, EngineError, LoopForm, MagneticDiagnostics, Physics};
+use crate::{Diagnostics, EngineError, LoopForm, MagneticDiagnostics, Physics, StepTimings};
 use rayon::prelude::*;
 use sph_cleaning::{CleaningParticle, psi_energy, psi_rate};
 use sph_core::{Domain, FieldGroups, Particles, Vec3};
@@ -15,6 +15,7 @@ use sph_hydro::force::ForceParticle;
 use sph_kernels::{Kernel, with_kernel};
 use sph_mhd::{AlphaBInputs, MhdParticle, Resistivity, field_derivatives};
 use sph_neighbours::NeighbourGrid;
+use std::time::Instant;
 
 /// The grid is built for this much more than the largest trial reach; a
 /// particle that needs more makes the grid grow by [`GRID_GROWTH_STEP`].
@@ -117,6 +118,8 @@ pub struct Simulation {
     /// B = grad alpha_E x grad beta_E from the last evaluation (empty
     /// without Euler potentials).
     euler_field: Vec<Vec3>,
+    /// Wall time per phase (not part of the state: a restart starts at zero).
+    timings: StepTimings,
 }
 
 /// The driving for a domain at a time (replayed from the seed).
@@ -205,6 +208,7 @@ impl Simulation {
             driving: None,
             evaluation_time: 0.0,
             euler_field: Vec::new(),
+            timings: StepTimings::default(),
         };
         sim.driving = driving_at(&sim.physics, &sim.domain, 0.0)?;
         // The field the initial conditions mean is B = (B/rho) x their
@@ -285,6 +289,7 @@ impl Simulation {
             density: vec![DensityResult::default(); n],
             force: vec![ForceResult::default(); n],
             euler_field: Vec::new(),
+            timings: StepTimings::default(),
             time: state.time,
             steps: state.steps,
             last_dt: state.last_dt,
@@ -292,6 +297,17 @@ impl Simulation {
             max_dt: state.max_dt,
             grid_growth: state.grid_growth,
         })
+    }
+
+    /// Wall time per phase of the steps taken since the simulation was built
+    /// or the timings were reset.
+    pub fn timings(&self) -> StepTimings {
+        self.timings
+    }
+
+    /// Start the phase timings again from zero (e.g. after warm-up steps).
+    pub fn reset_timings(&mut self) {
+        self.timings = StepTimings::default();
     }
 
     /// The integrator state a restart needs (see [`Simulation::resume`]).
@@ -410,6 +426,8 @@ impl Simulation {
                 ),
             });
         }
+        let started = Instant::now();
+        let before = self.timings;
         let half = 0.5 * dt;
         self.kick(half);
         let domain = self.domain;
@@ -450,6 +468,10 @@ impl Simulation {
         self.time += dt;
         self.last_dt = dt;
         self.check_finite()?;
+        // Integration is what the step took beyond the timed passes.
+        let passes = self.timings.total() - before.total();
+        self.timings.integration += started.elapsed().saturating_sub(passes);
+        self.timings.steps += 1;
         Ok(self.diagnostics())
     }
 
@@ -484,6 +506,7 @@ impl Simulation {
         let kernel = self.physics.kernel;
         let n = self.particles.len();
         loop {
+            let grid_started = Instant::now();
             let max_h = self
                 .particles
                 .smoothing_length
@@ -506,6 +529,7 @@ impl Simulation {
             let order = grid.renumber_to_cell_order();
             self.particles.permute(&order);
             let cells = grid.occupied_cells();
+            self.timings.neighbours += grid_started.elapsed();
 
             let p = &self.particles;
             let velocity = predicted(p, &p.velocity, &p.acceleration, predict_dt);
@@ -581,13 +605,18 @@ impl Simulation {
                 mhd: (!self.mhd.is_empty()).then_some(self.mhd.as_mut_slice()),
                 euler_field: euler.map(|_| self.euler_field.as_mut_slice()),
             };
+            let timings = &mut self.timings;
             let outcome = match self.physics.loop_form {
                 LoopForm::TwoPass => {
-                    with_kernel!(kernel, |k| two_pass(k, &context, &cells, outputs))
+                    with_kernel!(kernel, |k| two_pass(k, &context, &cells, outputs, timings))
                 }
                 LoopForm::SingleLoop => {
+                    let started = Instant::now();
                     let groups = cell_groups(&grid, &cells, single_loop_groups());
-                    with_kernel!(kernel, |k| single_loop(k, &context, &groups, outputs))
+                    let outcome =
+                        with_kernel!(kernel, |k| single_loop(k, &context, &groups, outputs));
+                    timings.single_loop += started.elapsed();
+                    outcome
                 }
             };
             match outcome {
@@ -615,10 +644,12 @@ impl Simulation {
     fn store(&mut self, new_alpha: Vec<f64>, switch_dt: f64) {
         // The driving force at the evaluation time joins the acceleration
         // (and so the force timestep, as in PHANTOM).
+        let driving_started = Instant::now();
         let drive = self.driving.as_mut().map(|d| {
             d.advance_to(self.evaluation_time);
             d.accelerations(&self.particles.position, &self.particles.mass)
         });
+        self.timings.driving += driving_started.elapsed();
         let p = &mut self.particles;
         let mut dt_next = f64::INFINITY;
         for i in 0..p.len() {
@@ -933,7 +964,9 @@ fn two_pass<K: Kernel>(
     context: &DensityContext<'_>,
     cells: &[usize],
     outputs: PassOutputs<'_>,
+    timings: &mut StepTimings,
 ) -> Result<(), PassFailure> {
+    let density_started = Instant::now();
     let PassOutputs {
         density,
         force,
@@ -947,6 +980,8 @@ fn two_pass<K: Kernel>(
         .euler
         .map(|_| vec![[Vec3::ZERO; 2]; density.len()]);
     density_pass(kernel, context, cells, density, gradients.as_deref_mut())?;
+    timings.density += density_started.elapsed();
+    let force_started = Instant::now();
     // With Euler potentials B = grad alpha_E x grad beta_E (Price 2012
     // Eq. 21) replaces rho (B/rho).
     let potential_field: Option<&[Vec3]> = match (&gradients, euler_field) {
@@ -1047,6 +1082,7 @@ fn two_pass<K: Kernel>(
             m.psi_over_ch_rate = psi_rate(psi[a], div_b, d.derivatives.div_v, speed, d.h, params);
         });
     }
+    timings.force += force_started.elapsed();
     Ok(())
 }
 

@@ -101,7 +101,7 @@ pub enum DivergenceControl {
     /// (Price 2012 Eqs. 21-22): no divergence to clean; `resistivity`'s
     /// constant alpha dissipates the potentials instead of B. Only for
     /// problems that define a planar vector potential A_z (`orszag-tang`,
-    /// `field-loop`).
+    /// `field-loop`, `mhd-rotor`).
     EulerPotentials,
 }
 
@@ -352,7 +352,10 @@ impl Problem {
     /// Whether the problem defines a planar vector potential A_z (and so
     /// can run with `divergence = "euler-potentials"`).
     pub fn has_vector_potential(&self) -> bool {
-        matches!(self, Problem::OrszagTang { .. } | Problem::FieldLoop { .. })
+        matches!(
+            self,
+            Problem::OrszagTang { .. } | Problem::FieldLoop { .. } | Problem::MhdRotor { .. }
+        )
     }
 
     /// The problem's `type` name.
@@ -680,7 +683,7 @@ impl Scene {
                     "mhd.divergence",
                     format!(
                         "`euler-potentials` needs a problem that defines a planar vector potential \
-                         (orszag-tang, field-loop), not `{}`",
+                         (orszag-tang, field-loop, mhd-rotor), not `{}`",
                         self.problem.type_name()
                     ),
                 );
@@ -1677,8 +1680,8 @@ mod tests {
             parsed.mhd.unwrap().params().0.resistivity,
             Resistivity::None
         );
-        let rotor = Scene::preset("mhd-rotor", Some(16)).unwrap();
-        let e = with_mode(&rotor, "").unwrap_err();
+        let tube = Scene::preset("brio-wu", Some(16)).unwrap();
+        let e = with_mode(&tube, "").unwrap_err();
         assert_eq!(e.key, "mhd.divergence", "{e}");
         let switched = field_loop
             .to_commented_toml()

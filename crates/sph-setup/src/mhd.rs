@@ -285,6 +285,16 @@ pub struct MhdRotor {
 impl MhdRotor {
     /// Radius of the disc.
     pub const RADIUS: f64 = 0.1;
+    /// The uniform initial B_x, 5/sqrt(4 pi).
+    pub const FIELD: f64 = 1.410_473_958_869_390_7;
+
+    /// The Euler potential alpha_E of the uniform field: B_x = d A_z/dy
+    /// gives A_z = B_x y, all of it a background gradient (0, B_x, 0) (pass
+    /// it as `EulerPotentialParams::background[0]`; the remainder on the
+    /// particles is 0: `with_planar_potentials(ic, |_| 0.0)`).
+    pub fn potential_background() -> Vec3 {
+        Vec3::new(0.0, Self::FIELD, 0.0)
+    }
 
     /// Build the particles (cubic lattices).
     pub fn build(&self) -> Result<InitialConditions, SetupError> {
@@ -338,7 +348,7 @@ impl MhdRotor {
                     Vec3::ZERO
                 }
             },
-            field: &|_| Vec3::new(5.0 / (4.0 * PI).sqrt(), 0.0, 0.0),
+            field: &|_| Vec3::new(Self::FIELD, 0.0, 0.0),
             mass,
         }
         .particles();
@@ -544,6 +554,11 @@ impl FieldLoop {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_rotor_field_constant_is_five_over_root_four_pi() {
+        assert!((MhdRotor::FIELD - 5.0 / (4.0 * PI).sqrt()).abs() < 1e-15);
+    }
 
     #[test]
     fn problems_have_the_stated_fields_and_masses() {

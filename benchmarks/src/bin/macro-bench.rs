@@ -1,0 +1,178 @@
+//! One case of the macro benchmark (`cargo xtask bench --macro` runs many,
+//! each in its own process so that its peak memory and thread count are its
+//! own): build the state, take warm-up steps, then time a fixed number of
+//! steps and print one line of `key=value` results.
+//!
+//! ```text
+//! macro-bench --state stirred|phantom --cells 32 --physics hydro|mhd|cleaning
+//!             --loop auto|two-pass|single-loop --threads 2 --steps 10 [--warmup 2]
+//! ```
+
+use phantom_rs_benchmarks::{phantom_turb32_particles, stirred_box_particles, turbulence_physics};
+use sph_core::{Domain, FieldGroups, Particles, Vec3};
+use sph_engine::{LoopForm, Physics, Simulation};
+use std::process::ExitCode;
+use std::time::Instant;
+
+struct Options {
+    state: String,
+    cells: usize,
+    physics: String,
+    loop_form: String,
+    threads: usize,
+    steps: u64,
+    warmup: u64,
+}
+
+fn parse(args: &[String]) -> Result<Options, String> {
+    let mut o = Options {
+        state: "stirred".into(),
+        cells: 32,
+        physics: "hydro".into(),
+        loop_form: "auto".into(),
+        threads: 2,
+        steps: 10,
+        warmup: 2,
+    };
+    let mut i = 0;
+    while i < args.len() {
+        let value = args
+            .get(i + 1)
+            .ok_or_else(|| format!("`{}` needs a value", args[i]))?;
+        let number = |v: &str| {
+            v.parse::<u64>()
+                .map_err(|_| format!("`{}`: `{v}` is not a whole number", args[i]))
+        };
+        match args[i].as_str() {
+            "--state" => o.state = value.clone(),
+            "--cells" => o.cells = number(value)? as usize,
+            "--physics" => o.physics = value.clone(),
+            "--loop" => o.loop_form = value.clone(),
+            "--threads" => o.threads = number(value)? as usize,
+            "--steps" => o.steps = number(value)?,
+            "--warmup" => o.warmup = number(value)?,
+            other => return Err(format!("unknown option `{other}`")),
+        }
+        i += 2;
+    }
+    Ok(o)
+}
+
+/// Peak resident memory of this process in bytes (Linux `VmHWM`).
+fn peak_memory() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
+
+/// The physics set on top of PHANTOM's turbulence parameters and the
+/// Mach-10 driving: `hydro`, `mhd` (a uniform B_x = 1, beta = 2, PHANTOM's
+/// MHD defaults, no cleaning) or `cleaning` (the same with constrained
+/// cleaning). Returns the physics and the particles with the fields it needs.
+fn physics_set(
+    name: &str,
+    loop_form: &str,
+    mut particles: Particles,
+) -> Result<(Physics, Particles), String> {
+    let mhd = matches!(name, "mhd" | "cleaning");
+    if !mhd && name != "hydro" {
+        return Err(format!(
+            "unknown physics set `{name}` (hydro, mhd, cleaning)"
+        ));
+    }
+    let form = match loop_form {
+        "auto" => LoopForm::preferred(mhd),
+        "two-pass" => LoopForm::TwoPass,
+        "single-loop" => LoopForm::SingleLoop,
+        other => return Err(format!("unknown loop form `{other}`")),
+    };
+    let mut physics = turbulence_physics(form);
+    physics.driving = Some(sph_driving::DrivingParams::default());
+    if mhd {
+        physics.mhd = Some(sph_mhd::MhdParams::default());
+        if name == "cleaning" {
+            physics.cleaning = Some(sph_cleaning::CleaningParams::default());
+        }
+        let groups = FieldGroups {
+            magnetic: true,
+            ..particles.groups()
+        };
+        particles = particles.with_groups(groups);
+        let density = particles.density.clone();
+        if let Some(m) = particles.magnetic_mut() {
+            for (b, rho) in m.b_over_rho.iter_mut().zip(density) {
+                // B = (1, 0, 0) where the state has a density (the engine
+                // re-derives B/rho from the SPH density), B/rho = x_hat where not.
+                *b = if rho > 0.0 { Vec3::X / rho } else { Vec3::X };
+            }
+        }
+    }
+    Ok((physics, particles))
+}
+
+fn run(o: &Options) -> Result<String, String> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(o.threads)
+        .build_global()
+        .map_err(|e| e.to_string())?;
+    let (domain, particles): (Domain, Particles) = match o.state.as_str() {
+        "stirred" => stirred_box_particles(o.cells, 3.0),
+        "phantom" => phantom_turb32_particles()
+            .ok_or("the PHANTOM fixture ../shared/fixtures/phantom/turb32_developed.dump is not beside the checkout")?,
+        other => return Err(format!("unknown state `{other}` (stirred, phantom)")),
+    };
+    let n = particles.len();
+    let (physics, particles) = physics_set(&o.physics, &o.loop_form, particles)?;
+    let form = physics.loop_form;
+    let built = Instant::now();
+    let mut sim = Simulation::new(domain, particles, physics).map_err(|e| e.to_string())?;
+    let setup_seconds = built.elapsed().as_secs_f64();
+    for _ in 0..o.warmup {
+        sim.step().map_err(|e| e.to_string())?;
+    }
+    sim.reset_timings();
+    let started = Instant::now();
+    let mut neighbours = 0.0;
+    for _ in 0..o.steps {
+        neighbours = sim.step().map_err(|e| e.to_string())?.neighbours_mean;
+    }
+    let wall = started.elapsed().as_secs_f64();
+    let t = sim.timings();
+    let per_step = |d: std::time::Duration| d.as_secs_f64() / o.steps.max(1) as f64;
+    let peak = peak_memory().unwrap_or(0);
+    Ok(format!(
+        "particles={n} threads={} steps={} loop={} wall_s={wall:.6} particle_steps_per_s={:.6e} \
+         neighbours_s={:.6} density_s={:.6} force_s={:.6} single_loop_s={:.6} driving_s={:.6} \
+         integration_s={:.6} neighbours_per_particle={neighbours:.2} peak_bytes={peak} \
+         particle_bytes={} setup_s={setup_seconds:.3}",
+        o.threads,
+        o.steps,
+        match form {
+            LoopForm::TwoPass => "two-pass",
+            LoopForm::SingleLoop => "single-loop",
+        },
+        (n as f64 * o.steps as f64) / wall,
+        per_step(t.neighbours),
+        per_step(t.density),
+        per_step(t.force),
+        per_step(t.single_loop),
+        per_step(t.driving),
+        per_step(t.integration),
+        sim.particles().heap_bytes(),
+    ))
+}
+
+fn main() -> ExitCode {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    match parse(&args).and_then(|o| run(&o)) {
+        Ok(line) => {
+            println!("{line}");
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("macro-bench: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

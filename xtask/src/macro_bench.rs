@@ -1,0 +1,346 @@
+//! `cargo xtask bench --macro`: the macro benchmark. Runs `macro-bench`
+//! (benchmarks/src/bin) once per case, each in its own process (so its peak
+//! memory and thread count are its own), and writes the table of
+//! docs/performance.md to target/bench/macro.md.
+
+use anyhow::{Context, Result, bail};
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::Path;
+use std::process::Command;
+
+/// PHANTOM's figures on this kind of machine (issue 9, PERFORMANCE_NOTES):
+/// particle-steps per second on the developed 32^3 Mach-7 state.
+const PHANTOM_TWO_THREADS: f64 = 6.9e4;
+const PHANTOM_ONE_THREAD: (f64, f64) = (3.4e4, 3.8e4);
+const PHANTOM_BYTES_HYDRO: f64 = 360.0;
+const PHANTOM_BYTES_MHD: f64 = 500.0;
+
+/// One case: the state, its size, the physics set, the loop form and
+/// threads, and the steps timed.
+#[derive(Debug, Clone)]
+struct Case {
+    state: &'static str,
+    cells: usize,
+    physics: &'static str,
+    loop_form: &'static str,
+    threads: usize,
+    steps: u64,
+    warmup: u64,
+}
+
+/// One case's results, as `macro-bench` printed them.
+struct Measured {
+    case: Case,
+    values: BTreeMap<String, String>,
+}
+
+impl Measured {
+    fn get(&self, key: &str) -> f64 {
+        self.values
+            .get(key)
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(f64::NAN)
+    }
+    fn seconds_per_step(&self) -> f64 {
+        self.get("wall_s") / self.get("steps")
+    }
+    /// Seconds per particle-step (the scaling measure).
+    fn per_particle_step(&self) -> f64 {
+        1.0 / self.get("particle_steps_per_s")
+    }
+}
+
+fn cases(large: bool, phantom: bool) -> Vec<Case> {
+    let case = |state, cells, physics, loop_form, threads, steps, warmup| Case {
+        state,
+        cells,
+        physics,
+        loop_form,
+        threads,
+        steps,
+        warmup,
+    };
+    let mut out = Vec::new();
+    if phantom {
+        for threads in [2, 1] {
+            out.push(case("phantom", 32, "hydro", "single-loop", threads, 10, 2));
+        }
+        out.push(case("phantom", 32, "hydro", "two-pass", 2, 10, 2));
+        out.push(case("phantom", 32, "mhd", "two-pass", 2, 10, 2));
+        out.push(case("phantom", 32, "cleaning", "two-pass", 2, 10, 2));
+    }
+    let mut sizes = vec![(32, 10, 2), (64, 4, 1)];
+    if large {
+        sizes.push((128, 2, 1));
+    }
+    for (cells, steps, warmup) in sizes {
+        for (physics, form) in [
+            ("hydro", "single-loop"),
+            ("hydro", "two-pass"),
+            ("mhd", "two-pass"),
+            ("cleaning", "two-pass"),
+        ] {
+            out.push(case("stirred", cells, physics, form, 2, steps, warmup));
+            // One thread too at 32^3, for the parallel efficiency (not for the
+            // two-pass hydro row, which the single loop represents).
+            if cells == 32 && (form != "two-pass" || physics != "hydro") {
+                out.push(case("stirred", cells, physics, form, 1, steps, warmup));
+            }
+        }
+    }
+    out
+}
+
+fn run_case(binary: &Path, case: &Case) -> Result<Measured> {
+    eprintln!(
+        "xtask: macro-bench {} {}^3 {} {} on {} thread(s), {} steps",
+        case.state, case.cells, case.physics, case.loop_form, case.threads, case.steps
+    );
+    let out = Command::new(binary)
+        .args(["--state", case.state])
+        .args(["--cells", &case.cells.to_string()])
+        .args(["--physics", case.physics])
+        .args(["--loop", case.loop_form])
+        .args(["--threads", &case.threads.to_string()])
+        .args(["--steps", &case.steps.to_string()])
+        .args(["--warmup", &case.warmup.to_string()])
+        .stderr(std::process::Stdio::inherit())
+        .output()
+        .with_context(|| format!("could not start {}", binary.display()))?;
+    if !out.status.success() {
+        bail!("macro-bench failed for {case:?}");
+    }
+    let line = String::from_utf8_lossy(&out.stdout);
+    let values = line
+        .split_whitespace()
+        .filter_map(|kv| kv.split_once('='))
+        .map(|(k, v)| (k.to_string(), v.to_string()))
+        .collect();
+    Ok(Measured {
+        case: case.clone(),
+        values,
+    })
+}
+
+fn find<'a>(
+    rows: &'a [Measured],
+    state: &str,
+    cells: usize,
+    physics: &str,
+    loop_form: &str,
+    threads: usize,
+) -> Option<&'a Measured> {
+    rows.iter().find(|m| {
+        let c = &m.case;
+        c.state == state
+            && c.cells == cells
+            && c.physics == physics
+            && c.loop_form == loop_form
+            && c.threads == threads
+    })
+}
+
+fn table(rows: &[Measured]) -> String {
+    let mut s = String::new();
+    s += "| state | N | physics | loop | threads | particle-steps/s | per core | s/step | neighbours | density | force | single loop | driving | integration | neighbours/particle | peak MiB | peak B/particle | particle arrays B/particle |\n";
+    s += "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+    for m in rows {
+        let c = &m.case;
+        let n = m.get("particles");
+        let ms = |key: &str| {
+            let v = m.get(key);
+            if v > 0.0 {
+                format!("{:.1} ms", 1e3 * v)
+            } else {
+                "-".into()
+            }
+        };
+        let _ = writeln!(
+            s,
+            "| {} | {}^3 ({:.0}) | {} | {} | {} | {:.3e} | {:.3e} | {:.3} | {} | {} | {} | {} | {} | {} | {:.1} | {:.0} | {:.0} | {:.0} |",
+            c.state,
+            c.cells,
+            n,
+            c.physics,
+            m.values.get("loop").map_or("?", |v| v.as_str()),
+            c.threads,
+            m.get("particle_steps_per_s"),
+            m.get("particle_steps_per_s") / c.threads as f64,
+            m.seconds_per_step(),
+            ms("neighbours_s"),
+            ms("density_s"),
+            ms("force_s"),
+            ms("single_loop_s"),
+            ms("driving_s"),
+            ms("integration_s"),
+            m.get("neighbours_per_particle"),
+            m.get("peak_bytes") / (1024.0 * 1024.0),
+            m.get("peak_bytes") / n,
+            m.get("particle_bytes") / n,
+        );
+    }
+    s
+}
+
+fn summary(rows: &[Measured], large: bool) -> String {
+    let mut s = String::new();
+    if let Some(two) = find(rows, "phantom", 32, "hydro", "single-loop", 2) {
+        let rate = two.get("particle_steps_per_s");
+        let _ = writeln!(
+            s,
+            "- **Anchor** (PHANTOM's developed 32^3 Mach-7 state, hydro, driving on, 2 threads): {rate:.3e} particle-steps/s = **{:.2}x** PHANTOM's {PHANTOM_TWO_THREADS:.1e}.",
+            rate / PHANTOM_TWO_THREADS
+        );
+        if let Some(one) = find(rows, "phantom", 32, "hydro", "single-loop", 1) {
+            let r1 = one.get("particle_steps_per_s");
+            let _ = writeln!(
+                s,
+                "- 1 thread: {r1:.3e} particle-steps/s ({:.2}-{:.2}x PHANTOM's {:.1e}-{:.1e}); parallel efficiency on 2 threads {:.0}%.",
+                r1 / PHANTOM_ONE_THREAD.1,
+                r1 / PHANTOM_ONE_THREAD.0,
+                PHANTOM_ONE_THREAD.0,
+                PHANTOM_ONE_THREAD.1,
+                100.0 * rate / (2.0 * r1)
+            );
+        }
+        if let Some(tp) = find(rows, "phantom", 32, "hydro", "two-pass", 2) {
+            let _ = writeln!(
+                s,
+                "- Gather (two-pass) vs single loop on that state: {:.3} vs {:.3} s/step ({:.2}x).",
+                tp.seconds_per_step(),
+                two.seconds_per_step(),
+                tp.seconds_per_step() / two.seconds_per_step()
+            );
+        }
+        let bytes = two.get("peak_bytes") / two.get("particles");
+        let _ = writeln!(
+            s,
+            "- Peak memory: {bytes:.0} bytes/particle hydro (PHANTOM ~{PHANTOM_BYTES_HYDRO:.0}; includes the process's fixed few MiB, {:.1} MiB in all at 32^3).",
+            two.get("peak_bytes") / (1024.0 * 1024.0)
+        );
+    }
+    for cells in [32, 64, 128] {
+        let (Some(hydro), Some(hydro2)) = (
+            find(rows, "stirred", cells, "hydro", "single-loop", 2),
+            find(rows, "stirred", cells, "hydro", "two-pass", 2),
+        ) else {
+            continue;
+        };
+        let mut line = format!(
+            "- Cost of physics, stirred {cells}^3, 2 threads (s/step): hydro {:.3} single-loop, {:.3} two-pass",
+            hydro.seconds_per_step(),
+            hydro2.seconds_per_step()
+        );
+        for physics in ["mhd", "cleaning"] {
+            if let Some(m) = find(rows, "stirred", cells, physics, "two-pass", 2) {
+                let _ = write!(
+                    line,
+                    "; {physics} {:.3} ({:.2}x hydro single-loop, {:.2}x hydro two-pass; {:.0} B/particle arrays, peak {:.0})",
+                    m.seconds_per_step(),
+                    m.seconds_per_step() / hydro.seconds_per_step(),
+                    m.seconds_per_step() / hydro2.seconds_per_step(),
+                    m.get("particle_bytes") / m.get("particles"),
+                    m.get("peak_bytes") / m.get("particles"),
+                );
+            }
+        }
+        s += &line;
+        s += ".\n";
+    }
+    for (physics, form) in [
+        ("hydro", "single-loop"),
+        ("mhd", "two-pass"),
+        ("cleaning", "two-pass"),
+    ] {
+        if let (Some(two), Some(one)) = (
+            find(rows, "stirred", 32, physics, form, 2),
+            find(rows, "stirred", 32, physics, form, 1),
+        ) {
+            let _ = writeln!(
+                s,
+                "- Parallel efficiency, stirred 32^3 {physics}: {:.0}% on 2 threads.",
+                100.0 * two.get("particle_steps_per_s") / (2.0 * one.get("particle_steps_per_s"))
+            );
+        }
+    }
+    let largest = if large { 128 } else { 64 };
+    for (physics, form) in [
+        ("hydro", "single-loop"),
+        ("hydro", "two-pass"),
+        ("mhd", "two-pass"),
+        ("cleaning", "two-pass"),
+    ] {
+        if let (Some(small), Some(big)) = (
+            find(rows, "stirred", 32, physics, form, 2),
+            find(rows, "stirred", largest, physics, form, 2),
+        ) {
+            let ratio = big.per_particle_step() / small.per_particle_step();
+            let _ = writeln!(
+                s,
+                "- Scaling, {physics} {form}: time per particle-step at {largest}^3 is {ratio:.2}x that at 32^3 ({}; the target is flat within 20%).",
+                if (ratio - 1.0).abs() <= 0.2 {
+                    "within"
+                } else {
+                    "outside"
+                }
+            );
+        }
+    }
+    let _ = writeln!(
+        s,
+        "- PHANTOM's memory for MHD is ~{PHANTOM_BYTES_MHD:.0} bytes/particle."
+    );
+    s
+}
+
+/// Run the macro benchmark; write target/bench/macro.md.
+pub fn run(root: &Path, large: bool) -> Result<()> {
+    let status = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()))
+        .current_dir(root)
+        .args([
+            "build",
+            "--locked",
+            "--release",
+            "-p",
+            "phantom-rs-benchmarks",
+            "--bin",
+            "macro-bench",
+        ])
+        .status()
+        .context("could not run cargo build")?;
+    if !status.success() {
+        bail!("building macro-bench failed");
+    }
+    let binary = root.join("target").join("release").join("macro-bench");
+    let phantom = root
+        .join("../shared/fixtures/phantom/turb32_developed.dump")
+        .exists();
+    if !phantom {
+        eprintln!(
+            "xtask: the PHANTOM fixture is not beside the checkout: the anchor rows are skipped"
+        );
+    }
+    let rows: Vec<Measured> = cases(large, phantom)
+        .iter()
+        .map(|c| run_case(&binary, c))
+        .collect::<Result<_>>()?;
+    let threads = std::thread::available_parallelism().map_or(0, |n| n.get());
+    let mut out = format!(
+        "Made by `cargo xtask bench --macro{}` ({threads} hardware threads; stirred = the glass-like \
+         box with random velocities of rms Mach 3 and the Mach-10 driving on; phantom = PHANTOM's \
+         developed state; MHD: uniform B_x = 1, beta = 2; cleaning: + constrained cleaning). \
+         Times are per step, averaged over the timed steps after warm-up.\n\n",
+        if large { " --large" } else { "" }
+    );
+    out += &table(&rows);
+    out += "\n";
+    out += &summary(&rows, large);
+    let dir = root.join("target").join("bench");
+    std::fs::create_dir_all(&dir)?;
+    let path = dir.join("macro.md");
+    std::fs::write(&path, &out)?;
+    println!("{out}");
+    eprintln!("xtask: wrote {}", path.display());
+    Ok(())
+}
