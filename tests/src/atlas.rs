@@ -93,9 +93,16 @@ fn apply(physics: &mut Physics, knob: Knob) {
     }
 }
 
-/// The kernel's usual hfact (M6 1.0, the others 1.2 or their default).
+/// The kernel's usual hfact (PHANTOM's default: M4 1.2, M6 1.0, C4 1.5).
 fn hfact(kernel: KernelChoice) -> f64 {
     kernel.default_hfact()
+}
+
+/// Whether the kernel reaches past 2.4 spacings (R hfact), so that thin
+/// periodic slabs need more cells across (the search radius must stay below
+/// half the box).
+fn wide_support(kernel: KernelChoice) -> bool {
+    kernel.radius() * hfact(kernel) > 2.4
 }
 
 /// Run a simulation to `t_end`, timing it from `start`; `measure` reads the
@@ -152,8 +159,9 @@ pub fn sod_errors(sim: &Simulation, gamma: f64, t: f64) -> [f64; 3] {
 pub fn sod(config: Config) -> Result<(Outcome, [f64; 3]), String> {
     let gamma = 5.0 / 3.0;
     let mut setup = ShockTube::sod(config.resolution, gamma, config.kernel);
-    if config.kernel.radius() > 2.0 {
-        // A 3h support needs a thicker slab.
+    if wide_support(config.kernel) {
+        // A support of 3 spacings (M6, Wendland C4 at hfact 1.5) needs a
+        // thicker slab.
         setup.transverse_spacings = 10;
     }
     let start = Instant::now();
@@ -201,7 +209,7 @@ pub fn alfven(
     periods: f64,
 ) -> Result<(Outcome, f64), String> {
     let wave = AlfvenWave {
-        transverse_cells: if config.kernel.radius() > 2.0 { 8 } else { 6 },
+        transverse_cells: if wide_support(config.kernel) { 8 } else { 6 },
         ..AlfvenWave::new(config.resolution, hfact(config.kernel))
     };
     let start = Instant::now();

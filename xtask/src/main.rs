@@ -56,6 +56,7 @@ fn print_help() {
          commands:\n  \
          test          check system libraries, then run every test (optimised test profile)\n  \
          bench [--quick] [FILTER]  run the criterion benchmarks and print a table\n  \
+         bench --save-baseline | --compare  store the criterion results in benchmarks/baseline/, or compare against it\n  \
          bench --macro [--large]   the macro benchmark (32^3, 64^3, 128^3 with --large): target/bench/macro.md\n  \
          accuracy [--quick]        the accuracy-cost atlas: docs/accuracy.md and docs/figures/accuracy/\n                   (--quick: a 3-minute smoke run into target/accuracy-quick/)\n  \
          deps          check (as root on Debian: install) the system libraries\n  \
@@ -353,7 +354,15 @@ fn bench(args: &[String]) -> Result<()> {
         return macro_bench::run(&root(), args.iter().any(|a| a == "--large"));
     }
     let quick = args.iter().any(|a| a == "--quick");
+    let save = args.iter().any(|a| a == "--save-baseline");
+    let compare = args.iter().any(|a| a == "--compare");
     let filters: Vec<&String> = args.iter().filter(|a| !a.starts_with("--")).collect();
+    let criterion_dir = root().join("target").join("criterion");
+    let stored = root().join("benchmarks").join("baseline");
+    if compare {
+        // The committed baseline back where criterion looks for it.
+        copy_baseline(&stored, &criterion_dir)?;
+    }
     let mut command = cargo();
     command.args([
         "bench",
@@ -373,9 +382,56 @@ fn bench(args: &[String]) -> Result<()> {
             "10",
         ]);
     }
+    if save {
+        command.args(["--save-baseline", BASELINE]);
+    }
+    if compare {
+        command.args(["--baseline", BASELINE]);
+    }
     command.args(filters);
     run(command)?;
-    print_criterion_table(&root().join("target").join("criterion"))
+    if save {
+        copy_baseline(&criterion_dir, &stored)?;
+        eprintln!(
+            "xtask: baseline `{BASELINE}` stored in {} (commit it; `cargo xtask bench --compare` reports changes against it)",
+            stored.display()
+        );
+    }
+    print_criterion_table(&criterion_dir)
+}
+
+/// The name of the committed criterion baseline.
+const BASELINE: &str = "main";
+
+/// Copy every `<benchmark>/main/*.json` under `from` to the same place under
+/// `to` (criterion's baseline layout), creating directories as needed.
+fn copy_baseline(from: &Path, to: &Path) -> Result<()> {
+    fn walk(dir: &Path, from: &Path, to: &Path) -> Result<()> {
+        let Ok(entries) = std::fs::read_dir(dir) else {
+            return Ok(());
+        };
+        for entry in entries {
+            let path = entry?.path();
+            if !path.is_dir() {
+                continue;
+            }
+            if path.file_name().is_some_and(|n| n == BASELINE) {
+                let relative = path.strip_prefix(from)?;
+                let target = to.join(relative);
+                std::fs::create_dir_all(&target)?;
+                for file in std::fs::read_dir(&path)? {
+                    let file = file?.path();
+                    if file.extension().is_some_and(|e| e == "json") {
+                        std::fs::copy(&file, target.join(file.file_name().unwrap_or_default()))?;
+                    }
+                }
+            } else {
+                walk(&path, from, to)?;
+            }
+        }
+        Ok(())
+    }
+    walk(from, from, to)
 }
 
 /// Print one row per criterion benchmark: mean time and throughput.
