@@ -92,6 +92,29 @@ fn cases(large: bool, phantom: bool) -> Vec<Case> {
     out
 }
 
+/// Each case runs this many times, in its own process each time; the table
+/// keeps the run of median wall time (the machine is shared: one run can be
+/// slowed by a neighbour, the median of three rarely is).
+const REPEATS: usize = 3;
+
+/// The run of median wall time among [`REPEATS`] runs of `case`; the memory
+/// and checksum of every run must agree with it (they do not depend on the
+/// machine's load), else the case fails.
+fn run_median(binary: &Path, case: &Case) -> Result<Measured> {
+    let mut runs: Vec<Measured> = (0..REPEATS)
+        .map(|_| run_case(binary, case))
+        .collect::<Result<_>>()?;
+    let checksums: Vec<_> = runs
+        .iter()
+        .map(|m| m.values.get("checksum").cloned())
+        .collect();
+    if checksums.windows(2).any(|w| w[0] != w[1]) {
+        bail!("macro-bench {case:?}: repeated runs gave different states {checksums:?}");
+    }
+    runs.sort_by(|a, b| a.get("wall_s").total_cmp(&b.get("wall_s")));
+    Ok(runs.swap_remove(REPEATS / 2))
+}
+
 fn run_case(binary: &Path, case: &Case) -> Result<Measured> {
     eprintln!(
         "xtask: macro-bench {} {}^3 {} {} on {} thread(s), {} steps",
@@ -143,8 +166,8 @@ fn find<'a>(
 
 fn table(rows: &[Measured]) -> String {
     let mut s = String::new();
-    s += "| state | N | physics | loop | threads | particle-steps/s | per core | s/step | neighbours | density | force | single loop | driving | integration | neighbours/particle | peak MiB | peak B/particle | particle arrays B/particle |\n";
-    s += "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+    s += "| state | N | physics | loop | threads | particle-steps/s | per core | s/step | neighbours | density | force | single loop | driving | integration | neighbours/particle | peak MiB | peak B/particle | stepping peak B/particle | particle arrays B/particle | state checksum |\n";
+    s += "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     for m in rows {
         let c = &m.case;
         let n = m.get("particles");
@@ -158,7 +181,7 @@ fn table(rows: &[Measured]) -> String {
         };
         let _ = writeln!(
             s,
-            "| {} | {}^3 ({:.0}) | {} | {} | {} | {:.3e} | {:.3e} | {:.3} | {} | {} | {} | {} | {} | {} | {:.1} | {:.0} | {:.0} | {:.0} |",
+            "| {} | {}^3 ({:.0}) | {} | {} | {} | {:.3e} | {:.3e} | {:.3} | {} | {} | {} | {} | {} | {} | {:.1} | {:.0} | {:.0} | {:.0} | {:.0} | `{}` |",
             c.state,
             c.cells,
             n,
@@ -177,7 +200,9 @@ fn table(rows: &[Measured]) -> String {
             m.get("neighbours_per_particle"),
             m.get("peak_bytes") / (1024.0 * 1024.0),
             m.get("peak_bytes") / n,
+            m.get("step_peak_bytes") / n,
             m.get("particle_bytes") / n,
+            m.values.get("checksum").map_or("?", |v| v.as_str()),
         );
     }
     s
@@ -213,11 +238,61 @@ fn summary(rows: &[Measured], large: bool) -> String {
                 tp.seconds_per_step() / two.seconds_per_step()
             );
         }
-        let bytes = two.get("peak_bytes") / two.get("particles");
+    }
+    // PHANTOM's memory figures are for 64^3, where the process's fixed few
+    // MiB are a small part.
+    let memory: Vec<String> = [
+        ("hydro", "single-loop", PHANTOM_BYTES_HYDRO),
+        ("hydro", "two-pass", PHANTOM_BYTES_HYDRO),
+        ("mhd", "two-pass", PHANTOM_BYTES_MHD),
+        ("cleaning", "two-pass", PHANTOM_BYTES_MHD),
+    ]
+    .iter()
+    .filter_map(|&(physics, form, phantom)| {
+        let m = find(rows, "stirred", 64, physics, form, 2)?;
+        let n = m.get("particles");
+        Some(format!(
+            "{physics} {form} {:.0} while stepping, {:.0} with the set-up (PHANTOM ~{phantom:.0})",
+            m.get("step_peak_bytes") / n,
+            m.get("peak_bytes") / n,
+        ))
+    })
+    .collect();
+    if !memory.is_empty() {
         let _ = writeln!(
             s,
-            "- Peak memory: {bytes:.0} bytes/particle hydro (PHANTOM ~{PHANTOM_BYTES_HYDRO:.0}; includes the process's fixed few MiB, {:.1} MiB in all at 32^3).",
-            two.get("peak_bytes") / (1024.0 * 1024.0)
+            "- Peak resident memory at 64^3, bytes/particle: {}.",
+            memory.join("; ")
+        );
+    }
+    // Same state, same steps, 1 and 2 threads: the checksums must agree.
+    let mut pairs = 0;
+    let mut differing = Vec::new();
+    for one in rows.iter().filter(|m| m.case.threads == 1) {
+        let c = &one.case;
+        if let Some(two) = find(rows, c.state, c.cells, c.physics, c.loop_form, 2)
+            && two.case.steps == c.steps
+            && two.case.warmup == c.warmup
+        {
+            pairs += 1;
+            if one.values.get("checksum") != two.values.get("checksum") {
+                differing.push(format!(
+                    "{} {}^3 {} {}",
+                    c.state, c.cells, c.physics, c.loop_form
+                ));
+            }
+        }
+    }
+    if pairs > 0 {
+        let _ = writeln!(
+            s,
+            "- Determinism: {} of {pairs} cases give bit-identical states on 1 and 2 threads{}.",
+            pairs - differing.len(),
+            if differing.is_empty() {
+                String::new()
+            } else {
+                format!(" (differing: {})", differing.join(", "))
+            }
         );
     }
     for cells in [32, 64, 128] {
@@ -236,12 +311,12 @@ fn summary(rows: &[Measured], large: bool) -> String {
             if let Some(m) = find(rows, "stirred", cells, physics, "two-pass", 2) {
                 let _ = write!(
                     line,
-                    "; {physics} {:.3} ({:.2}x hydro single-loop, {:.2}x hydro two-pass; {:.0} B/particle arrays, peak {:.0})",
+                    "; {physics} {:.3} ({:.2}x hydro single-loop, {:.2}x hydro two-pass; {:.0} B/particle arrays, stepping peak {:.0})",
                     m.seconds_per_step(),
                     m.seconds_per_step() / hydro.seconds_per_step(),
                     m.seconds_per_step() / hydro2.seconds_per_step(),
                     m.get("particle_bytes") / m.get("particles"),
-                    m.get("peak_bytes") / m.get("particles"),
+                    m.get("step_peak_bytes") / m.get("particles"),
                 );
             }
         }
@@ -287,10 +362,6 @@ fn summary(rows: &[Measured], large: bool) -> String {
             );
         }
     }
-    let _ = writeln!(
-        s,
-        "- PHANTOM's memory for MHD is ~{PHANTOM_BYTES_MHD:.0} bytes/particle."
-    );
     s
 }
 
@@ -323,14 +394,15 @@ pub fn run(root: &Path, large: bool) -> Result<()> {
     }
     let rows: Vec<Measured> = cases(large, phantom)
         .iter()
-        .map(|c| run_case(&binary, c))
+        .map(|c| run_median(&binary, c))
         .collect::<Result<_>>()?;
     let threads = std::thread::available_parallelism().map_or(0, |n| n.get());
     let mut out = format!(
         "Made by `cargo xtask bench --macro{}` ({threads} hardware threads; stirred = the glass-like \
          box with random velocities of rms Mach 3 and the Mach-10 driving on; phantom = PHANTOM's \
          developed state; MHD: uniform B_x = 1, beta = 2; cleaning: + constrained cleaning). \
-         Times are per step, averaged over the timed steps after warm-up.\n\n",
+         Times are per step, averaged over the timed steps after warm-up; each case ran {REPEATS} \
+         times and the run of median wall time is shown.\n\n",
         if large { " --large" } else { "" }
     );
     out += &table(&rows);

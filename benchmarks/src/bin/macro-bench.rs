@@ -58,12 +58,20 @@ fn parse(args: &[String]) -> Result<Options, String> {
     Ok(o)
 }
 
-/// Peak resident memory of this process in bytes (Linux `VmHWM`).
+/// Peak resident memory of this process in bytes (Linux `VmHWM`) since it
+/// started or since the last [`reset_peak_memory`].
 fn peak_memory() -> Option<u64> {
     let status = std::fs::read_to_string("/proc/self/status").ok()?;
     let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
     let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
     Some(kb * 1024)
+}
+
+/// Restart the `VmHWM` count at the present resident size (Linux: writing
+/// 5 to `/proc/self/clear_refs`), so the stepping's peak is measured apart
+/// from the set-up's. Returns false where the kernel refuses.
+fn reset_peak_memory() -> bool {
+    std::fs::write("/proc/self/clear_refs", "5").is_ok()
 }
 
 /// The physics set on top of PHANTOM's turbulence parameters and the
@@ -111,6 +119,24 @@ fn physics_set(
     Ok((physics, particles))
 }
 
+/// FNV-1a over the bits of every position and velocity, in id order: equal
+/// checksums mean bit-identical states (for determinism checks across
+/// thread counts and before/after an optimisation).
+fn state_checksum(particles: &Particles) -> u64 {
+    let mut order: Vec<usize> = (0..particles.len()).collect();
+    order.sort_by_key(|&i| particles.id[i]);
+    let mut hash = 0xcbf2_9ce4_8422_2325u64;
+    for i in order {
+        let (x, v) = (particles.position[i], particles.velocity[i]);
+        for value in [x.x, x.y, x.z, v.x, v.y, v.z] {
+            for byte in value.to_bits().to_le_bytes() {
+                hash = (hash ^ u64::from(byte)).wrapping_mul(0x0100_0000_01b3);
+            }
+        }
+    }
+    hash
+}
+
 fn run(o: &Options) -> Result<String, String> {
     rayon::ThreadPoolBuilder::new()
         .num_threads(o.threads)
@@ -128,6 +154,10 @@ fn run(o: &Options) -> Result<String, String> {
     let built = Instant::now();
     let mut sim = Simulation::new(domain, particles, physics).map_err(|e| e.to_string())?;
     let setup_seconds = built.elapsed().as_secs_f64();
+    // The set-up (building or reading the state, the first evaluation) has
+    // its own peak; the stepping's is what a long run holds.
+    let setup_peak = peak_memory().unwrap_or(0);
+    let step_peak_measured = reset_peak_memory();
     for _ in 0..o.warmup {
         sim.step().map_err(|e| e.to_string())?;
     }
@@ -140,12 +170,19 @@ fn run(o: &Options) -> Result<String, String> {
     let wall = started.elapsed().as_secs_f64();
     let t = sim.timings();
     let per_step = |d: std::time::Duration| d.as_secs_f64() / o.steps.max(1) as f64;
-    let peak = peak_memory().unwrap_or(0);
+    let step_peak = if step_peak_measured {
+        peak_memory().unwrap_or(0)
+    } else {
+        0
+    };
+    let peak = setup_peak.max(peak_memory().unwrap_or(0));
+    let checksum = state_checksum(sim.particles());
     Ok(format!(
         "particles={n} threads={} steps={} loop={} wall_s={wall:.6} particle_steps_per_s={:.6e} \
          neighbours_s={:.6} density_s={:.6} force_s={:.6} single_loop_s={:.6} driving_s={:.6} \
          integration_s={:.6} neighbours_per_particle={neighbours:.2} peak_bytes={peak} \
-         particle_bytes={} setup_s={setup_seconds:.3}",
+         setup_peak_bytes={setup_peak} step_peak_bytes={step_peak} \
+         particle_bytes={} setup_s={setup_seconds:.3} checksum={checksum:016x}",
         o.threads,
         o.steps,
         match form {

@@ -21,7 +21,7 @@ use sph_hydro::eos::{EquationOfState, ThermoState};
 use sph_hydro::force::{ForceParams, ForceParticle, PairGeometry, half_pair, pair_force};
 use sph_hydro::switches::ViscositySwitch;
 use sph_kernels::Kernel;
-use sph_mhd::{MhdParams, MhdParticle, mhd_pair};
+use sph_mhd::{MhdParams, MhdParticle, field_derivatives, mhd_pair};
 use sph_neighbours::{NeighbourError, NeighbourGrid, ScatterRadii, TrialList};
 
 /// The trial list reaches this much beyond the current kernel support, so h
@@ -29,13 +29,15 @@ use sph_neighbours::{NeighbourError, NeighbourGrid, ScatterRadii, TrialList};
 /// §III.B: "search to a slightly larger radius than strictly necessary").
 pub(crate) const TRIAL_HEADROOM: f64 = 1.05;
 
-/// Per-particle results of the density pass.
+/// Per-particle results of the density pass that outlive it (curl v and
+/// d(div v)/dt are used by the viscosity switch as each particle finishes,
+/// and not kept).
 #[derive(Debug, Clone, Copy, Default)]
 pub(crate) struct DensityResult {
     pub h: f64,
     pub rho: f64,
     pub omega: f64,
-    pub derivatives: VelocityDerivatives,
+    pub div_v: f64,
     pub evaluations: u32,
     pub neighbours: u32,
 }
@@ -44,27 +46,61 @@ pub(crate) struct DensityResult {
 #[derive(Debug, Clone, Copy, Default)]
 pub(crate) struct ForceResult {
     pub acceleration: Vec3,
+    pub signal_speed: f64,
+}
+
+/// The parts of du/dt of one particle, kept only where u is evolved (an
+/// isothermal run stores none).
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct HeatingResult {
     pub du_pdv: f64,
     pub du_viscous: f64,
     pub du_conductive: f64,
     pub du_resistive: f64,
-    pub signal_speed: f64,
 }
 
-impl ForceResult {
+impl HeatingResult {
     pub fn du_dt(&self) -> f64 {
         self.du_pdv + self.du_viscous + self.du_conductive + self.du_resistive
     }
 }
 
-/// Per-particle MHD results of the force pass (sums times m_b).
+/// Per-particle MHD sums of the force pass (times m_b), while a particle's
+/// neighbours are summed.
 #[derive(Debug, Clone, Copy)]
+struct MhdSums {
+    d_b_over_rho: Vec3,
+    /// (div B)_sym / rho (Price 2012 Eq. 11).
+    div_b_symmetric: f64,
+    /// sum m_b grad_a W_ab(h_a) (outer) (B_a - B_b).
+    grad_b: Mat3,
+    potential_dissipation: [f64; 2],
+}
+
+impl Default for MhdSums {
+    /// Zero sums (glam's `Mat3::default()` is the identity, not zero).
+    fn default() -> Self {
+        Self {
+            d_b_over_rho: Vec3::ZERO,
+            div_b_symmetric: 0.0,
+            grad_b: Mat3::ZERO,
+            potential_dissipation: [0.0; 2],
+        }
+    }
+}
+
+/// Per-particle MHD results of the force pass: the rates and the field's
+/// derivatives (the difference operators of PHYSICS_REFERENCE §5, not the
+/// 9-component gradient sum they come from).
+#[derive(Debug, Clone, Copy, Default)]
 pub(crate) struct MhdResult {
     pub d_b_over_rho: Vec3,
-    /// (div B)_sym / rho (Price 2012 Eq. 11).
-    pub div_b_symmetric: f64,
-    /// sum m_b grad_a W_ab(h_a) (outer) (B_a - B_b).
-    pub grad_b: Mat3,
+    /// div B (difference form).
+    pub div_b: f64,
+    /// curl B (difference form).
+    pub curl_b: Vec3,
+    /// |grad B| (Frobenius), for the resistivity switch.
+    pub grad_b_norm: f64,
     /// d(psi/c_h)/dt (with cleaning).
     pub psi_over_ch_rate: f64,
     /// The cleaning speed c_h (with cleaning), for the timestep.
@@ -74,24 +110,12 @@ pub(crate) struct MhdResult {
     pub potential_dissipation: [f64; 2],
 }
 
-impl Default for MhdResult {
-    /// Zero sums (glam's `Mat3::default()` is the identity, not zero).
-    fn default() -> Self {
-        Self {
-            d_b_over_rho: Vec3::ZERO,
-            div_b_symmetric: 0.0,
-            grad_b: Mat3::ZERO,
-            psi_over_ch_rate: 0.0,
-            cleaning_speed: 0.0,
-            potential_dissipation: [0.0; 2],
-        }
-    }
-}
-
 /// What the MHD terms of the force pass read, in cell order.
 #[derive(Clone, Copy)]
 pub(crate) struct MhdInputs<'a> {
     pub particles: &'a [MhdParticle],
+    /// The density pass's Omega and rho (for div B and curl B).
+    pub density: &'a [DensityResult],
     pub params: &'a MhdParams,
     /// Divergence cleaning: psi and the operator choice.
     pub cleaning: Option<(&'a [CleaningParticle], Conjugacy)>,
@@ -164,8 +188,8 @@ pub(crate) struct PassInputs<'a> {
     pub velocity: &'a [Vec3],
     /// Accelerations from the previous force evaluation (for d(div v)/dt).
     pub acceleration: &'a [Vec3],
-    /// Predicted internal energies (zero when isothermal).
-    pub internal_energy: &'a [f64],
+    /// Predicted internal energies (`None` when isothermal: u = 0).
+    pub internal_energy: Option<&'a [f64]>,
     /// alpha before this step's switch update.
     pub alpha: AlphaSource<'a>,
     /// Fixed boundary particles keep the h and density they were given
@@ -180,11 +204,28 @@ pub(crate) struct PassInputs<'a> {
 /// The magnetic inputs of a pass, in cell order.
 #[derive(Clone, Copy)]
 pub(crate) struct MagneticInputs<'a> {
+    /// B/rho at the start of the step and its rate: the prediction is made
+    /// where it is used (no predicted copy of the array).
     pub b_over_rho: &'a [Vec3],
+    pub b_over_rho_rate: &'a [Vec3],
+    pub predict_dt: f64,
     pub alpha_b: &'a [f64],
     pub params: &'a MhdParams,
     /// Predicted psi/c_h and the cleaning parameters, with cleaning.
     pub cleaning: Option<(&'a [f64], &'a CleaningParams)>,
+}
+
+impl MagneticInputs<'_> {
+    /// B/rho of particle `a` predicted to the evaluation (a fixed particle
+    /// keeps its own).
+    #[inline]
+    pub fn predicted_b_over_rho(&self, a: usize, fixed: bool) -> Vec3 {
+        if fixed {
+            self.b_over_rho[a]
+        } else {
+            self.b_over_rho[a] + self.b_over_rho_rate[a] * self.predict_dt
+        }
+    }
 }
 
 /// Where alpha comes from: one constant, or a per-particle array.
@@ -223,12 +264,13 @@ impl PassPhysics<'_> {
         inputs: &PassInputs<'_>,
         a: usize,
         d: &DensityResult,
+        derivatives: &VelocityDerivatives,
     ) -> (ThermoState, f64, ForceParticle) {
-        let u = inputs.internal_energy[a];
+        let u = inputs.internal_energy.map_or(0.0, |u| u[a]);
         let thermo = self.eos.state(d.rho, u);
         let alpha = self.viscosity.update(
             inputs.alpha.get(a),
-            &d.derivatives,
+            derivatives,
             d.h,
             thermo.sound_speed,
             self.switch_dt,
@@ -329,14 +371,15 @@ fn cell_h_max(grid: &NeighbourGrid, cell: usize, h: &[f64]) -> f64 {
 }
 
 /// Solve h and rho for every particle of one cell; fills `out` (the cell's
-/// slice) and leaves each particle's final local list to `visit`.
+/// slice) and leaves each particle's velocity derivatives and final local
+/// list to `visit`.
 fn density_cell<K: Kernel>(
     kernel: K,
     context: &DensityContext<'_>,
     cell: usize,
     scratch: &mut Scratch,
     out: &mut [DensityResult],
-    mut visit: impl FnMut(usize, &DensityResult, &[Local]),
+    mut visit: impl FnMut(usize, &DensityResult, &VelocityDerivatives, &[Local]),
 ) -> Result<(), PassFailure> {
     let DensityContext {
         grid,
@@ -364,7 +407,7 @@ fn density_cell<K: Kernel>(
                 omega: 1.0,
                 ..DensityResult::default()
             };
-            visit(a, &out[k], &scratch.local);
+            visit(a, &out[k], &VelocityDerivatives::default(), &scratch.local);
             continue;
         }
         let (h, evaluations) = loop {
@@ -419,53 +462,86 @@ fn density_cell<K: Kernel>(
         }
         let rho = density_from_h(m_a, h, physics.solver.hfact);
         let om = omega(h, rho, sums.drho_dh);
+        let derivatives = gradients.finish(om, rho);
         out[k] = DensityResult {
             h,
             rho,
             omega: om,
-            derivatives: gradients.finish(om, rho),
+            div_v: derivatives.div_v,
             evaluations: evaluations + 1,
             neighbours: sums.neighbours,
         };
-        visit(a, &out[k], &scratch.local);
+        visit(a, &out[k], &derivatives, &scratch.local);
     }
     Ok(())
 }
 
-/// The density pass of the two-pass form, in parallel over cells; with
-/// Euler potentials it also fills `potential_gradients` (grad alpha_E,
-/// grad beta_E at the converged h).
+/// What the density pass of the two-pass form writes, in cell order.
+pub(crate) struct DensityOutputs<'a> {
+    pub density: &'a mut [DensityResult],
+    pub thermo: &'a mut [ThermoState],
+    pub alpha: &'a mut [f64],
+    /// What the force pass reads of each particle.
+    pub particles: &'a mut [ForceParticle],
+    /// grad alpha_E and grad beta_E (with Euler potentials).
+    pub potential_gradients: Option<&'a mut [[Vec3; 2]]>,
+}
+
+/// The density pass of the two-pass form, in parallel over cells: h, rho
+/// and Omega, then (as each particle converges) its thermodynamic state,
+/// new alpha and force inputs; with Euler potentials also grad alpha_E and
+/// grad beta_E at the converged h.
 pub(crate) fn density_pass<K: Kernel>(
     kernel: K,
     context: &DensityContext<'_>,
     cells: &[usize],
-    out: &mut [DensityResult],
-    potential_gradients: Option<&mut [[Vec3; 2]]>,
+    out: DensityOutputs<'_>,
 ) -> Result<(), PassFailure> {
     let grid = context.grid;
-    let slices = split_by_cells(out, grid, cells);
-    let gradient_slices: Vec<Option<&mut [[Vec3; 2]]>> = match potential_gradients {
-        Some(g) => split_by_cells(g, grid, cells)
-            .into_iter()
-            .map(Some)
-            .collect(),
-        None => (0..cells.len()).map(|_| None).collect(),
-    };
-    let euler = context.inputs.euler;
-    let mass = context.inputs.mass;
+    let DensityOutputs {
+        density,
+        thermo,
+        alpha,
+        particles,
+        potential_gradients,
+    } = out;
+    let density = split_by_cells(density, grid, cells);
+    let thermo = split_by_cells(thermo, grid, cells);
+    let alpha = split_by_cells(alpha, grid, cells);
+    let particles = split_by_cells(particles, grid, cells);
+    let gradient_slices = split_optional_by_cells(potential_gradients, grid, cells);
+    let (inputs, physics) = (context.inputs, context.physics);
+    let euler = inputs.euler;
+    let mass = inputs.mass;
     cells
         .par_iter()
-        .zip(slices)
+        .zip(density)
+        .zip(thermo)
+        .zip(alpha)
+        .zip(particles)
         .zip(gradient_slices)
         .map_init(
             Scratch::default,
-            |scratch, ((&cell, slice), mut gradients)| {
+            |scratch, (((((&cell, density), thermo), alpha), particles), mut gradients)| {
                 let first = grid.cell_range(cell).start;
-                density_cell(kernel, context, cell, scratch, slice, |a, d, local| {
-                    if let (Some(e), Some(g)) = (&euler, gradients.as_deref_mut()) {
-                        g[a - first] = e.gradients(kernel, mass, a, d, local);
-                    }
-                })
+                density_cell(
+                    kernel,
+                    context,
+                    cell,
+                    scratch,
+                    density,
+                    |a, d, derivatives, local| {
+                        let slot = a - first;
+                        let (state, new_alpha, particle) =
+                            physics.finish_particle(inputs, a, d, derivatives);
+                        thermo[slot] = state;
+                        alpha[slot] = new_alpha;
+                        particles[slot] = particle;
+                        if let (Some(e), Some(g)) = (&euler, gradients.as_deref_mut()) {
+                            g[slot] = e.gradients(kernel, mass, a, d, local);
+                        }
+                    },
+                )
             },
         )
         .collect::<Result<(), PassFailure>>()
@@ -482,8 +558,7 @@ pub(crate) fn force_pass<K: Kernel>(
     cells: &[usize],
     inputs: &ForceInputs<'_>,
     params: &ForceParams,
-    out: &mut [ForceResult],
-    mhd_out: Option<&mut [MhdResult]>,
+    out: ForceOutputs<'_>,
 ) -> Result<(), PassFailure> {
     let mhd = inputs.mhd.as_ref();
     let cleaning = mhd.is_some_and(|m| m.cleaning.is_some());
@@ -496,7 +571,31 @@ pub(crate) fn force_pass<K: Kernel>(
         (true, false, true) => force_pass_for::<K, true, false, true>,
         (true, true, true) => force_pass_for::<K, true, true, true>,
     };
-    run(kernel, grid, cells, inputs, params, out, mhd_out)
+    run(kernel, grid, cells, inputs, params, out)
+}
+
+/// What the force pass writes, in cell order.
+pub(crate) struct ForceOutputs<'a> {
+    pub force: &'a mut [ForceResult],
+    /// The parts of du/dt (where u is evolved).
+    pub heating: Option<&'a mut [HeatingResult]>,
+    /// The MHD sums (with MHD).
+    pub mhd: Option<&'a mut [MhdResult]>,
+}
+
+/// Splits an optional per-particle output into one optional slice per cell.
+fn split_optional_by_cells<'a, T>(
+    data: Option<&'a mut [T]>,
+    grid: &NeighbourGrid,
+    cells: &[usize],
+) -> Vec<Option<&'a mut [T]>> {
+    match data {
+        Some(d) => split_by_cells(d, grid, cells)
+            .into_iter()
+            .map(Some)
+            .collect(),
+        None => (0..cells.len()).map(|_| None).collect(),
+    }
 }
 
 /// [`force_pass`] for one physics set: `MHD` (the stress, induction and
@@ -508,8 +607,7 @@ fn force_pass_for<K: Kernel, const MHD: bool, const CLEANING: bool, const EULER:
     cells: &[usize],
     inputs: &ForceInputs<'_>,
     params: &ForceParams,
-    out: &mut [ForceResult],
-    mhd_out: Option<&mut [MhdResult]>,
+    out: ForceOutputs<'_>,
 ) -> Result<(), PassFailure> {
     let ForceInputs {
         particles: force_particles,
@@ -517,22 +615,18 @@ fn force_pass_for<K: Kernel, const MHD: bool, const CLEANING: bool, const EULER:
         support,
         mhd,
     } = *inputs;
-    let slices = split_by_cells(out, grid, cells);
-    let mhd_slices: Vec<Option<&mut [MhdResult]>> = match mhd_out {
-        Some(m) => split_by_cells(m, grid, cells)
-            .into_iter()
-            .map(Some)
-            .collect(),
-        None => (0..cells.len()).map(|_| None).collect(),
-    };
+    let slices = split_by_cells(out.force, grid, cells);
+    let heating_slices = split_optional_by_cells(out.heating, grid, cells);
+    let mhd_slices = split_optional_by_cells(out.mhd, grid, cells);
     let scatter = ScatterRadii::new(support)?;
     cells
         .par_iter()
         .zip(slices)
+        .zip(heating_slices)
         .zip(mhd_slices)
         .map_init(
             || (TrialList::new(), Vec::<(Vec3, u32)>::new()),
-            |(trial, candidates), ((&cell, slice), mut mhd_slice)| {
+            |(trial, candidates), (((&cell, slice), mut heating_slice), mut mhd_slice)| {
                 let range = grid.cell_range(cell);
                 let gather = range.clone().map(|a| support[a]).fold(0.0, f64::max);
                 grid.trial_list(cell, gather, Some(&scatter), trial)?;
@@ -546,7 +640,8 @@ fn force_pass_for<K: Kernel, const MHD: bool, const CLEANING: bool, const EULER:
                         signal_speed: p_a.sound_speed,
                         ..ForceResult::default()
                     };
-                    let mut magnetic = MhdResult::default();
+                    let mut heating = HeatingResult::default();
+                    let mut magnetic = MhdSums::default();
                     for &(y, b) in candidates.iter() {
                         let b = b as usize;
                         let separation = x_a - y;
@@ -572,9 +667,9 @@ fn force_pass_for<K: Kernel, const MHD: bool, const CLEANING: bool, const EULER:
                         let pair = pair_force(p_a, p_b, &geometry, params);
                         let m_b = mass[b];
                         result.acceleration += m_b * pair.acceleration;
-                        result.du_pdv += m_b * pair.du_pdv;
-                        result.du_viscous += m_b * pair.du_viscous;
-                        result.du_conductive += m_b * pair.du_conductive;
+                        heating.du_pdv += m_b * pair.du_pdv;
+                        heating.du_viscous += m_b * pair.du_viscous;
+                        heating.du_conductive += m_b * pair.du_conductive;
                         if r < s_a {
                             result.signal_speed = result.signal_speed.max(pair.signal_speed);
                         }
@@ -590,7 +685,7 @@ fn force_pass_for<K: Kernel, const MHD: bool, const CLEANING: bool, const EULER:
                                 m.params,
                             );
                             result.acceleration += m_b * terms.acceleration;
-                            result.du_resistive += m_b * terms.du_resistive;
+                            heating.du_resistive += m_b * terms.du_resistive;
                             magnetic.d_b_over_rho += m_b * terms.d_b_over_rho;
                             magnetic.div_b_symmetric += m_b * terms.div_b_symmetric;
                             magnetic.grad_b += terms.grad_b * m_b;
@@ -629,7 +724,21 @@ fn force_pass_for<K: Kernel, const MHD: bool, const CLEANING: bool, const EULER:
                         let own = &m.particles[a];
                         result.acceleration -=
                             own.tensile_factor * magnetic.div_b_symmetric * own.b;
-                        out[k] = magnetic;
+                        let d = &m.density[a];
+                        let (div_b, curl_b, grad_b_norm) =
+                            field_derivatives(&magnetic.grad_b, d.omega, d.rho);
+                        out[k] = MhdResult {
+                            d_b_over_rho: magnetic.d_b_over_rho,
+                            div_b,
+                            curl_b,
+                            grad_b_norm,
+                            psi_over_ch_rate: 0.0,
+                            cleaning_speed: 0.0,
+                            potential_dissipation: magnetic.potential_dissipation,
+                        };
+                    }
+                    if let Some(out) = heating_slice.as_deref_mut() {
+                        out[k] = heating;
                     }
                     slice[k] = result;
                 }
@@ -643,12 +752,68 @@ fn force_pass_for<K: Kernel, const MHD: bool, const CLEANING: bool, const EULER:
 pub(crate) struct PassOutputs<'a> {
     pub density: &'a mut [DensityResult],
     pub force: &'a mut [ForceResult],
+    /// The parts of du/dt (where u is evolved).
+    pub heating: Option<&'a mut [HeatingResult]>,
     pub thermo: &'a mut [ThermoState],
     pub alpha: &'a mut [f64],
     /// MHD results (two-pass form only).
     pub mhd: Option<&'a mut [MhdResult]>,
     /// B = grad alpha_E x grad beta_E (with Euler potentials).
     pub euler_field: Option<&'a mut [Vec3]>,
+}
+
+/// The particles one group of the single loop can give reactions to: a
+/// circular run of `len` indices from `start` (particles are in cell order,
+/// so a group of consecutive cells reaches only the cells around it, not the
+/// whole box). Each group's reaction buffer holds only this run: 24 bytes
+/// per particle in reach instead of per particle.
+#[derive(Debug, Clone, Copy)]
+struct ReactionWindow {
+    start: usize,
+    len: usize,
+}
+
+impl ReactionWindow {
+    /// The circular run of particles every cell of the group can find
+    /// neighbours in (at the grid's largest radius, so it holds for any h the
+    /// density iteration reaches); the whole box when that is all of them.
+    fn of_group(grid: &NeighbourGrid, cells: &[usize]) -> Self {
+        let n = grid.n_particles();
+        match (cells.first(), cells.last()) {
+            (Some(&first), Some(&last)) => grid.reachable_slots(first, last, grid.radius()).map_or(
+                Self { start: 0, len: n },
+                |(start, len)| Self { start, len },
+            ),
+            _ => Self { start: 0, len: n },
+        }
+    }
+
+    /// Index of particle `i` in the buffer, if the window holds it.
+    #[inline]
+    fn slot(&self, i: usize, n: usize) -> Option<usize> {
+        let k = self.offset_of(i, n);
+        (k < self.len).then_some(k)
+    }
+
+    /// Index of particle `i` in the buffer; past its end (an index panic,
+    /// never a wrong slot) when the window does not hold `i`.
+    #[inline]
+    fn offset_of(&self, i: usize, n: usize) -> usize {
+        let k = i + n - self.start;
+        if k >= n { k - n } else { k }
+    }
+}
+
+/// One group's share of the single loop's outputs.
+struct GroupOutputs<'a> {
+    density: &'a mut [DensityResult],
+    force: &'a mut [ForceResult],
+    heating: Option<&'a mut [HeatingResult]>,
+    thermo: &'a mut [ThermoState],
+    alpha: &'a mut [f64],
+    /// Reactions given to the particles of `window`.
+    received: &'a mut [Vec3],
+    window: ReactionWindow,
 }
 
 /// The seed's single global loop (Price 2012, §III.B): per cell, the density
@@ -674,6 +839,7 @@ pub(crate) fn single_loop<K: Kernel>(
     let PassOutputs {
         density,
         force: force_out,
+        heating,
         thermo,
         alpha,
         mhd: _,
@@ -683,15 +849,50 @@ pub(crate) fn single_loop<K: Kernel>(
     let force = split_by_groups(&mut *force_out, grid, groups);
     let thermo = split_by_groups(thermo, grid, groups);
     let alpha = split_by_groups(alpha, grid, groups);
-    let given: Vec<Vec<Vec3>> = groups
+    let heating: Vec<Option<&mut [HeatingResult]>> = match heating {
+        Some(h) => split_by_groups(h, grid, groups)
+            .into_iter()
+            .map(Some)
+            .collect(),
+        None => (0..groups.len()).map(|_| None).collect(),
+    };
+    let windows: Vec<ReactionWindow> = groups
         .par_iter()
-        .zip(density)
-        .zip(force)
-        .zip(thermo)
-        .zip(alpha)
-        .map(|((((cells, density), force), thermo), alpha)| {
+        .map(|cells| ReactionWindow::of_group(grid, cells))
+        .collect();
+    // Allocated here, on the calling thread, and freed here: buffers made
+    // and dropped on worker threads would be kept by their allocator arenas
+    // (resident memory that no step reuses).
+    let mut reactions: Vec<Vec<Vec3>> = windows.iter().map(|w| vec![Vec3::ZERO; w.len]).collect();
+    let mut work: Vec<GroupOutputs<'_>> = Vec::with_capacity(groups.len());
+    let slices = density.into_iter().zip(force).zip(thermo).zip(alpha);
+    for ((((((density, force), thermo), alpha), heating), received), window) in
+        slices.zip(heating).zip(reactions.iter_mut()).zip(&windows)
+    {
+        work.push(GroupOutputs {
+            density,
+            force,
+            heating,
+            thermo,
+            alpha,
+            received,
+            window: *window,
+        });
+    }
+    groups
+        .par_iter()
+        .zip(work)
+        .map(|(cells, out)| {
+            let GroupOutputs {
+                density,
+                force,
+                mut heating,
+                thermo,
+                alpha,
+                received,
+                window,
+            } = out;
             let mut scratch = Scratch::default();
-            let mut received = vec![Vec3::ZERO; n];
             let first = cells.first().map_or(0, |&c| grid.cell_range(c).start);
             let mut offset = 0;
             for &cell in cells {
@@ -703,8 +904,9 @@ pub(crate) fn single_loop<K: Kernel>(
                     cell,
                     &mut scratch,
                     cell_density,
-                    |a, d, local| {
-                        let (state, new_alpha, p_a) = physics.finish_particle(inputs, a, d);
+                    |a, d, derivatives, local| {
+                        let (state, new_alpha, p_a) =
+                            physics.finish_particle(inputs, a, d, derivatives);
                         let slot = a - first;
                         thermo[slot] = state;
                         alpha[slot] = new_alpha;
@@ -713,6 +915,7 @@ pub(crate) fn single_loop<K: Kernel>(
                             signal_speed: p_a.sound_speed,
                             ..ForceResult::default()
                         };
+                        let mut heat = HeatingResult::default();
                         for nb in local {
                             if nb.r == 0.0 {
                                 continue;
@@ -724,27 +927,101 @@ pub(crate) fn single_loop<K: Kernel>(
                                 half_pair(&p_a, v_dot_r, kernel.dw_dr(nb.r, d.h), physics.force);
                             let m_b = inputs.mass[b];
                             result.acceleration -= (m_b * half.momentum) * r_hat;
-                            received[b] += (m_a * half.momentum) * r_hat;
-                            result.du_pdv += m_b * half.du_pdv;
-                            result.du_viscous += m_b * half.du_viscous;
+                            received[window.offset_of(b, n)] += (m_a * half.momentum) * r_hat;
+                            heat.du_pdv += m_b * half.du_pdv;
+                            heat.du_viscous += m_b * half.du_viscous;
                             result.signal_speed = result.signal_speed.max(half.signal_speed);
                         }
                         force[slot] = result;
+                        if let Some(h) = heating.as_deref_mut() {
+                            h[slot] = heat;
+                        }
                     },
                 )?;
                 offset += len;
             }
-            Ok(received)
+            Ok(())
         })
-        .collect::<Result<Vec<_>, PassFailure>>()?;
+        .collect::<Result<(), PassFailure>>()?;
     // Reactions, added in group order for every particle.
     force_out
         .par_iter_mut()
         .enumerate()
         .for_each(|(i, result)| {
-            for received in &given {
-                result.acceleration += received[i];
+            for (window, received) in windows.iter().zip(reactions.iter()) {
+                if let Some(k) = window.slot(i, n) {
+                    result.acceleration += received[k];
+                }
             }
         });
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use sph_core::{Boundary, Domain};
+
+    /// A jittered lattice of `side`^3 particles in the periodic unit box,
+    /// renumbered into cell order, with its grid.
+    fn lattice_grid(side: usize, cell_size: f64, radius: f64) -> NeighbourGrid {
+        let domain = Domain::new(Vec3::ZERO, Vec3::ONE, [Boundary::Periodic; 3]).unwrap();
+        let spacing = 1.0 / side as f64;
+        let mut state = 12345u64;
+        let mut jitter = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 0.4 * spacing
+        };
+        let mut positions = Vec::new();
+        for k in 0..side {
+            for j in 0..side {
+                for i in 0..side {
+                    let x = Vec3::new(i as f64, j as f64, k as f64) * spacing;
+                    positions.push(x + Vec3::new(jitter(), jitter(), jitter()));
+                }
+            }
+        }
+        let mut grid =
+            NeighbourGrid::build_with_cell_size(&domain, &positions, cell_size, radius).unwrap();
+        grid.renumber_to_cell_order();
+        grid
+    }
+
+    /// Every candidate any cell of a group can meet (at the grid's largest
+    /// radius) falls inside the group's reaction window, and the window is
+    /// smaller than the box when the box is many cells across (else the
+    /// test could pass with whole-box windows).
+    #[test]
+    fn reaction_windows_hold_every_neighbour_of_their_group() {
+        for (side, cell_size, radius) in [(24, 0.1, 0.1), (24, 0.06, 0.13), (10, 0.3, 0.3)] {
+            let grid = lattice_grid(side, cell_size, radius);
+            let n = grid.n_particles();
+            let cells = grid.occupied_cells();
+            let per_group = cells.len().div_ceil(MIN_GROUPS_FOR_TEST);
+            let mut trial = TrialList::new();
+            let mut smaller = false;
+            for group in cells.chunks(per_group) {
+                let window = ReactionWindow::of_group(&grid, group);
+                smaller |= window.len < n;
+                for &cell in group {
+                    grid.trial_list(cell, grid.radius(), None, &mut trial)
+                        .unwrap();
+                    for &b in &trial.index {
+                        assert!(
+                            window.slot(b as usize, n).is_some(),
+                            "particle {b} (a candidate of cell {cell}) is outside the window \
+                             {window:?} of {n} (side {side}, cells {cell_size}, radius {radius})"
+                        );
+                    }
+                }
+            }
+            if side == 24 {
+                assert!(smaller, "every window is the whole box at side {side}");
+            }
+        }
+    }
+
+    const MIN_GROUPS_FOR_TEST: usize = 4;
 }

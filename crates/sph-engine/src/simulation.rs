@@ -1,9 +1,9 @@
 //! The simulation state and the kick-drift-kick leapfrog.
 
 use crate::passes::{
-    AlphaSource, DensityContext, DensityResult, EulerInputs, ForceInputs, ForceResult,
-    MagneticInputs, MhdInputs, MhdResult, PassFailure, PassInputs, PassOutputs, PassPhysics,
-    TRIAL_HEADROOM, density_pass, force_pass, single_loop,
+    AlphaSource, DensityContext, DensityOutputs, DensityResult, EulerInputs, ForceInputs,
+    ForceOutputs, ForceResult, HeatingResult, MagneticInputs, MhdInputs, MhdResult, PassFailure,
+    PassInputs, PassOutputs, PassPhysics, TRIAL_HEADROOM, density_pass, force_pass, single_loop,
 };
 use crate::{Diagnostics, EngineError, LoopForm, MagneticDiagnostics, Physics, StepTimings};
 use rayon::prelude::*;
@@ -13,7 +13,7 @@ use sph_hydro::density::SmoothingLengthSolver;
 use sph_hydro::eos::ThermoState;
 use sph_hydro::force::ForceParticle;
 use sph_kernels::{Kernel, with_kernel};
-use sph_mhd::{AlphaBInputs, MhdParticle, Resistivity, field_derivatives};
+use sph_mhd::{AlphaBInputs, MhdParticle, Resistivity};
 use sph_neighbours::NeighbourGrid;
 use std::time::Instant;
 
@@ -103,6 +103,8 @@ pub struct Simulation {
     thermo: Vec<ThermoState>,
     density: Vec<DensityResult>,
     force: Vec<ForceResult>,
+    /// The parts of du/dt of the last evaluation (empty when isothermal).
+    heating: Vec<HeatingResult>,
     /// MHD results of the last evaluation (empty without MHD).
     mhd: Vec<MhdResult>,
     time: f64,
@@ -120,6 +122,21 @@ pub struct Simulation {
     euler_field: Vec<Vec3>,
     /// Wall time per phase (not part of the state: a restart starts at zero).
     timings: StepTimings,
+    /// Per-evaluation buffers, kept between steps so a step allocates no
+    /// particle-sized arrays (not part of the state).
+    scratch: EvaluationScratch,
+}
+
+/// The buffers one evaluation fills before or during its passes: the
+/// predicted values the passes read and the new viscosity alphas. Their
+/// contents are dead between evaluations; only the capacity is kept.
+#[derive(Debug, Clone, Default)]
+struct EvaluationScratch {
+    velocity: Vec<Vec3>,
+    internal_energy: Vec<f64>,
+    psi_over_ch: Vec<f64>,
+    potentials: Vec<[f64; 2]>,
+    alpha: Vec<f64>,
 }
 
 /// The driving for a domain at a time (replayed from the seed).
@@ -191,6 +208,7 @@ impl Simulation {
             m.alpha_b.fill(r.initial_alpha());
         }
         let n = particles.len();
+        let thermal = particles.thermal().is_some();
         let mut sim = Self {
             mhd: vec![MhdResult::default(); if physics.mhd.is_some() { n } else { 0 }],
             physics,
@@ -199,6 +217,7 @@ impl Simulation {
             thermo: vec![ThermoState::default(); n],
             density: vec![DensityResult::default(); n],
             force: vec![ForceResult::default(); n],
+            heating: vec![HeatingResult::default(); if thermal { n } else { 0 }],
             time: 0.0,
             steps: 0,
             last_dt: 0.0,
@@ -208,6 +227,7 @@ impl Simulation {
             driving: None,
             evaluation_time: 0.0,
             euler_field: Vec::new(),
+            scratch: EvaluationScratch::default(),
             timings: StepTimings::default(),
         };
         sim.driving = driving_at(&sim.physics, &sim.domain, 0.0)?;
@@ -277,6 +297,7 @@ impl Simulation {
             });
         }
         let n = particles.len();
+        let thermal = particles.thermal().is_some();
         let driving = driving_at(&physics, &domain, state.time)?;
         Ok(Self {
             driving,
@@ -288,7 +309,9 @@ impl Simulation {
             thermo: vec![ThermoState::default(); n],
             density: vec![DensityResult::default(); n],
             force: vec![ForceResult::default(); n],
+            heating: vec![HeatingResult::default(); if thermal { n } else { 0 }],
             euler_field: Vec::new(),
+            scratch: EvaluationScratch::default(),
             timings: StepTimings::default(),
             time: state.time,
             steps: state.steps,
@@ -359,17 +382,20 @@ impl Simulation {
 
     /// Per-particle parts of du/dt and the grad-h term from the last evaluation.
     pub fn rates(&self) -> Vec<ParticleRates> {
-        self.force
+        self.density
             .iter()
-            .zip(&self.density)
-            .map(|(f, d)| ParticleRates {
-                du_pdv: f.du_pdv,
-                du_viscous: f.du_viscous,
-                du_conductive: f.du_conductive,
-                du_resistive: f.du_resistive,
-                div_v: d.derivatives.div_v,
-                inverse_omega: 1.0 / d.omega,
-                h_evaluations: d.evaluations,
+            .enumerate()
+            .map(|(i, d)| {
+                let f = self.heating.get(i).copied().unwrap_or_default();
+                ParticleRates {
+                    du_pdv: f.du_pdv,
+                    du_viscous: f.du_viscous,
+                    du_conductive: f.du_conductive,
+                    du_resistive: f.du_resistive,
+                    div_v: d.div_v,
+                    inverse_omega: 1.0 / d.omega,
+                    h_evaluations: d.evaluations,
+                }
             })
             .collect()
     }
@@ -532,33 +558,68 @@ impl Simulation {
             self.timings.neighbours += grid_started.elapsed();
 
             let p = &self.particles;
-            let velocity = predicted(p, &p.velocity, &p.acceleration, predict_dt);
-            let internal_energy: Vec<f64> = match p.thermal() {
-                Some(t) => predicted(p, &t.internal_energy, &t.internal_energy_rate, predict_dt),
-                None => vec![0.0; n],
-            };
-            let b_over_rho: Option<Vec<Vec3>> = p
-                .magnetic()
-                .map(|m| predicted(p, &m.b_over_rho, &m.b_over_rho_rate, predict_dt));
-            let psi_over_ch: Option<Vec<f64>> = p
-                .cleaning()
-                .map(|c| predicted(p, &c.psi_over_ch, &c.psi_over_ch_rate, predict_dt));
-            let magnetic = match (&b_over_rho, p.magnetic(), &self.physics.mhd) {
-                (Some(b), Some(m), Some(params)) => Some(MagneticInputs {
-                    b_over_rho: b,
+            let scratch = &mut self.scratch;
+            predict_into(
+                p,
+                &p.velocity,
+                &p.acceleration,
+                predict_dt,
+                &mut scratch.velocity,
+            );
+            // Isothermal runs have no internal energy array, and read none.
+            let internal_energy = p.thermal().map(|t| {
+                let out = &mut scratch.internal_energy;
+                predict_into(
+                    p,
+                    &t.internal_energy,
+                    &t.internal_energy_rate,
+                    predict_dt,
+                    out,
+                );
+            });
+            let psi_over_ch = p.cleaning().map(|c| {
+                let out = &mut scratch.psi_over_ch;
+                predict_into(p, &c.psi_over_ch, &c.psi_over_ch_rate, predict_dt, out);
+            });
+            let potentials = p.euler_potentials().map(|e| {
+                scratch.potentials.clear();
+                scratch.potentials.extend((0..n).map(|i| {
+                    if p.is_fixed(i) {
+                        [e.alpha[i], e.beta[i]]
+                    } else {
+                        [
+                            e.alpha[i] + e.alpha_rate[i] * predict_dt,
+                            e.beta[i] + e.beta_rate[i] * predict_dt,
+                        ]
+                    }
+                }));
+            });
+            scratch.alpha.resize(n, 0.0);
+            let EvaluationScratch {
+                velocity,
+                internal_energy: predicted_u,
+                psi_over_ch: predicted_psi,
+                potentials: predicted_potentials,
+                alpha: new_alpha,
+            } = scratch;
+            let magnetic = match (p.magnetic(), &self.physics.mhd) {
+                (Some(m), Some(params)) => Some(MagneticInputs {
+                    b_over_rho: &m.b_over_rho,
+                    b_over_rho_rate: &m.b_over_rho_rate,
+                    predict_dt,
                     alpha_b: &m.alpha_b,
                     params,
-                    cleaning: psi_over_ch.as_deref().zip(self.physics.cleaning.as_ref()),
+                    cleaning: psi_over_ch
+                        .map(|()| predicted_psi.as_slice())
+                        .zip(self.physics.cleaning.as_ref()),
                 }),
                 _ => None,
             };
-            let potentials: Option<Vec<[f64; 2]>> = p.euler_potentials().map(|e| {
-                let alpha = predicted(p, &e.alpha, &e.alpha_rate, predict_dt);
-                let beta = predicted(p, &e.beta, &e.beta_rate, predict_dt);
-                alpha.into_iter().zip(beta).map(|(a, b)| [a, b]).collect()
-            });
-            let euler = match (&potentials, &self.physics.euler_potentials) {
-                (Some(potentials), Some(params)) => Some(EulerInputs { potentials, params }),
+            let euler = match (potentials, &self.physics.euler_potentials) {
+                (Some(()), Some(params)) => Some(EulerInputs {
+                    potentials: predicted_potentials,
+                    params,
+                }),
                 _ => None,
             };
             let alpha = match (p.viscosity_switch(), self.physics.viscosity.initial_alpha()) {
@@ -568,9 +629,9 @@ impl Simulation {
             let inputs = PassInputs {
                 mass: &p.mass,
                 h: &p.smoothing_length,
-                velocity: &velocity,
+                velocity,
                 acceleration: &p.acceleration,
-                internal_energy: &internal_energy,
+                internal_energy: internal_energy.map(|()| predicted_u.as_slice()),
                 alpha,
                 fixed: p.boundary().map(|b| b.fixed.as_slice()),
                 magnetic,
@@ -587,8 +648,7 @@ impl Simulation {
                 force: &self.physics.force,
                 switch_dt,
             };
-            let mut thermo = vec![ThermoState::default(); n];
-            let mut new_alpha = vec![0.0; n];
+            self.thermo.resize(n, ThermoState::default());
             if euler.is_some() {
                 self.euler_field.resize(n, Vec3::ZERO);
             }
@@ -600,8 +660,9 @@ impl Simulation {
             let outputs = PassOutputs {
                 density: &mut self.density,
                 force: &mut self.force,
-                thermo: &mut thermo,
-                alpha: &mut new_alpha,
+                heating: (!self.heating.is_empty()).then_some(self.heating.as_mut_slice()),
+                thermo: &mut self.thermo,
+                alpha: new_alpha,
                 mhd: (!self.mhd.is_empty()).then_some(self.mhd.as_mut_slice()),
                 euler_field: euler.map(|_| self.euler_field.as_mut_slice()),
             };
@@ -622,8 +683,7 @@ impl Simulation {
             match outcome {
                 Ok(()) => {
                     self.grid_growth = (self.grid_growth * 0.99).max(GRID_MARGIN);
-                    self.thermo = thermo;
-                    self.store(new_alpha, switch_dt);
+                    self.store(switch_dt);
                     return Ok(());
                 }
                 Err(PassFailure::NeedsLargerGrid { .. }) => self.grid_growth *= GRID_GROWTH_STEP,
@@ -641,7 +701,7 @@ impl Simulation {
     }
 
     /// Copy the pass results into the particles and find the next timestep.
-    fn store(&mut self, new_alpha: Vec<f64>, switch_dt: f64) {
+    fn store(&mut self, switch_dt: f64) {
         // The driving force at the evaluation time joins the acceleration
         // (and so the force timestep, as in PHANTOM).
         let driving_started = Instant::now();
@@ -673,25 +733,26 @@ impl Simulation {
             );
             dt_next = dt_next.min(limit);
         }
-        let force = &self.force;
+        let heating = &self.heating;
         if let (Some(t), fixed) = p.thermal_mut_and_fixed() {
             for (i, rate) in t.internal_energy_rate.iter_mut().enumerate() {
                 *rate = if fixed.is_some_and(|f| f[i]) {
                     0.0
                 } else {
-                    force[i].du_dt()
+                    heating[i].du_dt()
                 };
             }
         }
         if let Some(v) = p.viscosity_switch_mut() {
-            v.alpha = new_alpha;
+            // The old alphas' buffer becomes the next evaluation's scratch.
+            std::mem::swap(&mut v.alpha, &mut self.scratch.alpha);
         }
         if let Some(params) = self.physics.mhd {
             let density = &self.density;
             if let (Some(m), fixed, rho) = p.magnetic_mut_and_fixed() {
                 for (i, r) in self.mhd.iter().enumerate() {
                     let d = &density[i];
-                    let (div, curl, norm) = field_derivatives(&r.grad_b, d.omega, d.rho);
+                    let (div, curl, norm) = (r.div_b, r.curl_b, r.grad_b_norm);
                     m.div_b[i] = div;
                     m.curl_b[i] = curl;
                     let b = m.b_over_rho[i] * rho[i];
@@ -931,21 +992,21 @@ where
     }
 }
 
-/// `values + dt rates` for every particle but the fixed ones (the
-/// prediction of the kick-drift-kick's force evaluation).
-fn predicted<T>(particles: &Particles, values: &[T], rates: &[T], dt: f64) -> Vec<T>
+/// `out = values + dt rates` for every particle but the fixed ones (the
+/// prediction of the kick-drift-kick's force evaluation), reusing `out`'s
+/// allocation.
+fn predict_into<T>(particles: &Particles, values: &[T], rates: &[T], dt: f64, out: &mut Vec<T>)
 where
     T: Copy + std::ops::Add<Output = T> + std::ops::Mul<f64, Output = T>,
 {
-    (0..values.len())
-        .map(|i| {
-            if particles.is_fixed(i) {
-                values[i]
-            } else {
-                values[i] + rates[i] * dt
-            }
-        })
-        .collect()
+    out.clear();
+    out.extend((0..values.len()).map(|i| {
+        if particles.is_fixed(i) {
+            values[i]
+        } else {
+            values[i] + rates[i] * dt
+        }
+    }));
 }
 
 /// The median of `values` (0 when empty), in O(N).
@@ -970,6 +1031,7 @@ fn two_pass<K: Kernel>(
     let PassOutputs {
         density,
         force,
+        heating,
         thermo,
         alpha,
         mhd: mhd_out,
@@ -979,7 +1041,20 @@ fn two_pass<K: Kernel>(
         .inputs
         .euler
         .map(|_| vec![[Vec3::ZERO; 2]; density.len()]);
-    density_pass(kernel, context, cells, density, gradients.as_deref_mut())?;
+    let mut particles = vec![ForceParticle::default(); density.len()];
+    density_pass(
+        kernel,
+        context,
+        cells,
+        DensityOutputs {
+            density: &mut *density,
+            thermo: &mut *thermo,
+            alpha,
+            particles: &mut particles,
+            potential_gradients: gradients.as_deref_mut(),
+        },
+    )?;
+    let density = &*density;
     timings.density += density_started.elapsed();
     let force_started = Instant::now();
     // With Euler potentials B = grad alpha_E x grad beta_E (Price 2012
@@ -994,16 +1069,6 @@ fn two_pass<K: Kernel>(
         _ => None,
     };
     let (inputs, physics) = (context.inputs, context.physics);
-    let finished: Vec<(ThermoState, f64, ForceParticle)> = (0..density.len())
-        .into_par_iter()
-        .map(|a| physics.finish_particle(inputs, a, &density[a]))
-        .collect();
-    let mut particles = Vec::with_capacity(finished.len());
-    for (a, (state, new_alpha, particle)) in finished.into_iter().enumerate() {
-        thermo[a] = state;
-        alpha[a] = new_alpha;
-        particles.push(particle);
-    }
     // With MHD, B = rho (B/rho) and the fast magnetosonic speed replaces the
     // sound speed in the viscosity and the timestep.
     let magnetic: Option<Vec<MhdParticle>> = inputs.magnetic.map(|m| {
@@ -1013,7 +1078,13 @@ fn two_pass<K: Kernel>(
                 MhdParticle {
                     alpha_b: m.alpha_b[a],
                     ..MhdParticle::new(
-                        potential_field.map_or(m.b_over_rho[a] * d.rho, |b| b[a]),
+                        potential_field.map_or_else(
+                            || {
+                                m.predicted_b_over_rho(a, inputs.fixed.is_some_and(|f| f[a]))
+                                    * d.rho
+                            },
+                            |b| b[a],
+                        ),
                         d.rho,
                         d.omega,
                         thermo[a].pressure,
@@ -1052,6 +1123,7 @@ fn two_pass<K: Kernel>(
         mhd: match (&magnetic, inputs.magnetic) {
             (Some(particles), Some(m)) => Some(MhdInputs {
                 particles,
+                density,
                 params: m.params,
                 cleaning: cleaning
                     .as_deref()
@@ -1068,18 +1140,20 @@ fn two_pass<K: Kernel>(
         cells,
         &force_inputs,
         physics.force,
-        force,
-        mhd_out.as_deref_mut(),
+        ForceOutputs {
+            force,
+            heating,
+            mhd: mhd_out.as_deref_mut(),
+        },
     )?;
     // d(psi/c_h)/dt needs the particle's complete div B.
     if let (Some((psi, params)), Some(out)) = (cleaning_inputs, mhd_out) {
         let particles = &particles;
         out.par_iter_mut().enumerate().for_each(|(a, m)| {
             let d = &density[a];
-            let (div_b, _, _) = field_derivatives(&m.grad_b, d.omega, d.rho);
             let speed = params.cleaning_speed(particles[a].sound_speed);
             m.cleaning_speed = speed;
-            m.psi_over_ch_rate = psi_rate(psi[a], div_b, d.derivatives.div_v, speed, d.h, params);
+            m.psi_over_ch_rate = psi_rate(psi[a], m.div_b, d.div_v, speed, d.h, params);
         });
     }
     timings.force += force_started.elapsed();
@@ -1098,7 +1172,8 @@ fn single_loop_groups() -> usize {
 }
 
 /// See [`single_loop_groups`]. Each group holds a reaction buffer of 24 bytes
-/// per particle while the loop runs.
+/// per particle its cells can reach (its own and the cells around them)
+/// while the loop runs.
 pub const MIN_SINGLE_LOOP_GROUPS: usize = 4;
 
 /// Occupied cells split into `count` runs of consecutive cells with about

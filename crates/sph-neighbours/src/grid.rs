@@ -398,16 +398,81 @@ impl NeighbourGrid {
             return Ok(());
         }
         let [lo, hi] = self.bounds[cell];
+        self.scan_cells(cell, reach_max, |other, shift| {
+            for slot in self.slots(other) {
+                let y = self.position[slot] + shift;
+                let gap = (lo - y).max(y - hi).max(Vec3::ZERO);
+                let b = self.order[slot];
+                let reach = match scatter {
+                    Some(s) => gather_radius.max(s.radii[b as usize]),
+                    None => gather_radius,
+                };
+                if gap.length_squared() < reach * reach {
+                    out.push(b, y);
+                }
+            }
+        });
+        Ok(())
+    }
+
+    /// The slots (after [`NeighbourGrid::renumber_to_cell_order`]: the
+    /// particle indices) that a query of `reach` (at most
+    /// [`NeighbourGrid::radius`]) from any particle of the cells
+    /// `first_cell..=last_cell` can find, as a circular run `(start, len)`:
+    /// cells are numbered with z slowest, so the run is the whole z-layers
+    /// from the first cell's layer minus the layers a query scans below it to
+    /// the last cell's layer plus those above (wrapping on a periodic axis).
+    /// `None` when the run would be every particle. Lets a caller size
+    /// per-range buffers (the single loop's reaction buffers) to what a run
+    /// of cells can touch.
+    pub fn reachable_slots(
+        &self,
+        first_cell: usize,
+        last_cell: usize,
+        reach: f64,
+    ) -> Option<(usize, usize)> {
+        let n = self.n_particles();
+        let layer = self.cells[0] * self.cells[1];
+        let nz = self.cells[2];
+        if first_cell > last_cell || last_cell >= self.n_cells() || !self.width[2].is_finite() {
+            return None;
+        }
+        let reach = reach.min(self.radius);
+        let span = ((reach / self.width[2]).ceil() as usize).max(1);
+        let (k_first, k_last) = (first_cell / layer, last_cell / layer);
+        let layer_start = |k: usize| self.cell_start[k * layer] as usize;
+        if !self.periodic[2] {
+            let lo = k_first.saturating_sub(span);
+            let hi = (k_last + span).min(nz - 1);
+            let (start, end) = (layer_start(lo), layer_start(hi + 1));
+            return (end - start < n).then_some((start, end - start));
+        }
+        if k_last - k_first + 1 + 2 * span >= nz {
+            return None;
+        }
+        let lo = (k_first + nz - span) % nz;
+        let hi = (k_last + span) % nz;
+        let (start, end) = (layer_start(lo), layer_start(hi + 1));
+        let len = if end >= start {
+            end - start
+        } else {
+            n - start + end
+        };
+        (len < n).then_some((start, len))
+    }
+
+    /// Visit each cell (and the periodic shift of its image) that covers
+    /// `reach` around the particles of `cell`: ceil(reach / width) cells on
+    /// each side (at least one) along each axis.
+    fn scan_cells(&self, cell: usize, reach: f64, mut visit: impl FnMut(usize, Vec3)) {
         let centre = [
             cell % self.cells[0],
             (cell / self.cells[0]) % self.cells[1],
             cell / (self.cells[0] * self.cells[1]),
         ];
-        // Cells to scan on each side: enough to cover the reach from the
-        // cell's particles (which lie inside the cell).
         let span: [i64; 3] = std::array::from_fn(|i| {
             if self.width[i].is_finite() {
-                ((reach_max / self.width[i]).ceil() as i64).max(1)
+                ((reach / self.width[i]).ceil() as i64).max(1)
             } else {
                 0
             }
@@ -424,24 +489,11 @@ impl NeighbourGrid {
                     let Some((i, shift_x)) = self.neighbour_coordinate(0, centre[0], di) else {
                         continue;
                     };
-                    let shift = Vec3::new(shift_x, shift_y, shift_z);
                     let other = i + self.cells[0] * (j + self.cells[1] * k);
-                    for slot in self.slots(other) {
-                        let y = self.position[slot] + shift;
-                        let gap = (lo - y).max(y - hi).max(Vec3::ZERO);
-                        let b = self.order[slot];
-                        let reach = match scatter {
-                            Some(s) => gather_radius.max(s.radii[b as usize]),
-                            None => gather_radius,
-                        };
-                        if gap.length_squared() < reach * reach {
-                            out.push(b, y);
-                        }
-                    }
+                    visit(other, Vec3::new(shift_x, shift_y, shift_z));
                 }
             }
         }
-        Ok(())
     }
 
     /// Coordinate of the neighbouring cell `centre + delta` along `axis` and

@@ -319,3 +319,49 @@ fn renumbering_keeps_the_neighbour_sets() {
         .unwrap();
     assert_eq!(fast, slow);
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 24, failure_persistence: None, ..ProptestConfig::default() })]
+
+    /// `reachable_slots(first, last, r)` holds every trial candidate at
+    /// reach r of every cell from `first` to `last` (what the single loop
+    /// sizes its reaction buffers by), for every boundary set and cell size.
+    #[test]
+    fn reachable_slots_hold_every_trial_candidate(
+        seed in any::<u64>(),
+        n in 1usize..=3000,
+        boundaries in 0u8..8,
+        clustered in any::<bool>(),
+        radius_fraction in 0.01f64..0.999,
+        cell_fraction in prop_oneof![Just(1.0f64), 0.15f64..1.0],
+        reach_fraction in 0.1f64..=1.0,
+        runs in 1usize..8,
+    ) {
+        let case = make_case(seed, n, boundary_set(boundaries), clustered, radius_fraction);
+        let radius = case.radii.iter().copied().fold(0.0, f64::max);
+        let mut grid = NeighbourGrid::build_with_cell_size(
+            &case.domain, &case.positions, cell_fraction * radius, radius,
+        ).unwrap();
+        grid.renumber_to_cell_order();
+        let reach = reach_fraction * radius;
+        let total = grid.n_particles();
+        let cells = grid.occupied_cells();
+        let mut trial = sph_neighbours::TrialList::new();
+        for run in cells.chunks(cells.len().div_ceil(runs).max(1)) {
+            let (first, last) = (run[0], run[run.len() - 1]);
+            let window = grid.reachable_slots(first, last, reach);
+            for &cell in run {
+                grid.trial_list(cell, reach, None, &mut trial).unwrap();
+                for &b in &trial.index {
+                    if let Some((start, len)) = window {
+                        let offset = (b as usize + total - start) % total;
+                        prop_assert!(
+                            offset < len,
+                            "candidate {b} of cell {cell} is outside slots {start}+{len} of {total}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+}
