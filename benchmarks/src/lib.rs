@@ -80,3 +80,50 @@ pub fn turbulence_physics(loop_form: LoopForm) -> Physics {
     physics.loop_form = loop_form;
     physics
 }
+
+/// The physics set on top of PHANTOM's turbulence parameters and the
+/// Mach-10 driving: `hydro`, `mhd` (a uniform B_x = 1, beta = 2, PHANTOM's
+/// MHD defaults, no cleaning) or `cleaning` (the same with constrained
+/// cleaning); `loop_form` is `auto` (the preferred form for the physics),
+/// `two-pass` or `single-loop`. Returns the physics and the particles with
+/// the fields it needs.
+pub fn physics_set(
+    name: &str,
+    loop_form: &str,
+    mut particles: Particles,
+) -> Result<(Physics, Particles), String> {
+    let mhd = matches!(name, "mhd" | "cleaning");
+    if !mhd && name != "hydro" {
+        return Err(format!(
+            "unknown physics set `{name}` (hydro, mhd, cleaning)"
+        ));
+    }
+    let form = match loop_form {
+        "auto" => LoopForm::preferred(mhd),
+        "two-pass" => LoopForm::TwoPass,
+        "single-loop" => LoopForm::SingleLoop,
+        other => return Err(format!("unknown loop form `{other}`")),
+    };
+    let mut physics = turbulence_physics(form);
+    physics.driving = Some(sph_driving::DrivingParams::default());
+    if mhd {
+        physics.mhd = Some(sph_mhd::MhdParams::default());
+        if name == "cleaning" {
+            physics.cleaning = Some(sph_cleaning::CleaningParams::default());
+        }
+        let groups = FieldGroups {
+            magnetic: true,
+            ..particles.groups()
+        };
+        particles = particles.with_groups(groups);
+        let density = particles.density.clone();
+        if let Some(m) = particles.magnetic_mut() {
+            for (b, rho) in m.b_over_rho.iter_mut().zip(density) {
+                // B = (1, 0, 0) where the state has a density (the engine
+                // re-derives B/rho from the SPH density), B/rho = x_hat where not.
+                *b = if rho > 0.0 { Vec3::X / rho } else { Vec3::X };
+            }
+        }
+    }
+    Ok((physics, particles))
+}

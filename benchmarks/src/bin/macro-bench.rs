@@ -8,9 +8,9 @@
 //!             --loop auto|two-pass|single-loop --threads 2 --steps 10 [--warmup 2]
 //! ```
 
-use phantom_rs_benchmarks::{phantom_turb32_particles, stirred_box_particles, turbulence_physics};
-use sph_core::{Domain, FieldGroups, Particles, Vec3};
-use sph_engine::{LoopForm, Physics, Simulation};
+use phantom_rs_benchmarks::{phantom_turb32_particles, physics_set, stirred_box_particles};
+use sph_core::{Domain, Particles};
+use sph_engine::{LoopForm, Simulation};
 use std::process::ExitCode;
 use std::time::Instant;
 
@@ -72,51 +72,6 @@ fn peak_memory() -> Option<u64> {
 /// from the set-up's. Returns false where the kernel refuses.
 fn reset_peak_memory() -> bool {
     std::fs::write("/proc/self/clear_refs", "5").is_ok()
-}
-
-/// The physics set on top of PHANTOM's turbulence parameters and the
-/// Mach-10 driving: `hydro`, `mhd` (a uniform B_x = 1, beta = 2, PHANTOM's
-/// MHD defaults, no cleaning) or `cleaning` (the same with constrained
-/// cleaning). Returns the physics and the particles with the fields it needs.
-fn physics_set(
-    name: &str,
-    loop_form: &str,
-    mut particles: Particles,
-) -> Result<(Physics, Particles), String> {
-    let mhd = matches!(name, "mhd" | "cleaning");
-    if !mhd && name != "hydro" {
-        return Err(format!(
-            "unknown physics set `{name}` (hydro, mhd, cleaning)"
-        ));
-    }
-    let form = match loop_form {
-        "auto" => LoopForm::preferred(mhd),
-        "two-pass" => LoopForm::TwoPass,
-        "single-loop" => LoopForm::SingleLoop,
-        other => return Err(format!("unknown loop form `{other}`")),
-    };
-    let mut physics = turbulence_physics(form);
-    physics.driving = Some(sph_driving::DrivingParams::default());
-    if mhd {
-        physics.mhd = Some(sph_mhd::MhdParams::default());
-        if name == "cleaning" {
-            physics.cleaning = Some(sph_cleaning::CleaningParams::default());
-        }
-        let groups = FieldGroups {
-            magnetic: true,
-            ..particles.groups()
-        };
-        particles = particles.with_groups(groups);
-        let density = particles.density.clone();
-        if let Some(m) = particles.magnetic_mut() {
-            for (b, rho) in m.b_over_rho.iter_mut().zip(density) {
-                // B = (1, 0, 0) where the state has a density (the engine
-                // re-derives B/rho from the SPH density), B/rho = x_hat where not.
-                *b = if rho > 0.0 { Vec3::X / rho } else { Vec3::X };
-            }
-        }
-    }
-    Ok((physics, particles))
 }
 
 /// FNV-1a over the bits of every position and velocity, in id order: equal
