@@ -101,13 +101,15 @@ pub(crate) struct MhdResult {
     pub curl_b: Vec3,
     /// |grad B| (Frobenius), for the resistivity switch.
     pub grad_b_norm: f64,
-    /// d(psi/c_h)/dt (with cleaning).
+}
+
+/// Per-particle results of divergence cleaning (kept only with cleaning).
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct CleaningRates {
+    /// d(psi/c_h)/dt.
     pub psi_over_ch_rate: f64,
-    /// The cleaning speed c_h (with cleaning), for the timestep.
+    /// The cleaning speed c_h, for the timestep.
     pub cleaning_speed: f64,
-    /// d/dt of both Euler potentials from their dissipation (with Euler
-    /// potentials).
-    pub potential_dissipation: [f64; 2],
 }
 
 /// What the MHD terms of the force pass read, in cell order.
@@ -581,6 +583,9 @@ pub(crate) struct ForceOutputs<'a> {
     pub heating: Option<&'a mut [HeatingResult]>,
     /// The MHD sums (with MHD).
     pub mhd: Option<&'a mut [MhdResult]>,
+    /// d/dt of both Euler potentials from their dissipation (with Euler
+    /// potentials).
+    pub potential_rates: Option<&'a mut [[f64; 2]]>,
 }
 
 /// Splits an optional per-particle output into one optional slice per cell.
@@ -618,15 +623,18 @@ fn force_pass_for<K: Kernel, const MHD: bool, const CLEANING: bool, const EULER:
     let slices = split_by_cells(out.force, grid, cells);
     let heating_slices = split_optional_by_cells(out.heating, grid, cells);
     let mhd_slices = split_optional_by_cells(out.mhd, grid, cells);
+    let potential_slices = split_optional_by_cells(out.potential_rates, grid, cells);
     let scatter = ScatterRadii::new(support)?;
     cells
         .par_iter()
         .zip(slices)
         .zip(heating_slices)
         .zip(mhd_slices)
+        .zip(potential_slices)
         .map_init(
             || (TrialList::new(), Vec::<(Vec3, u32)>::new()),
-            |(trial, candidates), (((&cell, slice), mut heating_slice), mut mhd_slice)| {
+            |(trial, candidates),
+             ((((&cell, slice), mut heating_slice), mut mhd_slice), mut potential_slice)| {
                 let range = grid.cell_range(cell);
                 let gather = range.clone().map(|a| support[a]).fold(0.0, f64::max);
                 grid.trial_list(cell, gather, Some(&scatter), trial)?;
@@ -732,10 +740,10 @@ fn force_pass_for<K: Kernel, const MHD: bool, const CLEANING: bool, const EULER:
                             div_b,
                             curl_b,
                             grad_b_norm,
-                            psi_over_ch_rate: 0.0,
-                            cleaning_speed: 0.0,
-                            potential_dissipation: magnetic.potential_dissipation,
                         };
+                    }
+                    if EULER && let Some(out) = potential_slice.as_deref_mut() {
+                        out[k] = magnetic.potential_dissipation;
                     }
                     if let Some(out) = heating_slice.as_deref_mut() {
                         out[k] = heating;
@@ -758,6 +766,10 @@ pub(crate) struct PassOutputs<'a> {
     pub alpha: &'a mut [f64],
     /// MHD results (two-pass form only).
     pub mhd: Option<&'a mut [MhdResult]>,
+    /// Cleaning rates and speeds (two-pass form, with cleaning).
+    pub cleaning: Option<&'a mut [CleaningRates]>,
+    /// Euler potentials' dissipation rates (two-pass form, with them).
+    pub potential_rates: Option<&'a mut [[f64; 2]]>,
     /// B = grad alpha_E x grad beta_E (with Euler potentials).
     pub euler_field: Option<&'a mut [Vec3]>,
 }
@@ -843,6 +855,8 @@ pub(crate) fn single_loop<K: Kernel>(
         thermo,
         alpha,
         mhd: _,
+        cleaning: _,
+        potential_rates: _,
         euler_field: _,
     } = outputs;
     let density = split_by_groups(density, grid, groups);

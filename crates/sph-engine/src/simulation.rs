@@ -1,9 +1,10 @@
 //! The simulation state and the kick-drift-kick leapfrog.
 
 use crate::passes::{
-    AlphaSource, DensityContext, DensityOutputs, DensityResult, EulerInputs, ForceInputs,
-    ForceOutputs, ForceResult, HeatingResult, MagneticInputs, MhdInputs, MhdResult, PassFailure,
-    PassInputs, PassOutputs, PassPhysics, TRIAL_HEADROOM, density_pass, force_pass, single_loop,
+    AlphaSource, CleaningRates, DensityContext, DensityOutputs, DensityResult, EulerInputs,
+    ForceInputs, ForceOutputs, ForceResult, HeatingResult, MagneticInputs, MhdInputs, MhdResult,
+    PassFailure, PassInputs, PassOutputs, PassPhysics, TRIAL_HEADROOM, density_pass, force_pass,
+    single_loop,
 };
 use crate::{Diagnostics, EngineError, LoopForm, MagneticDiagnostics, Physics, StepTimings};
 use rayon::prelude::*;
@@ -107,6 +108,12 @@ pub struct Simulation {
     heating: Vec<HeatingResult>,
     /// MHD results of the last evaluation (empty without MHD).
     mhd: Vec<MhdResult>,
+    /// Cleaning rates and speeds of the last evaluation (empty without
+    /// cleaning).
+    cleaning_rates: Vec<CleaningRates>,
+    /// The Euler potentials' dissipation rates of the last evaluation (empty
+    /// without them).
+    potential_rates: Vec<[f64; 2]>,
     time: f64,
     steps: u64,
     last_dt: f64,
@@ -211,6 +218,18 @@ impl Simulation {
         let thermal = particles.thermal().is_some();
         let mut sim = Self {
             mhd: vec![MhdResult::default(); if physics.mhd.is_some() { n } else { 0 }],
+            cleaning_rates: vec![
+                CleaningRates::default();
+                if physics.cleaning.is_some() { n } else { 0 }
+            ],
+            potential_rates: vec![
+                [0.0; 2];
+                if physics.euler_potentials.is_some() {
+                    n
+                } else {
+                    0
+                }
+            ],
             physics,
             domain,
             particles,
@@ -303,6 +322,18 @@ impl Simulation {
             driving,
             evaluation_time: state.time,
             mhd: vec![MhdResult::default(); if physics.mhd.is_some() { n } else { 0 }],
+            cleaning_rates: vec![
+                CleaningRates::default();
+                if physics.cleaning.is_some() { n } else { 0 }
+            ],
+            potential_rates: vec![
+                [0.0; 2];
+                if physics.euler_potentials.is_some() {
+                    n
+                } else {
+                    0
+                }
+            ],
             physics,
             domain,
             particles,
@@ -664,6 +695,10 @@ impl Simulation {
                 thermo: &mut self.thermo,
                 alpha: new_alpha,
                 mhd: (!self.mhd.is_empty()).then_some(self.mhd.as_mut_slice()),
+                cleaning: (!self.cleaning_rates.is_empty())
+                    .then_some(self.cleaning_rates.as_mut_slice()),
+                potential_rates: (!self.potential_rates.is_empty())
+                    .then_some(self.potential_rates.as_mut_slice()),
                 euler_field: euler.map(|_| self.euler_field.as_mut_slice()),
             };
             let timings = &mut self.timings;
@@ -725,7 +760,7 @@ impl Simulation {
                 Some(drive) => f.acceleration + drive[i],
                 None => f.acceleration,
             };
-            let cleaning_speed = self.mhd.get(i).map_or(0.0, |m| m.cleaning_speed);
+            let cleaning_speed = self.cleaning_rates.get(i).map_or(0.0, |c| c.cleaning_speed);
             let limit = self.physics.timestep.limit(
                 d.h,
                 f.signal_speed.max(cleaning_speed),
@@ -784,27 +819,19 @@ impl Simulation {
             }
         }
         if let (Some(e), fixed) = p.euler_potentials_mut_and_fixed() {
-            for (i, r) in self.mhd.iter().enumerate() {
+            for (i, r) in self.potential_rates.iter().enumerate() {
                 let moving = !fixed.is_some_and(|f| f[i]);
-                e.alpha_rate[i] = if moving {
-                    r.potential_dissipation[0]
-                } else {
-                    0.0
-                };
-                e.beta_rate[i] = if moving {
-                    r.potential_dissipation[1]
-                } else {
-                    0.0
-                };
+                e.alpha_rate[i] = if moving { r[0] } else { 0.0 };
+                e.beta_rate[i] = if moving { r[1] } else { 0.0 };
             }
         }
-        let mhd = &self.mhd;
+        let cleaning = &self.cleaning_rates;
         if let (Some(c), fixed) = p.cleaning_mut_and_fixed() {
             for (i, rate) in c.psi_over_ch_rate.iter_mut().enumerate() {
                 *rate = if fixed.is_some_and(|f| f[i]) {
                     0.0
                 } else {
-                    mhd[i].psi_over_ch_rate
+                    cleaning[i].psi_over_ch_rate
                 };
             }
         }
@@ -1035,6 +1062,8 @@ fn two_pass<K: Kernel>(
         thermo,
         alpha,
         mhd: mhd_out,
+        cleaning: cleaning_out,
+        potential_rates,
         euler_field,
     } = outputs;
     let mut gradients = context
@@ -1144,16 +1173,17 @@ fn two_pass<K: Kernel>(
             force,
             heating,
             mhd: mhd_out.as_deref_mut(),
+            potential_rates,
         },
     )?;
     // d(psi/c_h)/dt needs the particle's complete div B.
-    if let (Some((psi, params)), Some(out)) = (cleaning_inputs, mhd_out) {
+    if let (Some((psi, params)), Some(mhd), Some(out)) = (cleaning_inputs, mhd_out, cleaning_out) {
         let particles = &particles;
-        out.par_iter_mut().enumerate().for_each(|(a, m)| {
+        out.par_iter_mut().enumerate().for_each(|(a, c)| {
             let d = &density[a];
             let speed = params.cleaning_speed(particles[a].sound_speed);
-            m.cleaning_speed = speed;
-            m.psi_over_ch_rate = psi_rate(psi[a], m.div_b, d.div_v, speed, d.h, params);
+            c.cleaning_speed = speed;
+            c.psi_over_ch_rate = psi_rate(psi[a], mhd[a].div_b, d.div_v, speed, d.h, params);
         });
     }
     timings.force += force_started.elapsed();
