@@ -101,19 +101,8 @@ pub struct Simulation {
     physics: Physics,
     domain: Domain,
     particles: Particles,
-    thermo: Vec<ThermoState>,
-    density: Vec<DensityResult>,
-    force: Vec<ForceResult>,
-    /// The parts of du/dt of the last evaluation (empty when isothermal).
-    heating: Vec<HeatingResult>,
-    /// MHD results of the last evaluation (empty without MHD).
-    mhd: Vec<MhdResult>,
-    /// Cleaning rates and speeds of the last evaluation (empty without
-    /// cleaning).
-    cleaning_rates: Vec<CleaningRates>,
-    /// The Euler potentials' dissipation rates of the last evaluation (empty
-    /// without them).
-    potential_rates: Vec<[f64; 2]>,
+    /// What the last evaluation computed per particle.
+    results: EvaluationResults,
     time: f64,
     steps: u64,
     last_dt: f64,
@@ -132,6 +121,39 @@ pub struct Simulation {
     /// Per-evaluation buffers, kept between steps so a step allocates no
     /// particle-sized arrays (not part of the state).
     scratch: EvaluationScratch,
+}
+
+/// The per-particle results of the last evaluation, in cell order; an array
+/// exists only where its physics is on (empty otherwise).
+#[derive(Debug, Clone)]
+struct EvaluationResults {
+    thermo: Vec<ThermoState>,
+    density: Vec<DensityResult>,
+    force: Vec<ForceResult>,
+    /// The parts of du/dt (only where u is evolved).
+    heating: Vec<HeatingResult>,
+    /// MHD results (with MHD).
+    mhd: Vec<MhdResult>,
+    /// Cleaning rates and speeds (with cleaning).
+    cleaning_rates: Vec<CleaningRates>,
+    /// The Euler potentials' dissipation rates (with them).
+    potential_rates: Vec<[f64; 2]>,
+}
+
+impl EvaluationResults {
+    fn new(physics: &Physics, particles: &Particles) -> Self {
+        let n = particles.len();
+        let sized = |on: bool| if on { n } else { 0 };
+        Self {
+            thermo: vec![ThermoState::default(); n],
+            density: vec![DensityResult::default(); n],
+            force: vec![ForceResult::default(); n],
+            heating: vec![HeatingResult::default(); sized(particles.thermal().is_some())],
+            mhd: vec![MhdResult::default(); sized(physics.mhd.is_some())],
+            cleaning_rates: vec![CleaningRates::default(); sized(physics.cleaning.is_some())],
+            potential_rates: vec![[0.0; 2]; sized(physics.euler_potentials.is_some())],
+        }
+    }
 }
 
 /// The buffers one evaluation fills before or during its passes: the
@@ -214,29 +236,11 @@ impl Simulation {
         if let (Some(m), Some(r)) = (particles.magnetic_mut(), resistivity) {
             m.alpha_b.fill(r.initial_alpha());
         }
-        let n = particles.len();
-        let thermal = particles.thermal().is_some();
         let mut sim = Self {
-            mhd: vec![MhdResult::default(); if physics.mhd.is_some() { n } else { 0 }],
-            cleaning_rates: vec![
-                CleaningRates::default();
-                if physics.cleaning.is_some() { n } else { 0 }
-            ],
-            potential_rates: vec![
-                [0.0; 2];
-                if physics.euler_potentials.is_some() {
-                    n
-                } else {
-                    0
-                }
-            ],
+            results: EvaluationResults::new(&physics, &particles),
             physics,
             domain,
             particles,
-            thermo: vec![ThermoState::default(); n],
-            density: vec![DensityResult::default(); n],
-            force: vec![ForceResult::default(); n],
-            heating: vec![HeatingResult::default(); if thermal { n } else { 0 }],
             time: 0.0,
             steps: 0,
             last_dt: 0.0,
@@ -315,32 +319,14 @@ impl Simulation {
                 ),
             });
         }
-        let n = particles.len();
-        let thermal = particles.thermal().is_some();
         let driving = driving_at(&physics, &domain, state.time)?;
         Ok(Self {
             driving,
             evaluation_time: state.time,
-            mhd: vec![MhdResult::default(); if physics.mhd.is_some() { n } else { 0 }],
-            cleaning_rates: vec![
-                CleaningRates::default();
-                if physics.cleaning.is_some() { n } else { 0 }
-            ],
-            potential_rates: vec![
-                [0.0; 2];
-                if physics.euler_potentials.is_some() {
-                    n
-                } else {
-                    0
-                }
-            ],
+            results: EvaluationResults::new(&physics, &particles),
             physics,
             domain,
             particles,
-            thermo: vec![ThermoState::default(); n],
-            density: vec![DensityResult::default(); n],
-            force: vec![ForceResult::default(); n],
-            heating: vec![HeatingResult::default(); if thermal { n } else { 0 }],
             euler_field: Vec::new(),
             scratch: EvaluationScratch::default(),
             timings: StepTimings::default(),
@@ -413,11 +399,12 @@ impl Simulation {
 
     /// Per-particle parts of du/dt and the grad-h term from the last evaluation.
     pub fn rates(&self) -> Vec<ParticleRates> {
-        self.density
+        self.results
+            .density
             .iter()
             .enumerate()
             .map(|(i, d)| {
-                let f = self.heating.get(i).copied().unwrap_or_default();
+                let f = self.results.heating.get(i).copied().unwrap_or_default();
                 ParticleRates {
                     du_pdv: f.du_pdv,
                     du_viscous: f.du_viscous,
@@ -433,7 +420,7 @@ impl Simulation {
 
     /// Pressure and sound speed of every particle from the last evaluation.
     pub fn thermo(&self) -> &[ThermoState] {
-        &self.thermo
+        &self.results.thermo
     }
 
     /// Take one step with the timestep the limits allow (capped by `max_dt`).
@@ -679,7 +666,7 @@ impl Simulation {
                 force: &self.physics.force,
                 switch_dt,
             };
-            self.thermo.resize(n, ThermoState::default());
+            self.results.thermo.resize(n, ThermoState::default());
             if euler.is_some() {
                 self.euler_field.resize(n, Vec3::ZERO);
             }
@@ -689,16 +676,17 @@ impl Simulation {
                 physics: &physics,
             };
             let outputs = PassOutputs {
-                density: &mut self.density,
-                force: &mut self.force,
-                heating: (!self.heating.is_empty()).then_some(self.heating.as_mut_slice()),
-                thermo: &mut self.thermo,
+                density: &mut self.results.density,
+                force: &mut self.results.force,
+                heating: (!self.results.heating.is_empty())
+                    .then_some(self.results.heating.as_mut_slice()),
+                thermo: &mut self.results.thermo,
                 alpha: new_alpha,
-                mhd: (!self.mhd.is_empty()).then_some(self.mhd.as_mut_slice()),
-                cleaning: (!self.cleaning_rates.is_empty())
-                    .then_some(self.cleaning_rates.as_mut_slice()),
-                potential_rates: (!self.potential_rates.is_empty())
-                    .then_some(self.potential_rates.as_mut_slice()),
+                mhd: (!self.results.mhd.is_empty()).then_some(self.results.mhd.as_mut_slice()),
+                cleaning: (!self.results.cleaning_rates.is_empty())
+                    .then_some(self.results.cleaning_rates.as_mut_slice()),
+                potential_rates: (!self.results.potential_rates.is_empty())
+                    .then_some(self.results.potential_rates.as_mut_slice()),
                 euler_field: euler.map(|_| self.euler_field.as_mut_slice()),
             };
             let timings = &mut self.timings;
@@ -748,19 +736,23 @@ impl Simulation {
         let p = &mut self.particles;
         let mut dt_next = f64::INFINITY;
         for i in 0..p.len() {
-            let d = &self.density[i];
+            let d = &self.results.density[i];
             p.smoothing_length[i] = d.h;
             p.density[i] = d.rho;
             if p.is_fixed(i) {
                 p.acceleration[i] = Vec3::ZERO;
                 continue;
             }
-            let f = &self.force[i];
+            let f = &self.results.force[i];
             p.acceleration[i] = match &drive {
                 Some(drive) => f.acceleration + drive[i],
                 None => f.acceleration,
             };
-            let cleaning_speed = self.cleaning_rates.get(i).map_or(0.0, |c| c.cleaning_speed);
+            let cleaning_speed = self
+                .results
+                .cleaning_rates
+                .get(i)
+                .map_or(0.0, |c| c.cleaning_speed);
             let limit = self.physics.timestep.limit(
                 d.h,
                 f.signal_speed.max(cleaning_speed),
@@ -768,7 +760,7 @@ impl Simulation {
             );
             dt_next = dt_next.min(limit);
         }
-        let heating = &self.heating;
+        let heating = &self.results.heating;
         if let (Some(t), fixed) = p.thermal_mut_and_fixed() {
             for (i, rate) in t.internal_energy_rate.iter_mut().enumerate() {
                 *rate = if fixed.is_some_and(|f| f[i]) {
@@ -783,15 +775,15 @@ impl Simulation {
             std::mem::swap(&mut v.alpha, &mut self.scratch.alpha);
         }
         if let Some(params) = self.physics.mhd {
-            let density = &self.density;
+            let density = &self.results.density;
             if let (Some(m), fixed, rho) = p.magnetic_mut_and_fixed() {
-                for (i, r) in self.mhd.iter().enumerate() {
+                for (i, r) in self.results.mhd.iter().enumerate() {
                     let d = &density[i];
                     let (div, curl, norm) = (r.div_b, r.curl_b, r.grad_b_norm);
                     m.div_b[i] = div;
                     m.curl_b[i] = curl;
                     let b = m.b_over_rho[i] * rho[i];
-                    let sound = self.thermo[i].sound_speed;
+                    let sound = self.results.thermo[i].sound_speed;
                     m.alpha_b[i] = params.resistivity.next_alpha(&AlphaBInputs {
                         alpha: m.alpha_b[i],
                         smoothing_length: d.h,
@@ -819,13 +811,13 @@ impl Simulation {
             }
         }
         if let (Some(e), fixed) = p.euler_potentials_mut_and_fixed() {
-            for (i, r) in self.potential_rates.iter().enumerate() {
+            for (i, r) in self.results.potential_rates.iter().enumerate() {
                 let moving = !fixed.is_some_and(|f| f[i]);
                 e.alpha_rate[i] = if moving { r[0] } else { 0.0 };
                 e.beta_rate[i] = if moving { r[1] } else { 0.0 };
             }
         }
-        let cleaning = &self.cleaning_rates;
+        let cleaning = &self.results.cleaning_rates;
         if let (Some(c), fixed) = p.cleaning_mut_and_fixed() {
             for (i, rate) in c.psi_over_ch_rate.iter_mut().enumerate() {
                 *rate = if fixed.is_some_and(|f| f[i]) {
@@ -908,9 +900,9 @@ impl Simulation {
             d.linear_momentum += m * v;
             d.angular_momentum += m * x.cross(v);
             d.density_max = d.density_max.max(p.density[i]);
-            evaluations += u64::from(self.density[i].evaluations);
-            neighbours += u64::from(self.density[i].neighbours);
-            d.h_evaluations_max = d.h_evaluations_max.max(self.density[i].evaluations);
+            evaluations += u64::from(self.results.density[i].evaluations);
+            neighbours += u64::from(self.results.density[i].neighbours);
+            d.h_evaluations_max = d.h_evaluations_max.max(self.results.density[i].evaluations);
         }
         if let Some(t) = p.thermal() {
             d.thermal_energy = p
