@@ -365,10 +365,13 @@ fn summary(rows: &[Measured], large: bool) -> String {
     s
 }
 
-/// Run the macro benchmark; write target/bench/macro.md.
-pub fn run(root: &Path, large: bool) -> Result<()> {
-    let status = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()))
+/// Build `macro-bench` in release mode into `target_dir` with `rustflags`
+/// (none: the default build); returns the binary.
+fn build(root: &Path, target_dir: &Path, rustflags: Option<&str>) -> Result<std::path::PathBuf> {
+    let mut command = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
+    command
         .current_dir(root)
+        .env("CARGO_TARGET_DIR", target_dir)
         .args([
             "build",
             "--locked",
@@ -377,13 +380,66 @@ pub fn run(root: &Path, large: bool) -> Result<()> {
             "phantom-rs-benchmarks",
             "--bin",
             "macro-bench",
-        ])
-        .status()
-        .context("could not run cargo build")?;
+        ]);
+    if let Some(flags) = rustflags {
+        command.env("RUSTFLAGS", flags);
+    }
+    let status = command.status().context("could not run cargo build")?;
     if !status.success() {
         bail!("building macro-bench failed");
     }
-    let binary = root.join("target").join("release").join("macro-bench");
+    Ok(target_dir.join("release").join("macro-bench"))
+}
+
+/// `cargo xtask bench --macro --native`: the anchor case (PHANTOM's
+/// developed 32^3 state, hydro, single loop, 2 threads) with the default
+/// build and with `-C target-cpu=native` (built into target/native),
+/// alternating the two builds run by run so both see the same machine
+/// load; prints the median of each and their ratio.
+pub fn native(root: &Path) -> Result<()> {
+    if !root
+        .join("../shared/fixtures/phantom/turb32_developed.dump")
+        .exists()
+    {
+        bail!("the PHANTOM fixture is not beside the checkout: no anchor case to run");
+    }
+    let default = build(root, &root.join("target"), None)?;
+    let native = build(
+        root,
+        &root.join("target").join("native"),
+        Some("-C target-cpu=native"),
+    )?;
+    let case = Case {
+        state: "phantom",
+        cells: 32,
+        physics: "hydro",
+        loop_form: "single-loop",
+        threads: 2,
+        steps: 10,
+        warmup: 2,
+    };
+    let (mut plain, mut tuned) = (Vec::new(), Vec::new());
+    for _ in 0..REPEATS {
+        plain.push(run_case(&default, &case)?.get("particle_steps_per_s"));
+        tuned.push(run_case(&native, &case)?.get("particle_steps_per_s"));
+    }
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let (p, t) = (median(&mut plain), median(&mut tuned));
+    println!(
+        "Anchor case (PHANTOM's developed 32^3 state, hydro, single loop, 2 threads), median of {REPEATS} alternating runs: default build {p:.3e} particle-steps/s ({:.2}x PHANTOM's {PHANTOM_TWO_THREADS:.1e}); target-cpu=native {t:.3e} ({:.2}x PHANTOM's); native / default = {:.3}.",
+        p / PHANTOM_TWO_THREADS,
+        t / PHANTOM_TWO_THREADS,
+        t / p
+    );
+    Ok(())
+}
+
+/// Run the macro benchmark; write target/bench/macro.md.
+pub fn run(root: &Path, large: bool) -> Result<()> {
+    let binary = build(root, &root.join("target"), None)?;
     let phantom = root
         .join("../shared/fixtures/phantom/turb32_developed.dump")
         .exists();

@@ -58,6 +58,7 @@ fn print_help() {
          bench [--quick] [FILTER]  run the criterion benchmarks and print a table\n  \
          bench --save-baseline | --compare  store the criterion results in benchmarks/baseline/, or compare against it\n  \
          bench --macro [--large]   the macro benchmark (32^3, 64^3, 128^3 with --large): target/bench/macro.md\n  \
+         bench --macro --native    the anchor case, default build vs target-cpu=native, interleaved\n  \
          accuracy [--quick]        the accuracy-cost atlas: docs/accuracy.md and docs/figures/accuracy/\n                   (--quick: a 3-minute smoke run into target/accuracy-quick/)\n  \
          deps          check (as root on Debian: install) the system libraries\n  \
          interop       check that yt, h5py, sarracen, scikit-learn and splash read our files\n  \
@@ -351,7 +352,11 @@ fn accuracy(args: &[String]) -> Result<()> {
 
 fn bench(args: &[String]) -> Result<()> {
     if args.iter().any(|a| a == "--macro") {
-        return macro_bench::run(&root(), args.iter().any(|a| a == "--large"));
+        let flag = |name: &str| args.iter().any(|a| a == name);
+        if flag("--native") {
+            return macro_bench::native(&root());
+        }
+        return macro_bench::run(&root(), flag("--large"));
     }
     let quick = args.iter().any(|a| a == "--quick");
     let save = args.iter().any(|a| a == "--save-baseline");
