@@ -297,16 +297,14 @@ struct Scratch {
     local: Vec<Local>,
 }
 
-/// Split `data` (in cell order) into one mutable slice per cell of `groups`
-/// (each group a run of consecutive occupied cells).
-fn split_by_groups<'a, T>(
-    mut data: &'a mut [T],
-    grid: &NeighbourGrid,
-    groups: &[Vec<usize>],
-) -> Vec<&'a mut [T]> {
-    let mut out = Vec::with_capacity(groups.len());
-    for group in groups {
-        let len: usize = group.iter().map(|&c| grid.cell_range(c).len()).sum();
+/// Split `data` (in cell order) into consecutive mutable slices of the
+/// given lengths.
+fn split_by_lengths<T>(
+    mut data: &mut [T],
+    lengths: impl ExactSizeIterator<Item = usize>,
+) -> Vec<&mut [T]> {
+    let mut out = Vec::with_capacity(lengths.len());
+    for len in lengths {
         let (head, tail) = data.split_at_mut(len);
         out.push(head);
         data = tail;
@@ -314,20 +312,34 @@ fn split_by_groups<'a, T>(
     out
 }
 
-/// Split `data` (in cell order) into one mutable slice per cell of `cells`
-/// (consecutive occupied cells, each its own slice).
-fn split_by_cells<'a, T>(
-    mut data: &'a mut [T],
-    grid: &NeighbourGrid,
-    cells: &[usize],
-) -> Vec<&'a mut [T]> {
-    let mut out = Vec::with_capacity(cells.len());
-    for &cell in cells {
-        let (head, tail) = data.split_at_mut(grid.cell_range(cell).len());
-        out.push(head);
-        data = tail;
+/// [`split_by_lengths`] of an optional output: `count` `None`s without it.
+fn split_optional<T>(
+    data: Option<&mut [T]>,
+    lengths: impl ExactSizeIterator<Item = usize>,
+) -> Vec<Option<&mut [T]>> {
+    let count = lengths.len();
+    match data {
+        Some(d) => split_by_lengths(d, lengths).into_iter().map(Some).collect(),
+        None => (0..count).map(|_| None).collect(),
     }
-    out
+}
+
+/// Particle counts of each group of consecutive occupied cells.
+fn group_lengths<'g>(
+    grid: &'g NeighbourGrid,
+    groups: &'g [Vec<usize>],
+) -> impl ExactSizeIterator<Item = usize> + 'g {
+    groups
+        .iter()
+        .map(move |g| g.iter().map(|&c| grid.cell_range(c).len()).sum())
+}
+
+/// Particle counts of each occupied cell.
+fn cell_lengths<'g>(
+    grid: &'g NeighbourGrid,
+    cells: &'g [usize],
+) -> impl ExactSizeIterator<Item = usize> + 'g {
+    cells.iter().map(move |&c| grid.cell_range(c).len())
 }
 
 /// The candidates of `trial` within `reach` of `x`.
@@ -507,11 +519,11 @@ pub(crate) fn density_pass<K: Kernel>(
         particles,
         potential_gradients,
     } = out;
-    let density = split_by_cells(density, grid, cells);
-    let thermo = split_by_cells(thermo, grid, cells);
-    let alpha = split_by_cells(alpha, grid, cells);
-    let particles = split_by_cells(particles, grid, cells);
-    let gradient_slices = split_optional_by_cells(potential_gradients, grid, cells);
+    let density = split_by_lengths(density, cell_lengths(grid, cells));
+    let thermo = split_by_lengths(thermo, cell_lengths(grid, cells));
+    let alpha = split_by_lengths(alpha, cell_lengths(grid, cells));
+    let particles = split_by_lengths(particles, cell_lengths(grid, cells));
+    let gradient_slices = split_optional(potential_gradients, cell_lengths(grid, cells));
     let (inputs, physics) = (context.inputs, context.physics);
     let euler = inputs.euler;
     let mass = inputs.mass;
@@ -588,21 +600,6 @@ pub(crate) struct ForceOutputs<'a> {
     pub potential_rates: Option<&'a mut [[f64; 2]]>,
 }
 
-/// Splits an optional per-particle output into one optional slice per cell.
-fn split_optional_by_cells<'a, T>(
-    data: Option<&'a mut [T]>,
-    grid: &NeighbourGrid,
-    cells: &[usize],
-) -> Vec<Option<&'a mut [T]>> {
-    match data {
-        Some(d) => split_by_cells(d, grid, cells)
-            .into_iter()
-            .map(Some)
-            .collect(),
-        None => (0..cells.len()).map(|_| None).collect(),
-    }
-}
-
 /// [`force_pass`] for one physics set: `MHD` (the stress, induction and
 /// resistivity), `CLEANING` (the psi gradient) and `EULER` (dissipation of
 /// the Euler potentials) are compile-time switches.
@@ -620,10 +617,10 @@ fn force_pass_for<K: Kernel, const MHD: bool, const CLEANING: bool, const EULER:
         support,
         mhd,
     } = *inputs;
-    let slices = split_by_cells(out.force, grid, cells);
-    let heating_slices = split_optional_by_cells(out.heating, grid, cells);
-    let mhd_slices = split_optional_by_cells(out.mhd, grid, cells);
-    let potential_slices = split_optional_by_cells(out.potential_rates, grid, cells);
+    let slices = split_by_lengths(out.force, cell_lengths(grid, cells));
+    let heating_slices = split_optional(out.heating, cell_lengths(grid, cells));
+    let mhd_slices = split_optional(out.mhd, cell_lengths(grid, cells));
+    let potential_slices = split_optional(out.potential_rates, cell_lengths(grid, cells));
     let scatter = ScatterRadii::new(support)?;
     cells
         .par_iter()
@@ -859,17 +856,11 @@ pub(crate) fn single_loop<K: Kernel>(
         potential_rates: _,
         euler_field: _,
     } = outputs;
-    let density = split_by_groups(density, grid, groups);
-    let force = split_by_groups(&mut *force_out, grid, groups);
-    let thermo = split_by_groups(thermo, grid, groups);
-    let alpha = split_by_groups(alpha, grid, groups);
-    let heating: Vec<Option<&mut [HeatingResult]>> = match heating {
-        Some(h) => split_by_groups(h, grid, groups)
-            .into_iter()
-            .map(Some)
-            .collect(),
-        None => (0..groups.len()).map(|_| None).collect(),
-    };
+    let density = split_by_lengths(density, group_lengths(grid, groups));
+    let force = split_by_lengths(&mut *force_out, group_lengths(grid, groups));
+    let thermo = split_by_lengths(thermo, group_lengths(grid, groups));
+    let alpha = split_by_lengths(alpha, group_lengths(grid, groups));
+    let heating = split_optional(heating, group_lengths(grid, groups));
     let windows: Vec<ReactionWindow> = groups
         .par_iter()
         .map(|cells| ReactionWindow::of_group(grid, cells))
@@ -1013,7 +1004,7 @@ mod tests {
             let grid = lattice_grid(side, cell_size, radius);
             let n = grid.n_particles();
             let cells = grid.occupied_cells();
-            let per_group = cells.len().div_ceil(MIN_GROUPS_FOR_TEST);
+            let per_group = cells.len().div_ceil(crate::MIN_SINGLE_LOOP_GROUPS);
             let mut trial = TrialList::new();
             let mut smaller = false;
             for group in cells.chunks(per_group) {
@@ -1036,6 +1027,4 @@ mod tests {
             }
         }
     }
-
-    const MIN_GROUPS_FOR_TEST: usize = 4;
 }
