@@ -31,6 +31,7 @@
 mod domain;
 mod error;
 mod particles;
+pub mod permutation;
 pub mod rng;
 pub mod units;
 

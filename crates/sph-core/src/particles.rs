@@ -1,5 +1,6 @@
 //! Structure-of-arrays particle storage with optional field groups.
 
+use crate::permutation::Cycles;
 use crate::{CoreError, Vec3};
 
 /// Which optional field groups exist. A group a scene does not enable is never
@@ -465,53 +466,6 @@ impl Particles {
     }
 }
 
-/// The cycles of a permutation `order` (new index k holds old index
-/// `order[k]`), found once and applied to every array in place: no
-/// particle-sized copy is made per array (freed every step, such copies
-/// stay resident in the allocator's heap). Particles move little between
-/// steps, so most indices are fixed points and cost nothing.
-struct Cycles {
-    /// One index of every cycle longer than 1.
-    starts: Vec<u32>,
-}
-
-impl Cycles {
-    fn of(order: &[u32]) -> Self {
-        let mut seen = vec![false; order.len()];
-        let mut starts = Vec::new();
-        for start in 0..order.len() {
-            if seen[start] || order[start] as usize == start {
-                continue;
-            }
-            starts.push(start as u32);
-            let mut k = start;
-            while !seen[k] {
-                seen[k] = true;
-                k = order[k] as usize;
-            }
-        }
-        Self { starts }
-    }
-
-    /// `v[k] = old v[order[k]]` for every k.
-    fn apply<T: Copy>(&self, v: &mut [T], order: &[u32]) {
-        for &start in &self.starts {
-            let start = start as usize;
-            let first = v[start];
-            let mut k = start;
-            loop {
-                let next = order[k] as usize;
-                if next == start {
-                    v[k] = first;
-                    break;
-                }
-                v[k] = v[next];
-                k = next;
-            }
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -538,38 +492,6 @@ mod tests {
         assert!(mhd.heap_bytes() > hydro.heap_bytes());
         hydro.validate().unwrap();
         mhd.validate().unwrap();
-    }
-
-    proptest::proptest! {
-        /// In place along the cycles is the gather `new[k] = old[order[k]]`,
-        /// for shuffles, near-identities (a few swaps, as between steps) and
-        /// the identity.
-        #[test]
-        fn cycles_apply_the_permutation(
-            n in 1usize..300,
-            seed in 0u64..u64::MAX,
-            swaps in 0usize..20,
-            shuffle in proptest::bool::ANY,
-        ) {
-            let mut order: Vec<u32> = (0..n as u32).collect();
-            let mut state = seed | 1;
-            let mut next = |m: usize| {
-                state ^= state << 13;
-                state ^= state >> 7;
-                state ^= state << 17;
-                (state % m as u64) as usize
-            };
-            let count = if shuffle { n } else { swaps };
-            for k in 0..count {
-                let (i, j) = (if shuffle { k } else { next(n) }, next(n));
-                order.swap(i, j);
-            }
-            let values: Vec<u64> = (0..n as u64).map(|i| i * 7 + 3).collect();
-            let expected: Vec<u64> = order.iter().map(|&i| values[i as usize]).collect();
-            let mut in_place = values.clone();
-            Cycles::of(&order).apply(&mut in_place, &order);
-            proptest::prop_assert_eq!(in_place, expected);
-        }
     }
 
     #[test]

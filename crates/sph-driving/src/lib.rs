@@ -406,20 +406,28 @@ impl Driving {
     /// (PHANTOM's correct_bulk_motion). The mean is summed in particle
     /// order, so the result does not depend on the thread count.
     pub fn accelerations(&self, positions: &[Vec3], mass: &[f64]) -> Vec<Vec3> {
-        let mut out: Vec<Vec3> = positions
-            .par_iter()
-            .map(|&x| self.acceleration(x))
-            .collect();
+        let mut out = vec![Vec3::ZERO; positions.len()];
+        self.accelerations_into(positions, mass, &mut out);
+        out
+    }
+
+    /// [`Self::accelerations`] written into `out`, for a caller that owns
+    /// the array (`out` and `mass` as long as `positions`).
+    pub fn accelerations_into(&self, positions: &[Vec3], mass: &[f64], out: &mut [Vec3]) {
+        let n = positions.len().min(out.len());
+        let out = &mut out[..n];
+        out.par_iter_mut()
+            .zip(positions.par_iter())
+            .for_each(|(a, &x)| *a = self.acceleration(x));
         let (momentum, total) = out
             .iter()
             .zip(mass)
             .fold((Vec3::ZERO, 0.0), |(p, t), (a, m)| (p + *a * *m, t + m));
         if total > 0.0 {
             let mean = momentum / total;
-            for a in &mut out {
+            for a in out.iter_mut() {
                 *a -= mean;
             }
         }
-        out
     }
 }

@@ -9,9 +9,7 @@
 
 use rayon::prelude::*;
 use sph_cleaning::euler::{PotentialGradientSums, dissipation_pair};
-use sph_cleaning::{
-    CleaningParams, CleaningParticle, Conjugacy, EulerPotentialParams, gradient_pair,
-};
+use sph_cleaning::{CleaningParams, CleaningParticle, EulerPotentialParams, gradient_pair};
 use sph_core::{Mat3, Vec3};
 use sph_hydro::density::{
     DensitySums, HSolveOutcome, SmoothingLengthSolver, VelocityDerivatives, VelocityGradientSums,
@@ -89,22 +87,17 @@ impl Default for MhdSums {
     }
 }
 
-/// Per-particle MHD results of the force pass that the particles do not
-/// hold: the rate (the particles' rate is still read by the prediction
-/// until the pass ends) and |grad B|.
-#[derive(Debug, Clone, Copy, Default)]
-pub(crate) struct MhdResult {
-    pub d_b_over_rho: Vec3,
-    /// |grad B| (Frobenius), for the resistivity switch.
-    pub grad_b_norm: f64,
-}
-
 /// Where the force pass writes its MHD results, in cell order: the field's
 /// derivatives (the difference operators of PHYSICS_REFERENCE §5, not the
-/// 9-component gradient sum they come from) straight into the particles'
-/// own arrays, no copy kept.
+/// 9-component gradient sum they come from) and d(B/rho)/dt straight into
+/// the particles' own arrays, no copy kept.
 pub(crate) struct MhdOutputs<'a> {
-    pub results: &'a mut [MhdResult],
+    /// d(B/rho)/dt: on entry the previous evaluation's rates, which the
+    /// prediction of B reads before the force pass starts; the force pass
+    /// overwrites them with the new ones.
+    pub b_over_rho_rate: &'a mut [Vec3],
+    /// |grad B| (Frobenius), for the resistivity switch.
+    pub grad_b_norm: &'a mut [f64],
     /// div B (difference form).
     pub div_b: &'a mut [f64],
     /// curl B (difference form).
@@ -115,7 +108,8 @@ impl<'a> MhdOutputs<'a> {
     /// The same outputs, borrowed for a shorter time.
     pub fn reborrow(&mut self) -> MhdOutputs<'_> {
         MhdOutputs {
-            results: self.results,
+            b_over_rho_rate: self.b_over_rho_rate,
+            grad_b_norm: self.grad_b_norm,
             div_b: self.div_b,
             curl_b: self.curl_b,
         }
@@ -128,13 +122,15 @@ impl<'a> MhdOutputs<'a> {
         lengths: impl ExactSizeIterator<Item = usize> + Clone,
     ) -> Vec<Option<Self>> {
         match outputs {
-            Some(m) => split_by_lengths(m.results, lengths.clone())
+            Some(m) => split_by_lengths(m.b_over_rho_rate, lengths.clone())
                 .into_iter()
+                .zip(split_by_lengths(m.grad_b_norm, lengths.clone()))
                 .zip(split_by_lengths(m.div_b, lengths.clone()))
                 .zip(split_by_lengths(m.curl_b, lengths))
-                .map(|((results, div_b), curl_b)| {
+                .map(|(((b_over_rho_rate, grad_b_norm), div_b), curl_b)| {
                     Some(Self {
-                        results,
+                        b_over_rho_rate,
+                        grad_b_norm,
                         div_b,
                         curl_b,
                     })
@@ -152,9 +148,10 @@ pub(crate) struct MhdInputs<'a> {
     /// The density pass's Omega and rho (for div B and curl B).
     pub density: &'a [DensityResult],
     pub params: &'a MhdParams,
-    /// Divergence cleaning: psi = (psi/c_h) c_h of each particle (its
-    /// 1/(Omega rho^2) is in `particles`) and the operator choice.
-    pub cleaning: Option<(&'a [f64], Conjugacy)>,
+    /// Divergence cleaning: the predicted psi/c_h of each particle and the
+    /// parameters; psi = (psi/c_h) c_h is formed where it is read, with c_h
+    /// from the fast speed in the force record (no psi array).
+    pub cleaning: Option<(&'a [f64], &'a CleaningParams)>,
     /// Euler potentials: their dissipation joins the same pair loop.
     pub euler: Option<EulerInputs<'a>>,
 }
@@ -264,10 +261,10 @@ impl PredictedVelocity<'_> {
 /// The magnetic inputs of a pass, in cell order.
 #[derive(Clone, Copy)]
 pub(crate) struct MagneticInputs<'a> {
-    /// B/rho at the start of the step and its rate: the prediction is made
-    /// where it is used (no predicted copy of the array).
+    /// B/rho at the start of the step: the prediction is made where it is
+    /// used (no predicted copy of the array), with the rates the force pass
+    /// will overwrite ([`MhdOutputs::b_over_rho_rate`]).
     pub b_over_rho: &'a [Vec3],
-    pub b_over_rho_rate: &'a [Vec3],
     pub predict_dt: f64,
     pub alpha_b: &'a [f64],
     pub params: &'a MhdParams,
@@ -276,14 +273,14 @@ pub(crate) struct MagneticInputs<'a> {
 }
 
 impl MagneticInputs<'_> {
-    /// B/rho of particle `a` predicted to the evaluation (a fixed particle
-    /// keeps its own).
+    /// B/rho of particle `a` predicted to the evaluation with its previous
+    /// `rate` (a fixed particle keeps its own).
     #[inline]
-    pub fn predicted_b_over_rho(&self, a: usize, fixed: bool) -> Vec3 {
+    pub fn predicted_b_over_rho(&self, a: usize, rate: Vec3, fixed: bool) -> Vec3 {
         if fixed {
             self.b_over_rho[a]
         } else {
-            self.b_over_rho[a] + self.b_over_rho_rate[a] * self.predict_dt
+            self.b_over_rho[a] + rate * self.predict_dt
         }
     }
 }
@@ -749,13 +746,19 @@ fn force_pass_for<K: Kernel, const MHD: bool, const CLEANING: bool, const EULER:
                             magnetic.d_b_over_rho += m_b * terms.d_b_over_rho;
                             magnetic.div_b_symmetric += m_b * terms.div_b_symmetric;
                             magnetic.grad_b += terms.grad_b * m_b;
-                            if CLEANING && let Some((psi, conjugacy)) = m.cleaning {
+                            if CLEANING && let Some((psi_over_ch, cleaning)) = m.cleaning {
                                 let side = |i: usize| CleaningParticle {
-                                    psi: psi[i],
+                                    psi: psi_over_ch[i]
+                                        * cleaning.cleaning_speed(force_particles[i].sound_speed),
                                     inv_omega_rho2: m.particles[i].inv_omega_rho2,
                                 };
-                                magnetic.d_b_over_rho +=
-                                    m_b * gradient_pair(&side(a), &side(b), &geometry, conjugacy);
+                                magnetic.d_b_over_rho += m_b
+                                    * gradient_pair(
+                                        &side(a),
+                                        &side(b),
+                                        &geometry,
+                                        cleaning.conjugacy,
+                                    );
                             }
                             if EULER && let Some(e) = &m.euler {
                                 let (mp_a, mp_b) = (&m.particles[a], &m.particles[b]);
@@ -791,10 +794,8 @@ fn force_pass_for<K: Kernel, const MHD: bool, const CLEANING: bool, const EULER:
                         let d = &m.density[a];
                         let (div_b, curl_b, grad_b_norm) =
                             field_derivatives(&magnetic.grad_b, d.omega, d.rho);
-                        out.results[k] = MhdResult {
-                            d_b_over_rho: magnetic.d_b_over_rho,
-                            grad_b_norm,
-                        };
+                        out.b_over_rho_rate[k] = magnetic.d_b_over_rho;
+                        out.grad_b_norm[k] = grad_b_norm;
                         out.div_b[k] = div_b;
                         out.curl_b[k] = curl_b;
                     }

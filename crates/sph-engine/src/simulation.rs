@@ -2,9 +2,9 @@
 
 use crate::passes::{
     AlphaSource, DensityContext, DensityOutputs, DensityResult, EulerInputs, ForceInputs,
-    ForceOutputs, ForceResult, HeatingResult, MagneticInputs, MhdInputs, MhdOutputs, MhdResult,
-    PassFailure, PassInputs, PassOutputs, PassPhysics, PredictedVelocity, TRIAL_HEADROOM,
-    density_pass, force_pass, single_loop,
+    ForceOutputs, ForceResult, HeatingResult, MagneticInputs, MhdInputs, MhdOutputs, PassFailure,
+    PassInputs, PassOutputs, PassPhysics, PredictedVelocity, TRIAL_HEADROOM, density_pass,
+    force_pass, single_loop,
 };
 use crate::{Diagnostics, EngineError, LoopForm, MagneticDiagnostics, Physics, StepTimings};
 use rayon::prelude::*;
@@ -131,8 +131,9 @@ struct EvaluationResults {
     force: Vec<ForceResult>,
     /// The parts of du/dt (only where u is evolved).
     heating: Vec<HeatingResult>,
-    /// MHD results (with MHD).
-    mhd: Vec<MhdResult>,
+    /// |grad B| for the resistivity switch (with MHD; the other MHD
+    /// results go straight into the particles).
+    grad_b_norm: Vec<f64>,
     /// The Euler potentials' dissipation rates (with them).
     potential_rates: Vec<[f64; 2]>,
 }
@@ -145,7 +146,7 @@ impl EvaluationResults {
             density: vec![DensityResult::default(); n],
             force: vec![ForceResult::default(); n],
             heating: vec![HeatingResult::default(); sized(particles.thermal().is_some())],
-            mhd: vec![MhdResult::default(); sized(physics.mhd.is_some())],
+            grad_b_norm: vec![0.0; sized(physics.mhd.is_some())],
             potential_rates: vec![[0.0; 2]; sized(physics.euler_potentials.is_some())],
         }
     }
@@ -160,6 +161,22 @@ struct EvaluationScratch {
     psi_over_ch: Vec<f64>,
     potentials: Vec<[f64; 2]>,
     alpha: Vec<f64>,
+    records: PassRecords,
+}
+
+/// The force pass's per-particle inputs in the two-pass form, assembled
+/// after the density pass. Kept between evaluations (contents dead, capacity
+/// kept): freed and allocated again every step, these 88-136 bytes per
+/// particle left holes in glibc's heap that it did not give back (kept, the
+/// resident stepping peak with MHD and cleaning at 64^3 fell from 528 to 503
+/// bytes per particle, `macro-bench --state stirred --cells 64`).
+#[derive(Debug, Clone, Default)]
+struct PassRecords {
+    force: Vec<ForceParticle>,
+    /// With MHD.
+    mhd: Vec<MhdParticle>,
+    /// The kernel supports R h at the new h.
+    support: Vec<f64>,
 }
 
 /// The equation of state at density `rho` and particle `i`'s internal energy
@@ -589,12 +606,16 @@ impl Simulation {
             let cells = grid.occupied_cells();
             self.timings.neighbours += grid_started.elapsed();
 
-            // div B and curl B are written by the force pass straight into
-            // the particles' arrays (moved out while the passes read the rest).
-            let mut field_derivatives = self
-                .particles
-                .magnetic_mut()
-                .map(|m| (std::mem::take(&mut m.div_b), std::mem::take(&mut m.curl_b)));
+            // d(B/rho)/dt, div B and curl B are written by the force pass
+            // straight into the particles' arrays (moved out while the passes
+            // read the rest; the prediction of B reads the rates first).
+            let mut field_derivatives = self.particles.magnetic_mut().map(|m| {
+                (
+                    std::mem::take(&mut m.b_over_rho_rate),
+                    std::mem::take(&mut m.div_b),
+                    std::mem::take(&mut m.curl_b),
+                )
+            });
             let mut psi_rates = self
                 .particles
                 .cleaning_mut()
@@ -637,11 +658,11 @@ impl Simulation {
                 psi_over_ch: predicted_psi,
                 potentials: predicted_potentials,
                 alpha: new_alpha,
+                records,
             } = scratch;
             let magnetic = match (p.magnetic(), &self.physics.mhd) {
                 (Some(m), Some(params)) => Some(MagneticInputs {
                     b_over_rho: &m.b_over_rho,
-                    b_over_rho_rate: &m.b_over_rho_rate,
                     predict_dt,
                     alpha_b: &m.alpha_b,
                     params,
@@ -704,9 +725,10 @@ impl Simulation {
                 alpha: new_alpha,
                 mhd: field_derivatives
                     .as_mut()
-                    .filter(|_| !self.results.mhd.is_empty())
-                    .map(|(div_b, curl_b)| MhdOutputs {
-                        results: self.results.mhd.as_mut_slice(),
+                    .filter(|_| !self.results.grad_b_norm.is_empty())
+                    .map(|(b_over_rho_rate, div_b, curl_b)| MhdOutputs {
+                        b_over_rho_rate,
+                        grad_b_norm: self.results.grad_b_norm.as_mut_slice(),
                         div_b,
                         curl_b,
                     }),
@@ -718,7 +740,9 @@ impl Simulation {
             let timings = &mut self.timings;
             let outcome = match self.physics.loop_form {
                 LoopForm::TwoPass => {
-                    with_kernel!(kernel, |k| two_pass(k, &context, &cells, outputs, timings))
+                    with_kernel!(kernel, |k| two_pass(
+                        k, &context, &cells, outputs, records, timings
+                    ))
                 }
                 LoopForm::SingleLoop => {
                     let started = Instant::now();
@@ -730,10 +754,10 @@ impl Simulation {
                 }
             };
             self.particles.position = grid.into_positions();
-            if let (Some(m), Some((div_b, curl_b))) =
+            if let (Some(m), Some((rates, div_b, curl_b))) =
                 (self.particles.magnetic_mut(), field_derivatives)
             {
-                (m.div_b, m.curl_b) = (div_b, curl_b);
+                (m.b_over_rho_rate, m.div_b, m.curl_b) = (rates, div_b, curl_b);
             }
             if let (Some(c), Some(rates)) = (self.particles.cleaning_mut(), psi_rates) {
                 c.psi_over_ch_rate = rates;
@@ -763,12 +787,14 @@ impl Simulation {
         // The driving force at the evaluation time joins the acceleration
         // (and so the force timestep, as in PHANTOM).
         let driving_started = Instant::now();
-        let drive = self.driving.as_mut().map(|d| {
+        // Written into the acceleration array (whose previous values are no
+        // longer needed) and the force added below: no per-step array.
+        let p = &mut self.particles;
+        let driven = self.driving.as_mut().map(|d| {
             d.advance_to(self.evaluation_time);
-            d.accelerations(&self.particles.position, &self.particles.mass)
+            d.accelerations_into(&p.position, &p.mass, &mut p.acceleration);
         });
         self.timings.driving += driving_started.elapsed();
-        let p = &mut self.particles;
         let mut dt_next = f64::INFINITY;
         for i in 0..p.len() {
             let d = &self.results.density[i];
@@ -779,8 +805,8 @@ impl Simulation {
                 continue;
             }
             let f = &self.results.force[i];
-            p.acceleration[i] = match &drive {
-                Some(drive) => f.acceleration + drive[i],
+            p.acceleration[i] = match driven {
+                Some(()) => f.acceleration + p.acceleration[i],
                 None => f.acceleration,
             };
             let limit =
@@ -807,9 +833,9 @@ impl Simulation {
             let density = &self.results.density;
             let (eos, predicted_u) = (&self.physics.eos, &self.scratch.internal_energy);
             if let (Some(m), fixed, rho) = p.magnetic_mut_and_fixed() {
-                for (i, r) in self.results.mhd.iter().enumerate() {
+                for (i, &norm) in self.results.grad_b_norm.iter().enumerate() {
                     let d = &density[i];
-                    let (div, curl, norm) = (m.div_b[i], m.curl_b[i], r.grad_b_norm);
+                    let (div, curl) = (m.div_b[i], m.curl_b[i]);
                     let b = m.b_over_rho[i] * rho[i];
                     let sound = evaluated_thermo(eos, predicted_u, i, d.rho).sound_speed;
                     m.alpha_b[i] = params.resistivity.next_alpha(&AlphaBInputs {
@@ -823,11 +849,9 @@ impl Simulation {
                         signal_speed: (sound * sound + b.length_squared() / d.rho).sqrt(),
                         dt: switch_dt,
                     });
-                    m.b_over_rho_rate[i] = if fixed.is_some_and(|f| f[i]) {
-                        Vec3::ZERO
-                    } else {
-                        r.d_b_over_rho
-                    };
+                    if fixed.is_some_and(|f| f[i]) {
+                        m.b_over_rho_rate[i] = Vec3::ZERO;
+                    }
                 }
                 // With Euler potentials B/rho is derived, not evolved.
                 if !self.euler_field.is_empty() {
@@ -1072,6 +1096,7 @@ fn two_pass<K: Kernel>(
     context: &DensityContext<'_>,
     cells: &[usize],
     outputs: PassOutputs<'_>,
+    records: &mut PassRecords,
     timings: &mut StepTimings,
 ) -> Result<(), PassFailure> {
     let density_started = Instant::now();
@@ -1089,7 +1114,13 @@ fn two_pass<K: Kernel>(
         .inputs
         .euler
         .map(|_| vec![[Vec3::ZERO; 2]; density.len()]);
-    let mut particles = vec![ForceParticle::default(); density.len()];
+    let PassRecords {
+        force: particles,
+        mhd: magnetic_records,
+        support,
+    } = records;
+    particles.clear();
+    particles.resize(density.len(), ForceParticle::default());
     density_pass(
         kernel,
         context,
@@ -1097,7 +1128,7 @@ fn two_pass<K: Kernel>(
         DensityOutputs {
             density: &mut *density,
             alpha,
-            particles: &mut particles,
+            particles,
             potential_gradients: gradients.as_deref_mut(),
         },
     )?;
@@ -1118,54 +1149,51 @@ fn two_pass<K: Kernel>(
     let (inputs, physics) = (context.inputs, context.physics);
     // With MHD, B = rho (B/rho) and the fast magnetosonic speed replaces the
     // sound speed in the viscosity and the timestep.
-    let magnetic: Option<Vec<MhdParticle>> = inputs.magnetic.map(|m| {
-        (0..density.len())
-            .map(|a| {
-                let d = &density[a];
-                MhdParticle {
-                    alpha_b: m.alpha_b[a],
-                    ..MhdParticle::new(
-                        potential_field.map_or_else(
-                            || {
-                                m.predicted_b_over_rho(a, inputs.fixed.is_some_and(|f| f[a]))
-                                    * d.rho
-                            },
-                            |b| b[a],
-                        ),
-                        d.rho,
-                        d.omega,
-                        m.params,
-                    )
-                }
-            })
-            .collect()
+    let magnetic: Option<&[MhdParticle]> = inputs.magnetic.map(|m| {
+        // The previous rates, read here before the force pass overwrites them.
+        let rates: &[Vec3] = mhd_out.as_ref().map_or(&[], |o| &*o.b_over_rho_rate);
+        magnetic_records.clear();
+        magnetic_records.extend((0..density.len()).map(|a| {
+            let d = &density[a];
+            MhdParticle {
+                alpha_b: m.alpha_b[a],
+                ..MhdParticle::new(
+                    potential_field.map_or_else(
+                        || {
+                            let fixed = inputs.fixed.is_some_and(|f| f[a]);
+                            m.predicted_b_over_rho(a, rates[a], fixed) * d.rho
+                        },
+                        |b| b[a],
+                    ),
+                    d.rho,
+                    d.omega,
+                    m.params,
+                )
+            }
+        }));
+        &magnetic_records[..]
     });
-    if let Some(magnetic) = &magnetic {
+    if let Some(magnetic) = magnetic {
         for (p, m) in particles.iter_mut().zip(magnetic) {
             p.sound_speed = m.fast_speed(p.sound_speed);
         }
     }
     // Cleaning: psi = (psi/c_h) c_h with c_h = overclean x the fast speed
-    // (now in `sound_speed`).
+    // (now in `sound_speed`), formed by the force pass where it is read.
     let cleaning_inputs = inputs.magnetic.and_then(|m| m.cleaning);
-    let cleaning: Option<Vec<f64>> = cleaning_inputs.map(|(psi_over_ch, params)| {
-        (0..density.len())
-            .map(|a| psi_over_ch[a] * params.cleaning_speed(particles[a].sound_speed))
-            .collect()
-    });
-    let support: Vec<f64> = density.iter().map(|d| kernel.support(d.h)).collect();
+    support.clear();
+    support.extend(density.iter().map(|d| kernel.support(d.h)));
+    let particles = &*particles;
     let force_inputs = ForceInputs {
-        particles: &particles,
+        particles,
         mass: inputs.mass,
-        support: &support,
-        mhd: match (&magnetic, inputs.magnetic) {
+        support,
+        mhd: match (magnetic, inputs.magnetic) {
             (Some(particles), Some(m)) => Some(MhdInputs {
                 particles,
                 density,
                 params: m.params,
-                cleaning: cleaning
-                    .as_deref()
-                    .zip(cleaning_inputs.map(|(_, params)| params.conjugacy)),
+                cleaning: cleaning_inputs,
                 euler: inputs.euler,
             }),
             _ => None,

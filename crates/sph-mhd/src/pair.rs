@@ -17,7 +17,7 @@ use sph_core::{Mat3, Vec3};
 use sph_hydro::force::PairGeometry;
 
 /// What the MHD terms need from one particle, assembled once per step after
-/// its density is known (40 bytes: what a neighbour's side of the pair
+/// its density is known (48 bytes: what a neighbour's side of the pair
 /// reads; B^2/2 and f(beta) are formed where they are used).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct MhdParticle {

@@ -2,6 +2,7 @@
 
 use crate::{Criterion, Neighbour, NeighbourError, check_radii};
 use rayon::prelude::*;
+use sph_core::permutation::Cycles;
 use sph_core::{Axis, Domain, Vec3};
 
 /// Cells are made this much wider than the search radius, so that a particle
@@ -291,7 +292,7 @@ impl NeighbourGrid {
     }
 
     /// Counting sort of the particles into cells (stable, so deterministic).
-    fn bin(&mut self, wrapped: Vec<Vec3>) {
+    fn bin(&mut self, mut wrapped: Vec<Vec3>) {
         let n_cells = self.n_cells();
         let cell_of: Vec<u32> = wrapped.iter().map(|&x| self.cell_of(x) as u32).collect();
         let mut count = vec![0u32; n_cells + 1];
@@ -304,15 +305,16 @@ impl NeighbourGrid {
         self.cell_start = count.clone();
         let mut next = count;
         self.order = vec![0; wrapped.len()];
-        self.position = vec![Vec3::ZERO; wrapped.len()];
         for (index, &c) in cell_of.iter().enumerate() {
             let slot = next[c as usize] as usize;
             next[c as usize] += 1;
             self.order[slot] = index as u32;
-            self.position[slot] = wrapped[index];
         }
-        // The unsorted copy goes before the per-cell bounds are built.
-        drop(wrapped);
+        drop(cell_of);
+        // Sorted in place (a sorted copy beside the unsorted one was the
+        // largest transient of the step).
+        Cycles::of(&self.order).apply(&mut wrapped, &self.order);
+        self.position = wrapped;
         self.bounds = (0..n_cells)
             .map(|c| {
                 let slots = self.slots(c);
