@@ -2,7 +2,8 @@
 //! the source term and resistivity alone (Burzle et al.) and with
 //! constrained cleaning added (Tricco & Price 2012): both run to completion
 //! with no NaN, below PHANTOM's abort thresholds, and cleaning lowers the
-//! mean h|div B|/|B| (PHYSICS_REFERENCE §5).
+//! mean h|div B|/|B| (PHYSICS_REFERENCE §5), and, with the lattice's point
+//! symmetry broken by a jitter, the momentum error of the source term.
 
 use sph_cleaning::CleaningParams;
 use sph_engine::{Physics, Simulation};
@@ -22,6 +23,8 @@ struct Measured {
     worst_max: f64,
     /// |p(t_end) - p(0)| / sum m|v(0)|.
     momentum: f64,
+    /// The largest |p(t) - p(0)| / sum m|v(0)| over the run.
+    worst_momentum: f64,
     /// (E(t_end) - E(0)) / E(0), E without the psi energy.
     energy: f64,
     steps: u64,
@@ -65,11 +68,15 @@ fn run(
     let mean = magnetic.iter().map(|m| m.div_b_mean).sum::<f64>() / magnetic.len() as f64;
     let worst_mean = magnetic.iter().map(|m| m.div_b_mean).fold(0.0, f64::max);
     let worst_max = magnetic.iter().map(|m| m.div_b_max).fold(0.0, f64::max);
-    let momentum = (last.linear_momentum - history[0].linear_momentum).length() / scale;
+    let drift = |d: &sph_engine::Diagnostics| {
+        (d.linear_momentum - history[0].linear_momentum).length() / scale
+    };
+    let momentum = drift(last);
+    let worst_momentum = history.iter().map(drift).fold(0.0, f64::max);
     let energy = (last.total_energy - history[0].total_energy) / history[0].total_energy;
     let wall_seconds = start.elapsed().as_secs_f64();
     eprintln!(
-        "{label}: {} particles, {} steps, {:.1} s; h|div B|/|B|: time-mean {mean:.3e}, largest mean {worst_mean:.3e}, largest max {worst_max:.3e}; |dp|/sum m|v| = {momentum:.2e}; dE/E = {energy:.2e}",
+        "{label}: {} particles, {} steps, {:.1} s; h|div B|/|B|: time-mean {mean:.3e}, largest mean {worst_mean:.3e}, largest max {worst_max:.3e}; |dp|/sum m|v| = {momentum:.2e} (largest {worst_momentum:.2e}); dE/E = {energy:.2e}",
         sim.particles().len(),
         sim.steps(),
         wall_seconds
@@ -80,6 +87,7 @@ fn run(
         worst_mean,
         worst_max,
         momentum,
+        worst_momentum,
         energy,
         steps: sim.steps(),
         wall_seconds,
@@ -146,6 +154,43 @@ fn orszag_tang_with_and_without_cleaning() {
     compare("Orszag-Tang 32^2 x 16, t = 1", build, 5.0 / 3.0, 1.0);
 }
 
+/// The momentum error, the price of the Borve source term (Price 2012
+/// Eq. 10: its net force is -sum_a m_a f(beta_a) B_a (div B)_a / rho_a, not
+/// zero unless div B is), is lower with cleaning. On the lattice both
+/// problems are point-symmetric and that net force cancels to round-off in
+/// every mode; a jitter of 0.1 spacings breaks the symmetry. Measured
+/// (32^2 x 16, t = 1): time-mean h|div B|/|B| 3.65e-2 (resistivity) vs
+/// 1.76e-2 (cleaning); |dp|/sum m|v| at t = 1 4.3e-4 vs 1.9e-4, largest
+/// over the run 4.3e-4 vs 3.5e-4.
+#[test]
+fn jittered_orszag_tang_momentum_error_is_lower_with_cleaning() {
+    let build = || {
+        OrszagTang {
+            cells: 32,
+            layers: 16,
+            gamma: 5.0 / 3.0,
+            hfact: 1.2,
+        }
+        .build_jittered(0.1, 11)
+        .unwrap()
+    };
+    let label = "Orszag-Tang 32^2 x 16 jittered 0.1, t = 1";
+    let [resistive, cleaned] = [DivergenceControl::Resistivity, DivergenceControl::Cleaning]
+        .map(|d| run(&format!("{label}, {d:?}"), build(), 5.0 / 3.0, 1.0, mode(d)).unwrap());
+    eprintln!(
+        "{label}: cleaning lowers the divergence error {:.1}x, the momentum error at t = 1 {:.1}x and its largest value {:.2}x",
+        resistive.mean / cleaned.mean,
+        resistive.momentum / cleaned.momentum,
+        resistive.worst_momentum / cleaned.worst_momentum
+    );
+    // Far above round-off (the lattice runs give 1e-15 to 1e-14): the
+    // source term's error is what is measured.
+    assert!(resistive.momentum > 1e-5 && cleaned.worst_momentum > 1e-5);
+    assert!(cleaned.mean < resistive.mean);
+    assert!(cleaned.momentum < resistive.momentum);
+    assert!(cleaned.worst_momentum < resistive.worst_momentum);
+}
+
 #[test]
 fn mhd_rotor_with_and_without_cleaning() {
     let build = || {
@@ -195,19 +240,22 @@ fn divergence_mode_table() {
         ("euler-potentials", mode(D::EulerPotentials)),
     ];
     type Problem = (&'static str, Box<dyn Fn() -> InitialConditions>, f64, f64);
-    let problems: [Problem; 2] = [
+    let orszag_tang = OrszagTang {
+        cells: 32,
+        layers: 16,
+        gamma: 5.0 / 3.0,
+        hfact: 1.2,
+    };
+    let problems: [Problem; 3] = [
         (
             "Orszag-Tang 32^2 x 16, t = 1",
-            Box::new(|| {
-                OrszagTang {
-                    cells: 32,
-                    layers: 16,
-                    gamma: 5.0 / 3.0,
-                    hfact: 1.2,
-                }
-                .build()
-                .unwrap()
-            }),
+            Box::new(move || orszag_tang.build().unwrap()),
+            5.0 / 3.0,
+            1.0,
+        ),
+        (
+            "Orszag-Tang 32^2 x 16, lattice jittered by 0.1 spacings, t = 1",
+            Box::new(move || orszag_tang.build_jittered(0.1, 11).unwrap()),
             5.0 / 3.0,
             1.0,
         ),
@@ -230,7 +278,7 @@ fn divergence_mode_table() {
     let mut table = String::new();
     for (problem, build, gamma, t_end) in &problems {
         table += &format!(
-            "\n{problem}\n\n| mode | time-mean <h|div B|/|B|> | largest mean | largest max | momentum error | energy error | steps | wall s |\n|---|---|---|---|---|---|---|---|\n"
+            "\n{problem}\n\n| mode | time-mean <h|div B|/|B|> | largest mean | largest max | momentum error (largest) | energy error | steps | wall s |\n|---|---|---|---|---|---|---|---|\n"
         );
         for (name, section) in &modes {
             let euler = section.divergence == D::EulerPotentials;
@@ -243,11 +291,12 @@ fn divergence_mode_table() {
             };
             table += &match run(&format!("{problem}, {name}"), ic, *gamma, *t_end, *section) {
                 Ok(m) => format!(
-                    "| {name} | {:.2e} | {:.2e} | {:.2e} | {:.1e} | {:.1e} | {} | {:.1} |\n",
+                    "| {name} | {:.2e} | {:.2e} | {:.2e} | {:.1e} ({:.1e}) | {:.1e} | {} | {:.1} |\n",
                     m.mean,
                     m.worst_mean,
                     m.worst_max,
                     m.momentum,
+                    m.worst_momentum,
                     m.energy,
                     m.steps,
                     m.wall_seconds

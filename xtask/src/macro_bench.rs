@@ -374,14 +374,21 @@ fn summary(rows: &[Measured], large: bool) -> String {
             find(rows, "stirred", largest, physics, form, 2),
         ) {
             let ratio = big.per_particle_step() / small.per_particle_step();
+            // The states differ with N (the stirred box at each size is its
+            // own run), and so do the neighbour counts: the work per pair is
+            // what an N log N or N^2 term would show in.
+            let neighbours = [small, big].map(|m| m.get("neighbours_per_particle"));
+            let per_neighbour = ratio * neighbours[0] / neighbours[1];
             let _ = writeln!(
                 s,
-                "- Scaling, {physics} {form}: time per particle-step at {largest}^3 is {ratio:.2}x that at 32^3 ({}; the target is flat within 20%).",
+                "- Scaling, {physics} {form}: time per particle-step at {largest}^3 is {ratio:.2}x that at 32^3 ({}; the target is flat within 20%); per neighbour ({:.1} vs {:.1} per particle) {per_neighbour:.2}x.",
                 if (ratio - 1.0).abs() <= 0.2 {
                     "within"
                 } else {
                     "outside"
-                }
+                },
+                neighbours[1],
+                neighbours[0],
             );
         }
     }

@@ -233,9 +233,24 @@ impl OrszagTang {
 
     /// Build the particles (cubic lattice).
     pub fn build(&self) -> Result<InitialConditions, SetupError> {
+        self.build_jittered(0.0, 0)
+    }
+
+    /// Build the particles on the cubic lattice with each particle displaced
+    /// by a uniform random offset of up to `jitter` lattice spacings per axis
+    /// (`seed` fixes them), v and B set at the displaced positions. The
+    /// lattice is point-symmetric about the box centre and so is the flow:
+    /// the net force of the Borve source term (Price 2012 Eq. 10), the
+    /// price of its momentum non-conservation, cancels there to round-off;
+    /// the jitter breaks that symmetry so the momentum error can be
+    /// measured. `jitter` = 0 is [`OrszagTang::build`].
+    pub fn build_jittered(&self, jitter: f64, seed: u64) -> Result<InitialConditions, SetupError> {
         positive("hfact", self.hfact)?;
         if self.cells < 4 || self.layers == 0 {
             return Err(invalid("cells", "need at least 4 cells and 1 layer"));
+        }
+        if !(jitter.is_finite() && (0.0..0.5).contains(&jitter)) {
+            return Err(invalid("jitter", "must be in [0, 0.5) lattice spacings"));
         }
         let cell = 1.0 / self.cells as f64;
         let domain = slab(
@@ -244,7 +259,10 @@ impl OrszagTang {
             cell * self.layers as f64,
             Vec3::new(-0.5, -0.5, 0.0),
         )?;
-        let grid = lattice(&domain, LatticeKind::Cubic, self.cells)?;
+        let mut grid = lattice(&domain, LatticeKind::Cubic, self.cells)?;
+        if jitter > 0.0 {
+            perturb(&mut grid.positions, &domain, jitter * grid.spacing, seed);
+        }
         let rho0 = 25.0 / (36.0 * PI);
         let volume = cell * self.layers as f64;
         let mass = rho0 * volume / grid.positions.len() as f64;
@@ -596,5 +614,36 @@ mod tests {
         .build()
         .unwrap();
         assert_eq!(ot.particles.len(), 16 * 16 * 2);
+    }
+
+    #[test]
+    fn jittered_orszag_tang_sets_the_flow_at_the_displaced_positions() {
+        let setup = OrszagTang {
+            cells: 16,
+            layers: 2,
+            gamma: 5.0 / 3.0,
+            hfact: 1.2,
+        };
+        let lattice = setup.build().unwrap();
+        let jittered = setup.build_jittered(0.1, 5).unwrap();
+        assert_eq!(
+            setup.build_jittered(0.0, 5).unwrap().particles,
+            lattice.particles
+        );
+        let (a, b) = (&lattice.particles, &jittered.particles);
+        let spacing = 1.0 / 16.0;
+        let mut largest: f64 = 0.0;
+        for i in 0..a.len() {
+            let d = jittered.domain.separation(b.position[i], a.position[i]);
+            largest = largest.max(d.abs().max_element());
+            let x = b.position[i];
+            let v = Vec3::new(-(2.0 * PI * x.y).sin(), (2.0 * PI * x.x).sin(), 0.0);
+            assert!((b.velocity[i] - v).length() < 1e-14);
+        }
+        assert!(largest > 0.05 * spacing && largest <= 0.1 * spacing + 1e-15);
+        // Deterministic, and refused outside [0, 0.5).
+        assert_eq!(setup.build_jittered(0.1, 5).unwrap().particles, *b);
+        assert!(setup.build_jittered(0.5, 5).is_err());
+        assert!(setup.build_jittered(f64::NAN, 5).is_err());
     }
 }
