@@ -139,18 +139,17 @@ fn compare(label: &str, build: impl Fn() -> InitialConditions, gamma: f64, t_end
     );
 }
 
+/// Orszag-Tang at 32^2 x 16 (16384 particles), M4 at hfact 1.2.
+const ORSZAG_TANG_32: OrszagTang = OrszagTang {
+    cells: 32,
+    layers: 16,
+    gamma: 5.0 / 3.0,
+    hfact: 1.2,
+};
+
 #[test]
 fn orszag_tang_with_and_without_cleaning() {
-    let build = || {
-        OrszagTang {
-            cells: 32,
-            layers: 16,
-            gamma: 5.0 / 3.0,
-            hfact: 1.2,
-        }
-        .build()
-        .unwrap()
-    };
+    let build = || ORSZAG_TANG_32.build().unwrap();
     compare("Orszag-Tang 32^2 x 16, t = 1", build, 5.0 / 3.0, 1.0);
 }
 
@@ -164,16 +163,7 @@ fn orszag_tang_with_and_without_cleaning() {
 /// over the run 4.3e-4 vs 3.5e-4.
 #[test]
 fn jittered_orszag_tang_momentum_error_is_lower_with_cleaning() {
-    let build = || {
-        OrszagTang {
-            cells: 32,
-            layers: 16,
-            gamma: 5.0 / 3.0,
-            hfact: 1.2,
-        }
-        .build_jittered(0.1, 11)
-        .unwrap()
-    };
+    let build = || ORSZAG_TANG_32.build_jittered(0.1, 11).unwrap();
     let label = "Orszag-Tang 32^2 x 16 jittered 0.1, t = 1";
     let [resistive, cleaned] = [DivergenceControl::Resistivity, DivergenceControl::Cleaning]
         .map(|d| run(&format!("{label}, {d:?}"), build(), 5.0 / 3.0, 1.0, mode(d)).unwrap());
@@ -207,11 +197,11 @@ fn mhd_rotor_with_and_without_cleaning() {
 }
 
 /// The table of docs/validation.md: every `divergence` mode (and cleaning
-/// with overclean 2) on both problems. About 5 minutes on 2 cores, so not
+/// with overclean 2) on the three problems. About 7 minutes on 2 cores, so not
 /// part of `cargo xtask test`:
 /// `cargo test --profile test -p phantom-rs-validation --test mhd_vortices -- --ignored --nocapture`.
 #[test]
-#[ignore = "about 5 minutes; prints the divergence-mode table of docs/validation.md"]
+#[ignore = "about 7 minutes; prints the divergence-mode table of docs/validation.md"]
 fn divergence_mode_table() {
     use DivergenceControl as D;
     let modes = [
@@ -240,12 +230,7 @@ fn divergence_mode_table() {
         ("euler-potentials", mode(D::EulerPotentials)),
     ];
     type Problem = (&'static str, Box<dyn Fn() -> InitialConditions>, f64, f64);
-    let orszag_tang = OrszagTang {
-        cells: 32,
-        layers: 16,
-        gamma: 5.0 / 3.0,
-        hfact: 1.2,
-    };
+    let orszag_tang = ORSZAG_TANG_32;
     let problems: [Problem; 3] = [
         (
             "Orszag-Tang 32^2 x 16, t = 1",

@@ -112,14 +112,30 @@ fn cases(large: bool, phantom: bool) -> Vec<Case> {
 /// slowed by a neighbour, the median of three rarely is).
 const REPEATS: usize = 3;
 
-/// The run of median wall time among [`REPEATS`] runs of `case`, with the
-/// range of the stepping peak over all of them (`step_peak_min`,
+/// Every case [`REPEATS`] times, round-robin (case 1, 2, ..., then again):
+/// a slow stretch of the shared machine then falls on all cases alike
+/// rather than on every repeat of one, so the ratios between cases (the
+/// scaling from 32^3 to 128^3, the cost of each physics set) are measured
+/// over the same stretch of time.
+fn run_all(binary: &Path, cases: &[Case]) -> Result<Vec<Measured>> {
+    let mut runs: Vec<Vec<Measured>> = cases.iter().map(|_| Vec::new()).collect();
+    for _ in 0..REPEATS {
+        for (case, out) in cases.iter().zip(&mut runs) {
+            out.push(run_case(binary, case)?);
+        }
+    }
+    cases
+        .iter()
+        .zip(runs)
+        .map(|(case, runs)| median_of(case, runs))
+        .collect()
+}
+
+/// The run of median wall time among the repeats of `case`, with the range
+/// of the stepping peak over all of them (`step_peak_min`,
 /// `step_peak_max`); the checksum of every run must agree with it (the state
 /// does not depend on the machine's load), else the case fails.
-fn run_median(binary: &Path, case: &Case) -> Result<Measured> {
-    let mut runs: Vec<Measured> = (0..REPEATS)
-        .map(|_| run_case(binary, case))
-        .collect::<Result<_>>()?;
+fn median_of(case: &Case, mut runs: Vec<Measured>) -> Result<Measured> {
     let checksums: Vec<_> = runs
         .iter()
         .map(|m| m.values.get("checksum").cloned())
@@ -478,17 +494,14 @@ pub fn run(root: &Path, large: bool) -> Result<()> {
             "xtask: the PHANTOM fixture is not beside the checkout: the anchor rows are skipped"
         );
     }
-    let rows: Vec<Measured> = cases(large, phantom)
-        .iter()
-        .map(|c| run_median(&binary, c))
-        .collect::<Result<_>>()?;
+    let rows = run_all(&binary, &cases(large, phantom))?;
     let threads = std::thread::available_parallelism().map_or(0, |n| n.get());
     let mut out = format!(
         "Made by `cargo xtask bench --macro{}` ({threads} hardware threads; stirred = the glass-like \
          box with random velocities of rms Mach 3 and the Mach-10 driving on; phantom = PHANTOM's \
          developed state; MHD: uniform B_x = 1, beta = 2; cleaning: + constrained cleaning). \
          Times are per step, averaged over the timed steps after warm-up; each case ran {REPEATS} \
-         times and the run of median wall time is shown.\n\n",
+         times, round-robin over the cases, and the run of median wall time is shown.\n\n",
         if large { " --large" } else { "" }
     );
     out += &table(&rows);
