@@ -4,6 +4,7 @@
 //! the optimised test profile.
 
 pub mod atlas;
+pub mod lattice_modes;
 pub mod mhd_riemann;
 pub mod riemann;
 
