@@ -205,8 +205,8 @@ fn find<'a>(
 
 fn table(rows: &[Measured]) -> String {
     let mut s = String::new();
-    s += "| state | N | physics | loop | threads | particle-steps/s | per core | s/step | neighbours | density | force | single loop | driving | integration | neighbours/particle | peak MiB | peak B/particle | stepping peak B/particle (range over the repeats) | particle arrays B/particle | state checksum |\n";
-    s += "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+    s += "| state | N | physics | loop | threads | particle-steps/s | per core | s/step | neighbours | density | force | single loop | driving | integration | I/O: one snapshot | neighbours/particle | peak MiB | peak B/particle | stepping peak B/particle (range over the repeats) | particle arrays B/particle | state checksum |\n";
+    s += "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     for m in rows {
         let c = &m.case;
         let n = m.get("particles");
@@ -220,7 +220,7 @@ fn table(rows: &[Measured]) -> String {
         };
         let _ = writeln!(
             s,
-            "| {} | {}^3 ({:.0}) | {} | {} | {} | {:.3e} | {:.3e} | {:.3} | {} | {} | {} | {} | {} | {} | {:.1} | {:.0} | {:.0} | {} | {:.0} | `{}` |",
+            "| {} | {}^3 ({:.0}) | {} | {} | {} | {:.3e} | {:.3e} | {:.3} | {} | {} | {} | {} | {} | {} | {} ({:.1} MiB) | {:.1} | {:.0} | {:.0} | {} | {:.0} | `{}` |",
             c.state,
             c.cells,
             n,
@@ -236,6 +236,8 @@ fn table(rows: &[Measured]) -> String {
             ms("single_loop_s"),
             ms("driving_s"),
             ms("integration_s"),
+            ms("io_s"),
+            m.get("snapshot_bytes") / (1024.0 * 1024.0),
             m.get("neighbours_per_particle"),
             m.get("peak_bytes") / (1024.0 * 1024.0),
             m.get("peak_bytes") / n,
@@ -361,6 +363,31 @@ fn summary(rows: &[Measured], large: bool) -> String {
         }
         s += &line;
         s += ".\n";
+    }
+    for cells in [32, 64, 128] {
+        let mut parts = Vec::new();
+        for (physics, form) in [
+            ("hydro", "single-loop"),
+            ("mhd", "two-pass"),
+            ("cleaning", "two-pass"),
+        ] {
+            if let Some(m) = find(rows, "stirred", cells, physics, form, 2) {
+                parts.push(format!(
+                    "{physics} {:.3} s for {:.0} MiB ({:.0} bytes per particle, {:.2} steps' time)",
+                    m.get("io_s"),
+                    m.get("snapshot_bytes") / (1024.0 * 1024.0),
+                    m.get("snapshot_bytes") / m.get("particles"),
+                    m.get("io_s") / m.seconds_per_step(),
+                ));
+            }
+        }
+        if !parts.is_empty() {
+            let _ = writeln!(
+                s,
+                "- I/O, stirred {cells}^3: one HDF5 snapshot (every field the physics has, uncompressed, written atomically) takes {}.",
+                parts.join("; ")
+            );
+        }
     }
     for (physics, form) in [
         ("hydro", "single-loop"),

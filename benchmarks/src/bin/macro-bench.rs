@@ -1,7 +1,8 @@
 //! One case of the macro benchmark (`cargo xtask bench --macro` runs many,
 //! each in its own process so that its peak memory and thread count are its
 //! own): build the state, take warm-up steps, then time a fixed number of
-//! steps and print one line of `key=value` results.
+//! steps and the writing of one snapshot, and print one line of `key=value`
+//! results.
 //!
 //! ```text
 //! macro-bench --state stirred|phantom --cells 32 --physics hydro|mhd|cleaning
@@ -92,6 +93,32 @@ fn state_checksum(particles: &Particles) -> u64 {
     hash
 }
 
+/// Write one HDF5 snapshot of the state (the engine's output path: every
+/// field of the registry the run has, uncompressed, written to a temporary
+/// name and renamed) into the system's temporary directory, and return its
+/// wall time and size; the file is removed afterwards. The I/O a run pays
+/// per step is this time over its steps between snapshots.
+fn time_snapshot(sim: &Simulation, kernel_radius: f64, hfact: f64) -> Result<(f64, u64), String> {
+    let dir = std::env::temp_dir().join(format!("macro-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let path = sph_io::snapshot::snapshot_path(&dir, "bench", 0);
+    let meta = sph_io::snapshot::SnapshotMeta {
+        time: sim.time(),
+        domain: *sim.domain(),
+        kernel_radius,
+        hfact,
+        units: sph_core::units::CodeUnits::default(),
+        scene: String::new(),
+    };
+    let started = Instant::now();
+    let written = sph_io::snapshot::write(&path, sim.particles(), &meta, false);
+    let seconds = started.elapsed().as_secs_f64();
+    let bytes = std::fs::metadata(&path).map_or(0, |m| m.len());
+    let _ = std::fs::remove_dir_all(&dir);
+    written.map_err(|e| e.to_string())?;
+    Ok((seconds, bytes))
+}
+
 fn run(o: &Options) -> Result<String, String> {
     rayon::ThreadPoolBuilder::new()
         .num_threads(o.threads)
@@ -106,6 +133,7 @@ fn run(o: &Options) -> Result<String, String> {
     let n = particles.len();
     let (physics, particles) = physics_set(&o.physics, &o.loop_form, particles)?;
     let form = physics.loop_form;
+    let (physics_kernel_radius, hfact) = (physics.kernel.radius(), physics.hfact);
     let built = Instant::now();
     let mut sim = Simulation::new(domain, particles, physics).map_err(|e| e.to_string())?;
     let setup_seconds = built.elapsed().as_secs_f64();
@@ -132,12 +160,14 @@ fn run(o: &Options) -> Result<String, String> {
     };
     let peak = setup_peak.max(peak_memory().unwrap_or(0));
     let checksum = state_checksum(sim.particles());
+    let (io_seconds, snapshot_bytes) = time_snapshot(&sim, physics_kernel_radius, hfact)?;
     Ok(format!(
         "particles={n} threads={} steps={} loop={} wall_s={wall:.6} particle_steps_per_s={:.6e} \
          neighbours_s={:.6} density_s={:.6} force_s={:.6} single_loop_s={:.6} driving_s={:.6} \
          integration_s={:.6} neighbours_per_particle={neighbours:.2} peak_bytes={peak} \
          setup_peak_bytes={setup_peak} step_peak_bytes={step_peak} \
-         particle_bytes={} setup_s={setup_seconds:.3} checksum={checksum:016x}",
+         particle_bytes={} setup_s={setup_seconds:.3} io_s={io_seconds:.6} \
+         snapshot_bytes={snapshot_bytes} checksum={checksum:016x}",
         o.threads,
         o.steps,
         match form {
