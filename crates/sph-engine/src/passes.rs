@@ -29,15 +29,25 @@ pub(crate) const TRIAL_HEADROOM: f64 = 1.05;
 
 /// Per-particle results of the density pass that outlive it (curl v and
 /// d(div v)/dt are used by the viscosity switch as each particle finishes,
-/// and not kept).
+/// and not kept). The density is not kept either: it is a function of h,
+/// rho = m (hfact/h)^3 ([`DensityResult::density`], the same expression the
+/// pass evaluated, so bit for bit the same value).
 #[derive(Debug, Clone, Copy, Default)]
 pub(crate) struct DensityResult {
     pub h: f64,
-    pub rho: f64,
     pub omega: f64,
     pub div_v: f64,
     pub evaluations: u32,
     pub neighbours: u32,
+}
+
+impl DensityResult {
+    /// rho = m (hfact/h)^3 of a particle of `mass` (Price 2012 Eq. 2's
+    /// h-rho relation, which the h iteration solves).
+    #[inline]
+    pub fn density(&self, mass: f64, hfact: f64) -> f64 {
+        density_from_h(mass, self.h, hfact)
+    }
 }
 
 /// Per-particle results of the force pass.
@@ -173,6 +183,7 @@ impl EulerInputs<'_> {
         mass: &[f64],
         a: usize,
         d: &DensityResult,
+        rho: f64,
         local: &[Local],
     ) -> [Vec3; 2] {
         let mut sums = PotentialGradientSums::default();
@@ -187,7 +198,7 @@ impl EulerInputs<'_> {
             let grad_w = n.separation * (kernel.dw_dr(n.r, d.h) / n.r);
             sums.add(mass[b], a_minus_b, n.separation, grad_w);
         }
-        sums.finish(d.omega, d.rho)
+        sums.finish(d.omega, rho)
     }
 }
 
@@ -324,7 +335,8 @@ impl PassPhysics<'_> {
         derivatives: &VelocityDerivatives,
     ) -> (f64, ForceParticle) {
         let u = inputs.internal_energy.map_or(0.0, |u| u[a]);
-        let thermo = self.eos.state(d.rho, u);
+        let rho = d.density(inputs.mass[a], self.solver.hfact);
+        let thermo = self.eos.state(rho, u);
         let alpha = self.viscosity.update(
             inputs.alpha.get(a),
             derivatives,
@@ -333,7 +345,7 @@ impl PassPhysics<'_> {
             self.switch_dt,
         );
         let particle =
-            ForceParticle::new(inputs.velocity.at(a), d.h, d.rho, d.omega, thermo, alpha, u);
+            ForceParticle::new(inputs.velocity.at(a), d.h, rho, d.omega, thermo, alpha, u);
         (alpha, particle)
     }
 }
@@ -472,7 +484,6 @@ fn density_cell<K: Kernel>(
             );
             out[k] = DensityResult {
                 h,
-                rho: density_from_h(m_a, h, physics.solver.hfact),
                 omega: 1.0,
                 ..DensityResult::default()
             };
@@ -535,7 +546,6 @@ fn density_cell<K: Kernel>(
         let derivatives = gradients.finish(om, rho);
         out[k] = DensityResult {
             h,
-            rho,
             omega: om,
             div_v: derivatives.div_v,
             evaluations: evaluations + 1,
@@ -604,7 +614,8 @@ pub(crate) fn density_pass<K: Kernel>(
                         alpha[slot] = new_alpha;
                         particles[slot] = particle;
                         if let (Some(e), Some(g)) = (&euler, gradients.as_deref_mut()) {
-                            g[slot] = e.gradients(kernel, mass, a, d, local);
+                            let rho = particles[slot].density;
+                            g[slot] = e.gradients(kernel, mass, a, d, rho, local);
                         }
                     },
                 )
@@ -793,7 +804,7 @@ fn force_pass_for<K: Kernel, const MHD: bool, const CLEANING: bool, const EULER:
                         result.acceleration -= f * magnetic.div_b_symmetric * own.b;
                         let d = &m.density[a];
                         let (div_b, curl_b, grad_b_norm) =
-                            field_derivatives(&magnetic.grad_b, d.omega, d.rho);
+                            field_derivatives(&magnetic.grad_b, d.omega, p_a.density);
                         out.b_over_rho_rate[k] = magnetic.d_b_over_rho;
                         out.grad_b_norm[k] = grad_b_norm;
                         out.div_b[k] = div_b;

@@ -799,7 +799,7 @@ impl Simulation {
         for i in 0..p.len() {
             let d = &self.results.density[i];
             p.smoothing_length[i] = d.h;
-            p.density[i] = d.rho;
+            p.density[i] = d.density(p.mass[i], self.physics.hfact);
             if p.is_fixed(i) {
                 p.acceleration[i] = Vec3::ZERO;
                 continue;
@@ -837,16 +837,16 @@ impl Simulation {
                     let d = &density[i];
                     let (div, curl) = (m.div_b[i], m.curl_b[i]);
                     let b = m.b_over_rho[i] * rho[i];
-                    let sound = evaluated_thermo(eos, predicted_u, i, d.rho).sound_speed;
+                    let sound = evaluated_thermo(eos, predicted_u, i, rho[i]).sound_speed;
                     m.alpha_b[i] = params.resistivity.next_alpha(&AlphaBInputs {
                         alpha: m.alpha_b[i],
                         smoothing_length: d.h,
-                        density: d.rho,
+                        density: rho[i],
                         field: b.length(),
                         grad_b: norm,
                         curl_b: curl.length(),
                         div_b: div.abs(),
-                        signal_speed: (sound * sound + b.length_squared() / d.rho).sqrt(),
+                        signal_speed: (sound * sound + b.length_squared() / rho[i]).sqrt(),
                         dt: switch_dt,
                     });
                     if fixed.is_some_and(|f| f[i]) {
@@ -1154,18 +1154,18 @@ fn two_pass<K: Kernel>(
         let rates: &[Vec3] = mhd_out.as_ref().map_or(&[], |o| &*o.b_over_rho_rate);
         magnetic_records.clear();
         magnetic_records.extend((0..density.len()).map(|a| {
-            let d = &density[a];
+            let (d, rho) = (&density[a], particles[a].density);
             MhdParticle {
                 alpha_b: m.alpha_b[a],
                 ..MhdParticle::new(
                     potential_field.map_or_else(
                         || {
                             let fixed = inputs.fixed.is_some_and(|f| f[a]);
-                            m.predicted_b_over_rho(a, rates[a], fixed) * d.rho
+                            m.predicted_b_over_rho(a, rates[a], fixed) * rho
                         },
                         |b| b[a],
                     ),
-                    d.rho,
+                    rho,
                     d.omega,
                     m.params,
                 )
