@@ -18,7 +18,7 @@ use sph_hydro::eos::EquationOfState;
 use sph_hydro::force::PairGeometry;
 use sph_kernels::{CubicM4, Kernel, KernelChoice};
 use sph_mhd::{
-    MhdParams, MhdParticle, Resistivity, TensileCorrection, field_derivatives, mhd_pair,
+    MhdParams, MhdParticle, MhdSide, Resistivity, TensileCorrection, field_derivatives, mhd_pair,
 };
 use sph_neighbours::{Criterion, brute_force};
 use sph_setup::{LatticeKind, lattice, perturb};
@@ -168,14 +168,7 @@ impl Static {
         let n = self.mass.len();
         let mhd_params = MhdParams::default();
         let mhd: Vec<MhdParticle> = (0..n)
-            .map(|i| {
-                MhdParticle::new(
-                    b_over_rho[i] * self.density[i],
-                    self.density[i],
-                    self.omega[i],
-                    &mhd_params,
-                )
-            })
+            .map(|i| MhdParticle::new(b_over_rho[i] * self.density[i], &mhd_params))
             .collect();
         let clean: Vec<CleaningParticle> = (0..n)
             .map(|i| {
@@ -193,7 +186,8 @@ impl Static {
             let mut grad_b = sph_core::Mat3::ZERO;
             for &(b, separation, f_a, f_b) in &self.neighbours[a] {
                 let geometry = PairGeometry::new(separation, f_a, f_b);
-                grad_b += mhd_pair(&mhd[a], &mhd[b], Vec3::ZERO, &geometry, &mhd_params).grad_b
+                let side = |i: usize| MhdSide::new(&mhd[i], self.density[i], self.omega[i]);
+                grad_b += mhd_pair(&side(a), &side(b), Vec3::ZERO, &geometry, &mhd_params).grad_b
                     * self.mass[b];
                 db[a] += self.mass[b]
                     * gradient_pair(&clean[a], &clean[b], &geometry, Conjugacy::Symmetric);

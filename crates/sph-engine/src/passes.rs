@@ -19,7 +19,7 @@ use sph_hydro::eos::EquationOfState;
 use sph_hydro::force::{ForceParams, ForceParticle, PairGeometry, half_pair, pair_force};
 use sph_hydro::switches::ViscositySwitch;
 use sph_kernels::Kernel;
-use sph_mhd::{MhdParams, MhdParticle, field_derivatives, mhd_pair};
+use sph_mhd::{MhdParams, MhdParticle, MhdSide, field_derivatives, mhd_pair};
 use sph_neighbours::{NeighbourError, NeighbourGrid, ScatterRadii, TrialList};
 
 /// The trial list reaches this much beyond the current kernel support, so h
@@ -745,9 +745,22 @@ fn force_pass_for<K: Kernel, const MHD: bool, const CLEANING: bool, const EULER:
                             continue;
                         }
                         if let Some(m) = &mhd {
+                            // rho and 1/(Omega rho^2) from the hydro records.
+                            let (side_a, side_b) = (
+                                MhdSide {
+                                    mhd: &m.particles[a],
+                                    density: p_a.density,
+                                    inv_omega_rho2: p_a.inv_omega_rho2,
+                                },
+                                MhdSide {
+                                    mhd: &m.particles[b],
+                                    density: p_b.density,
+                                    inv_omega_rho2: p_b.inv_omega_rho2,
+                                },
+                            );
                             let terms = mhd_pair(
-                                &m.particles[a],
-                                &m.particles[b],
+                                &side_a,
+                                &side_b,
                                 p_a.velocity - p_b.velocity,
                                 &geometry,
                                 m.params,
@@ -761,7 +774,7 @@ fn force_pass_for<K: Kernel, const MHD: bool, const CLEANING: bool, const EULER:
                                 let side = |i: usize| CleaningParticle {
                                     psi: psi_over_ch[i]
                                         * cleaning.cleaning_speed(force_particles[i].sound_speed),
-                                    inv_omega_rho2: m.particles[i].inv_omega_rho2,
+                                    inv_omega_rho2: force_particles[i].inv_omega_rho2,
                                 };
                                 magnetic.d_b_over_rho += m_b
                                     * gradient_pair(
@@ -772,10 +785,9 @@ fn force_pass_for<K: Kernel, const MHD: bool, const CLEANING: bool, const EULER:
                                     );
                             }
                             if EULER && let Some(e) = &m.euler {
-                                let (mp_a, mp_b) = (&m.particles[a], &m.particles[b]);
                                 let v_sig = m.params.resistive_signal_speed.speed(
-                                    mp_a,
-                                    mp_b,
+                                    &side_a,
+                                    &side_b,
                                     p_a.velocity - p_b.velocity,
                                     geometry.r_hat,
                                 );

@@ -1154,28 +1154,23 @@ fn two_pass<K: Kernel>(
         let rates: &[Vec3] = mhd_out.as_ref().map_or(&[], |o| &*o.b_over_rho_rate);
         magnetic_records.clear();
         magnetic_records.extend((0..density.len()).map(|a| {
-            let (d, rho) = (&density[a], particles[a].density);
+            let rho = particles[a].density;
             MhdParticle {
+                b: potential_field.map_or_else(
+                    || {
+                        let fixed = inputs.fixed.is_some_and(|f| f[a]);
+                        m.predicted_b_over_rho(a, rates[a], fixed) * rho
+                    },
+                    |b| b[a],
+                ),
                 alpha_b: m.alpha_b[a],
-                ..MhdParticle::new(
-                    potential_field.map_or_else(
-                        || {
-                            let fixed = inputs.fixed.is_some_and(|f| f[a]);
-                            m.predicted_b_over_rho(a, rates[a], fixed) * rho
-                        },
-                        |b| b[a],
-                    ),
-                    rho,
-                    d.omega,
-                    m.params,
-                )
             }
         }));
         &magnetic_records[..]
     });
     if let Some(magnetic) = magnetic {
         for (p, m) in particles.iter_mut().zip(magnetic) {
-            p.sound_speed = m.fast_speed(p.sound_speed);
+            p.sound_speed = m.fast_speed(p.sound_speed, p.density);
         }
     }
     // Cleaning: psi = (psi/c_h) c_h with c_h = overclean x the fast speed

@@ -23,26 +23,27 @@
 //! ```
 //! use sph_core::Vec3;
 //! use sph_hydro::force::PairGeometry;
-//! use sph_mhd::{MhdParams, MhdParticle, pair::mhd_pair};
+//! use sph_mhd::{MhdParams, MhdParticle, MhdSide, pair::mhd_pair};
 //!
 //! // Two particles on the x axis, field along x: the tension B B outweighs
 //! // the magnetic pressure B^2/2, so the conservative stress force along a
 //! // field line is attractive: the root of the tensile instability.
 //! let params = MhdParams::default();
-//! let a = MhdParticle::new(Vec3::new(1.0, 0.0, 0.0), 1.0, 1.0, &params);
+//! let record = MhdParticle::new(Vec3::new(1.0, 0.0, 0.0), &params);
+//! let a = MhdSide::new(&record, 1.0, 1.0); // rho = 1, Omega = 1
 //! let geometry = PairGeometry::new(Vec3::new(0.1, 0.0, 0.0), -2.0, -2.0);
 //! let terms = mhd_pair(&a, &a, Vec3::ZERO, &geometry, &params);
 //! assert!(terms.acceleration.x < 0.0);
 //! // The Borve correction the engine applies, -f(beta) B (div B)_sym/rho,
 //! // removes the tension of a uniform field and leaves the repulsive pressure.
 //! let gas_pressure = 1.0;
-//! let f = a.tensile_factor(gas_pressure, &params);
-//! let corrected = terms.acceleration - f * a.b * terms.div_b_symmetric;
+//! let f = record.tensile_factor(gas_pressure, &params);
+//! let corrected = terms.acceleration - f * record.b * terms.div_b_symmetric;
 //! assert!(corrected.x > 0.0);
 //! ```
 
 pub mod pair;
 pub mod params;
 
-pub use pair::{MhdPairTerms, MhdParticle, field_derivatives, mhd_pair};
+pub use pair::{MhdPairTerms, MhdParticle, MhdSide, field_derivatives, mhd_pair};
 pub use params::{AlphaBInputs, MhdParams, ResistiveSignalSpeed, Resistivity, TensileCorrection};

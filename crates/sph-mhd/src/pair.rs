@@ -6,39 +6,35 @@ impl ResistiveSignalSpeed {
     /// The signal speed of pair (a, b) for the pair velocity v_a - v_b and
     /// the unit vector from b to a.
     #[inline]
-    pub fn speed(self, a: &MhdParticle, b: &MhdParticle, v_ab: Vec3, r_hat: Vec3) -> f64 {
+    pub fn speed(self, a: &MhdSide<'_>, b: &MhdSide<'_>, v_ab: Vec3, r_hat: Vec3) -> f64 {
         match self {
             ResistiveSignalSpeed::VCrossR => v_ab.cross(r_hat).length(),
-            ResistiveSignalSpeed::Alfven => 0.5 * (a.alfven_speed2 + b.alfven_speed2).sqrt(),
+            ResistiveSignalSpeed::Alfven => 0.5 * (a.alfven_speed2() + b.alfven_speed2()).sqrt(),
         }
     }
 }
 use sph_core::{Mat3, Vec3};
 use sph_hydro::force::PairGeometry;
 
-/// What the MHD terms need from one particle, assembled once per step after
-/// its density is known (48 bytes: what a neighbour's side of the pair
-/// reads; B^2/2 and f(beta) are formed where they are used).
+/// What the MHD terms need from one particle beyond its hydrodynamics,
+/// assembled once per step (32 bytes: what a neighbour's side of the pair
+/// reads; B^2/2, f(beta) and v_A^2 are formed where they are used, and rho
+/// and 1/(Omega rho^2), which the hydrodynamic record holds already, come
+/// in with [`MhdSide`]).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct MhdParticle {
     /// The magnetic field B = rho (B/rho).
     pub b: Vec3,
-    /// 1 / (Omega rho^2).
-    pub inv_omega_rho2: f64,
-    /// Alfven speed squared, B^2/rho.
-    pub alfven_speed2: f64,
     /// alpha_B of the artificial resistivity.
     pub alpha_b: f64,
 }
 
 impl MhdParticle {
-    /// From the field, density and Omega of a particle; alpha_B is that of
-    /// a constant resistivity (a switch sets it afterwards).
-    pub fn new(b: Vec3, density: f64, omega: f64, params: &MhdParams) -> Self {
+    /// From the field; alpha_B is that of a constant resistivity (a switch
+    /// sets it afterwards).
+    pub fn new(b: Vec3, params: &MhdParams) -> Self {
         Self {
             b,
-            inv_omega_rho2: 1.0 / (omega * density * density),
-            alfven_speed2: b.length_squared() / density,
             alpha_b: params.resistivity.initial_alpha(),
         }
     }
@@ -62,11 +58,41 @@ impl MhdParticle {
         params.tensile.factor(beta)
     }
 
-    /// The fast magnetosonic speed for a sound speed `c`, taken across the
-    /// field where it is largest: sqrt(c^2 + v_A^2).
+    /// The fast magnetosonic speed for a sound speed `c` at `density`, taken
+    /// across the field where it is largest: sqrt(c^2 + v_A^2).
     #[inline]
-    pub fn fast_speed(&self, sound_speed: f64) -> f64 {
-        (sound_speed * sound_speed + self.alfven_speed2).sqrt()
+    pub fn fast_speed(&self, sound_speed: f64, density: f64) -> f64 {
+        (sound_speed * sound_speed + self.b.length_squared() / density).sqrt()
+    }
+}
+
+/// One side of a pair for the MHD terms: the particle's MHD record with its
+/// density and 1/(Omega rho^2) (a caller with a hydrodynamic record, such as
+/// `sph_hydro::force::ForceParticle`, passes the values it holds).
+#[derive(Debug, Clone, Copy)]
+pub struct MhdSide<'a> {
+    /// The MHD record.
+    pub mhd: &'a MhdParticle,
+    /// rho.
+    pub density: f64,
+    /// 1 / (Omega rho^2).
+    pub inv_omega_rho2: f64,
+}
+
+impl<'a> MhdSide<'a> {
+    /// From the record, the density and Omega.
+    pub fn new(mhd: &'a MhdParticle, density: f64, omega: f64) -> Self {
+        Self {
+            mhd,
+            density,
+            inv_omega_rho2: 1.0 / (omega * density * density),
+        }
+    }
+
+    /// Alfven speed squared, B^2/rho.
+    #[inline]
+    pub fn alfven_speed2(&self) -> f64 {
+        self.mhd.b.length_squared() / self.density
     }
 }
 
@@ -100,15 +126,16 @@ pub struct MhdPairTerms {
 /// (PHANTOM's form), whose magnetic-energy loss is exactly the heating.
 #[inline]
 pub fn mhd_pair(
-    a: &MhdParticle,
-    b: &MhdParticle,
+    side_a: &MhdSide<'_>,
+    side_b: &MhdSide<'_>,
     v_ab: Vec3,
     geometry: &PairGeometry,
     params: &MhdParams,
 ) -> MhdPairTerms {
+    let (a, b) = (side_a.mhd, side_b.mhd);
     let r_hat = geometry.r_hat;
-    let wa = geometry.f_a * a.inv_omega_rho2;
-    let wb = geometry.f_b * b.inv_omega_rho2;
+    let wa = geometry.f_a * side_a.inv_omega_rho2;
+    let wb = geometry.f_b * side_b.inv_omega_rho2;
     let (ba_r, bb_r) = (a.b.dot(r_hat), b.b.dot(r_hat));
     // Isotropic magnetic pressure and the anisotropic tension.
     let pressure = -(a.magnetic_pressure() * wa + b.magnetic_pressure() * wb) * r_hat;
@@ -122,7 +149,9 @@ pub fn mhd_pair(
     let mut du_resistive = 0.0;
     let alpha = 0.5 * (a.alpha_b + b.alpha_b);
     if alpha > 0.0 {
-        let v_sig = params.resistive_signal_speed.speed(a, b, v_ab, r_hat);
+        let v_sig = params
+            .resistive_signal_speed
+            .speed(side_a, side_b, v_ab, r_hat);
         let k = 0.5 * alpha * v_sig * (wa + wb);
         d_b_over_rho += k * delta_b;
         du_resistive = -0.5 * k * delta_b.length_squared();
@@ -162,13 +191,10 @@ mod tests {
         (-2.0..2.0f64, -2.0..2.0f64, -2.0..2.0f64).prop_map(|(x, y, z)| Vec3::new(x, y, z))
     }
 
-    fn particle() -> impl Strategy<Value = MhdParticle> {
-        (vec3(), 0.5..2.0f64, 0.8..1.2f64, 0.0..1.0f64).prop_map(|(b, rho, omega, alpha_b)| {
-            MhdParticle {
-                alpha_b,
-                ..MhdParticle::new(b, rho, omega, &MhdParams::default())
-            }
-        })
+    /// A particle's MHD record with its density and Omega.
+    fn particle() -> impl Strategy<Value = (MhdParticle, f64, f64)> {
+        (vec3(), 0.5..2.0f64, 0.8..1.2f64, 0.0..1.0f64)
+            .prop_map(|(b, rho, omega, alpha_b)| (MhdParticle { b, alpha_b }, rho, omega))
     }
 
     proptest! {
@@ -180,6 +206,7 @@ mod tests {
                                          sep in vec3(), fa in -3.0..0.0f64, fb in -3.0..0.0f64) {
             prop_assume!(sep.length() > 1e-3);
             let params = MhdParams::default();
+            let (a, b) = (MhdSide::new(&a.0, a.1, a.2), MhdSide::new(&b.0, b.1, b.2));
             let ab = mhd_pair(&a, &b, v, &PairGeometry::new(sep, fa, fb), &params);
             let ba = mhd_pair(&b, &a, -v, &PairGeometry::new(-sep, fb, fa), &params);
             let sum = ab.acceleration + ba.acceleration;
@@ -194,7 +221,8 @@ mod tests {
     #[test]
     fn a_uniform_field_has_no_difference_derivatives() {
         let params = MhdParams::default();
-        let a = MhdParticle::new(Vec3::new(0.3, -0.2, 0.9), 1.0, 1.0, &params);
+        let record = MhdParticle::new(Vec3::new(0.3, -0.2, 0.9), &params);
+        let a = MhdSide::new(&record, 1.0, 1.0);
         let t = mhd_pair(
             &a,
             &a,
