@@ -166,7 +166,7 @@ struct EvaluationScratch {
 
 /// The force pass's per-particle inputs in the two-pass form, assembled
 /// after the density pass. Kept between evaluations (contents dead, capacity
-/// kept): freed and allocated again every step, these 88-136 bytes per
+/// kept): freed and allocated again every step, these 88-120 bytes per
 /// particle left holes in glibc's heap that it did not give back (kept, the
 /// resident stepping peak with MHD and cleaning at 64^3 fell from 528 to 503
 /// bytes per particle, `macro-bench --state stirred --cells 64`).
