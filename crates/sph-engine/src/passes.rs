@@ -42,8 +42,9 @@ pub(crate) struct DensityResult {
 }
 
 impl DensityResult {
-    /// rho = m (hfact/h)^3 of a particle of `mass` (Price 2012 Eq. 2's
-    /// h-rho relation, which the h iteration solves).
+    /// rho = m (hfact/h)^3 of a particle of `mass`: the relation
+    /// h = hfact (m/rho)^(1/3) that the h iteration solves together with
+    /// the summation density (PHANTOM's grad-h form).
     #[inline]
     pub fn density(&self, mass: f64, hfact: f64) -> f64 {
         density_from_h(mass, self.h, hfact)
