@@ -148,21 +148,27 @@ pub fn symmetric_eigenvalues(a: [[f64; 3]; 3]) -> [f64; 3] {
 /// periodic box, over every wavevector the box allows (k = 2 pi n with
 /// 0 <= n_i <= `cells`: the lattice's reflection symmetries make the other
 /// octants copies, and n_i = cells reaches the zone edge of both lattices).
+/// Panics for [`LatticeKind::Hexagonal`], which is not a Bravais lattice.
 pub fn fastest_mode(
     kernel: KernelChoice,
     hfact: f64,
     kind: LatticeKind,
     cells: usize,
 ) -> FastestMode {
+    let top = match kind {
+        LatticeKind::Cubic => cells / 2,
+        LatticeKind::ClosePacked => cells,
+        // Every site of a Bravais lattice sees the same neighbours; hcp has
+        // two kinds of site, and one site's sums do not describe it.
+        LatticeKind::Hexagonal => {
+            panic!("the lattice-mode analysis is for Bravais lattices (cubic, fcc), not hcp")
+        }
+    };
     let neighbours = LatticeNeighbours::new(kernel, hfact, kind, cells);
     let mut fastest = FastestMode {
         omega2: f64::INFINITY,
         k: [0; 3],
         growth_rate: 0.0,
-    };
-    let top = match kind {
-        LatticeKind::Cubic => cells / 2,
-        LatticeKind::ClosePacked => cells,
     };
     for nx in 0..=top {
         for ny in 0..=top {

@@ -6,7 +6,9 @@
 pub mod atlas;
 pub mod lattice_modes;
 pub mod mhd_riemann;
-pub mod riemann;
+/// The exact ideal-gas Riemann solver, now part of `sph-setup` (shock-tube
+/// set-ups size their slab from it).
+pub use sph_setup::riemann;
 
 /// Mean absolute difference between `values` and `exact` (the particle-averaged
 /// L1 norm of PHYSICS_REFERENCE §2).

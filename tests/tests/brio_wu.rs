@@ -8,9 +8,10 @@ use phantom_rs_validation::mhd_riemann::{State, brio_wu};
 use sph_core::Particles;
 use sph_engine::{Physics, Simulation};
 use sph_hydro::eos::EquationOfState;
+use sph_hydro::switches::ViscositySwitch;
 use sph_kernels::KernelChoice;
 use sph_mhd::{MhdParams, TensileCorrection};
-use sph_setup::ShockTube;
+use sph_setup::{LatticeKind, ShockTube};
 
 /// Largest deviation allowed from the exact states, per plateau. The two
 /// either side of the slow shock carry 15%: there the Borve term's momentum
@@ -25,24 +26,72 @@ fn tolerance(plateau: &str) -> f64 {
     }
 }
 
-fn run(
+/// How a Brio-Wu run is configured.
+#[derive(Debug, Clone, Copy)]
+struct Config {
     resolution: usize,
+    kernel: KernelChoice,
+    hfact: f64,
+    /// The Cullen-Dehnen switch (alpha in [0, 1]) instead of alpha = 1.
+    switch: bool,
     tensile: TensileCorrection,
-) -> Result<Particles, sph_engine::EngineError> {
+    lattice: LatticeKind,
+}
+
+impl Config {
+    /// The former defaults: M4 at hfact 1.2, constant alpha, the fcc
+    /// lattice. (On the hexagonal lattice M4's lattice noise grows in the
+    /// low-beta right state: median |v_y| 0.029 at 256, docs/validation.md.)
+    fn default_at(resolution: usize) -> Self {
+        Self {
+            resolution,
+            kernel: KernelChoice::CubicM4,
+            hfact: 1.2,
+            switch: false,
+            tensile: TensileCorrection::Phantom,
+            lattice: LatticeKind::ClosePacked,
+        }
+    }
+
+    /// PHANTOM's Brio-Wu (`setup_shock`, as run side by side on this
+    /// machine kind): quintic at hfact 1.0, the Cullen-Dehnen switch.
+    fn phantom_at(resolution: usize) -> Self {
+        Self {
+            kernel: KernelChoice::QuinticM6,
+            hfact: 1.0,
+            switch: true,
+            lattice: LatticeKind::Hexagonal,
+            ..Self::default_at(resolution)
+        }
+    }
+}
+
+fn run(config: Config) -> Result<Particles, sph_engine::EngineError> {
     // The jump smoothed over one left-side spacing: a sharp one launches a
     // fast compressive pulse (v_x = +0.12 at the fast front) that the exact
     // solution does not have.
     let tube = ShockTube {
         smoothing: 1.0,
-        ..ShockTube::brio_wu(resolution, KernelChoice::CubicM4)
+        hfact: config.hfact,
+        lattice: config.lattice,
+        transverse_spacings: if config.kernel == KernelChoice::QuinticM6 {
+            10
+        } else {
+            8
+        },
+        ..ShockTube::brio_wu(config.resolution, config.kernel)
     };
     let ic = tube.build().unwrap();
-    let mut physics = Physics::new(
-        KernelChoice::CubicM4,
-        EquationOfState::Adiabatic { gamma: 2.0 },
-    );
+    let mut physics = Physics::new(config.kernel, EquationOfState::Adiabatic { gamma: 2.0 });
+    physics.hfact = config.hfact;
+    if config.switch {
+        physics.viscosity = ViscositySwitch::CullenDehnen {
+            alpha_min: 0.0,
+            alpha_max: 1.0,
+        };
+    }
     physics.mhd = Some(MhdParams {
-        tensile,
+        tensile: config.tensile,
         ..MhdParams::default()
     });
     // PHANTOM's default divergence control: the source term, resistivity
@@ -51,6 +100,36 @@ fn run(
     let mut sim = Simulation::new(ic.domain, ic.particles, physics).unwrap();
     sim.advance_to(0.1, |_| {})?;
     Ok(sim.particles().clone())
+}
+
+/// The median state on each plateau of the exact solution, one h clear of
+/// the waves bounding it, with its label and the exact state.
+fn plateau_medians(p: &Particles) -> Vec<(&'static str, State, State)> {
+    let fluid: Vec<usize> = (0..p.len()).filter(|&i| !p.is_fixed(i)).collect();
+    let exact = brio_wu().unwrap();
+    exact
+        .plateaus(0.1)
+        .into_iter()
+        .map(|(label, (x0, x1), reference)| {
+            // The outer states: up to the boundary particles.
+            let (x0, x1) = (x0.max(-0.5), x1.min(0.5));
+            let inside: Vec<usize> = fluid
+                .iter()
+                .copied()
+                .filter(|&i| {
+                    let margin = p.smoothing_length[i];
+                    p.position[i].x > x0 + margin && p.position[i].x < x1 - margin
+                })
+                .collect();
+            assert!(!inside.is_empty(), "no particles {label}");
+            let median: State = std::array::from_fn(|k| {
+                let mut values: Vec<f64> = inside.iter().map(|&i| state(p, i)[k]).collect();
+                values.sort_by(f64::total_cmp);
+                values[values.len() / 2]
+            });
+            (label, median, reference)
+        })
+        .collect()
 }
 
 /// rho, v_x, v_y, B_y, P of a particle (the order of the exact states).
@@ -91,36 +170,18 @@ fn crossing(p: &Particles, level: f64, x0: f64, x1: f64) -> Option<f64> {
 #[test]
 fn brio_wu_matches_the_reference_and_stays_free_of_clumps() {
     // PHANTOM's resolution: 256 particles across the left half.
-    let p = run(256, TensileCorrection::Phantom).unwrap();
+    let p = run(Config::default_at(256)).unwrap();
     let fluid: Vec<usize> = (0..p.len()).filter(|&i| !p.is_fixed(i)).collect();
     let names = ["rho", "v_x", "v_y", "B_y", "P"];
     let exact = brio_wu().unwrap();
-    for (label, (x0, x1), reference) in exact.plateaus(0.1) {
+    for (label, median, reference) in plateau_medians(&p) {
         let tolerance = tolerance(label);
-        // The outer states: up to the boundary particles.
-        let (x0, x1) = (x0.max(-0.5), x1.min(0.5));
-        // One h clear of the waves bounding each plateau, and the median of
-        // each quantity, so the broadened edges of the waves do not count.
-        let inside: Vec<usize> = fluid
-            .iter()
-            .copied()
-            .filter(|&i| {
-                let margin = p.smoothing_length[i];
-                p.position[i].x > x0 + margin && p.position[i].x < x1 - margin
-            })
-            .collect();
-        assert!(!inside.is_empty(), "no particles {label}");
-        let mean: [f64; 5] = std::array::from_fn(|k| {
-            let mut values: Vec<f64> = inside.iter().map(|&i| state(&p, i)[k]).collect();
-            values.sort_by(f64::total_cmp);
-            values[values.len() / 2]
-        });
         // Relative to the value, or to 0.1 where it is ~0 (the jumps are O(1)).
         let deviation = (0..5)
-            .map(|k| (mean[k] - reference[k]).abs() / reference[k].abs().max(0.1))
+            .map(|k| (median[k] - reference[k]).abs() / reference[k].abs().max(0.1))
             .fold(0.0, f64::max);
         let line: Vec<String> = (0..5)
-            .map(|k| format!("{} {:.4} ({:.4})", names[k], mean[k], reference[k]))
+            .map(|k| format!("{} {:.4} ({:.4})", names[k], median[k], reference[k]))
             .collect();
         eprintln!(
             "Brio-Wu {label}: {}; worst deviation from the exact state {deviation:.3} (limit {tolerance})",
@@ -181,7 +242,11 @@ fn brio_wu_matches_the_reference_and_stays_free_of_clumps() {
     assert!(spread / mean < 0.02 && v_y < 0.1);
     // Negative control (at 128): the conservative force clumps there, or
     // the run fails outright.
-    match run(128, TensileCorrection::Never) {
+    let conservative = Config {
+        tensile: TensileCorrection::Never,
+        ..Config::default_at(128)
+    };
+    match run(conservative) {
         Ok(q) => {
             let v_y = (0..q.len())
                 .filter(|&i| !q.is_fixed(i) && q.position[i].x > 0.36 && q.position[i].x < 0.48)
@@ -197,4 +262,53 @@ fn brio_wu_matches_the_reference_and_stays_free_of_clumps() {
         }
         Err(e) => eprintln!("Brio-Wu without the tensile correction failed: {e}"),
     }
+}
+
+/// PHANTOM's configuration at PHANTOM's 128 particles per left half, against
+/// PHANTOM itself run side by side (issue 17): its contact-to-slow-shock
+/// density is 5.8% below the exact state (the Borve term's momentum error,
+/// Price 2012 §II.C), its v_x after the slow shock within 1.8%, its total
+/// pressure P + B^2/2 jumps by +1.8% at the contact. Measured here: -2.30%,
+/// +0.34% and +1.24%, and every plateau within 3.8% of the exact state
+/// (the largest: v_y after the fast rarefaction). Asserted: the density no
+/// worse than PHANTOM's, v_x and the total-pressure jump within 2.5%, every
+/// plateau within 5% (PHYSICS_REFERENCE §3's criterion).
+#[test]
+fn brio_wu_in_phantoms_configuration_matches_phantom() {
+    let p = run(Config::phantom_at(128)).unwrap();
+    let plateaus = plateau_medians(&p);
+    let find = |name: &str| {
+        plateaus
+            .iter()
+            .find(|(label, _, _)| *label == name)
+            .map(|(_, median, exact)| (*median, *exact))
+            .unwrap()
+    };
+    for (label, median, exact) in &plateaus {
+        let deviation = (0..5)
+            .map(|k| (median[k] - exact[k]).abs() / exact[k].abs().max(0.1))
+            .fold(0.0, f64::max);
+        eprintln!(
+            "Brio-Wu (PHANTOM's configuration) {label}: {median:.4?} (exact {exact:.4?}), worst {deviation:.3}"
+        );
+        assert!(deviation < 0.05, "{label}: deviation {deviation}");
+    }
+    let (between, exact_between) = find("contact to slow shock");
+    let deficit = between[0] / exact_between[0] - 1.0;
+    let (after, exact_after) = find("after the slow shock");
+    let v_x = after[1] / exact_after[1] - 1.0;
+    let (left, _) = find("left of the contact");
+    let total = |s: &State| s[4] + 0.5 * (s[3] * s[3] + 0.75 * 0.75);
+    let jump = total(&between) / total(&left) - 1.0;
+    eprintln!(
+        "Brio-Wu (PHANTOM's configuration): density between contact and slow shock {:+.2}% \
+         (PHANTOM -5.8%), v_x after the slow shock {:+.2}% (PHANTOM within 1.8%), \
+         total-pressure jump at the contact {:+.2}% (PHANTOM +1.8%)",
+        100.0 * deficit,
+        100.0 * v_x,
+        100.0 * jump
+    );
+    assert!(deficit.abs() <= 0.058, "density {deficit}");
+    assert!(v_x.abs() < 0.025, "v_x {v_x}");
+    assert!(jump.abs() < 0.025, "total pressure {jump}");
 }

@@ -76,6 +76,15 @@ fn orszag_tang_field_from_the_potentials_is_second_order() {
     assert!(errors[0] / errors[1] >= 3.0, "{errors:?}");
 }
 
+/// The largest |v - v0| of the field loop's particles: the lattice's noise.
+fn velocity_noise(sim: &Simulation) -> f64 {
+    sim.particles()
+        .velocity
+        .iter()
+        .map(|v| (*v - Vec3::new(2.0, 1.0, 0.0)).length())
+        .fold(0.0, f64::max)
+}
+
 /// E_mag(t)/E_mag(0) at t = 2 and t = 4 (two and four box crossings),
 /// E_mag(0), and the slab thickness.
 fn field_loop(euler: bool) -> ([f64; 2], f64, f64) {
@@ -84,6 +93,7 @@ fn field_loop(euler: bool) -> ([f64; 2], f64, f64) {
         layers: 4,
         jitter: 0.0,
         hfact: 1.2,
+        gamma: 5.0 / 3.0,
     }
     .build()
     .unwrap();
@@ -99,12 +109,7 @@ fn field_loop(euler: bool) -> ([f64; 2], f64, f64) {
     let mut kept = [0.0; 2];
     for (k, t) in [2.0, 4.0].into_iter().enumerate() {
         sim.advance_to(t, |_| {}).unwrap();
-        let noise = sim
-            .particles()
-            .velocity
-            .iter()
-            .map(|v| (*v - Vec3::new(2.0, 1.0, 0.0)).length())
-            .fold(0.0, f64::max);
+        let noise = velocity_noise(&sim);
         kept[k] = energy(&sim) / e0;
         eprintln!(
             "field loop, {}: {} particles, {} steps, E_mag(t = {t})/E_mag(0) = {:.6}, max |v - v0| = {noise:.2e}",
@@ -159,6 +164,7 @@ fn euler_potentials_refuse_what_they_cannot_do() {
         layers: 4,
         jitter: 0.0,
         hfact: 1.2,
+        gamma: 5.0 / 3.0,
     }
     .build()
     .unwrap();
@@ -174,4 +180,60 @@ fn euler_potentials_refuse_what_they_cannot_do() {
     let mut resistive = physics(true);
     resistive.mhd = Some(MhdParams::default());
     assert!(resistive.validate().is_err());
+}
+
+/// The field loop for ten periods with the MHD problems' defaults (the
+/// quintic kernel at hfact 1.0, as PHANTOM runs its MHD tests; B/rho
+/// evolved with resistivity and cleaning): the lattice in uniform motion
+/// stays quiet and the loop keeps its energy. E_mag(t)/E_mag(0) at
+/// 12 cells, per period (`-- --nocapture`): 0.9888 after one (the
+/// resistivity smooths the loop's edge and centre once), then 0.06% per
+/// period; measured 0.9845 at t = 10 (asserted above 0.98, a third of the
+/// first period's loss to spare), velocity noise below 1e-6 throughout.
+/// The negative control is the cubic kernel at its hfact 1.2 (the old
+/// default): by t = 4 its lattice noise has grown to 1e-2 and the loop has
+/// lost over 5% (asserted: noise above 1e-3).
+#[test]
+fn field_loop_keeps_its_energy_for_ten_periods_with_the_quintic_kernel() {
+    let run = |kernel: KernelChoice, hfact: f64, periods: usize| {
+        // Five layers: the quintic kernel's reach (3 h) needs a slab of
+        // more than twice it.
+        let ic = FieldLoop {
+            cells: 12,
+            layers: 5,
+            jitter: 0.0,
+            hfact,
+            gamma: 5.0 / 3.0,
+        }
+        .build()
+        .unwrap();
+        let mut physics = physics(false);
+        physics.kernel = kernel;
+        physics.hfact = hfact;
+        let mut sim = Simulation::new(ic.domain, ic.particles, physics).unwrap();
+        let energy = |sim: &Simulation| sim.diagnostics().magnetic.unwrap().energy;
+        let e0 = energy(&sim);
+        let mut worst_noise = 0.0f64;
+        let mut kept = 1.0;
+        for period in 1..=periods {
+            sim.advance_to(period as f64, |_| {}).unwrap();
+            let noise = velocity_noise(&sim);
+            worst_noise = worst_noise.max(noise);
+            kept = energy(&sim) / e0;
+            eprintln!(
+                "field loop {kernel} hfact {hfact}: t = {period}, E_mag/E_mag(0) = {kept:.5}, \
+                 max |v - v0| = {noise:.2e}, mean h|div B|/|B| = {:.2e}",
+                sim.diagnostics().magnetic.unwrap().div_b_mean
+            );
+        }
+        (kept, worst_noise)
+    };
+    let (kept, noise) = run(KernelChoice::QuinticM6, 1.0, 10);
+    assert!(kept > 0.98, "E_mag(10)/E_mag(0) = {kept}");
+    assert!(noise < 1e-5, "velocity noise {noise}");
+    let (_, cubic_noise) = run(KernelChoice::CubicM4, 1.2, 4);
+    assert!(
+        cubic_noise > 1e-3,
+        "the cubic kernel's lattice stayed quiet: {cubic_noise}"
+    );
 }

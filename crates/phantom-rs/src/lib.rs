@@ -61,6 +61,7 @@ fn lattice(choice: LatticeChoice) -> LatticeKind {
     match choice {
         LatticeChoice::Cubic => LatticeKind::Cubic,
         LatticeChoice::ClosePacked => LatticeKind::ClosePacked,
+        LatticeChoice::Hexagonal => LatticeKind::Hexagonal,
     }
 }
 
@@ -86,6 +87,7 @@ pub fn initial_conditions(scene: &Scene) -> Result<InitialConditions> {
             transverse_spacings: *transverse_spacings,
             lattice: lattice(*l),
             hfact: p.hfact(),
+            duration: scene.run.end_time,
             ..ShockTube::sod(*resolution, gamma, p.kernel)
         }
         .build(),
@@ -101,6 +103,7 @@ pub fn initial_conditions(scene: &Scene) -> Result<InitialConditions> {
             transverse_spacings: *transverse_spacings,
             lattice: lattice(*l),
             hfact: p.hfact(),
+            duration: scene.run.end_time,
             ..ShockTube::sod(*resolution, gamma, p.kernel)
         }
         .build(),
@@ -192,6 +195,7 @@ pub fn initial_conditions(scene: &Scene) -> Result<InitialConditions> {
             layers: *layers,
             jitter: *jitter,
             hfact: p.hfact(),
+            gamma,
         }
         .build(),
         Problem::Uniform {

@@ -12,6 +12,7 @@ use anyhow::{Context, Result, anyhow, bail};
 use sph_engine::{IntegratorState, Simulation};
 use sph_io::Scene;
 use sph_io::ev::EvWriter;
+use sph_io::scene::Problem;
 use sph_io::snapshot::{self, SnapshotMeta};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -364,12 +365,15 @@ fn drive(
     let mut end = RunEnd::Finished;
     'outputs: for stop in output_times(scene, sim.time()) {
         while !sim.reached(stop) {
-            last = sim.step_towards(stop).with_context(|| {
-                format!(
-                    "run `{}` stopped; {} holds every step before the failure",
+            last = sim.step_towards(stop).map_err(|e| {
+                let remedy = remedy(&scene.problem, &e)
+                    .map(|r| format!(" ({r})"))
+                    .unwrap_or_default();
+                anyhow::Error::new(e).context(format!(
+                    "run `{}` stopped{remedy}; {} holds every step before the failure",
                     scene.name,
                     ev_path.display()
-                )
+                ))
             })?;
             if last.step.is_multiple_of(scene.run.ev_every) {
                 ev.write_row(&last.columns()).with_context(ev_context)?;
@@ -416,5 +420,30 @@ fn drive(
         ev_path,
         restarts: out.kept_restarts(),
         snapshots: out.snapshots,
+    })
+}
+
+/// What the user can change in the scene when the engine stops for a reason
+/// that a set-up key controls.
+fn remedy(problem: &Problem, error: &sph_engine::EngineError) -> Option<String> {
+    let sph_engine::EngineError::BoxTooSmall { axis, .. } = error else {
+        return None;
+    };
+    Some(match problem {
+        Problem::Sod {
+            transverse_spacings,
+            ..
+        }
+        | Problem::ShockTube {
+            transverse_spacings,
+            ..
+        }
+        | Problem::BrioWu {
+            transverse_spacings,
+            ..
+        } => format!(
+            "raise `transverse_spacings` in [problem] above {transverse_spacings} for a thicker slab"
+        ),
+        _ => format!("the problem's box must be larger along {axis}, or its resolution finer"),
     })
 }

@@ -1,17 +1,21 @@
 //! Statistics of the divergence error h|div B|/|B| (Price 2012 §II.E; the
-//! measure PHANTOM logs and aborts on, `../shared/PHYSICS_REFERENCE.md` §5).
+//! measure PHANTOM logs and aborts on, `../shared/PHYSICS_REFERENCE.md` §5),
+//! over the particles whose field is at least 1e-3 of the largest
+//! ([`sph_core::divergence`], the same rule as the engine's `.ev` columns).
 
 use crate::AnalysisError;
 use sph_core::Vec3;
+use sph_core::divergence::divergence_error;
 
 /// Mean, maximum and a histogram of log10(h|div B|/|B|).
 #[derive(Debug, Clone, PartialEq)]
 pub struct DivergenceStatistics {
-    /// Mean over particles with B != 0.
+    /// Mean over the particles with |B| >= 1e-3 max |B|
+    /// ([`sph_core::divergence::FIELD_FLOOR`]).
     pub mean: f64,
     /// Maximum.
     pub max: f64,
-    /// Particles with B != 0 (the ones counted).
+    /// The particles counted (|B| at or above the floor).
     pub counted: usize,
     /// Lower edges of the log10 bins, from -8 in steps of 0.25.
     pub log10_edges: Vec<f64>,
@@ -37,12 +41,19 @@ pub fn divergence_statistics(
     let edges: Vec<f64> = (0..=40).map(|i| -8.0 + 0.25 * i as f64).collect();
     let mut counts = vec![0usize; edges.len()];
     let (mut sum, mut max, mut counted) = (0.0, 0.0f64, 0usize);
+    let largest = magnetic_field
+        .iter()
+        .map(|b| b.length())
+        .filter(|b| !b.is_nan())
+        .fold(0.0, f64::max);
     for a in 0..n {
         let b = magnetic_field[a].length();
-        if b.is_nan() || b <= 0.0 {
+        if b.is_nan() {
             continue;
         }
-        let error = smoothing_length[a] * div_b[a].abs() / b;
+        let Some(error) = divergence_error(smoothing_length[a], div_b[a], b, largest) else {
+            continue;
+        };
         if !error.is_finite() {
             return Err(AnalysisError::Particle {
                 index: a,

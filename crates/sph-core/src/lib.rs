@@ -9,6 +9,8 @@
 //! * [`rng`]: a portable, seedable generator (xoshiro256**) whose state fits in a restart.
 //! * [`units`]: code units (mu0 = 1, so magnetic pressure is B^2/2) and their
 //!   conversion to cgs.
+//! * [`divergence`]: the divergence error h|div B|/|B| and the particles it
+//!   is averaged over, shared by the engine's diagnostics and the analysis.
 //! * [`CoreError`]: typed errors for everything above.
 //!
 //! ```
@@ -28,6 +30,7 @@
 //! assert!(particles.magnetic().is_none());
 //! ```
 
+pub mod divergence;
 mod domain;
 mod error;
 mod particles;

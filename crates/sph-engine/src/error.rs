@@ -17,10 +17,31 @@ pub enum EngineError {
     },
     /// Inconsistent particle arrays.
     #[error("particles: {0}")]
-    Particles(#[from] CoreError),
+    Particles(CoreError),
     /// The neighbour search refused the configuration.
     #[error("neighbour search: {0}")]
-    Neighbours(#[from] NeighbourError),
+    Neighbours(NeighbourError),
+    /// A smoothing length grew until the kernel support reaches past half
+    /// the periodic box: the box is too small for the flow.
+    #[error(
+        "step {step}: particle {id} has h = {h:.5}, and its neighbour search radius {radius:.5} \
+         reaches past half the periodic box along {axis} ({half_length:.5}): the box is too \
+         small along {axis} for the smoothing lengths this flow reaches"
+    )]
+    BoxTooSmall {
+        /// Step number.
+        step: u64,
+        /// Persistent id of the particle with the largest h.
+        id: u64,
+        /// Its smoothing length.
+        h: f64,
+        /// The search radius the grid needs.
+        radius: f64,
+        /// The periodic axis.
+        axis: char,
+        /// Half the box length along it.
+        half_length: f64,
+    },
     /// A NaN or infinity appeared.
     #[error("step {step}: particle {id} has non-finite {quantity} = {value}")]
     NonFinite {
@@ -45,4 +66,18 @@ pub enum EngineError {
         /// What happened.
         reason: &'static str,
     },
+}
+
+// The inner errors are printed as part of the message, not as a `source`:
+// a chain printer (`{:#}`) would repeat them.
+impl From<CoreError> for EngineError {
+    fn from(e: CoreError) -> Self {
+        Self::Particles(e)
+    }
+}
+
+impl From<NeighbourError> for EngineError {
+    fn from(e: NeighbourError) -> Self {
+        Self::Neighbours(e)
+    }
 }

@@ -9,6 +9,7 @@ use crate::passes::{
 use crate::{Diagnostics, EngineError, LoopForm, MagneticDiagnostics, Physics, StepTimings};
 use rayon::prelude::*;
 use sph_cleaning::{psi_energy, psi_rate};
+use sph_core::divergence::divergence_error;
 use sph_core::{Domain, FieldGroups, Particles, Vec3};
 use sph_hydro::density::SmoothingLengthSolver;
 use sph_hydro::eos::{EquationOfState, ThermoState};
@@ -511,11 +512,7 @@ impl Simulation {
         if let Some(params) = &self.physics.euler_potentials {
             let shifts: Vec<[f64; 2]> = (0..p.len())
                 .map(|i| {
-                    let moved = if p.is_fixed(i) {
-                        Vec3::ZERO
-                    } else {
-                        dt * p.velocity[i]
-                    };
+                    let moved = dt * p.velocity[i];
                     [
                         params.background[0].dot(moved),
                         params.background[1].dot(moved),
@@ -529,10 +526,12 @@ impl Simulation {
                 }
             }
         }
+        // Fixed (boundary) particles drift too, with the velocity they were
+        // given and keep: a wall of a Riemann problem whose state moves
+        // travels with it, as PHANTOM moves its boundary particles, instead
+        // of opening a gap the fluid's h grows into.
         for i in 0..p.len() {
-            if !p.is_fixed(i) {
-                p.position[i] = domain.wrap(p.position[i] + dt * p.velocity[i]);
-            }
+            p.position[i] = domain.wrap(p.position[i] + dt * p.velocity[i]);
         }
         self.steps += 1;
         self.evaluation_time = self.time + dt;
@@ -546,6 +545,29 @@ impl Simulation {
         self.timings.integration += started.elapsed().saturating_sub(passes);
         self.timings.steps += 1;
         Ok(self.diagnostics())
+    }
+
+    /// The grid's search radius must stay below half of every periodic box
+    /// length; name the particle whose h set it when it does not.
+    fn check_box_holds(&self, radius: f64) -> Result<(), EngineError> {
+        for axis in sph_core::Axis::ALL {
+            let half_length = 0.5 * self.domain.lengths()[axis.index()];
+            if self.domain.is_periodic(axis) && radius >= half_length {
+                let p = &self.particles;
+                let widest = (0..p.len())
+                    .max_by(|&a, &b| p.smoothing_length[a].total_cmp(&p.smoothing_length[b]))
+                    .unwrap_or(0);
+                return Err(EngineError::BoxTooSmall {
+                    step: self.steps,
+                    id: p.id.get(widest).copied().unwrap_or(0),
+                    h: p.smoothing_length.get(widest).copied().unwrap_or(0.0),
+                    radius,
+                    axis: axis.name(),
+                    half_length,
+                });
+            }
+        }
+        Ok(())
     }
 
     fn kick(&mut self, dt: f64) {
@@ -587,6 +609,7 @@ impl Simulation {
                 .copied()
                 .fold(0.0, f64::max);
             let radius = kernel.radius() * max_h * TRIAL_HEADROOM * self.grid_growth;
+            self.check_box_holds(radius)?;
             // Cells sized for the median particle: in a clustered flow a few
             // particles in voids have a much larger h, and cells sized for
             // them would hold hundreds of particles in the dense regions.
@@ -968,12 +991,14 @@ impl Simulation {
         if let Some(m) = p.magnetic() {
             let mut magnetic = MagneticDiagnostics::default();
             let mut counted = 0usize;
+            let field = |i: usize| (m.b_over_rho[i] * p.density[i]).length();
+            let largest = (0..p.len()).map(field).fold(0.0, f64::max);
             for i in 0..p.len() {
                 let b = m.b_over_rho[i] * p.density[i];
                 magnetic.energy += 0.5 * p.mass[i] * b.length_squared() / p.density[i];
-                let magnitude = b.length();
-                if magnitude > 0.0 {
-                    let error = p.smoothing_length[i] * m.div_b[i].abs() / magnitude;
+                let error =
+                    divergence_error(p.smoothing_length[i], m.div_b[i], b.length(), largest);
+                if let Some(error) = error {
                     magnetic.div_b_mean += error;
                     magnetic.div_b_max = magnetic.div_b_max.max(error);
                     counted += 1;

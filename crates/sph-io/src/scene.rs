@@ -156,9 +156,19 @@ impl MhdSection {
 pub enum LatticeChoice {
     /// Simple cubic.
     Cubic,
-    /// Face-centred cubic (close-packed), as PHANTOM prefers.
+    /// Face-centred cubic (close-packed), its (100) planes normal to x.
     #[default]
     ClosePacked,
+    /// Hexagonal close-packed with rows along x: PHANTOM's `closepacked`,
+    /// the shock tubes' default (an fcc lattice stretched along x by a
+    /// rarefaction holds a 4% pressure error in the star region that does
+    /// not converge away; docs/validation.md).
+    Hexagonal,
+}
+
+/// The shock tubes' lattice: PHANTOM's hexagonal close packing.
+fn default_tube_lattice() -> LatticeChoice {
+    LatticeChoice::Hexagonal
 }
 
 /// One side of a shock tube.
@@ -178,11 +188,11 @@ pub struct SideState {
 }
 
 fn default_loop_layers() -> usize {
-    4
+    6
 }
 
 fn default_transverse() -> usize {
-    8
+    10
 }
 fn one() -> f64 {
     1.0
@@ -215,7 +225,7 @@ pub enum Problem {
         #[serde(default = "default_transverse")]
         transverse_spacings: usize,
         /// Lattice of both sides.
-        #[serde(default)]
+        #[serde(default = "default_tube_lattice")]
         lattice: LatticeChoice,
     },
     /// Any Riemann problem along x: two uniform states meeting at x = 0.
@@ -230,7 +240,7 @@ pub enum Problem {
         #[serde(default = "default_transverse")]
         transverse_spacings: usize,
         /// Lattice of both sides.
-        #[serde(default)]
+        #[serde(default = "default_tube_lattice")]
         lattice: LatticeChoice,
     },
     /// The 3D Sedov-Taylor blast wave in [-0.5, 0.5]^3.
@@ -266,7 +276,7 @@ pub enum Problem {
         #[serde(default = "default_transverse")]
         transverse_spacings: usize,
         /// Lattice of both sides.
-        #[serde(default)]
+        #[serde(default = "default_tube_lattice")]
         lattice: LatticeChoice,
         /// Width of the smoothed jump in left-side spacings (a sharp jump
         /// launches a spurious fast pulse).
@@ -968,11 +978,15 @@ fn offending_value(message: &str) -> Option<String> {
 /// The scene lines every shock tube shares (for `Scene::to_commented_toml`).
 fn tube_keys(resolution: usize, transverse_spacings: usize, lattice: &str) -> [String; 3] {
     [
-        format!("resolution = {resolution}  # particles across the left half"),
+        format!(
+            "resolution = {resolution}  # lattice x spacings across the left half (hexagonal: particles along a row, PHANTOM's nx)"
+        ),
         format!(
             "transverse_spacings = {transverse_spacings}  # slab thickness in spacings of the sparse side"
         ),
-        format!("lattice = {lattice:?}  # cubic | close-packed"),
+        format!(
+            "lattice = {lattice:?}  # hexagonal (PHANTOM's close packing) | close-packed (fcc) | cubic"
+        ),
     ]
 }
 
@@ -1032,8 +1046,8 @@ impl Scene {
             "sod" => (
                 Problem::Sod {
                     resolution: resolution.unwrap_or(128),
-                    transverse_spacings: 8,
-                    lattice: LatticeChoice::ClosePacked,
+                    transverse_spacings: 10,
+                    lattice: LatticeChoice::Hexagonal,
                 },
                 adiabatic,
                 0.2,
@@ -1053,8 +1067,8 @@ impl Scene {
                         velocity: [0.0; 3],
                         magnetic_field: [0.0; 3],
                     },
-                    transverse_spacings: 8,
-                    lattice: LatticeChoice::ClosePacked,
+                    transverse_spacings: 10,
+                    lattice: LatticeChoice::Hexagonal,
                 },
                 adiabatic,
                 0.2,
@@ -1092,8 +1106,8 @@ impl Scene {
             "brio-wu" => (
                 Problem::BrioWu {
                     resolution: resolution.unwrap_or(256),
-                    transverse_spacings: 8,
-                    lattice: LatticeChoice::ClosePacked,
+                    transverse_spacings: 10,
+                    lattice: LatticeChoice::Hexagonal,
                     smoothing: 1.0,
                 },
                 EquationOfState::Adiabatic { gamma: 2.0 },
@@ -1138,7 +1152,7 @@ impl Scene {
             "field-loop" => (
                 Problem::FieldLoop {
                     cells: resolution.unwrap_or(32),
-                    layers: 4,
+                    layers: 6,
                     jitter: 0.0,
                 },
                 adiabatic,
@@ -1148,6 +1162,28 @@ impl Scene {
         };
         let name = problem.type_name().to_string();
         let mhd = problem.magnetised().then(MhdSection::default);
+        let tube = matches!(
+            problem,
+            Problem::Sod { .. } | Problem::ShockTube { .. } | Problem::BrioWu { .. }
+        );
+        // PHANTOM's configuration for its shock-tube and MHD tests: the
+        // quintic kernel at hfact 1.0 keeps a lattice at rest or in uniform
+        // motion quiet (the cubic one's lattice modes grow, docs/validation.md
+        // "Lattices at rest"), and the shock tubes use the Cullen-Dehnen
+        // switch; the other problems keep the cubic kernel and alpha = 1.
+        let kernel = if tube || problem.magnetised() {
+            KernelChoice::QuinticM6
+        } else {
+            KernelChoice::default()
+        };
+        let viscosity = if tube {
+            ViscositySwitch::CullenDehnen {
+                alpha_min: 0.0,
+                alpha_max: 1.0,
+            }
+        } else {
+            ViscositySwitch::default()
+        };
         Some(Scene {
             name,
             problem,
@@ -1155,6 +1191,8 @@ impl Scene {
             driving: None,
             physics: PhysicsSection {
                 eos,
+                kernel,
+                viscosity,
                 ..PhysicsSection::default()
             },
             run: RunSection {
@@ -1249,12 +1287,10 @@ impl Scene {
             "type = {:?}  # sod | shock-tube | sedov | kelvin-helmholtz | uniform | brio-wu | alfven-wave | tensile-test | orszag-tang | mhd-rotor",
             self.problem.type_name()
         ));
-        let lattice = |l: &LatticeChoice| {
-            if *l == LatticeChoice::Cubic {
-                "cubic"
-            } else {
-                "close-packed"
-            }
+        let lattice = |l: &LatticeChoice| match l {
+            LatticeChoice::Cubic => "cubic",
+            LatticeChoice::ClosePacked => "close-packed",
+            LatticeChoice::Hexagonal => "hexagonal",
         };
         let vec3 = |v: &[f64; 3]| format!("[{:?}, {:?}, {:?}]", v[0], v[1], v[2]);
         match &self.problem {

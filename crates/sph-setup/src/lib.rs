@@ -1,7 +1,8 @@
 //! Initial conditions for phantom-rs.
 //!
 //! This first part holds the particle lattices every problem starts from:
-//! a cubic lattice and a face-centred-cubic (close-packed) one, both placed so
+//! a cubic lattice, a face-centred-cubic (close-packed) one and PHANTOM's
+//! hexagonal close packing with rows along x, all placed so
 //! that the periodic tiling is seamless (no pair of particles across a
 //! periodic face is closer than inside the box), and a seeded random
 //! perturbation that turns either into a glass-like, irregular distribution.
@@ -11,6 +12,8 @@
 //! [`AlfvenWave`], [`TensileTest`], [`OrszagTang`], [`MhdRotor`],
 //! [`DivbAdvection`] and [`FieldLoop`]; each returns [`InitialConditions`]
 //! ([`with_planar_potentials`] adds Euler potentials to a planar field).
+//! [`riemann`] is the exact ideal-gas Riemann solver (Toro 2009 ch. 4) the
+//! shock tubes size their slab with, and the tests measure against.
 //!
 //! ```
 //! use sph_core::Domain;
@@ -28,6 +31,7 @@
 
 mod mhd;
 mod problems;
+pub mod riemann;
 pub use mhd::{
     AlfvenWave, DivbAdvection, FieldLoop, MhdRotor, OrszagTang, TensileTest, with_planar_potentials,
 };
@@ -56,13 +60,19 @@ pub enum LatticeKind {
     /// Simple cubic: one particle per cell.
     #[default]
     Cubic,
-    /// Face-centred cubic (close-packed): four particles per cubic cell.
+    /// Face-centred cubic (close-packed): four particles per cubic cell,
+    /// the (100) planes normal to x.
     ClosePacked,
+    /// Hexagonal close-packed with its rows of nearest neighbours along x,
+    /// ABAB layers stacked in z: PHANTOM's `closepacked` lattice
+    /// (`set_unifdis`). The cell is orthorhombic, a x sqrt(3) a x
+    /// 2 sqrt(2/3) a for nearest-neighbour distance a, with four particles.
+    Hexagonal,
 }
 
 impl LatticeKind {
-    /// Particle positions within one cubic cell, in units of the cell. The
-    /// offsets keep every particle off the cell faces, so periodic images
+    /// Particle positions within one cell, as fractions of the cell's edges.
+    /// The offsets keep every particle off the cell faces, so periodic images
     /// tile without overlap.
     pub fn basis(self) -> &'static [Vec3] {
         const CUBIC: [Vec3; 1] = [Vec3::new(0.5, 0.5, 0.5)];
@@ -72,9 +82,45 @@ impl LatticeKind {
             Vec3::new(0.75, 0.25, 0.75),
             Vec3::new(0.25, 0.75, 0.75),
         ];
+        // A layer (z = 1/4): (0, 0) and (a/2, sqrt(3) a/2); B layer
+        // (z = 3/4): (a/2, sqrt(3) a/6) and (0, 2 sqrt(3) a/3); all shifted
+        // by (a/4, sqrt(3) a/12) off the faces.
+        const HEXAGONAL: [Vec3; 4] = [
+            Vec3::new(0.25, 1.0 / 12.0, 0.25),
+            Vec3::new(0.75, 7.0 / 12.0, 0.25),
+            Vec3::new(0.75, 3.0 / 12.0, 0.75),
+            Vec3::new(0.25, 9.0 / 12.0, 0.75),
+        ];
         match self {
             LatticeKind::Cubic => &CUBIC,
             LatticeKind::ClosePacked => &CLOSE_PACKED,
+            LatticeKind::Hexagonal => &HEXAGONAL,
+        }
+    }
+
+    /// The cell's edges in units of its x edge: (1, 1, 1) for the cubic
+    /// cells, (1, sqrt(3), 2 sqrt(2/3)) for the hexagonal one.
+    pub fn cell_shape(self) -> Vec3 {
+        match self {
+            LatticeKind::Cubic | LatticeKind::ClosePacked => Vec3::ONE,
+            LatticeKind::Hexagonal => Vec3::new(1.0, 3f64.sqrt(), 2.0 * (2.0f64 / 3.0).sqrt()),
+        }
+    }
+
+    /// Particle layers normal to x per cell edge (the distinct x offsets of
+    /// the basis): 1 cubic, 2 for both close-packed lattices.
+    pub fn layers_per_cell(self) -> usize {
+        match self {
+            LatticeKind::Cubic => 1,
+            LatticeKind::ClosePacked | LatticeKind::Hexagonal => 2,
+        }
+    }
+
+    /// The nearest-neighbour distance in units of the cell's x edge.
+    pub fn nearest_neighbour(self) -> f64 {
+        match self {
+            LatticeKind::Cubic | LatticeKind::Hexagonal => 1.0,
+            LatticeKind::ClosePacked => std::f64::consts::FRAC_1_SQRT_2,
         }
     }
 }
@@ -90,9 +136,10 @@ pub struct Lattice {
 
 /// A lattice filling the (finite) domain, with `cells_along_x` cells along x.
 ///
-/// Along y and z the number of cells is chosen so that the cells are cubic;
-/// the domain's y and z lengths must therefore be whole multiples of the cell
-/// size (to 1e-9 relative), or the error says which axis does not fit.
+/// Along y and z the number of cells is chosen so that the cells have the
+/// lattice's own shape ([`LatticeKind::cell_shape`]); the domain's y and z
+/// lengths must therefore be whole multiples of the cell's edges (to 1e-9
+/// relative), or the error says which axis does not fit.
 pub fn lattice(
     domain: &Domain,
     kind: LatticeKind,
@@ -111,18 +158,19 @@ pub fn lattice(
             reason: "a lattice needs finite bounds on every axis".into(),
         });
     }
-    let cell = lengths.x / cells_along_x as f64;
+    let cell = kind.cell_shape() * (lengths.x / cells_along_x as f64);
     let mut cells = [cells_along_x; 3];
     for axis in [Axis::Y, Axis::Z] {
         let i = axis.index();
-        let count = (lengths[i] / cell).round();
-        if count < 1.0 || (count * cell - lengths[i]).abs() > 1e-9 * lengths[i] {
+        let count = (lengths[i] / cell[i]).round();
+        if count < 1.0 || (count * cell[i] - lengths[i]).abs() > 1e-9 * lengths[i] {
             return Err(SetupError::InvalidParameter {
                 parameter: "domain",
                 reason: format!(
-                    "the {} length {} is not a whole number of lattice cells of size {cell}",
+                    "the {} length {} is not a whole number of lattice cells of size {}",
                     axis.name(),
-                    lengths[i]
+                    lengths[i],
+                    cell[i]
                 ),
             });
         }
@@ -141,7 +189,7 @@ pub fn lattice(
             }
         }
     }
-    let spacing = cell / (basis.len() as f64).cbrt();
+    let spacing = (cell.x * cell.y * cell.z / basis.len() as f64).cbrt();
     Ok(Lattice { positions, spacing })
 }
 
@@ -196,6 +244,32 @@ mod tests {
         for x in fcc.positions.iter().chain(&cubic.positions) {
             assert_eq!(domain.wrap(*x), *x);
         }
+    }
+
+    #[test]
+    fn hexagonal_lattice_is_close_packed() {
+        let shape = LatticeKind::Hexagonal.cell_shape();
+        let a = 0.1;
+        let domain = Domain::periodic(Vec3::ZERO, shape * Vec3::new(0.8, 0.6, 0.4)).unwrap();
+        let hcp = lattice(&domain, LatticeKind::Hexagonal, 8).unwrap();
+        assert_eq!(hcp.positions.len(), 4 * 8 * 6 * 4);
+        // Twelve nearest neighbours at a, across the periodic faces too.
+        let grid = NeighbourGrid::build(&domain, &hcp.positions, 1.01 * a).unwrap();
+        let lists = grid
+            .neighbour_lists(&vec![1.01 * a; hcp.positions.len()], Criterion::Gather)
+            .unwrap();
+        for list in &lists {
+            let near: Vec<f64> = list
+                .iter()
+                .map(|n| n.separation.length())
+                .filter(|&r| r > 0.0)
+                .collect();
+            assert_eq!(near.len(), 12);
+            assert!(near.iter().all(|r| (r - a).abs() < 1e-12), "{near:?}");
+        }
+        // The same volume per particle as a close-packed fcc lattice.
+        let volume = hcp.spacing.powi(3);
+        assert!((volume - a.powi(3) / 2f64.sqrt()).abs() < 1e-15, "{volume}");
     }
 
     #[test]

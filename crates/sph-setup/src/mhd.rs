@@ -505,6 +505,8 @@ pub struct FieldLoop {
     pub jitter: f64,
     /// h = hfact x spacing.
     pub hfact: f64,
+    /// Adiabatic index: u is set so that P = 1 for it.
+    pub gamma: f64,
 }
 
 impl FieldLoop {
@@ -540,6 +542,12 @@ impl FieldLoop {
         if !(self.jitter.is_finite() && (0.0..0.5).contains(&self.jitter)) {
             return Err(invalid("jitter", "must be in [0, 0.5)"));
         }
+        if !(self.gamma.is_finite() && self.gamma > 1.0) {
+            return Err(invalid(
+                "gamma",
+                format!("{} must be greater than 1", self.gamma),
+            ));
+        }
         let cell = 1.0 / self.cells as f64;
         let domain = slab(
             2.0,
@@ -559,7 +567,7 @@ impl FieldLoop {
             hfact: self.hfact,
             density: &|_| 1.0,
             pressure: &|_| 1.0,
-            gamma: 5.0 / 3.0,
+            gamma: self.gamma,
             velocity: &|_| Vec3::new(2.0, 1.0, 0.0),
             field: &Self::field,
             mass,

@@ -1,5 +1,6 @@
 //! The standard hydrodynamics test problems (PHYSICS_REFERENCE.md §§2, 8).
 
+use crate::riemann::{ExactRiemann, Primitive};
 use crate::{LatticeKind, SetupError, lattice};
 use sph_core::{Boundary, Domain, FieldGroups, Particles, Vec3};
 use sph_kernels::KernelChoice;
@@ -45,10 +46,14 @@ pub struct FluidState {
 }
 
 /// A shock tube along x: two uniform states meeting at x = 0 in [-0.5, 0.5],
-/// as PHANTOM sets it up (`setup_shock.f90`): a 3D slab, periodic in y and z,
-/// equal-mass particles on cubic lattices whose spacing gives the density
-/// ratio, and walls of fixed particles beyond x = +-0.5 that continue each
-/// lattice for two kernel radii.
+/// as PHANTOM sets it up (`set_shock`): a 3D slab, periodic in y and z,
+/// equal-mass particles on a lattice per side with a whole number of cells
+/// across the slab and the x spacing chosen so that each side's number
+/// density is its density exactly; walls of fixed particles beyond
+/// x = +-0.5 continue each lattice for two kernel supports and move with
+/// their side's velocity (so states with v_x != 0 keep their walls). The
+/// slab's thickness is checked against the kernel's reach at the largest h
+/// the flow reaches ([`ShockTube::lowest_density`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ShockTube {
     /// State for x < 0.
@@ -57,14 +62,19 @@ pub struct ShockTube {
     pub right: FluidState,
     /// Adiabatic index.
     pub gamma: f64,
-    /// Particles across the left half (x in [-0.5, 0]).
+    /// The left half's length (x in [-0.5, 0]) in the lattice's x spacings:
+    /// cubic spacings, fcc (100) layers, or hcp rows' particles (PHANTOM's
+    /// `nx`). The x spacing is then adjusted by up to a few per cent so that
+    /// each side holds its density exactly with equal masses.
     pub resolution: usize,
     /// Slab thickness in y and z, in particle spacings of the lower-density
     /// side; it must hold more than two kernel radii.
     pub transverse_spacings: usize,
     /// Kernel (its support sets the wall thickness and the minimum slab).
     pub kernel: KernelChoice,
-    /// Lattice of both sides (PHANTOM uses close-packed).
+    /// Lattice of both sides: PHANTOM's hexagonal close packing by default
+    /// (the fcc lattice, stretched along x by a rarefaction, holds a
+    /// pressure error that does not converge away: docs/validation.md).
     pub lattice: LatticeKind,
     /// Width of the initial smoothing of pressure and velocity across x = 0,
     /// in left-side particle spacings (0 = a sharp step). The states follow
@@ -75,6 +85,9 @@ pub struct ShockTube {
     pub smoothing: f64,
     /// h = hfact x spacing.
     pub hfact: f64,
+    /// How long the tube will run (its end time; 0 = not known): a side
+    /// whose state flows into the tube starts that much further back.
+    pub duration: f64,
 }
 
 impl ShockTube {
@@ -98,9 +111,10 @@ impl ShockTube {
             resolution,
             transverse_spacings: 8,
             kernel,
-            lattice: LatticeKind::ClosePacked,
+            lattice: LatticeKind::Hexagonal,
             smoothing: 0.0,
             hfact: kernel.default_hfact(),
+            duration: 0.0,
         }
     }
 
@@ -111,6 +125,37 @@ impl ShockTube {
         tube.left.magnetic_field = Vec3::new(0.75, 1.0, 0.0);
         tube.right.magnetic_field = Vec3::new(0.75, -1.0, 0.0);
         tube
+    }
+
+    /// The lowest density the flow reaches, which sets the largest h: for a
+    /// hydrodynamic tube the exact Riemann solution's (Toro 2009 ch. 4; the
+    /// lower of the initial and star densities), for a magnetised one the
+    /// same solution with the transverse magnetic pressure added to the gas
+    /// pressure (an estimate: the MHD solution has more waves). Vacuum-forming
+    /// states are refused.
+    pub fn lowest_density(&self) -> Result<f64, SetupError> {
+        let primitive = |s: &FluidState| {
+            let b = s.magnetic_field;
+            Primitive {
+                density: s.density,
+                velocity: s.velocity.x,
+                pressure: s.pressure + 0.5 * (b.y * b.y + b.z * b.z),
+            }
+        };
+        let (left, right) = (primitive(&self.left), primitive(&self.right));
+        if left.pressure <= 0.0 || right.pressure <= 0.0 {
+            // A cold side: no rarefaction below its density can be bounded
+            // by the ideal-gas solution; the initial densities stand.
+            return Ok(left.density.min(right.density));
+        }
+        let exact = ExactRiemann::solve(left, right, self.gamma)
+            .map_err(|e| invalid("velocity", format!("left and right states: {e}")))?;
+        let (star_left, star_right) = exact.star_densities();
+        Ok(left
+            .density
+            .min(right.density)
+            .min(star_left)
+            .min(star_right))
     }
 
     /// Build the particles. Internal energies follow from P = (gamma-1) rho u;
@@ -150,6 +195,12 @@ impl ShockTube {
                 ));
             }
         }
+        if !(self.duration.is_finite() && self.duration >= 0.0) {
+            return Err(invalid(
+                "duration",
+                format!("{} must be finite and >= 0", self.duration),
+            ));
+        }
         if !(self.smoothing.is_finite() && self.smoothing >= 0.0) {
             return Err(invalid(
                 "smoothing",
@@ -164,77 +215,97 @@ impl ShockTube {
         }
         positive("hfact", self.hfact)?;
         let support = self.kernel.radius() * self.hfact;
-        // Basis of one lattice cell (in units of the cell), particles per cell.
-        let basis = self.lattice.basis();
+        let kind = self.lattice;
+        let basis = kind.basis();
         let per_cell = basis.len() as f64;
-        // `resolution` particle layers across the left half: a cubic cell has
-        // one layer, a close-packed cell two.
-        let layers_per_cell = if self.lattice == LatticeKind::Cubic {
-            1.0
-        } else {
-            2.0
-        };
-        let cell_left = 0.5 * layers_per_cell / self.resolution as f64;
-        let mass = self.left.density * cell_left.powi(3) / per_cell;
-        let cell_of = |rho: f64| (per_cell * mass / rho).cbrt();
-        let spacing_of = |rho: f64| (mass / rho).cbrt();
-        // Transverse size: a whole number of cells of the sparser side, and
-        // more than two kernel supports with 40% to spare for h to grow.
+        // The left cell from the resolution (`resolution` x spacings of the
+        // lattice across the left half), isotropic in the lattice's shape.
+        let cell_left =
+            kind.cell_shape() * (0.5 * spacings_per_cell(kind) / self.resolution as f64);
+        let volume_per_particle =
+            |rho_ratio: f64| cell_left.x * cell_left.y * cell_left.z / per_cell * rho_ratio;
+        // The sparser side's cell, were it isotropic, sets the slab: a whole
+        // number of its cells across y and z.
         let sparse = self.left.density.min(self.right.density);
-        let cell_sparse = cell_of(sparse);
-        let transverse_cells = (self.transverse_spacings as f64 * spacing_of(sparse) / cell_sparse)
-            .round()
-            .max(1.0);
-        let transverse = transverse_cells * cell_sparse;
-        let needed = 2.0 * support * spacing_of(sparse) * 1.4;
-        if transverse <= needed {
+        let cell_sparse = cell_left * (self.left.density / sparse).cbrt();
+        let spacing_sparse = volume_per_particle(self.left.density / sparse).cbrt();
+        let across = |edge: f64| {
+            (self.transverse_spacings as f64 * spacing_sparse / edge)
+                .round()
+                .max(1.0)
+        };
+        let transverse = (
+            across(cell_sparse.y) * cell_sparse.y,
+            across(cell_sparse.z) * cell_sparse.z,
+        );
+        // The slab must hold the kernel's search diameter at the largest h
+        // the flow reaches (the periodic images of a neighbour must not
+        // overlap), with room for h to vary about it.
+        let largest_h =
+            self.hfact * volume_per_particle(self.left.density / self.lowest_density()?).cbrt();
+        let needed = 2.0 * self.kernel.radius() * largest_h * SLAB_HEADROOM;
+        if transverse.0.min(transverse.1) <= needed {
             return Err(invalid(
                 "transverse_spacings",
                 format!(
-                    "{} spacings is too thin for the kernel support; use at least {}",
+                    "{} spacings is too thin for the kernel support at the largest h this \
+                     problem reaches ({largest_h:.4}); use at least {}",
                     self.transverse_spacings,
-                    (needed / spacing_of(sparse)).floor() as usize + 1
+                    (needed / spacing_sparse).floor() as usize + 1
                 ),
             ));
         }
-        // Walls: each lattice continues beyond x = +-0.5 for two supports.
+        let mass = self.left.density * volume_per_particle(1.0);
+        // Each side: whole cells across the slab (so the periodic tiling is
+        // seamless), and the cell's x edge set from equal masses so that the
+        // number density is the requested density exactly (PHANTOM's
+        // `set_shock` does the same on its right half). The lattices start
+        // half a layer from x = 0 and continue beyond x = +-0.5 as walls of
+        // fixed particles at least two kernel supports deep.
         let mut positions = Vec::new();
         let mut sides = Vec::new();
         let mut fixed = Vec::new();
-        let mut wall_extent: f64 = 0.0;
+        let mut extent = [0.5; 2];
         for (sign, state) in [(-1.0f64, &self.left), (1.0, &self.right)] {
-            // A whole number of cells across the slab; the cell length along
-            // x then follows from equal masses (the cells are cubic when the
-            // density ratio is a cube, as 8 for Sod).
-            let n_transverse = (transverse / cell_of(state.density)).round().max(1.0) as usize;
-            let a_t = transverse / n_transverse as f64;
-            let n_along = (0.5 * state.density * a_t * a_t / (per_cell * mass))
-                .round()
-                .max(1.0) as usize;
-            let a_x = 0.5 / n_along as f64;
-            let wall_cells = (2.0 * support * spacing_of(state.density) / a_x).ceil() as usize + 1;
-            wall_extent = wall_extent.max(wall_cells as f64 * a_x);
-            for i in 0..n_along + wall_cells {
-                for k in 0..n_transverse {
-                    for j in 0..n_transverse {
+            let isotropic = cell_left * (self.left.density / state.density).cbrt();
+            let n_y = (transverse.0 / isotropic.y).round().max(1.0) as usize;
+            let n_z = (transverse.1 / isotropic.z).round().max(1.0) as usize;
+            let (a_y, a_z) = (transverse.0 / n_y as f64, transverse.1 / n_z as f64);
+            let a_x = per_cell * mass / (state.density * a_y * a_z);
+            let h = self.hfact * (mass / state.density).cbrt();
+            // A state flowing into the tube is laid out further back by the
+            // distance it flows in over the run (PHANTOM's
+            // `adjust_shock_boundaries`), so its moving wall ends the run
+            // near x = +-0.5 and the waves never reach it.
+            let inflow = (-sign * state.velocity.x).max(0.0) * self.duration;
+            let fluid_end = 0.5 + inflow;
+            let depth = fluid_end + 2.0 * support * (mass / state.density).cbrt();
+            let layers = (depth / a_x).ceil() as usize;
+            for i in 0..layers {
+                for k in 0..n_z {
+                    for j in 0..n_y {
                         for b in basis {
                             // Cells counted outwards from x = 0 on each side.
                             let x = sign * (i as f64 + b.x) * a_x;
+                            if x.abs() >= depth {
+                                continue;
+                            }
                             positions.push(Vec3::new(
                                 x,
-                                (j as f64 + b.y) * a_t,
-                                (k as f64 + b.z) * a_t,
+                                (j as f64 + b.y) * a_y,
+                                (k as f64 + b.z) * a_z,
                             ));
-                            sides.push(*state);
-                            fixed.push(i >= n_along);
+                            sides.push((*state, h));
+                            fixed.push(x.abs() > fluid_end);
                         }
                     }
                 }
             }
+            extent[usize::from(sign > 0.0)] = depth;
         }
         let domain = Domain::new(
-            Vec3::new(-0.5 - wall_extent, 0.0, 0.0),
-            Vec3::new(0.5 + wall_extent, transverse, transverse),
+            Vec3::new(-extent[0], 0.0, 0.0),
+            Vec3::new(extent[1], transverse.0, transverse.1),
             [Boundary::Open, Boundary::Periodic, Boundary::Periodic],
         )
         .map_err(|e| invalid("domain", e.to_string()))?;
@@ -249,7 +320,7 @@ impl ShockTube {
         let mut particles = Particles::new(positions.len(), groups);
         let mut energies = Vec::with_capacity(positions.len());
         let mut b_over_rho = Vec::with_capacity(positions.len());
-        let width = self.smoothing * spacing_of(self.left.density);
+        let width = self.smoothing * (mass / self.left.density).cbrt();
         let blend = |x: f64, left: f64, right: f64| {
             if width > 0.0 {
                 // Written with exp(-|x|/w) so it cannot overflow.
@@ -266,7 +337,7 @@ impl ShockTube {
                 right
             }
         };
-        for (i, (x, state)) in positions.into_iter().zip(sides).enumerate() {
+        for (i, (x, (state, h))) in positions.into_iter().zip(sides).enumerate() {
             let (l, r) = (&self.left, &self.right);
             let pressure = blend(x.x, l.pressure, r.pressure);
             let density = blend(x.x, l.density, r.density);
@@ -275,7 +346,7 @@ impl ShockTube {
                 blend(x.x, l.velocity[k], r.velocity[k])
             }));
             particles.mass[i] = mass;
-            particles.smoothing_length[i] = self.hfact * spacing_of(state.density);
+            particles.smoothing_length[i] = h;
             particles.density[i] = state.density;
             energies.push(pressure / ((self.gamma - 1.0) * density));
             let field = Vec3::from_array(std::array::from_fn(|k| {
@@ -293,6 +364,25 @@ impl ShockTube {
             b.fixed = fixed;
         }
         Ok(InitialConditions { domain, particles })
+    }
+}
+
+/// How far past the kernel support at the estimated largest h the slab must
+/// reach: the engine searches 1.155 R h_max (its trial headroom 1.05 times
+/// its grid margin 1.1), and the particles on a wall's outer face, with
+/// half a kernel of neighbours, have h up to 2^(1/3) above the side's.
+/// 1.5 holds the first and most of the second; beyond it the run stops
+/// with an error that names the key to raise.
+const SLAB_HEADROOM: f64 = 1.5;
+
+/// How many of the lattice's x spacings (the unit of
+/// [`ShockTube::resolution`]) one cell holds: the cubic spacing, the fcc
+/// (100) layers (two per cell), the hcp row spacing (PHANTOM's `dxleft`,
+/// the nearest-neighbour distance, one per cell).
+fn spacings_per_cell(kind: LatticeKind) -> f64 {
+    match kind {
+        LatticeKind::Cubic | LatticeKind::Hexagonal => 1.0,
+        LatticeKind::ClosePacked => 2.0,
     }
 }
 
