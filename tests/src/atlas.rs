@@ -153,8 +153,8 @@ pub fn sod_errors(sim: &Simulation, gamma: f64, t: f64) -> [f64; 3] {
     [0, 1, 2].map(|k| l1_error(&simulated[k], &expected[k]))
 }
 
-/// Sod, gamma 5/3, t = 0.2 (PHANTOM's set-up: close-packed slab, walls,
-/// alpha = 1, alpha_u = 1); the error is L1(rho). Returns the outcome and
+/// Sod, gamma 5/3, t = 0.2 (PHANTOM's set-up: hexagonal close-packed slab,
+/// walls, alpha = 1, alpha_u = 1); the error is L1(rho). Returns the outcome and
 /// all three L1 errors.
 pub fn sod(config: Config) -> Result<(Outcome, [f64; 3]), String> {
     let gamma = 5.0 / 3.0;

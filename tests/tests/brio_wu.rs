@@ -167,7 +167,13 @@ fn crossing(p: &Particles, level: f64, x0: f64, x1: f64) -> Option<f64> {
     })
 }
 
+/// The former default configuration (M4 at hfact 1.2, constant alpha, fcc)
+/// at 256 per left half: the table in docs/validation.md. Ignored since
+/// the scenes default to PHANTOM's configuration (the next tests) and
+/// this one costs about 5 minutes on 2 threads: `cargo test --profile test
+/// -p phantom-rs-validation --test brio_wu -- --ignored --nocapture`.
 #[test]
+#[ignore = "the former default configuration, about 5 minutes; run by hand"]
 fn brio_wu_matches_the_reference_and_stays_free_of_clumps() {
     // PHANTOM's resolution: 256 particles across the left half.
     let p = run(Config::default_at(256)).unwrap();
@@ -240,8 +246,13 @@ fn brio_wu_matches_the_reference_and_stays_free_of_clumps() {
         spread / mean
     );
     assert!(spread / mean < 0.02 && v_y < 0.1);
-    // Negative control (at 128): the conservative force clumps there, or
-    // the run fails outright.
+}
+
+/// Negative control of the tensile correction (M4, fcc, 128 per left half):
+/// the conservative force clumps in the low-beta right state (max |v_y|
+/// 1.9 measured), or the run fails outright.
+#[test]
+fn brio_wu_without_the_tensile_correction_clumps() {
     let conservative = Config {
         tensile: TensileCorrection::Never,
         ..Config::default_at(128)

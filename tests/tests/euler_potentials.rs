@@ -185,14 +185,15 @@ fn euler_potentials_refuse_what_they_cannot_do() {
 /// The field loop for ten periods with the MHD problems' defaults (the
 /// quintic kernel at hfact 1.0, as PHANTOM runs its MHD tests; B/rho
 /// evolved with resistivity and cleaning): the lattice in uniform motion
-/// stays quiet and the loop keeps its energy. E_mag(t)/E_mag(0) at
-/// 12 cells, per period (`-- --nocapture`): 0.9888 after one (the
-/// resistivity smooths the loop's edge and centre once), then 0.06% per
-/// period; measured 0.9845 at t = 10 (asserted above 0.98, a third of the
-/// first period's loss to spare), velocity noise below 1e-6 throughout.
-/// The negative control is the cubic kernel at its hfact 1.2 (the old
-/// default): by t = 4 its lattice noise has grown to 1e-2 and the loop has
-/// lost over 5% (asserted: noise above 1e-3).
+/// stays quiet and the loop keeps its energy. E_mag(t)/E_mag(0) at 12
+/// cells (`-- --nocapture` prints each period): 0.99445 after one period
+/// (the resistivity smooths the loop's edge and centre once), then
+/// 0.0003-0.0008 per period, 0.99137 at t = 10, with velocity noise below
+/// 1.6e-7 throughout. Asserted: above 0.98 at t = 10 (the first period's
+/// loss twice over to spare) and noise below 1e-5. The negative control is
+/// the cubic kernel at its hfact 1.2 (the old default): its noise grows
+/// 5e-7 -> 1.4e-5 -> 6.1e-4 -> 2.7e-2 over t = 1-4 and the loop loses 3.5%
+/// by t = 4 (asserted: noise above 1e-3).
 #[test]
 fn field_loop_keeps_its_energy_for_ten_periods_with_the_quintic_kernel() {
     let run = |kernel: KernelChoice, hfact: f64, periods: usize| {

@@ -327,3 +327,39 @@ fn the_set_up_gives_the_requested_densities() {
         );
     }
 }
+
+/// When h outgrows the slab the engine stops with the step, the particle
+/// and the axis, said once (the neighbour error used to be printed twice:
+/// once in the message, once as its source).
+#[test]
+fn a_slab_too_thin_for_the_smoothing_lengths_is_named() {
+    let ic = ShockTube {
+        transverse_spacings: 10,
+        ..ShockTube::sod(16, 5.0 / 3.0, KernelChoice::CubicM4)
+    }
+    .build()
+    .unwrap();
+    let mut particles = ic.particles;
+    // Smoothing lengths three times the set-up's: the search radius now
+    // exceeds half the slab.
+    for h in &mut particles.smoothing_length {
+        *h *= 3.0;
+    }
+    let mut physics = Physics::new(
+        KernelChoice::CubicM4,
+        EquationOfState::Adiabatic { gamma: 5.0 / 3.0 },
+    );
+    physics.hfact = 2.5;
+    let error = Simulation::new(ic.domain, particles, physics).unwrap_err();
+    let text = error.to_string();
+    eprintln!("{text}");
+    assert!(
+        matches!(error, sph_engine::EngineError::BoxTooSmall { step: 0, .. }),
+        "{error:?}"
+    );
+    assert!(
+        text.contains("particle") && text.contains("half the periodic box along"),
+        "{text}"
+    );
+    assert!(std::error::Error::source(&error).is_none());
+}

@@ -280,8 +280,8 @@ impl ShockTube {
             let inflow = (-sign * state.velocity.x).max(0.0) * self.duration;
             let fluid_end = 0.5 + inflow;
             let depth = fluid_end + 2.0 * support * (mass / state.density).cbrt();
-            let layers = (depth / a_x).ceil() as usize;
-            for i in 0..layers {
+            let cells_along_x = (depth / a_x).ceil() as usize;
+            for i in 0..cells_along_x {
                 for k in 0..n_z {
                     for j in 0..n_y {
                         for b in basis {
