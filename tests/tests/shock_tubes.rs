@@ -44,7 +44,8 @@ fn median(p: &Particles, (x0, x1): (f64, f64), value: impl Fn(usize) -> f64) -> 
 }
 
 /// A strong shock driven into gas at rest: v_L = 1 hits v_R = 0 (rho 1 | 0.25,
-/// P 1 | 0.1, gamma 5/3), a shock each way. Before the fix the left wall
+/// P 1 | 0.1, gamma 5/3): a rarefaction back into the left state, a shock
+/// into the right one. Before the fix the left wall
 /// stood still while its state moved off it, opening a gap the fluid's h
 /// grew into. Plateaus against the exact solution within 5%, and the left
 /// state intact up to its moving wall.
@@ -74,26 +75,20 @@ fn moving_states_keep_their_walls_and_match_the_exact_solution() {
     let (rho_left, rho_right) = exact.star_densities();
     let u = &p.thermal().unwrap().internal_energy;
     let pressure = |i: usize| (gamma - 1.0) * p.density[i] * u[i];
-    // The waves at t = 0.2: left shock, contact, right shock (x = xi t).
+    // The waves at t = 0.2: left rarefaction, contact, right shock (x = xi t).
     let contact = exact.velocity_star * t;
     let shock = exact.right_shock_speed().unwrap() * t;
-    let left_shock = {
-        let mut xi = contact / t;
-        while exact.sample(xi - 1e-3).density != left.density {
-            xi -= 1e-3;
-        }
-        xi * t
-    };
+    // The left wave is a rarefaction (P* = 0.721 < 1): its head moves at
+    // v_L - c_L.
+    let left_head = (left.velocity.x - (gamma * left.pressure / left.density).sqrt()) * t;
+    // Two windows of this width keep clear of each wave: about three
+    // smoothing lengths at 64 per left half.
     let h = 0.02;
     let regions = [
-        (
-            "left state",
-            (-0.45, left_shock - 2.0 * h),
-            Primitive { ..primitive(&left) },
-        ),
+        ("left state", (-0.45, left_head - 2.0 * h), primitive(&left)),
         (
             "left star",
-            (left_shock + 2.0 * h, contact - 2.0 * h),
+            (left_head + 2.0 * h, contact - 2.0 * h),
             Primitive {
                 density: rho_left,
                 velocity: exact.velocity_star,

@@ -429,21 +429,10 @@ fn remedy(problem: &Problem, error: &sph_engine::EngineError) -> Option<String> 
     let sph_engine::EngineError::BoxTooSmall { axis, .. } = error else {
         return None;
     };
-    Some(match problem {
-        Problem::Sod {
-            transverse_spacings,
-            ..
+    Some(match problem.transverse_spacings() {
+        Some(spacings) => {
+            format!("raise `transverse_spacings` in [problem] above {spacings} for a thicker slab")
         }
-        | Problem::ShockTube {
-            transverse_spacings,
-            ..
-        }
-        | Problem::BrioWu {
-            transverse_spacings,
-            ..
-        } => format!(
-            "raise `transverse_spacings` in [problem] above {transverse_spacings} for a thicker slab"
-        ),
-        _ => format!("the problem's box must be larger along {axis}, or its resolution finer"),
+        None => format!("the problem's box must be larger along {axis}, or its resolution finer"),
     })
 }

@@ -385,6 +385,25 @@ impl Problem {
         }
     }
 
+    /// The slab thickness of a shock tube (`None` for other problems).
+    pub fn transverse_spacings(&self) -> Option<usize> {
+        match self {
+            Problem::Sod {
+                transverse_spacings,
+                ..
+            }
+            | Problem::ShockTube {
+                transverse_spacings,
+                ..
+            }
+            | Problem::BrioWu {
+                transverse_spacings,
+                ..
+            } => Some(*transverse_spacings),
+            _ => None,
+        }
+    }
+
     /// Whether the problem sets a magnetic field (and so needs `[mhd]`).
     pub fn magnetised(&self) -> bool {
         match self {
@@ -1162,10 +1181,7 @@ impl Scene {
         };
         let name = problem.type_name().to_string();
         let mhd = problem.magnetised().then(MhdSection::default);
-        let tube = matches!(
-            problem,
-            Problem::Sod { .. } | Problem::ShockTube { .. } | Problem::BrioWu { .. }
-        );
+        let tube = problem.transverse_spacings().is_some();
         // PHANTOM's configuration for its shock-tube and MHD tests: the
         // quintic kernel at hfact 1.0 keeps a lattice at rest or in uniform
         // motion quiet (the cubic one's lattice modes grow, docs/validation.md

@@ -106,23 +106,6 @@ impl LatticeKind {
             LatticeKind::Hexagonal => Vec3::new(1.0, 3f64.sqrt(), 2.0 * (2.0f64 / 3.0).sqrt()),
         }
     }
-
-    /// Particle layers normal to x per cell edge (the distinct x offsets of
-    /// the basis): 1 cubic, 2 for both close-packed lattices.
-    pub fn layers_per_cell(self) -> usize {
-        match self {
-            LatticeKind::Cubic => 1,
-            LatticeKind::ClosePacked | LatticeKind::Hexagonal => 2,
-        }
-    }
-
-    /// The nearest-neighbour distance in units of the cell's x edge.
-    pub fn nearest_neighbour(self) -> f64 {
-        match self {
-            LatticeKind::Cubic | LatticeKind::Hexagonal => 1.0,
-            LatticeKind::ClosePacked => std::f64::consts::FRAC_1_SQRT_2,
-        }
-    }
 }
 
 /// Particle positions on a lattice, with the mean inter-particle spacing.

@@ -222,13 +222,14 @@ impl ShockTube {
         // lattice across the left half), isotropic in the lattice's shape.
         let cell_left =
             kind.cell_shape() * (0.5 * spacings_per_cell(kind) / self.resolution as f64);
-        let volume_per_particle =
-            |rho_ratio: f64| cell_left.x * cell_left.y * cell_left.z / per_cell * rho_ratio;
+        // Volume per particle at density rho, with the left side's mass.
+        let volume_at =
+            |rho: f64| cell_left.x * cell_left.y * cell_left.z / per_cell * self.left.density / rho;
         // The sparser side's cell, were it isotropic, sets the slab: a whole
         // number of its cells across y and z.
         let sparse = self.left.density.min(self.right.density);
         let cell_sparse = cell_left * (self.left.density / sparse).cbrt();
-        let spacing_sparse = volume_per_particle(self.left.density / sparse).cbrt();
+        let spacing_sparse = volume_at(sparse).cbrt();
         let across = |edge: f64| {
             (self.transverse_spacings as f64 * spacing_sparse / edge)
                 .round()
@@ -241,8 +242,7 @@ impl ShockTube {
         // The slab must hold the kernel's search diameter at the largest h
         // the flow reaches (the periodic images of a neighbour must not
         // overlap), with room for h to vary about it.
-        let largest_h =
-            self.hfact * volume_per_particle(self.left.density / self.lowest_density()?).cbrt();
+        let largest_h = self.hfact * volume_at(self.lowest_density()?).cbrt();
         let needed = 2.0 * self.kernel.radius() * largest_h * SLAB_HEADROOM;
         if transverse.0.min(transverse.1) <= needed {
             return Err(invalid(
@@ -255,7 +255,7 @@ impl ShockTube {
                 ),
             ));
         }
-        let mass = self.left.density * volume_per_particle(1.0);
+        let mass = self.left.density * volume_at(self.left.density);
         // Each side: whole cells across the slab (so the periodic tiling is
         // seamless), and the cell's x edge set from equal masses so that the
         // number density is the requested density exactly (PHANTOM's
@@ -272,7 +272,6 @@ impl ShockTube {
             let n_z = (transverse.1 / isotropic.z).round().max(1.0) as usize;
             let (a_y, a_z) = (transverse.0 / n_y as f64, transverse.1 / n_z as f64);
             let a_x = per_cell * mass / (state.density * a_y * a_z);
-            let h = self.hfact * (mass / state.density).cbrt();
             // A state flowing into the tube is laid out further back by the
             // distance it flows in over the run (PHANTOM's
             // `adjust_shock_boundaries`), so its moving wall ends the run
@@ -295,7 +294,7 @@ impl ShockTube {
                                 (j as f64 + b.y) * a_y,
                                 (k as f64 + b.z) * a_z,
                             ));
-                            sides.push((*state, h));
+                            sides.push(*state);
                             fixed.push(x.abs() > fluid_end);
                         }
                     }
@@ -337,7 +336,7 @@ impl ShockTube {
                 right
             }
         };
-        for (i, (x, (state, h))) in positions.into_iter().zip(sides).enumerate() {
+        for (i, (x, state)) in positions.into_iter().zip(sides).enumerate() {
             let (l, r) = (&self.left, &self.right);
             let pressure = blend(x.x, l.pressure, r.pressure);
             let density = blend(x.x, l.density, r.density);
@@ -346,7 +345,7 @@ impl ShockTube {
                 blend(x.x, l.velocity[k], r.velocity[k])
             }));
             particles.mass[i] = mass;
-            particles.smoothing_length[i] = h;
+            particles.smoothing_length[i] = self.hfact * (mass / state.density).cbrt();
             particles.density[i] = state.density;
             energies.push(pressure / ((self.gamma - 1.0) * density));
             let field = Vec3::from_array(std::array::from_fn(|k| {
