@@ -53,17 +53,26 @@ pub fn stirred_box_particles(n: usize, mach: f64) -> (Domain, Particles) {
 /// (`../shared/fixtures/phantom/turb32_developed.dump`, 32^3 particles), the
 /// state PHANTOM's throughput was measured from, set up with PHANTOM's
 /// parameters (isothermal c_s = 1, M4, hfact 1.2, Cullen-Dehnen alpha in
-/// [0, 1], beta 2). `None` when the fixture is not beside the checkout.
+/// [0, 1], beta 2). `None` when the fixture is not beside the checkout
+/// (a panic under CI: [`phantom_rs_validation::shared_fixture`]).
 pub fn phantom_turb32(loop_form: LoopForm) -> Option<Simulation> {
     let (domain, particles) = phantom_turb32_particles()?;
-    Simulation::new(domain, particles, turbulence_physics(loop_form)).ok()
+    Some(
+        Simulation::new(domain, particles, turbulence_physics(loop_form))
+            .expect("PHANTOM's turbulence dump sets up"),
+    )
 }
 
 /// The particles of [`phantom_turb32`] as read from the dump.
 pub fn phantom_turb32_particles() -> Option<(Domain, Particles)> {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../shared/fixtures/phantom/turb32_developed.dump");
-    sph_io::phantom::read(&path).ok()?.gas_particles().ok()
+    let path = phantom_rs_validation::shared_fixture("phantom/turb32_developed.dump")?;
+    // Present but unreadable is a bug, not a skip.
+    let dump =
+        sph_io::phantom::read(&path).unwrap_or_else(|e| panic!("reading {}: {e}", path.display()));
+    Some(
+        dump.gas_particles()
+            .unwrap_or_else(|e| panic!("{}: {e}", path.display())),
+    )
 }
 
 /// PHANTOM's turbulence parameters: isothermal c_s = 1, M4, hfact 1.2,

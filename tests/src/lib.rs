@@ -21,3 +21,30 @@ pub fn l1_error(values: &[f64], exact: &[f64]) -> f64 {
         .sum::<f64>()
         / n
 }
+
+/// A file of the shared fixtures (`../shared/fixtures/<relative>` beside the
+/// clone, e.g. `phantom/turb32_developed.dump`).
+///
+/// On a developer's machine without `shared/` this is `None` and the caller
+/// says it skipped; under CI (`CI` set to `true`, as every CI service sets
+/// it) a missing fixture panics, because a test that skips there passes by
+/// accident.
+pub fn shared_fixture(relative: &str) -> Option<std::path::PathBuf> {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../shared/fixtures")
+        .join(relative);
+    if path.exists() {
+        return Some(path);
+    }
+    let under_ci = std::env::var("CI").is_ok_and(|v| v.eq_ignore_ascii_case("true"));
+    assert!(
+        !under_ci,
+        "the fixture {} is missing under CI (CI=true): the shared/ directory must sit beside the clone",
+        path.display()
+    );
+    eprintln!(
+        "fixture {} not present: skipped (it ships in shared/, beside the clone)",
+        path.display()
+    );
+    None
+}

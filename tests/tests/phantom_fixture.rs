@@ -9,18 +9,7 @@ use sph_kernels::KernelChoice;
 use std::path::PathBuf;
 
 fn fixture(name: &str) -> Option<PathBuf> {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../shared/fixtures/phantom")
-        .join(name);
-    if path.exists() {
-        Some(path)
-    } else {
-        eprintln!(
-            "fixture {} not present: skipped (it ships in shared/, beside the clone)",
-            path.display()
-        );
-        None
-    }
+    phantom_rs_validation::shared_fixture(&format!("phantom/{name}"))
 }
 
 #[test]

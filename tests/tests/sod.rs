@@ -116,22 +116,22 @@ fn sod_at_gamma_1_4_matches_phantom_and_converges() {
 }
 
 /// gamma = 5/3 (the decks' value) converges too, with order >= 0.5 in every
-/// error from 64 to 100 per left half.
+/// error from 32 to 64 per left half (measured 0.88 in rho, 0.73 in v, 0.92
+/// in P; 0.91 / 0.99 / 0.99 from 64 to 100, a pair that costs 2.7x more
+/// and is left to the ignored test below at 100 and 200).
 #[test]
 fn sod_at_gamma_5_3_converges() {
     let gamma = 5.0 / 3.0;
-    let coarse = run_sod(gamma, 64, LatticeKind::Hexagonal, PHANTOM_SLAB);
-    let fine = run_sod(gamma, 100, LatticeKind::Hexagonal, PHANTOM_SLAB);
+    let coarse = run_sod(gamma, 32, LatticeKind::Hexagonal, PHANTOM_SLAB);
+    let fine = run_sod(gamma, 64, LatticeKind::Hexagonal, PHANTOM_SLAB);
     for (name, c, f) in [
         ("rho", coarse.density, fine.density),
         ("v", coarse.velocity, fine.velocity),
         ("P", coarse.pressure, fine.pressure),
     ] {
-        let q = order((64, c), (100, f));
-        assert!(
-            q >= 0.5,
-            "gamma 5/3: L1({name}) order {q:.2} from 64 to 100"
-        );
+        let q = order((32, c), (64, f));
+        eprintln!("gamma 5/3: L1({name}) order {q:.3} from 32 to 64");
+        assert!(q >= 0.5, "gamma 5/3: L1({name}) order {q:.2} from 32 to 64");
     }
 }
 

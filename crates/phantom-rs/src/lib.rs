@@ -233,7 +233,9 @@ pub fn initial_conditions(scene: &Scene) -> Result<InitialConditions> {
 }
 
 pub mod analyse;
+pub mod log;
 mod run;
+pub use log::{LogFormat, LogOptions, PhaseTimes};
 pub use run::{
     RunEnd, RunOptions, RunSummary, fresh_ev_path, restart_path, resume_run, run_scene,
     scene_differences,

@@ -2,7 +2,7 @@
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
-use phantom_rs::{Format, RunEnd, RunOptions, RunSummary};
+use phantom_rs::{Format, LogFormat, LogOptions, RunEnd, RunOptions, RunSummary};
 use sph_io::Scene;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -62,6 +62,8 @@ enum Command {
         /// the scene must agree with it outside its [run] section.
         #[arg(long)]
         restart: Option<PathBuf>,
+        #[command(flatten)]
+        log: LogArgs,
     },
     /// Continue a run from a restart file with the scene stored in it.
     Restart {
@@ -76,6 +78,8 @@ enum Command {
         /// A new end time (to extend a finished run).
         #[arg(long)]
         end_time: Option<f64>,
+        #[command(flatten)]
+        log: LogArgs,
     },
     /// Statistics of snapshots: power spectra, density PDFs, div B errors.
     Analyse {
@@ -105,6 +109,47 @@ enum Command {
         #[arg(long)]
         threads: Option<usize>,
     },
+}
+
+/// The run log's options (stderr).
+#[derive(clap::Args)]
+struct LogArgs {
+    /// Print nothing but errors (no progress, no summary).
+    #[arg(long, short)]
+    quiet: bool,
+    /// human: a progress line (redrawn on a terminal, appended in a batch
+    /// job) and a timing summary; json: the same records, one JSON object
+    /// per line.
+    #[arg(long, value_enum, default_value = "human")]
+    log_format: LogFormatArg,
+    /// Wall-clock seconds between progress lines when stderr is not a
+    /// terminal (default: the scene's [run] progress_every, 30 s).
+    #[arg(long)]
+    progress_every: Option<f64>,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum LogFormatArg {
+    Human,
+    Json,
+}
+
+impl LogArgs {
+    fn options(&self) -> Result<LogOptions> {
+        if let Some(s) = self.progress_every
+            && !(s.is_finite() && s > 0.0)
+        {
+            bail!("--progress-every {s}: must be finite and positive");
+        }
+        Ok(LogOptions {
+            format: match (self.quiet, self.log_format) {
+                (true, _) => LogFormat::Quiet,
+                (false, LogFormatArg::Human) => LogFormat::Human,
+                (false, LogFormatArg::Json) => LogFormat::Json,
+            },
+            every_seconds: self.progress_every,
+        })
+    }
 }
 
 #[derive(Subcommand)]
@@ -241,19 +286,26 @@ fn read_scene(path: &Path) -> Result<Scene> {
 
 /// Print what the run did; on a stop, how to continue. Returns the exit
 /// code: 0 when finished, 128 + signal when stopped (the shell's convention).
-fn report(summary: &RunSummary, output_dir: &Path) -> ExitCode {
+fn report(summary: &RunSummary, output_dir: &Path, format: LogFormat) -> ExitCode {
     let name = &summary.name;
     let rate =
         summary.steps_this_call as f64 * summary.particles as f64 / summary.wall_seconds.max(1e-9);
-    eprintln!(
-        "{name}: t = {:.6} after {} steps of {} particles ({} in {:.1} s, {rate:.3e} particle-steps/s); wrote {}",
-        summary.time,
-        summary.steps,
-        summary.particles,
-        summary.steps_this_call,
-        summary.wall_seconds,
-        summary.ev_path.display()
-    );
+    match format {
+        LogFormat::Quiet => {}
+        LogFormat::Json => eprintln!("{}", summary.phases.json()),
+        LogFormat::Human => eprint!("{}", summary.phases.human()),
+    }
+    if format == LogFormat::Human {
+        eprintln!(
+            "{name}: t = {:.6} after {} steps of {} particles ({} in {:.1} s, {rate:.3e} particle-steps/s); wrote {}",
+            summary.time,
+            summary.steps,
+            summary.particles,
+            summary.steps_this_call,
+            summary.wall_seconds,
+            summary.ev_path.display()
+        );
+    }
     match (summary.end, summary.restarts.last()) {
         (RunEnd::Stopped(signal), Some(restart)) => {
             eprintln!(
@@ -541,30 +593,32 @@ fn real_main() -> Result<ExitCode> {
             output_dir,
             threads,
             restart,
+            log,
         } => {
             let parsed = read_scene(&scene)?;
             thread_pool(threads)?;
             let options = RunOptions {
                 output_dir: output_dir.clone(),
-                progress: true,
+                log: log.options()?,
                 stop: Some(install_signal_handlers()?),
             };
             let summary = match restart {
                 Some(file) => phantom_rs::resume_run(&file, Some(&parsed), &options)?,
                 None => phantom_rs::run_scene(&parsed, &options)?,
             };
-            Ok(report(&summary, &output_dir))
+            Ok(report(&summary, &output_dir, options.log.format))
         }
         Command::Restart {
             file,
             output_dir,
             threads,
             end_time,
+            log,
         } => {
             thread_pool(threads)?;
             let options = RunOptions {
                 output_dir: output_dir.clone(),
-                progress: true,
+                log: log.options()?,
                 stop: Some(install_signal_handlers()?),
             };
             let scene = match end_time {
@@ -581,7 +635,7 @@ fn real_main() -> Result<ExitCode> {
                 }
             };
             let summary = phantom_rs::resume_run(&file, scene.as_ref(), &options)?;
-            Ok(report(&summary, &output_dir))
+            Ok(report(&summary, &output_dir, options.log.format))
         }
         Command::Analyse { what } => analyse(what),
         Command::Render {

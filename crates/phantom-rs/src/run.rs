@@ -7,6 +7,7 @@
 //! the snapshot of the time it holds, and a resumed run never repeats or
 //! skips one.
 
+use crate::log::{LogOptions, PhaseTimes, Progress, ProgressLog};
 use crate::{initial_conditions, physics_from_scene};
 use anyhow::{Context, Result, anyhow, bail};
 use sph_engine::{IntegratorState, Simulation};
@@ -14,19 +15,18 @@ use sph_io::Scene;
 use sph_io::ev::EvWriter;
 use sph_io::scene::Problem;
 use sph_io::snapshot::{self, SnapshotMeta};
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 /// How to run a scene.
 #[derive(Debug, Clone)]
 pub struct RunOptions {
     /// Where the `.ev`, snapshot and restart files go (created if missing).
     pub output_dir: PathBuf,
-    /// Show a progress line on a terminal.
-    pub progress: bool,
+    /// The progress log on stderr.
+    pub log: LogOptions,
     /// A stop request: when it holds a non-zero value (the signal number, as
     /// the `phantom-rs` binary sets it on SIGINT/SIGTERM) the run finishes
     /// the current step, writes a restart and returns [`RunEnd::Stopped`].
@@ -34,11 +34,11 @@ pub struct RunOptions {
 }
 
 impl RunOptions {
-    /// Write into `dir`, no progress line, no stop request.
+    /// Write into `dir`, no log, no stop request.
     pub fn quiet(dir: &Path) -> Self {
         Self {
             output_dir: dir.to_path_buf(),
-            progress: false,
+            log: LogOptions::QUIET,
             stop: None,
         }
     }
@@ -77,6 +77,8 @@ pub struct RunSummary {
     pub snapshots: Vec<PathBuf>,
     /// The restart files that remain (at most two, newest last).
     pub restarts: Vec<PathBuf>,
+    /// This call's wall time by phase.
+    pub phases: PhaseTimes,
 }
 
 /// A path for `<name>.ev` in `dir` that does not overwrite an earlier run's
@@ -239,6 +241,8 @@ struct Outputs<'a> {
     dir: &'a Path,
     driver: DriverState,
     snapshots: Vec<PathBuf>,
+    /// Wall time spent writing snapshots and restarts.
+    busy: Duration,
 }
 
 impl Outputs<'_> {
@@ -255,6 +259,7 @@ impl Outputs<'_> {
 
     /// Write snapshot number `next_snapshot` in the scene's format(s).
     fn snapshot(&mut self, sim: &Simulation) -> Result<()> {
+        let started = Instant::now();
         let run = &self.scene.run;
         let path = snapshot::snapshot_path(
             self.dir,
@@ -280,6 +285,7 @@ impl Outputs<'_> {
             self.snapshots.push(dump);
         }
         self.driver.next_snapshot += 1;
+        self.busy += started.elapsed();
         Ok(())
     }
 
@@ -287,6 +293,7 @@ impl Outputs<'_> {
     /// the last two are kept (the older is a fallback should the newer be
     /// damaged after the fact).
     fn restart(&mut self, sim: &Simulation) -> Result<PathBuf> {
+        let started = Instant::now();
         let index = self.driver.next_restart;
         let path = restart_path(self.dir, &self.scene.name, index);
         let after = DriverState {
@@ -306,6 +313,7 @@ impl Outputs<'_> {
                     .with_context(|| format!("removing the old restart {}", old.display()))?;
             }
         }
+        self.busy += started.elapsed();
         Ok(path)
     }
 
@@ -343,6 +351,7 @@ fn drive(
         dir,
         driver,
         snapshots: Vec::new(),
+        busy: Duration::ZERO,
     };
     let snapshotting = scene.run.snapshot_every.is_some();
     if snapshotting && fresh {
@@ -352,8 +361,9 @@ fn drive(
     let t_end = scene.run.end_time;
     let steps_before = sim.steps();
     let restart_every = scene.run.restart_every_minutes * 60.0;
-    let show = options.progress && std::io::stderr().is_terminal();
-    let mut last_shown = Instant::now();
+    let mut log = ProgressLog::new(&options.log, scene.run.progress_every);
+    let mut ev_time = Duration::ZERO;
+    let timings_before = sim.timings();
     let mut last_restart = Instant::now();
     let mut last = sim.diagnostics();
     let stop_requested = || {
@@ -376,7 +386,9 @@ fn drive(
                 ))
             })?;
             if last.step.is_multiple_of(scene.run.ev_every) {
+                let started = Instant::now();
                 ev.write_row(&last.columns()).with_context(ev_context)?;
+                ev_time += started.elapsed();
             }
             if sim.reached(stop) && snapshotting {
                 out.snapshot(&sim)?;
@@ -390,25 +402,34 @@ fn drive(
                 out.restart(&sim)?;
                 last_restart = Instant::now();
             }
-            if show && last_shown.elapsed().as_secs_f64() > 0.5 {
-                last_shown = Instant::now();
+            if log.due() {
                 let elapsed = start.elapsed().as_secs_f64();
                 let done = (last.time - t_start) / (t_end - t_start);
-                let eta = elapsed * (1.0 - done) / done.max(1e-300);
-                eprint!(
-                    "\r  t = {:.5e} / {t_end:.3e}  step {:>7}  dt = {:.3e}  ETA {eta:>7.1} s   ",
-                    last.time, last.step, last.dt
-                );
+                log.write(&Progress {
+                    time: last.time,
+                    end_time: t_end,
+                    step: last.step,
+                    dt: last.dt,
+                    particle_steps_per_second: (sim.steps() - steps_before) as f64
+                        * sim.particles().len() as f64
+                        / elapsed.max(1e-9),
+                    elapsed_seconds: elapsed,
+                    eta_seconds: elapsed * (1.0 - done) / done.max(1e-300),
+                });
             }
         }
     }
-    if show {
-        eprintln!();
-    }
+    log.finish();
     if !last.step.is_multiple_of(scene.run.ev_every) {
         ev.write_row(&last.columns()).with_context(ev_context)?;
     }
+    // PHANTOM always dumps its last state; with a cadence the end time is
+    // already one of the output times.
+    if end == RunEnd::Finished && scene.run.final_snapshot && !snapshotting {
+        out.snapshot(&sim)?;
+    }
     out.restart(&sim)?;
+    let steps = sim.timings().since(&timings_before);
     Ok(RunSummary {
         name: scene.name.clone(),
         end,
@@ -419,6 +440,11 @@ fn drive(
         particles: sim.particles().len(),
         ev_path,
         restarts: out.kept_restarts(),
+        phases: PhaseTimes {
+            steps,
+            output: ev_time + out.busy,
+            wall: start.elapsed(),
+        },
         snapshots: out.snapshots,
     })
 }

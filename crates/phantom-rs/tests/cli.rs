@@ -210,12 +210,9 @@ fn snapshots_are_written_on_the_requested_cadence() {
 
 #[test]
 fn converts_a_phantom_dump_to_hdf5() {
-    let dump = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/fixtures/phantom/turb32_developed.dump");
-    if !dump.exists() {
-        eprintln!("fixture {} not present: skipped", dump.display());
+    let Some(dump) = phantom_rs_validation::shared_fixture("phantom/turb32_developed.dump") else {
         return;
-    }
+    };
     let dir = scratch("convert");
     let out = run(&["convert", dump.to_str().unwrap(), "-o", "turb.h5"], &dir);
     assert!(
@@ -267,6 +264,108 @@ fn converts_a_phantom_dump_to_hdf5() {
 }
 
 /// A Sedov scene of 16^3 particles running to `end_time`, snapshots every 0.5.
+/// `setup <problem>` into `dir/file` with its end time cut from 0.1 to
+/// 0.02; returns the scene's text.
+fn short_scene(dir: &Path, problem: &str, resolution: usize, file: &str) -> String {
+    let out = run(
+        &[
+            "setup",
+            problem,
+            "--resolution",
+            &resolution.to_string(),
+            "-o",
+            file,
+        ],
+        dir,
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(dir.join(file))
+        .unwrap()
+        .replace("end_time = 0.1", "end_time = 0.02");
+    std::fs::write(dir.join(file), &text).unwrap();
+    text
+}
+
+/// Without `snapshot_every` a run still leaves its last state (as PHANTOM
+/// dumps it), unless `final_snapshot = false`.
+#[test]
+fn a_run_writes_its_final_snapshot_unless_told_not_to() {
+    let dir = scratch("final-snapshot");
+    let text = short_scene(&dir, "uniform", 8, "u.toml");
+    assert!(text.contains("final_snapshot = true"), "{text}");
+    std::fs::write(
+        dir.join("off.toml"),
+        text.replace("final_snapshot = true", "final_snapshot = false"),
+    )
+    .unwrap();
+    let out = run(&["run", "u.toml", "--output-dir", "on", "-q"], &dir);
+    assert!(out.status.success());
+    let (meta, particles) = sph_io::snapshot::read(&dir.join("on/uniform_00000.h5")).unwrap();
+    assert!((meta.time - 0.02).abs() < 1e-12, "t = {}", meta.time);
+    assert_eq!(particles.len(), 512);
+    assert_eq!(snapshots_in(&dir.join("on")), ["uniform_00000.h5"]);
+    let out = run(&["run", "off.toml", "--output-dir", "off", "-q"], &dir);
+    assert!(out.status.success());
+    assert!(snapshots_in(&dir.join("off")).is_empty());
+}
+
+/// In a batch job (stderr not a terminal) progress lines come every
+/// `--progress-every` seconds with the time, dt, step, rate and ETA, and the
+/// run ends with a timing summary by phase; `--log-format json` gives the
+/// same records as JSON lines and `--quiet` nothing.
+#[test]
+fn a_batch_job_logs_progress_lines_and_a_timing_summary() {
+    let dir = scratch("batch-log");
+    short_scene(&dir, "sedov", 12, "s.toml");
+    let log = |extra: &[&str], out_dir: &str| {
+        let mut args = vec!["run", "s.toml", "--output-dir", out_dir];
+        args.extend_from_slice(extra);
+        let out = run(&args, &dir);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8(out.stderr).unwrap()
+    };
+    let human = log(&["--progress-every", "1e-3"], "human");
+    let progress: Vec<&str> = human
+        .lines()
+        .filter(|l| l.starts_with("progress: "))
+        .collect();
+    assert!(progress.len() >= 2, "{human}");
+    for key in ["t = ", "dt = ", "step ", "particle-steps/s", "ETA "] {
+        assert!(progress[0].contains(key), "{key}: {}", progress[0]);
+    }
+    assert!(!human.contains('\r'), "no in-place redraw in a file");
+    assert!(human.contains("timing by phase"), "{human}");
+    for phase in ["grid", "density", "force", "integration", "I/O", "other"] {
+        assert!(
+            human
+                .lines()
+                .any(|l| l.trim_start().starts_with(phase) && l.ends_with('%')),
+            "{phase}: {human}"
+        );
+    }
+    let json = log(
+        &["--progress-every", "1e-3", "--log-format", "json"],
+        "json",
+    );
+    let records: Vec<&str> = json.lines().filter(|l| l.starts_with('{')).collect();
+    assert!(records.len() >= 3, "{json}");
+    assert!(records.iter().all(|l| l.ends_with('}')), "{json}");
+    assert!(records[0].starts_with("{\"event\":\"progress\""), "{json}");
+    assert!(
+        records.last().unwrap().starts_with("{\"event\":\"timing\""),
+        "{json}"
+    );
+    assert_eq!(log(&["--quiet"], "quiet"), "");
+}
+
 fn sedov_scene(dir: &Path, end_time: f64, restart_minutes: f64) {
     let out = run(
         &["setup", "sedov", "--resolution", "16", "-o", "s.toml"],
@@ -660,12 +759,9 @@ fn png_size(path: &Path) -> (u32, u32) {
 
 #[test]
 fn analyses_and_renders_the_phantom_fixture() {
-    let dump = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/fixtures/phantom/turb32_developed.dump");
-    if !dump.exists() {
-        eprintln!("fixture {} not present: skipped", dump.display());
+    let Some(dump) = phantom_rs_validation::shared_fixture("phantom/turb32_developed.dump") else {
         return;
-    }
+    };
     let dir = scratch("analyse");
     let d = dump.to_str().unwrap();
     let out = run(

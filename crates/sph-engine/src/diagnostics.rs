@@ -147,6 +147,21 @@ pub struct StepTimings {
 }
 
 impl StepTimings {
+    /// The time spent since an `earlier` reading of the same simulation's
+    /// timings.
+    pub fn since(&self, earlier: &StepTimings) -> StepTimings {
+        let d = |now: std::time::Duration, then: std::time::Duration| now.saturating_sub(then);
+        StepTimings {
+            steps: self.steps.saturating_sub(earlier.steps),
+            neighbours: d(self.neighbours, earlier.neighbours),
+            density: d(self.density, earlier.density),
+            force: d(self.force, earlier.force),
+            single_loop: d(self.single_loop, earlier.single_loop),
+            driving: d(self.driving, earlier.driving),
+            integration: d(self.integration, earlier.integration),
+        }
+    }
+
     /// Everything timed.
     pub fn total(&self) -> std::time::Duration {
         self.neighbours

@@ -539,6 +539,14 @@ pub struct RunSection {
     /// simulation time (and at the end); none by default.
     #[serde(default)]
     pub snapshot_every: Option<f64>,
+    /// Write a snapshot at the end time even without `snapshot_every` (as
+    /// PHANTOM always dumps its last state); on by default.
+    #[serde(default = "yes")]
+    pub final_snapshot: bool,
+    /// Wall-clock seconds between progress lines on stderr when it is not a
+    /// terminal (a batch job); `phantom-rs run --progress-every` overrides.
+    #[serde(default = "default_progress_every")]
+    pub progress_every: f64,
     /// Write a restart file `<name>_restart_NNNNN.h5` every this many minutes
     /// of wall-clock time (and always at the end or when stopped by a
     /// signal); the last two are kept.
@@ -580,6 +588,15 @@ impl SnapshotFormat {
 
 /// PHANTOM-like cadence: a restart every half hour of wall-clock time.
 fn default_restart_minutes() -> f64 {
+    30.0
+}
+
+fn yes() -> bool {
+    true
+}
+
+/// A batch job's log shows a progress line every half minute.
+fn default_progress_every() -> f64 {
     30.0
 }
 
@@ -825,6 +842,12 @@ impl Scene {
             return fail(
                 "run.snapshot_every",
                 format!("{dt} must be finite and positive"),
+            );
+        }
+        if !(r.progress_every.is_finite() && r.progress_every > 0.0) {
+            return fail(
+                "run.progress_every",
+                format!("{} must be finite and positive", r.progress_every),
             );
         }
         if !(r.restart_every_minutes.is_finite() && r.restart_every_minutes > 0.0) {
@@ -1216,6 +1239,8 @@ impl Scene {
                 max_dt: None,
                 ev_every: 1,
                 snapshot_every: None,
+                final_snapshot: true,
+                progress_every: default_progress_every(),
                 restart_every_minutes: default_restart_minutes(),
                 snapshot_format: SnapshotFormat::default(),
                 compress: false,
@@ -1546,6 +1571,14 @@ impl Scene {
         } else {
             put("# snapshot_every = 0.05  # an HDF5 snapshot <name>_NNNNN.h5 every this much time (none by default)".into());
         }
+        put(format!(
+            "final_snapshot = {}  # a snapshot at end_time even without snapshot_every",
+            self.run.final_snapshot
+        ));
+        put(format!(
+            "progress_every = {:?}  # wall-clock seconds between progress lines when stderr is not a terminal",
+            self.run.progress_every
+        ));
         put(format!(
             "restart_every_minutes = {:?}  # a restart file <name>_restart_NNNNN.h5 every this much wall-clock time (last two kept)",
             self.run.restart_every_minutes
