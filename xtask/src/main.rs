@@ -1,4 +1,6 @@
-//! Project automation for phantom-rs, run as `cargo xtask <command>`.
+//! Project automation for phantom-rs, run as `cargo xtask <command>`
+//! (`cargo xtask --help`, and `--help` after any command, prints its
+//! options; clap parses them).
 //!
 //! * `test`        — install/check system libraries, then build and run every
 //!   test (unit, integration, doc, and each criterion bench once) with the
@@ -14,32 +16,111 @@
 mod macro_bench;
 
 use anyhow::{Context, Result, bail};
+use clap::{Parser, Subcommand};
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
 
+/// `cargo xtask <task>`: every task's options and help come from clap.
+#[derive(Parser)]
+#[command(
+    name = "cargo xtask",
+    bin_name = "cargo xtask",
+    about = "Project automation for phantom-rs",
+    arg_required_else_help = true
+)]
+struct Cli {
+    #[command(subcommand)]
+    task: Task,
+}
+
+#[derive(Subcommand)]
+enum Task {
+    /// Check the system libraries, then run every test (unit, integration,
+    /// doc, each criterion bench once, the atlas's smoke run, interop) in the
+    /// optimised test profile: the README's test command.
+    Test {
+        /// Passed on to `cargo test --workspace` (e.g. `-- --nocapture`).
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        cargo_test_args: Vec<String>,
+    },
+    /// Run the criterion benchmarks and print a table, or the macro benchmark.
+    Bench(BenchArgs),
+    /// Check (as root on Debian: install) the system libraries.
+    Deps,
+    /// Check that yt, h5py, sarracen, scikit-learn and splash read our files.
+    Interop,
+    /// Make target/interop-venv with those Python packages; install splash (root).
+    InteropSetup,
+    /// Driven Mach-10 isothermal turbulence, set-up to report (DIR/report.md).
+    TurbMach10(TurbArgs),
+    /// Driven Mach-0.3 turbulence with the viscosity switch (the seed's Fig. 4 case).
+    TurbSubsonic(TurbArgs),
+    /// The accuracy-cost atlas: docs/accuracy.md and docs/figures/accuracy/.
+    Accuracy {
+        /// A 3-minute smoke run into target/accuracy-quick/ (part of `test`).
+        #[arg(long)]
+        quick: bool,
+    },
+}
+
+/// Options of `cargo xtask bench`.
+#[derive(clap::Args)]
+struct BenchArgs {
+    /// Short criterion measurements (0.5 s warm-up, 1 s, 10 samples).
+    #[arg(long)]
+    quick: bool,
+    /// Store the results in benchmarks/baseline/ (commit them).
+    #[arg(long, conflicts_with = "compare")]
+    save_baseline: bool,
+    /// Compare against the committed baseline.
+    #[arg(long)]
+    compare: bool,
+    /// The macro benchmark instead (32^3, 64^3; target/bench/macro.md).
+    #[arg(long = "macro")]
+    macro_bench: bool,
+    /// With --macro: 128^3 too.
+    #[arg(long, requires = "macro_bench")]
+    large: bool,
+    /// With --macro: the anchor case, default build vs target-cpu=native, interleaved.
+    #[arg(long, requires = "macro_bench")]
+    native: bool,
+    /// Criterion filters (benchmark names or parts of them).
+    filters: Vec<String>,
+}
+
+/// Options of `cargo xtask turb-mach10` and `turb-subsonic`.
+#[derive(clap::Args)]
+struct TurbArgs {
+    /// Particles per side.
+    #[arg(long, default_value_t = 32, value_parser = clap::value_parser!(u64).range(8..=512))]
+    resolution: u64,
+    /// End time in crossing times T = L/(2 M c_s) (default: 20 for Mach 10, 10 for Mach 0.3).
+    #[arg(long)]
+    t_end: Option<f64>,
+    /// Where the snapshots and report go (default: target/<task>).
+    #[arg(long)]
+    output_dir: Option<PathBuf>,
+    /// Worker threads of the run (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Analyse the snapshots already in the output directory (no run).
+    #[arg(long)]
+    analyse_only: bool,
+}
+
 fn main() -> ExitCode {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    let (command, rest) = match args.split_first() {
-        Some((c, rest)) => (c.as_str(), rest),
-        None => ("help", &[][..]),
-    };
-    let result = match command {
-        "test" => test(rest),
-        "bench" => bench(rest),
-        "deps" => deps().map(|_| ()),
-        "interop" => interop(std::env::var("PHANTOM_RS_INTEROP").is_ok_and(|v| v == "required")),
-        "interop-setup" => interop_setup(),
-        "turb-mach10" => turb_mach10(rest),
-        "turb-subsonic" => turb_subsonic(rest),
-        "accuracy" => accuracy(rest),
-        "help" | "-h" | "--help" => {
-            print_help();
-            Ok(())
+    let cli = Cli::parse();
+    let result = match cli.task {
+        Task::Test { cargo_test_args } => test(&cargo_test_args),
+        Task::Bench(args) => bench(&args),
+        Task::Deps => deps().map(|_| ()),
+        Task::Interop => {
+            interop(std::env::var("PHANTOM_RS_INTEROP").is_ok_and(|v| v == "required"))
         }
-        other => {
-            print_help();
-            Err(anyhow::anyhow!("unknown xtask command `{other}`"))
-        }
+        Task::InteropSetup => interop_setup(),
+        Task::TurbMach10(args) => turb_mach10(&args),
+        Task::TurbSubsonic(args) => turb_subsonic(&args),
+        Task::Accuracy { quick } => accuracy(quick),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -48,25 +129,6 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
-}
-
-fn print_help() {
-    eprintln!(
-        "usage: cargo xtask <command>\n\n\
-         commands:\n  \
-         test          check system libraries, then run every test (optimised test profile)\n  \
-         bench [--quick] [FILTER]  run the criterion benchmarks and print a table\n  \
-         bench --save-baseline | --compare  store the criterion results in benchmarks/baseline/, or compare against it\n  \
-         bench --macro [--large]   the macro benchmark (32^3, 64^3, 128^3 with --large): target/bench/macro.md\n  \
-         bench --macro --native    the anchor case, default build vs target-cpu=native, interleaved\n  \
-         accuracy [--quick]        the accuracy-cost atlas: docs/accuracy.md and docs/figures/accuracy/\n                   (--quick: a 3-minute smoke run into target/accuracy-quick/)\n  \
-         deps          check (as root on Debian: install) the system libraries\n  \
-         interop       check that yt, h5py, sarracen, scikit-learn and splash read our files\n  \
-         interop-setup make target/interop-venv with those Python packages; install splash (root)\n  \
-         turb-mach10 [--resolution N] [--t-end T_CROSSINGS] [--output-dir DIR] [--threads N]
-                driven Mach-10 isothermal turbulence, set-up to report (DIR/report.md)
-  turb-subsonic [same options]  driven Mach-0.3 turbulence with the viscosity switch"
-    );
 }
 
 /// The workspace root (the parent of this crate's directory).
@@ -105,7 +167,7 @@ fn test(extra: &[String]) -> Result<()> {
     all.args(["test", "--workspace", "--locked"]).args(extra);
     run(all)?;
     // The accuracy atlas's smoke run: every row present, every order > 0.
-    accuracy(&["--quick".to_string()])?;
+    accuracy(true)?;
     // Real clients (yt, h5py, sarracen, scikit-learn, splash) when present;
     // required when PHANTOM_RS_INTEROP=required (as .ci/run sets it).
     let required = std::env::var("PHANTOM_RS_INTEROP").is_ok_and(|v| v == "required");
@@ -314,8 +376,7 @@ fn deps() -> Result<Vec<&'static str>> {
 
 /// `cargo xtask accuracy [--quick]`: the accuracy-cost atlas
 /// (tests/src/bin/accuracy.rs).
-fn accuracy(args: &[String]) -> Result<()> {
-    let quick = args.iter().any(|a| a == "--quick");
+fn accuracy(quick: bool) -> Result<()> {
     let (output, figures) = if quick {
         let dir = root().join("target").join("accuracy-quick");
         (dir.join("accuracy.md"), dir.join("figures"))
@@ -350,18 +411,15 @@ fn accuracy(args: &[String]) -> Result<()> {
     run(command)
 }
 
-fn bench(args: &[String]) -> Result<()> {
-    if args.iter().any(|a| a == "--macro") {
-        let flag = |name: &str| args.iter().any(|a| a == name);
-        if flag("--native") {
+fn bench(args: &BenchArgs) -> Result<()> {
+    if args.macro_bench {
+        if args.native {
             return macro_bench::native(&root());
         }
-        return macro_bench::run(&root(), flag("--large"));
+        return macro_bench::run(&root(), args.large);
     }
-    let quick = args.iter().any(|a| a == "--quick");
-    let save = args.iter().any(|a| a == "--save-baseline");
-    let compare = args.iter().any(|a| a == "--compare");
-    let filters: Vec<&String> = args.iter().filter(|a| !a.starts_with("--")).collect();
+    let (quick, save, compare) = (args.quick, args.save_baseline, args.compare);
+    let filters = &args.filters;
     let criterion_dir = root().join("target").join("criterion");
     let stored = root().join("benchmarks").join("baseline");
     if compare {
@@ -514,53 +572,26 @@ struct TurbOptions {
     analyse_only: bool,
 }
 
-fn parse_turb_options(args: &[String]) -> Result<TurbOptions> {
-    let mut options = TurbOptions {
-        resolution: 32,
-        crossing_times: 20.0,
-        analyse_only: false,
-        output_dir: root().join("target/turb-mach10"),
-        threads: None,
-    };
-    let mut it = args.iter();
-    while let Some(flag) = it.next() {
-        let mut value = |name: &str| {
-            it.next()
-                .cloned()
-                .with_context(|| format!("{name} needs a value"))
-        };
-        match flag.as_str() {
-            "--resolution" => {
-                options.resolution = value("--resolution")?
-                    .parse()
-                    .context("--resolution: particles per side")?
-            }
-            "--t-end" => {
-                let t: f64 = value("--t-end")?
-                    .parse()
-                    .context("--t-end: time in crossing times T")?;
-                options.crossing_times = t;
-            }
-            "--output-dir" => options.output_dir = PathBuf::from(value("--output-dir")?),
-            "--analyse-only" => options.analyse_only = true,
-            "--threads" => {
-                options.threads = Some(value("--threads")?.parse().context("--threads")?)
-            }
-            other => bail!(
-                "unknown option `{other}`; usage: cargo xtask turb-mach10 [--resolution N] [--t-end T_CROSSINGS] [--output-dir DIR] [--threads N] [--analyse-only]"
-            ),
+impl TurbArgs {
+    /// The options of `job`, its defaults filled in.
+    fn resolve(&self, job: &TurbJob, default_crossings: f64) -> Result<TurbOptions> {
+        let crossing_times = self.t_end.unwrap_or(default_crossings);
+        if !(crossing_times > 2.0 && crossing_times <= 200.0) {
+            bail!(
+                "--t-end {crossing_times} must exceed the 2 crossing times the steady state is taken from (and be <= 200)"
+            );
         }
+        Ok(TurbOptions {
+            resolution: self.resolution as usize,
+            crossing_times,
+            output_dir: self
+                .output_dir
+                .clone()
+                .unwrap_or_else(|| root().join("target").join(job.command)),
+            threads: self.threads,
+            analyse_only: self.analyse_only,
+        })
     }
-    if !(8..=512).contains(&options.resolution) {
-        bail!("--resolution {} must be in 8..=512", options.resolution);
-    }
-    if !(options.crossing_times > 2.0 && options.crossing_times <= 200.0) {
-        bail!(
-            "--t-end {} must exceed the 2 crossing times the steady state is taken from (and be <= 200)",
-            options.crossing_times
-        );
-    }
-    Ok(options)
 }
 
 /// Runs the binary, echoing stderr, and returns its stdout.
@@ -628,16 +659,10 @@ struct TurbOutputs {
 /// `turb-mach10` and `turb-subsonic`.
 fn turbulence_pipeline(
     job: &TurbJob,
-    args: &[String],
+    args: &TurbArgs,
     default_crossings: f64,
 ) -> Result<TurbOutputs> {
-    let mut options = parse_turb_options(args)?;
-    if !args.iter().any(|a| a == "--t-end") {
-        options.crossing_times = default_crossings;
-    }
-    if !args.iter().any(|a| a == "--output-dir") {
-        options.output_dir = root().join("target").join(job.command);
-    }
+    let options = args.resolve(job, default_crossings)?;
     deps()?;
     run({
         let mut c = cargo();
@@ -814,7 +839,7 @@ fn turbulence_pipeline(
 
 /// `cargo xtask turb-mach10`: driven isothermal Mach-10 turbulence from set-up
 /// to report (issue 8; seed §III; PHYSICS_REFERENCE §9).
-fn turb_mach10(args: &[String]) -> Result<()> {
+fn turb_mach10(args: &TurbArgs) -> Result<()> {
     let job = TurbJob {
         command: "turb-mach10",
         preset: "turbulence",
@@ -962,7 +987,7 @@ fn ev_mean(ev: &str, column: &str, from: f64) -> Option<f64> {
 /// `cargo xtask turb-subsonic`: driven Mach-0.3 turbulence, where the
 /// viscosity switch decides whether an inertial range appears (issue 8;
 /// seed §III.D, Eqs. 33-34, Fig. 4; PHYSICS_REFERENCE §10).
-fn turb_subsonic(args: &[String]) -> Result<()> {
+fn turb_subsonic(args: &TurbArgs) -> Result<()> {
     let job = TurbJob {
         command: "turb-subsonic",
         preset: "turbulence-subsonic",
@@ -1044,4 +1069,37 @@ figures and the CSV tables beside it are written by that command).
 
 fn path_str(path: &Path) -> String {
     path.display().to_string()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `cargo xtask test ARGS` hands ARGS to `cargo test` untouched.
+    #[test]
+    fn test_arguments_pass_through() {
+        let cli = Cli::try_parse_from(["xtask", "test", "-p", "sph-core", "--", "--nocapture"]);
+        let Ok(Cli {
+            task: Task::Test { cargo_test_args },
+        }) = cli
+        else {
+            panic!("did not parse");
+        };
+        assert_eq!(cargo_test_args, ["-p", "sph-core", "--", "--nocapture"]);
+    }
+
+    /// `--help` of every task is help, not a run; bad values are refused.
+    #[test]
+    fn help_and_bad_values_are_errors_not_runs() {
+        for task in ["bench", "test", "turb-mach10", "accuracy", "deps"] {
+            let err = Cli::try_parse_from(["xtask", task, "--help"]).err();
+            assert_eq!(
+                err.map(|e| e.kind()),
+                Some(clap::error::ErrorKind::DisplayHelp),
+                "{task} --help"
+            );
+        }
+        assert!(Cli::try_parse_from(["xtask", "turb-mach10", "--resolution", "4"]).is_err());
+        assert!(Cli::try_parse_from(["xtask", "bench", "--large"]).is_err());
+    }
 }
