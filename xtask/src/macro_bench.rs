@@ -9,10 +9,18 @@ use std::fmt::Write as _;
 use std::path::Path;
 use std::process::Command;
 
-/// PHANTOM's figures on this kind of machine (issue 9, PERFORMANCE_NOTES):
-/// particle-steps per second on the developed 32^3 Mach-7 state.
-const PHANTOM_TWO_THREADS: f64 = 6.9e4;
-const PHANTOM_ONE_THREAD: (f64, f64) = (3.4e4, 3.8e4);
+/// PHANTOM's particle-steps per second on its developed 32^3 Mach-7 state
+/// (the fixture), global timesteps, advanced by dt = 0.0025, measured side
+/// by side with phantom-rs on this machine kind (2 vCPU Intel Xeon,
+/// AVX-512; `../shared/PERFORMANCE_NOTES.md`, 2026-12-16; issue 18):
+/// 1.07e5 on 2 threads (16 steps in 4.75-5.0 s), 5.0-5.8e4 on 1. The
+/// earlier 6.9e4 and 3.4-3.8e4 were measured on a 2 vCPU AMD EPYC, where
+/// PHANTOM ran about 1.5x slower. Reports give ratios, never absolutes,
+/// and a ratio holds only on this machine kind.
+const PHANTOM_TWO_THREADS: f64 = 1.07e5;
+const PHANTOM_ONE_THREAD: (f64, f64) = (5.0e4, 5.8e4);
+/// PHANTOM's peak resident memory per particle at 64^3 (PERFORMANCE_NOTES,
+/// the AMD machine; memory does not depend on the CPU).
 const PHANTOM_BYTES_HYDRO: f64 = 360.0;
 const PHANTOM_BYTES_MHD: f64 = 500.0;
 
@@ -255,7 +263,7 @@ fn summary(rows: &[Measured], large: bool) -> String {
         let rate = two.get("particle_steps_per_s");
         let _ = writeln!(
             s,
-            "- **Anchor** (PHANTOM's developed 32^3 Mach-7 state, hydro, driving on, 2 threads): {rate:.3e} particle-steps/s = **{:.2}x** PHANTOM's {PHANTOM_TWO_THREADS:.1e}.",
+            "- **Anchor** (PHANTOM's developed 32^3 Mach-7 state, hydro, driving on, 2 threads): {rate:.3e} particle-steps/s = **{:.2}x** PHANTOM's {PHANTOM_TWO_THREADS:.2e} (side by side on this machine kind).",
             rate / PHANTOM_TWO_THREADS
         );
         if let Some(one) = find(rows, "phantom", 32, "hydro", "single-loop", 1) {
