@@ -127,12 +127,16 @@ fn div_b_curl_b_and_the_mhd_force_match_the_analytic_field() {
             eprintln!(
                 "{cells}^3 cubic lattice, M4, tensile {tensile:?}: div B {div:.2e}, curl B {curl:.2e}, MHD force {force:.2e} (max error / max value)"
             );
-            // PHANTOM's tolerances (at 100^3, per particle): div B and curl
-            // B 1e-3, force 2.5e-2; here as max error over max value at 80^3.
+            // Max error over max value at 80^3. PHANTOM's tolerances (at
+            // 100^3, per particle) are div B and curl B 1e-3, force 2.5e-2;
+            // measured here 4.6e-4, 4.6e-4 and 8.4e-4 (9.4e-4 with the
+            // tensile correction), and at 40^3 6.1e-3 in the force, whose
+            // second order predicts 1.5e-3 at 80^3: each bound is about
+            // twice the measured value.
             if cells == 80 {
                 assert!(div < 1e-3, "div B error {div}");
                 assert!(curl < 1e-3, "curl B error {curl}");
-                assert!(force < 2.5e-2, "MHD force error {force}");
+                assert!(force < 2e-3, "MHD force error {force}");
             }
             if tensile == TensileCorrection::Never {
                 // Second order in h: the errors fall by ~4 per doubling.

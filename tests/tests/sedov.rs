@@ -16,6 +16,11 @@ struct Blast {
     momentum_error: f64,
 }
 
+/// The density peak trails the analytic shock by a fraction of the
+/// smoothing length (the shock is spread over ~2h): measured 0.08 h0 at
+/// 16^3 and 0.10 h0 at 32^3; bound 2.5x that.
+const RADIUS_TOLERANCE: f64 = 0.25;
+
 fn run_sedov(cells: usize) -> Blast {
     let sedov = Sedov::new(cells, KernelChoice::CubicM4);
     let ic = sedov.build().unwrap();
@@ -63,7 +68,8 @@ fn run_sedov(cells: usize) -> Blast {
     blast
 }
 
-/// 32^3: the shock (density peak) within 2 h of 1.15167 (E t^2/rho)^(1/5),
+/// 32^3: the shock (density peak) within 0.25 h0 of 1.15167 (E t^2/rho)^(1/5)
+/// (measured 0.10 h0, 0.8% of the radius; 0.08 h0 at 16^3),
 /// and momentum conserved to round-off. The energy error of the leapfrog
 /// at this resolution is 2.3e-4 with C_cour = 0.1 (6.4e-5 with 0.05: it
 /// falls as dt^2), so the energy criterion is checked where PHANTOM defines
@@ -72,7 +78,7 @@ fn run_sedov(cells: usize) -> Blast {
 fn sedov_shock_radius_at_32_cubed() {
     let b = run_sedov(32);
     assert!(
-        (b.radius - b.exact).abs() <= 2.0 * b.h0,
+        (b.radius - b.exact).abs() <= RADIUS_TOLERANCE * b.h0,
         "shock radius {} vs {}",
         b.radius,
         b.exact
@@ -95,5 +101,5 @@ fn sedov_conserves_energy_at_16_cubed() {
         "momentum error {:e}",
         b.momentum_error
     );
-    assert!((b.radius - b.exact).abs() <= 2.0 * b.h0);
+    assert!((b.radius - b.exact).abs() <= RADIUS_TOLERANCE * b.h0);
 }

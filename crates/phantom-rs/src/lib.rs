@@ -18,8 +18,8 @@ use sph_engine::{LoopForm, Physics};
 use sph_hydro::eos::EquationOfState;
 use sph_io::scene::{LatticeChoice, LoopChoice, Problem, Scene};
 use sph_setup::{
-    AlfvenWave, FieldLoop, FluidState, InitialConditions, KelvinHelmholtz, LatticeKind, MhdRotor,
-    OrszagTang, Sedov, ShockTube, TensileTest, Uniform, with_planar_potentials,
+    AlfvenWave, Blast, FieldLoop, FluidState, InitialConditions, KelvinHelmholtz, LatticeKind,
+    MhdRotor, OrszagTang, Sedov, ShockTube, TensileTest, Uniform, with_planar_potentials,
 };
 use std::path::Path;
 
@@ -78,6 +78,8 @@ pub fn initial_conditions(scene: &Scene) -> Result<InitialConditions> {
         velocity: Vec3::from_array(s.velocity),
         magnetic_field: Vec3::from_array(s.magnetic_field),
     };
+    // A zero field means no field: the arrays exist only with [mhd].
+    let field = |b: &[f64; 3]| (*b != [0.0; 3]).then(|| Vec3::from_array(*b));
     let ic = match &scene.problem {
         Problem::Sod {
             resolution,
@@ -112,14 +114,39 @@ pub fn initial_conditions(scene: &Scene) -> Result<InitialConditions> {
             energy,
             density,
             lattice: l,
+            magnetic_field,
         } => Sedov {
             energy: *energy,
             density: *density,
             lattice: lattice(*l),
             hfact: p.hfact(),
+            magnetic_field: field(magnetic_field),
             ..Sedov::new(*cells, p.kernel)
         }
         .build(),
+        Problem::Blast {
+            cells,
+            density,
+            pressure,
+            blast_pressure,
+            radius,
+            magnetic_field,
+            lattice: l,
+        } => Blast {
+            cells: *cells,
+            lattice: lattice(*l),
+            density: *density,
+            pressure: *pressure,
+            blast_pressure: *blast_pressure,
+            radius: *radius,
+            magnetic_field: field(magnetic_field),
+            gamma,
+            hfact: p.hfact(),
+        }
+        .build(),
+        Problem::File { path } => {
+            return from_file::initial_conditions_from_file(Path::new(path), scene);
+        }
         Problem::KelvinHelmholtz {
             cells,
             thickness_cells,
@@ -204,6 +231,7 @@ pub fn initial_conditions(scene: &Scene) -> Result<InitialConditions> {
             velocity,
             internal_energy,
             lattice: l,
+            magnetic_field,
         } => Uniform {
             cells: *cells,
             lattice: lattice(*l),
@@ -211,6 +239,7 @@ pub fn initial_conditions(scene: &Scene) -> Result<InitialConditions> {
             velocity: Vec3::from_array(*velocity),
             internal_energy: p.eos.evolves_energy().then_some(*internal_energy),
             hfact: p.hfact(),
+            magnetic_field: field(magnetic_field),
         }
         .build(),
     };
@@ -233,6 +262,7 @@ pub fn initial_conditions(scene: &Scene) -> Result<InitialConditions> {
 }
 
 pub mod analyse;
+mod from_file;
 pub mod log;
 mod run;
 pub use log::{LogFormat, LogOptions, PhaseTimes};

@@ -570,6 +570,12 @@ fn real_main() -> Result<ExitCode> {
                     Scene::PRESETS.join(", ")
                 );
             };
+            // The preset's values are checked here, where they are chosen,
+            // not later by `run`.
+            scene.validate().map_err(|(key, why)| {
+                let given = resolution.map_or(String::new(), |r| format!(" --resolution {r}"));
+                anyhow::anyhow!("setup {problem}{given}: `{key}`: {why}")
+            })?;
             phantom_rs::write_atomically(&output, &scene.to_commented_toml())?;
             eprintln!("wrote {}", output.display());
             Ok(ExitCode::SUCCESS)

@@ -112,6 +112,17 @@ fn bad_input_is_refused_with_the_key_and_line() {
             "courant",
             "line 6",
         ),
+        // Inside the tagged [problem] table: the key, not the table.
+        (
+            "name = \"x\"\n[problem]\ntype = \"sod\"\nresolution = -1\n[run]\nend_time = 0.1\n",
+            "`problem.resolution`",
+            "line 4",
+        ),
+        (
+            "name = \"x\"\n[problem]\ntype = \"uniform\"\ncells = 8\nvelocity = [1.0, \"a\", 0.0]\n[run]\nend_time = 0.1\n",
+            "`problem.velocity`",
+            "line 5",
+        ),
     ];
     for (scene, key, line) in cases {
         std::fs::write(dir.join("bad.toml"), scene).unwrap();
@@ -123,6 +134,14 @@ fn bad_input_is_refused_with_the_key_and_line() {
             "{key} / {line} not in: {stderr}"
         );
     }
+    // A preset's bad value is refused by `setup`, with its key.
+    let out = run(&["setup", "sod", "--resolution", "0", "-o", "z.toml"], &dir);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && stderr.contains("problem.resolution"),
+        "{stderr}"
+    );
+    assert!(!dir.join("z.toml").exists());
     let out = run(&["setup", "sodd"], &dir);
     assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("sodd"));
     let out = run(&["run", "missing.toml"], &dir);

@@ -1,48 +1,78 @@
-//! Driven isothermal turbulence at 16^3 for a few crossing times (seconds):
-//! the rms Mach number rises into the driven regime and the net momentum
-//! stays at round-off (issue 8, must-show list).
+//! Driven isothermal turbulence at 16^3 (about a minute): the rms Mach number
+//! rises into the driven regime and holds the target the driving is
+//! calibrated for, the density PDF widens as the b = 1/3 relation says it
+//! should at this resolution, and the net momentum stays at round-off
+//! (issues 8 and 18).
 
+use phantom_rs::analyse::{PdfSource, Snapshot, density_pdfs};
+use sph_analysis::pdf::{Bins, Weighting};
 use sph_engine::Simulation;
 use sph_io::Scene;
 
 #[test]
-fn a_small_driven_box_reaches_the_driven_regime_with_no_net_momentum() {
+fn a_small_driven_box_holds_mach_10_with_no_net_momentum() {
     let scene = Scene::turbulence(16);
     let physics = phantom_rs::physics_from_scene(&scene);
     let ic = phantom_rs::initial_conditions(&scene).unwrap();
     let mut sim = Simulation::new(ic.domain, ic.particles, physics).unwrap();
-    let crossing = 0.05;
+    let target_mach = 10.0;
+    let crossing = 1.0 / (2.0 * target_mach); // T = L / (2 M c_s)
     let mut worst_momentum: f64 = 0.0;
-    let mut mach_at = Vec::new();
-    for crossings in 1..=4 {
-        sim.advance_to(crossings as f64 * crossing, |d| {
-            let p = d.linear_momentum.length();
+    let mut steady = Vec::new();
+    // Every half crossing time to 4 T; the steady state is t >= 2 T, as in
+    // the turb-mach10 report.
+    for half_crossings in 1..=8 {
+        sim.advance_to(half_crossings as f64 * 0.5 * crossing, |d| {
             // Relative to the momentum scale sum m|v| ~ M (unit mass, c_s = 1).
-            worst_momentum = worst_momentum.max(p);
+            worst_momentum = worst_momentum.max(d.linear_momentum.length());
         })
         .unwrap();
-        let p = sim.particles();
-        let mass: f64 = p.mass.iter().sum();
-        let mach = (p
-            .mass
-            .iter()
-            .zip(&p.velocity)
-            .map(|(m, v)| m * v.length_squared())
-            .sum::<f64>()
-            / mass)
-            .sqrt();
-        mach_at.push(mach);
+        if half_crossings >= 4 {
+            steady.push(Snapshot {
+                path: format!("t = {:.3} T", sim.time() / crossing).into(),
+                time: sim.time(),
+                domain: *sim.domain(),
+                kernel: scene.physics.kernel,
+                particles: sim.particles().clone(),
+                sound_speed: Some(1.0),
+            });
+        }
     }
+    let report = density_pdfs(
+        &steady,
+        Weighting::Volume,
+        Bins::default(),
+        PdfSource::Grid(16),
+    )
+    .unwrap();
+    let sigma = report.pdf.sigma;
+    let predicted = sph_analysis::pdf::predicted_sigma(1.0 / 3.0, report.mach);
     eprintln!(
-        "16^3 driven box: rms Mach at 1, 2, 3, 4 T: {:.2?}; largest |sum m v| {worst_momentum:.2e}; {} steps",
-        mach_at,
+        "16^3 driven box, t = 2-4 T ({} snapshots): rms Mach {:.3}; sigma_s {sigma:.3} +- {:.3} \
+         (16^3 grid; b = 1/3 predicts {predicted:.3}), b = {:.3}; largest |sum m v| \
+         {worst_momentum:.2e}; {} steps",
+        steady.len(),
+        report.mach,
+        report.pdf.sigma_spread,
+        report.b,
         sim.steps()
     );
-    // Driven from rest to the target Mach 10 within a crossing time or two,
-    // and held there.
+    // The driving's energy is a calibration (docs/turbulence.md): energy 20
+    // gives Mach 10 in the steady state. Within 15% of the target.
     assert!(
-        mach_at[1..].iter().all(|&m| (6.0..14.0).contains(&m)),
-        "{mach_at:?}"
+        (report.mach / target_mach - 1.0).abs() <= 0.15,
+        "steady rms Mach {}",
+        report.mach
     );
-    assert!(worst_momentum < 1e-12 * 10.0, "{worst_momentum}");
+    // The PDF: narrower than b = 1/3 predicts, because the kernel smooths
+    // the dense tail away, and the more so the coarser the run: b = 0.206
+    // at 32^3 (docs/turbulence.md) bounds it from above; measured here
+    // sigma_s = 0.943 with a spread of 0.073 over the five snapshots
+    // (b = 0.122), asserted within three spreads of that.
+    assert!(
+        sigma < predicted && report.b < 0.206 && (sigma - 0.943).abs() <= 3.0 * 0.073,
+        "sigma_s {sigma}, b {}",
+        report.b
+    );
+    assert!(worst_momentum < 1e-12 * target_mach, "{worst_momentum}");
 }

@@ -218,7 +218,8 @@ impl Simulation {
     /// Build a simulation and evaluate the initial derivatives. The particle
     /// groups are made to match the physics exactly (internal energy only
     /// for an adiabatic EOS, alpha only with a switch); alpha starts at the
-    /// switch's initial value.
+    /// switch's initial value unless the particles bring their own (a
+    /// state read from a file).
     pub fn new(
         domain: Domain,
         particles: Particles,
@@ -241,6 +242,9 @@ impl Simulation {
                     .into(),
             });
         }
+        // Alphas that arrive with the particles (a file's state) are kept;
+        // a switch the particles do not carry starts from its initial value.
+        let brought_alpha = particles.groups().viscosity_switch;
         let mut particles = particles.with_groups(groups);
         particles.validate()?;
         check_particles(&particles)?;
@@ -248,7 +252,9 @@ impl Simulation {
             *x = domain.wrap(*x);
         }
         let initial_alpha = physics.viscosity.initial_alpha();
-        if let Some(v) = particles.viscosity_switch_mut() {
+        if let Some(v) = particles.viscosity_switch_mut()
+            && !brought_alpha
+        {
             v.alpha.fill(initial_alpha);
         }
         let resistivity = physics.mhd.map(|m| m.resistivity);

@@ -209,6 +209,18 @@ fn default_jitter() -> f64 {
 fn default_seed() -> u64 {
     1
 }
+fn default_blast_pressure() -> f64 {
+    100.0
+}
+
+fn default_blast_radius() -> f64 {
+    0.125
+}
+
+fn close_packed() -> LatticeChoice {
+    LatticeChoice::ClosePacked
+}
+
 fn default_ot_layers() -> usize {
     16
 }
@@ -256,6 +268,42 @@ pub enum Problem {
         /// Lattice.
         #[serde(default)]
         lattice: LatticeChoice,
+        /// Uniform initial magnetic field (needs `[mhd]` when non-zero).
+        #[serde(default)]
+        magnetic_field: [f64; 3],
+    },
+    /// A uniform medium with an over-pressured sphere at the centre of the
+    /// periodic box [-0.5, 0.5]^3, optionally magnetised: the preset is
+    /// PHANTOM's `mhdblast` (Londrillo & Del Zanna 2000).
+    Blast {
+        /// Lattice cells per axis.
+        cells: usize,
+        /// Density everywhere.
+        #[serde(default = "one")]
+        density: f64,
+        /// Pressure of the medium.
+        #[serde(default = "one")]
+        pressure: f64,
+        /// Pressure inside the sphere.
+        #[serde(default = "default_blast_pressure")]
+        blast_pressure: f64,
+        /// Radius of the sphere.
+        #[serde(default = "default_blast_radius")]
+        radius: f64,
+        /// Uniform magnetic field (needs `[mhd]` when non-zero).
+        #[serde(default)]
+        magnetic_field: [f64; 3],
+        /// Lattice.
+        #[serde(default = "close_packed")]
+        lattice: LatticeChoice,
+    },
+    /// The particles of a file: a PHANTOM dump or a phantom-rs HDF5
+    /// snapshot (positions, velocities, masses, h; u, B, psi and alpha
+    /// where the scene's physics has them). The domain is the file's, the
+    /// physics the scene's, and the clock starts at 0.
+    File {
+        /// The file, relative to the working directory of the run.
+        path: String,
     },
     /// The Robertson et al. (2010) Kelvin-Helmholtz shear layer.
     KelvinHelmholtz {
@@ -355,6 +403,9 @@ pub enum Problem {
         /// Lattice.
         #[serde(default)]
         lattice: LatticeChoice,
+        /// Uniform magnetic field (needs `[mhd]` when non-zero).
+        #[serde(default)]
+        magnetic_field: [f64; 3],
     },
 }
 
@@ -382,6 +433,8 @@ impl Problem {
             Problem::OrszagTang { .. } => "orszag-tang",
             Problem::MhdRotor { .. } => "mhd-rotor",
             Problem::FieldLoop { .. } => "field-loop",
+            Problem::Blast { .. } => "blast",
+            Problem::File { .. } => "file",
         }
     }
 
@@ -410,6 +463,9 @@ impl Problem {
             Problem::ShockTube { left, right, .. } => {
                 left.magnetic_field != [0.0; 3] || right.magnetic_field != [0.0; 3]
             }
+            Problem::Sedov { magnetic_field, .. }
+            | Problem::Uniform { magnetic_field, .. }
+            | Problem::Blast { magnetic_field, .. } => *magnetic_field != [0.0; 3],
             Problem::BrioWu { .. }
             | Problem::AlfvenWave { .. }
             | Problem::TensileTest { .. }
@@ -422,7 +478,7 @@ impl Problem {
 
     /// Whether the problem is defined by pressures (and so needs an adiabatic gas).
     pub fn needs_energy_equation(&self) -> bool {
-        !matches!(self, Problem::Uniform { .. })
+        !matches!(self, Problem::Uniform { .. } | Problem::File { .. })
     }
 }
 
@@ -650,14 +706,21 @@ impl Scene {
                     .map(|(_, l)| l)
                     .collect();
                 if let Some((k, text)) = table.iter().enumerate().find(|(_, l)| {
-                    l.split_once('=')
-                        .is_some_and(|(_, v)| v.split('#').next().unwrap_or("").trim() == value)
+                    l.split_once('=').is_some_and(|(_, v)| {
+                        holds_value(v.split('#').next().unwrap_or(""), &value)
+                    })
                 }) {
                     line = Some(first + k);
-                    key = text
+                    let name = text
                         .split_once('=')
                         .map(|(k, _)| k.trim().to_string())
                         .unwrap_or_default();
+                    // The dotted path: the table's header, then the key.
+                    let header = table[0].trim();
+                    key = match header.strip_prefix('[').and_then(|h| h.strip_suffix(']')) {
+                        Some(table) if k > 0 => format!("{}.{name}", table.trim()),
+                        _ => name,
+                    };
                 }
             }
             let text = line
@@ -875,6 +938,13 @@ impl Scene {
                 fail(key, format!("{value} must be finite and positive"))
             }
         };
+        let finite = |key: &str, value: &[f64; 3]| {
+            if value.iter().all(|v| v.is_finite()) {
+                Ok(())
+            } else {
+                fail(key, format!("{value:?} must be finite"))
+            }
+        };
         match &self.problem {
             Problem::Sod {
                 resolution,
@@ -911,11 +981,43 @@ impl Scene {
                 cells,
                 energy,
                 density,
+                magnetic_field,
                 ..
             } => {
                 at_least("cells", *cells, 8)?;
                 positive("energy", *energy)?;
-                positive("density", *density)
+                positive("density", *density)?;
+                finite("magnetic_field", magnetic_field)
+            }
+            Problem::Blast {
+                cells,
+                density,
+                pressure,
+                blast_pressure,
+                radius,
+                magnetic_field,
+                ..
+            } => {
+                at_least("cells", *cells, 8)?;
+                positive("density", *density)?;
+                positive("pressure", *pressure)?;
+                positive("blast_pressure", *blast_pressure)?;
+                if !(radius.is_finite() && *radius > 0.0 && *radius < 0.5) {
+                    return fail(
+                        "radius",
+                        format!("{radius} must be in (0, 0.5): the sphere inside the unit box"),
+                    );
+                }
+                finite("magnetic_field", magnetic_field)
+            }
+            Problem::File { path } => {
+                if path.trim().is_empty() {
+                    return fail(
+                        "path",
+                        "must name a PHANTOM dump or an HDF5 snapshot".into(),
+                    );
+                }
+                Ok(())
             }
             Problem::KelvinHelmholtz {
                 cells,
@@ -990,8 +1092,10 @@ impl Scene {
                 density,
                 velocity,
                 internal_energy,
+                magnetic_field,
                 ..
             } => {
+                finite("magnetic_field", magnetic_field)?;
                 at_least("cells", *cells, 4)?;
                 positive("density", *density)?;
                 if !(internal_energy.is_finite() && *internal_energy >= 0.0) {
@@ -1011,10 +1115,24 @@ impl Scene {
 
 /// The literal value in a serde "invalid type: string \"x\", expected ..." message.
 fn offending_value(message: &str) -> Option<String> {
-    let rest = message.strip_prefix("invalid type: ")?;
+    let rest = message
+        .strip_prefix("invalid type: ")
+        .or_else(|| message.strip_prefix("invalid value: "))?;
     let described = rest.split(", expected").next()?;
     let (_, value) = described.split_once(' ')?;
     Some(value.trim_matches('`').to_string())
+}
+
+/// Whether the TOML value text `written` is `value` or an array holding it
+/// as an element.
+fn holds_value(written: &str, value: &str) -> bool {
+    let written = written.trim();
+    written == value
+        || (written.starts_with('[')
+            && written
+                .trim_matches(|c| c == '[' || c == ']')
+                .split(',')
+                .any(|element| element.trim() == value))
 }
 
 /// The scene lines every shock tube shares (for `Scene::to_commented_toml`).
@@ -1121,9 +1239,25 @@ impl Scene {
                     energy: 1.0,
                     density: 1.0,
                     lattice: LatticeChoice::Cubic,
+                    magnetic_field: [0.0; 3],
                 },
                 adiabatic,
                 0.1,
+            ),
+            // PHANTOM's mhdblast: npartx 64 on its close-packed lattice is
+            // 32 cells of two spacings.
+            "blast" => (
+                Problem::Blast {
+                    cells: resolution.unwrap_or(32),
+                    density: 1.0,
+                    pressure: 1.0,
+                    blast_pressure: default_blast_pressure(),
+                    radius: default_blast_radius(),
+                    magnetic_field: [10.0 / 2f64.sqrt(), 0.0, 10.0 / 2f64.sqrt()],
+                    lattice: LatticeChoice::ClosePacked,
+                },
+                EquationOfState::Adiabatic { gamma: 1.4 },
+                0.02,
             ),
             "kelvin-helmholtz" => (
                 Problem::KelvinHelmholtz {
@@ -1141,6 +1275,7 @@ impl Scene {
                     velocity: [0.0; 3],
                     internal_energy: 1.0,
                     lattice: LatticeChoice::Cubic,
+                    magnetic_field: [0.0; 3],
                 },
                 EquationOfState::Isothermal { sound_speed: 1.0 },
                 0.1,
@@ -1293,12 +1428,13 @@ impl Scene {
     }
 
     /// The problem names [`Scene::preset`] knows.
-    pub const PRESETS: [&'static str; 13] = [
+    pub const PRESETS: [&'static str; 14] = [
         "turbulence",
         "turbulence-subsonic",
         "sod",
         "shock-tube",
         "sedov",
+        "blast",
         "kelvin-helmholtz",
         "uniform",
         "brio-wu",
@@ -1325,7 +1461,7 @@ impl Scene {
         put(String::new());
         put("[problem]".into());
         put(format!(
-            "type = {:?}  # sod | shock-tube | sedov | kelvin-helmholtz | uniform | brio-wu | alfven-wave | tensile-test | orszag-tang | mhd-rotor",
+            "type = {:?}  # sod | shock-tube | sedov | blast | kelvin-helmholtz | uniform | brio-wu | alfven-wave | tensile-test | orszag-tang | mhd-rotor | field-loop | file",
             self.problem.type_name()
         ));
         let lattice = |l: &LatticeChoice| match l {
@@ -1368,6 +1504,7 @@ impl Scene {
                 energy,
                 density,
                 lattice: l,
+                magnetic_field,
             } => {
                 put(format!(
                     "cells = {cells}  # lattice cells per axis in [-0.5, 0.5]^3"
@@ -1377,6 +1514,42 @@ impl Scene {
                 put(format!(
                     "lattice = {:?}  # cubic | close-packed",
                     lattice(l)
+                ));
+                put(format!(
+                    "magnetic_field = {}  # uniform initial B (non-zero needs [mhd])",
+                    vec3(magnetic_field)
+                ));
+            }
+            Problem::Blast {
+                cells,
+                density,
+                pressure,
+                blast_pressure,
+                radius,
+                magnetic_field,
+                lattice: l,
+            } => {
+                put(format!(
+                    "cells = {cells}  # lattice cells per axis in [-0.5, 0.5]^3"
+                ));
+                put(format!("density = {density:?}  # everywhere"));
+                put(format!("pressure = {pressure:?}  # of the medium"));
+                put(format!(
+                    "blast_pressure = {blast_pressure:?}  # inside the sphere"
+                ));
+                put(format!("radius = {radius:?}  # of the sphere"));
+                put(format!(
+                    "magnetic_field = {}  # uniform B (non-zero needs [mhd]; [0, 0, 0] and no [mhd]: a hydro blast)",
+                    vec3(magnetic_field)
+                ));
+                put(format!(
+                    "lattice = {:?}  # cubic | close-packed",
+                    lattice(l)
+                ));
+            }
+            Problem::File { path } => {
+                put(format!(
+                    "path = {path:?}  # a PHANTOM dump or a phantom-rs HDF5 snapshot, relative to where the run starts"
                 ));
             }
             Problem::KelvinHelmholtz {
@@ -1470,6 +1643,7 @@ impl Scene {
                 velocity,
                 internal_energy,
                 lattice: l,
+                magnetic_field,
             } => {
                 put(format!(
                     "cells = {cells}  # lattice cells per axis in the unit box"
@@ -1482,6 +1656,10 @@ impl Scene {
                 put(format!(
                     "lattice = {:?}  # cubic | close-packed",
                     lattice(l)
+                ));
+                put(format!(
+                    "magnetic_field = {}  # uniform B (non-zero needs [mhd])",
+                    vec3(magnetic_field)
                 ));
             }
         }

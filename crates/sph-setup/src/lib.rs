@@ -35,7 +35,10 @@ pub mod riemann;
 pub use mhd::{
     AlfvenWave, DivbAdvection, FieldLoop, MhdRotor, OrszagTang, TensileTest, with_planar_potentials,
 };
-pub use problems::{FluidState, InitialConditions, KelvinHelmholtz, Sedov, ShockTube, Uniform};
+pub use problems::{
+    Blast, FluidState, InitialConditions, KelvinHelmholtz, Sedov, ShockTube, Uniform,
+    with_uniform_field,
+};
 
 use sph_core::rng::Xoshiro256StarStar;
 use sph_core::{Axis, Domain, Vec3};

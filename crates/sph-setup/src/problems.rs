@@ -403,6 +403,8 @@ pub struct Sedov {
     pub kernel: KernelChoice,
     /// h = hfact x spacing.
     pub hfact: f64,
+    /// A uniform initial magnetic field (none: a hydro blast).
+    pub magnetic_field: Option<Vec3>,
 }
 
 impl Sedov {
@@ -415,6 +417,7 @@ impl Sedov {
             density: 1.0,
             kernel,
             hfact: kernel.default_hfact(),
+            magnetic_field: None,
         }
     }
 
@@ -457,7 +460,7 @@ impl Sedov {
         if let Some(t) = particles.thermal_mut() {
             t.internal_energy = weights.iter().map(|w| self.energy * w / total).collect();
         }
-        Ok(InitialConditions { domain, particles })
+        with_uniform_field(InitialConditions { domain, particles }, self.magnetic_field)
     }
 }
 
@@ -476,6 +479,8 @@ pub struct Uniform {
     pub internal_energy: Option<f64>,
     /// h = hfact x spacing.
     pub hfact: f64,
+    /// A uniform magnetic field (none: no field arrays at all).
+    pub magnetic_field: Option<Vec3>,
 }
 
 impl Uniform {
@@ -503,7 +508,145 @@ impl Uniform {
         if let (Some(t), Some(u)) = (particles.thermal_mut(), self.internal_energy) {
             t.internal_energy.fill(u);
         }
-        Ok(InitialConditions { domain, particles })
+        with_uniform_field(InitialConditions { domain, particles }, self.magnetic_field)
+    }
+}
+
+/// The same initial conditions threaded by a uniform field B (B/rho set
+/// from each particle's density); `None` leaves them unmagnetised.
+pub fn with_uniform_field(
+    ic: InitialConditions,
+    field: Option<Vec3>,
+) -> Result<InitialConditions, SetupError> {
+    let Some(field) = field else {
+        return Ok(ic);
+    };
+    if !field.is_finite() {
+        return Err(invalid("magnetic_field", "must be finite"));
+    }
+    let InitialConditions {
+        domain,
+        mut particles,
+    } = ic;
+    let groups = FieldGroups {
+        magnetic: true,
+        ..particles.groups()
+    };
+    particles = particles.with_groups(groups);
+    let b_over_rho: Vec<Vec3> = particles.density.iter().map(|&rho| field / rho).collect();
+    if let Some(m) = particles.magnetic_mut() {
+        m.b_over_rho = b_over_rho;
+    }
+    Ok(InitialConditions { domain, particles })
+}
+
+/// A blast: a uniform medium in the periodic box [-0.5, 0.5]^3 with an
+/// over-pressured sphere at the centre, optionally threaded by a uniform
+/// field. Its preset is PHANTOM's `mhdblast` (`setup_mhdblast.f90`), the
+/// MHD blast of Londrillo & Del Zanna (2000, ApJ 530, 508, §4.3) in 3D:
+/// rho = 1, P = 1 outside and 100 inside r < 0.125, B = (10, 0, 10)/sqrt 2
+/// (plasma beta 2 inside, 0.02 outside), gamma = 1.4, on a close-packed
+/// lattice, the pressure a sharp step (u set per particle), to t = 0.02.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Blast {
+    /// Lattice cells per axis.
+    pub cells: usize,
+    /// Lattice kind.
+    pub lattice: LatticeKind,
+    /// Density everywhere.
+    pub density: f64,
+    /// Pressure of the medium.
+    pub pressure: f64,
+    /// Pressure inside the sphere.
+    pub blast_pressure: f64,
+    /// Radius of the sphere.
+    pub radius: f64,
+    /// Uniform magnetic field (none: a hydro blast).
+    pub magnetic_field: Option<Vec3>,
+    /// Adiabatic index.
+    pub gamma: f64,
+    /// h = hfact x spacing.
+    pub hfact: f64,
+}
+
+impl Blast {
+    /// PHANTOM's `mhdblast` at `cells` per axis (PHANTOM's npartx 64 is
+    /// `cells = 32` on the close-packed lattice, two spacings per cell).
+    pub fn mhd_blast(cells: usize, hfact: f64) -> Self {
+        let b = 10.0 / 2f64.sqrt();
+        Self {
+            cells,
+            lattice: LatticeKind::ClosePacked,
+            density: 1.0,
+            pressure: 1.0,
+            blast_pressure: 100.0,
+            radius: 0.125,
+            magnetic_field: Some(Vec3::new(b, 0.0, b)),
+            gamma: 1.4,
+            hfact,
+        }
+    }
+
+    /// Build the particles.
+    pub fn build(&self) -> Result<InitialConditions, SetupError> {
+        positive("density", self.density)?;
+        positive("pressure", self.pressure)?;
+        positive("blast_pressure", self.blast_pressure)?;
+        positive("hfact", self.hfact)?;
+        if !(self.gamma.is_finite() && self.gamma > 1.0) {
+            return Err(invalid("gamma", format!("{} must exceed 1", self.gamma)));
+        }
+        if !(self.radius.is_finite() && self.radius > 0.0 && self.radius < 0.5) {
+            return Err(invalid(
+                "radius",
+                format!(
+                    "{} must be in (0, 0.5): the sphere inside the box",
+                    self.radius
+                ),
+            ));
+        }
+        let domain =
+            Domain::periodic_cube(-0.5, 0.5).map_err(|e| invalid("domain", e.to_string()))?;
+        let grid = lattice(&domain, self.lattice, self.cells)?;
+        let n = grid.positions.len();
+        if !grid.positions.iter().any(|x| x.length() < self.radius) {
+            return Err(invalid(
+                "radius",
+                format!(
+                    "{} holds no particle at this resolution (spacing {:.3e})",
+                    self.radius, grid.spacing
+                ),
+            ));
+        }
+        let mut particles = Particles::new(
+            n,
+            FieldGroups {
+                thermal: true,
+                ..FieldGroups::default()
+            },
+        );
+        let u = |p: f64| p / ((self.gamma - 1.0) * self.density);
+        let internal_energy = grid
+            .positions
+            .iter()
+            .map(|x| {
+                u(if x.length() < self.radius {
+                    self.blast_pressure
+                } else {
+                    self.pressure
+                })
+            })
+            .collect();
+        particles.position = grid.positions;
+        particles
+            .mass
+            .fill(self.density * domain.volume() / n as f64);
+        particles.smoothing_length.fill(self.hfact * grid.spacing);
+        particles.density.fill(self.density);
+        if let Some(t) = particles.thermal_mut() {
+            t.internal_energy = internal_energy;
+        }
+        with_uniform_field(InitialConditions { domain, particles }, self.magnetic_field)
     }
 }
 

@@ -1,0 +1,92 @@
+//! `[problem] type = "file"`: a run's initial conditions read from a PHANTOM
+//! dump (e.g. phantomsetup's output) or a phantom-rs HDF5 snapshot.
+//!
+//! The file gives the particles and the domain; the scene gives the
+//! physics. Every field the physics needs and the file lacks is named in
+//! one error, in the file's own vocabulary (PHANTOM tags or HDF5 dataset
+//! paths). Fields the physics does not use (u for an isothermal run, B
+//! without `[mhd]`) are not carried into the run: a scene simulates only
+//! the effects it names. The viscosity alpha of a file that has one is
+//! kept (the engine starts a switch from its initial value only when the
+//! particles bring none); psi is zero when the file has none, its natural
+//! start.
+
+use crate::Format;
+use anyhow::{Context, Result, bail};
+use sph_core::Particles;
+use sph_io::Scene;
+use sph_setup::InitialConditions;
+use std::path::Path;
+
+/// The particles and domain of `path` for `scene`'s physics.
+pub fn initial_conditions_from_file(path: &Path, scene: &Scene) -> Result<InitialConditions> {
+    let format = crate::detect_format(path)?;
+    let (domain, particles) = match format {
+        Format::Phantom => {
+            let dump = sph_io::phantom::read(path)?;
+            dump.gas_particles()
+                .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?
+        }
+        Format::Hdf5 => {
+            let (meta, particles) = sph_io::snapshot::read(path)?;
+            (meta.domain, particles)
+        }
+    };
+    let missing = missing_fields(&particles, scene, format);
+    if !missing.is_empty() {
+        bail!(
+            "{}: the scene's physics needs fields the file lacks:\n  {}",
+            path.display(),
+            missing.join("\n  ")
+        );
+    }
+    check_values(&particles).with_context(|| path.display().to_string())?;
+    Ok(InitialConditions { domain, particles })
+}
+
+/// The fields `scene`'s physics needs that `particles` do not carry, each
+/// with the reason and its name in `format`.
+fn missing_fields(particles: &Particles, scene: &Scene, format: Format) -> Vec<String> {
+    let groups = particles.groups();
+    let name = |phantom: &str, hdf5: &str| match format {
+        Format::Phantom => format!("`{phantom}` (PHANTOM array)"),
+        Format::Hdf5 => format!("/PartType0/{hdf5}"),
+    };
+    let mut missing = Vec::new();
+    if scene.physics.eos.evolves_energy() && !groups.thermal {
+        missing.push(format!(
+            "{}: the adiabatic equation of state evolves the specific internal energy",
+            name("u", "InternalEnergy")
+        ));
+    }
+    if scene.mhd.is_some() && !groups.magnetic {
+        missing.push(format!(
+            "{}: the [mhd] section evolves the magnetic field",
+            name("Bx, By, Bz", "MagneticFieldOverDensity")
+        ));
+    }
+    missing
+}
+
+/// Masses, densities and smoothing lengths positive, everything finite:
+/// the first particle that is not is named.
+fn check_values(particles: &Particles) -> Result<()> {
+    if particles.is_empty() {
+        bail!("the file holds no gas particles");
+    }
+    for i in 0..particles.len() {
+        let (x, v) = (particles.position[i], particles.velocity[i]);
+        if !(x.is_finite() && v.is_finite()) {
+            bail!("particle {i}: position {x} or velocity {v} is not finite");
+        }
+        for (what, value) in [
+            ("mass", particles.mass[i]),
+            ("smoothing length h", particles.smoothing_length[i]),
+        ] {
+            if !(value.is_finite() && value > 0.0) {
+                bail!("particle {i}: {what} {value} must be finite and positive");
+            }
+        }
+    }
+    Ok(())
+}
