@@ -280,15 +280,15 @@ pub fn sedov(config: Config) -> Result<Outcome, String> {
     let setup = Sedov::new(config.resolution, config.kernel);
     let start = Instant::now();
     let ic = setup.build().map_err(|e| e.to_string())?;
-    let mut physics = Physics::new(
-        config.kernel,
-        EquationOfState::Adiabatic { gamma: 5.0 / 3.0 },
-    );
+    let gamma = 5.0 / 3.0;
+    let mut physics = Physics::new(config.kernel, EquationOfState::Adiabatic { gamma });
     physics.timestep.courant = 0.1;
     apply(&mut physics, config.knob);
     let sim = Simulation::new(ic.domain, ic.particles, physics).map_err(|e| e.to_string())?;
     let t_end = 0.1;
-    let exact = setup.shock_radius(t_end);
+    let exact = setup
+        .shock_radius(t_end, gamma)
+        .map_err(|e| e.to_string())?;
     timed(
         start,
         sim,

@@ -20,10 +20,8 @@ fn run_sedov(cells: usize) -> Blast {
     let sedov = Sedov::new(cells, KernelChoice::CubicM4);
     let ic = sedov.build().unwrap();
     let h0 = sedov.hfact / cells as f64;
-    let mut physics = Physics::new(
-        KernelChoice::CubicM4,
-        EquationOfState::Adiabatic { gamma: 5.0 / 3.0 },
-    );
+    let gamma = 5.0 / 3.0;
+    let mut physics = Physics::new(KernelChoice::CubicM4, EquationOfState::Adiabatic { gamma });
     physics.timestep.courant = 0.1;
     let start = Instant::now();
     let mut sim = Simulation::new(ic.domain, ic.particles, physics).unwrap();
@@ -43,7 +41,7 @@ fn run_sedov(cells: usize) -> Blast {
         .sum();
     let blast = Blast {
         radius,
-        exact: sedov.shock_radius(t_end),
+        exact: sedov.shock_radius(t_end, gamma).unwrap(),
         h0,
         energy_error: (last.total_energy - initial.total_energy).abs() / initial.total_energy,
         momentum_error: last.linear_momentum.length() / momentum_scale,

@@ -7,7 +7,8 @@
 //! periodic face is closer than inside the box), and a seeded random
 //! perturbation that turns either into a glass-like, irregular distribution.
 //! The standard problems are built on them: a generic [`ShockTube`] (of which
-//! Sod and Brio-Wu are presets), the [`Sedov`] blast wave, the
+//! Sod and Brio-Wu are presets), the [`Sedov`] blast wave (with
+//! [`sedov_xi0`], its similarity constant for any gamma), the
 //! [`KelvinHelmholtz`] shear layer and a [`Uniform`] gas; and the magnetised
 //! [`AlfvenWave`], [`TensileTest`], [`OrszagTang`], [`MhdRotor`],
 //! [`DivbAdvection`] and [`FieldLoop`]; each returns [`InitialConditions`]
@@ -32,10 +33,12 @@
 mod mhd;
 mod problems;
 pub mod riemann;
+mod sedov;
 pub use mhd::{
     AlfvenWave, DivbAdvection, FieldLoop, MhdRotor, OrszagTang, TensileTest, with_planar_potentials,
 };
 pub use problems::{FluidState, InitialConditions, KelvinHelmholtz, Sedov, ShockTube, Uniform};
+pub use sedov::sedov_xi0;
 
 use sph_core::rng::Xoshiro256StarStar;
 use sph_core::{Axis, Domain, Vec3};

@@ -1,7 +1,7 @@
 //! The standard hydrodynamics test problems (PHYSICS_REFERENCE.md §§2, 8).
 
 use crate::riemann::{ExactRiemann, Primitive};
-use crate::{LatticeKind, SetupError, lattice};
+use crate::{LatticeKind, SetupError, lattice, sedov_xi0};
 use sph_core::{Boundary, Domain, FieldGroups, Particles, Vec3};
 use sph_kernels::KernelChoice;
 
@@ -418,11 +418,13 @@ impl Sedov {
         }
     }
 
-    /// The analytic shock radius xi0 (E t^2 / rho0)^(1/5), xi0 = 1.15167 for
-    /// gamma = 5/3 (PHYSICS_REFERENCE §8; the similarity integral of
-    /// Sedov 1959 / splash `exact_sedov.f90`).
-    pub fn shock_radius(&self, time: f64) -> f64 {
-        1.15167 * (self.energy * time * time / self.density).powf(0.2)
+    /// The analytic shock radius R = xi0(gamma) (E t^2 / rho0)^(1/5) at `time`
+    /// for a gas of adiabatic index `gamma`, with xi0 from the similarity
+    /// solution ([`sedov_xi0`]: 1.15167 for gamma = 5/3, 1.03278 for 1.4;
+    /// PHYSICS_REFERENCE §8). Errors: `gamma` outside 1 < gamma < 7 (see
+    /// [`sedov_xi0`]).
+    pub fn shock_radius(&self, time: f64, gamma: f64) -> Result<f64, SetupError> {
+        Ok(sedov_xi0(gamma)? * (self.energy * time * time / self.density).powf(0.2))
     }
 
     /// Build the particles.
@@ -710,7 +712,11 @@ mod tests {
             .map(|(m, u)| m * u)
             .sum();
         assert!((e - 1.0).abs() < 1e-14);
-        assert!((Sedov::new(16, KernelChoice::CubicM4).shock_radius(0.1) - 0.4585).abs() < 1e-4);
+        // PHYSICS_REFERENCE §8: R_s(0.1) = 0.4585 (gamma 5/3), 0.4112 (1.4).
+        let sedov = Sedov::new(16, KernelChoice::CubicM4);
+        assert!((sedov.shock_radius(0.1, 5.0 / 3.0).unwrap() - 0.4585).abs() < 1e-4);
+        assert!((sedov.shock_radius(0.1, 1.4).unwrap() - 0.4112).abs() < 1e-4);
+        assert!(sedov.shock_radius(0.1, 1.0).is_err());
     }
 
     #[test]
