@@ -21,14 +21,11 @@ struct Blast {
 /// 16^3 and 0.10 h0 at 32^3; bound 2.5x that.
 const RADIUS_TOLERANCE: f64 = 0.25;
 
-fn run_sedov(cells: usize) -> Blast {
+fn run_sedov(cells: usize, gamma: f64) -> Blast {
     let sedov = Sedov::new(cells, KernelChoice::CubicM4);
     let ic = sedov.build().unwrap();
     let h0 = sedov.hfact / cells as f64;
-    let mut physics = Physics::new(
-        KernelChoice::CubicM4,
-        EquationOfState::Adiabatic { gamma: 5.0 / 3.0 },
-    );
+    let mut physics = Physics::new(KernelChoice::CubicM4, EquationOfState::Adiabatic { gamma });
     physics.timestep.courant = 0.1;
     let start = Instant::now();
     let mut sim = Simulation::new(ic.domain, ic.particles, physics).unwrap();
@@ -48,13 +45,13 @@ fn run_sedov(cells: usize) -> Blast {
         .sum();
     let blast = Blast {
         radius,
-        exact: sedov.shock_radius(t_end),
+        exact: sedov.shock_radius(t_end, gamma).unwrap(),
         h0,
         energy_error: (last.total_energy - initial.total_energy).abs() / initial.total_energy,
         momentum_error: last.linear_momentum.length() / momentum_scale,
     };
     eprintln!(
-        "sedov {cells}^3: shock radius {:.4} vs {:.4} ({:.2} h0), peak density {:.3}, |dE|/E = {:.2e}, \
+        "sedov {cells}^3, gamma {gamma:.4}: shock radius {:.4} vs {:.4} ({:.2} h0), peak density {:.3}, |dE|/E = {:.2e}, \
          |p|/sum m|v| = {:.2e}, {} steps in {elapsed:.1} s ({:.3e} particle-steps/s)",
         blast.radius,
         blast.exact,
@@ -76,7 +73,7 @@ fn run_sedov(cells: usize) -> Blast {
 /// it, at 16^3 (next test).
 #[test]
 fn sedov_shock_radius_at_32_cubed() {
-    let b = run_sedov(32);
+    let b = run_sedov(32, 5.0 / 3.0);
     assert!(
         (b.radius - b.exact).abs() <= RADIUS_TOLERANCE * b.h0,
         "shock radius {} vs {}",
@@ -94,7 +91,7 @@ fn sedov_shock_radius_at_32_cubed() {
 /// |dE|/E <= 2e-4 and momentum to round-off.
 #[test]
 fn sedov_conserves_energy_at_16_cubed() {
-    let b = run_sedov(16);
+    let b = run_sedov(16, 5.0 / 3.0);
     assert!(b.energy_error <= 2e-4, "energy error {:e}", b.energy_error);
     assert!(
         b.momentum_error <= 1e-14,
@@ -102,4 +99,25 @@ fn sedov_conserves_energy_at_16_cubed() {
         b.momentum_error
     );
     assert!((b.radius - b.exact).abs() <= RADIUS_TOLERANCE * b.h0);
+}
+
+/// gamma = 1.4 at 16^3: the shock follows xi0 = 1.03278 from the similarity
+/// integral for this gamma (`sph_setup::sedov_xi0`), within the same
+/// 0.25 h0; and the gamma = 5/3 constant, 11.5% larger, would miss it (the
+/// negative control: the test can tell the two apart).
+#[test]
+fn sedov_at_gamma_1_4_follows_its_own_similarity_constant() {
+    let b = run_sedov(16, 1.4);
+    assert!(
+        (b.radius - b.exact).abs() <= RADIUS_TOLERANCE * b.h0,
+        "shock radius {} vs {}",
+        b.radius,
+        b.exact
+    );
+    let wrong =
+        b.exact * sph_setup::sedov_xi0(5.0 / 3.0).unwrap() / sph_setup::sedov_xi0(1.4).unwrap();
+    assert!(
+        (b.radius - wrong).abs() > RADIUS_TOLERANCE * b.h0,
+        "the gamma = 5/3 radius {wrong} fits too: the test cannot tell"
+    );
 }
