@@ -86,6 +86,62 @@ fn relative_error(pairs: impl Iterator<Item = (Vec3, Vec3)>) -> f64 {
     worst / scale
 }
 
+/// A smooth velocity field for the induction equation.
+fn velocity(x: Vec3) -> Vec3 {
+    Vec3::new(
+        0.1 * (TWO_PI * x.x).sin() + 0.05 * (TWO_PI * x.y).cos(),
+        0.1 * (TWO_PI * x.z).cos() + 0.05 * (TWO_PI * x.x).sin(),
+        0.1 * (TWO_PI * x.y).sin() + 0.05 * (TWO_PI * x.z).sin(),
+    )
+}
+
+/// d v^j / d x^i of [`velocity`], as rows i.
+fn velocity_gradient(x: Vec3) -> [Vec3; 3] {
+    let k = TWO_PI;
+    let (cx, cy, cz) = ((k * x.x).cos(), (k * x.y).cos(), (k * x.z).cos());
+    let (sy, sz) = ((k * x.y).sin(), (k * x.z).sin());
+    [
+        Vec3::new(0.1 * k * cx, 0.05 * k * cx, 0.0),
+        Vec3::new(-0.05 * k * sy, 0.0, 0.1 * k * cy),
+        Vec3::new(0.0, -0.1 * k * sz, 0.05 * k * cz),
+    ]
+}
+
+/// The induction equation of ideal MHD in SPH form (Price 2012 Eq. 5:
+/// d(B/rho)_a/dt = -(1/(Omega_a rho_a^2)) sum_b m_b v_ab (B_a . grad_a W))
+/// against its continuum d(B/rho)/dt = ((B/rho) . grad) v on the lattice
+/// (uniform rho): second order in h. Measured max error over max value
+/// 2.0e-2 at 20^3 and 5.1e-3 at 40^3 (order 1.99); the bound at 40^3 is
+/// twice that.
+#[test]
+fn the_induction_equation_matches_the_analytic_rate() {
+    let mut previous: Option<f64> = None;
+    for cells in [20, 40] {
+        let (domain, mut p) = lattice_with_field(cells);
+        p.velocity = p.position.iter().map(|&x| velocity(x)).collect();
+        let sim = Simulation::new(
+            domain,
+            p,
+            mhd_physics(TensileCorrection::Never, Resistivity::None),
+        )
+        .unwrap();
+        let q = sim.particles();
+        let m = q.magnetic().unwrap();
+        let error = relative_error((0..q.len()).map(|i| {
+            let (b, g) = (m.b_over_rho[i], velocity_gradient(q.position[i]));
+            (m.b_over_rho_rate[i], g[0] * b.x + g[1] * b.y + g[2] * b.z)
+        }));
+        eprintln!("{cells}^3 cubic lattice, M4: d(B/rho)/dt {error:.2e} (max error / max value)");
+        if let Some(coarse) = previous {
+            let order = (coarse / error).log2();
+            eprintln!("  order {order:.2}");
+            assert!(order >= 1.8, "order {order} from 20^3 to 40^3");
+            assert!(error < 1e-2, "error {error} at 40^3");
+        }
+        previous = Some(error);
+    }
+}
+
 #[test]
 fn div_b_curl_b_and_the_mhd_force_match_the_analytic_field() {
     let mut previous: Option<(f64, f64, f64)> = None;

@@ -196,12 +196,15 @@ fn mhd_rotor_with_and_without_cleaning() {
     compare("MHD rotor 48^2 x 6, t = 0.15", build, 1.4, 0.15);
 }
 
-/// The table of docs/validation.md: every `divergence` mode (and cleaning
+/// The tables of docs/validation.md: every `divergence` mode (and cleaning
 /// with overclean 2) on the three problems. About 7 minutes on 2 cores, so not
 /// part of `cargo xtask test`:
 /// `cargo test --profile test -p phantom-rs-validation --test mhd_vortices -- --ignored --nocapture`.
+/// It asserts the tables' key ordering in the time-mean divergence error
+/// on every problem: each mechanism lowers it (none > source term >
+/// resistivity > cleaning) and overcleaning lowers it further.
 #[test]
-#[ignore = "about 7 minutes; prints the divergence-mode table of docs/validation.md"]
+#[ignore = "about 7 minutes; prints and checks the divergence-mode tables of docs/validation.md"]
 fn divergence_mode_table() {
     use DivergenceControl as D;
     let modes = [
@@ -261,7 +264,9 @@ fn divergence_mode_table() {
         ),
     ];
     let mut table = String::new();
+    let mut disordered = Vec::new();
     for (problem, build, gamma, t_end) in &problems {
+        let mut means: Vec<(&str, f64)> = Vec::new();
         table += &format!(
             "\n{problem}\n\n| mode | time-mean <h|div B|/|B|> | largest mean | largest max | momentum error (largest) | energy error | steps | wall s |\n|---|---|---|---|---|---|---|---|\n"
         );
@@ -275,20 +280,43 @@ fn divergence_mode_table() {
                 _ => build(),
             };
             table += &match run(&format!("{problem}, {name}"), ic, *gamma, *t_end, *section) {
-                Ok(m) => format!(
-                    "| {name} | {:.2e} | {:.2e} | {:.2e} | {:.1e} ({:.1e}) | {:.1e} | {} | {:.1} |\n",
-                    m.mean,
-                    m.worst_mean,
-                    m.worst_max,
-                    m.momentum,
-                    m.worst_momentum,
-                    m.energy,
-                    m.steps,
-                    m.wall_seconds
-                ),
+                Ok(m) => {
+                    means.push((name, m.mean));
+                    format!(
+                        "| {name} | {:.2e} | {:.2e} | {:.2e} | {:.1e} ({:.1e}) | {:.1e} | {} | {:.1} |\n",
+                        m.mean,
+                        m.worst_mean,
+                        m.worst_max,
+                        m.momentum,
+                        m.worst_momentum,
+                        m.energy,
+                        m.steps,
+                        m.wall_seconds
+                    )
+                }
                 Err(e) => format!("| {name} | {e} | | | | | | |\n"),
             };
         }
+        // A mode that stopped (the rotor without control) has no entry.
+        let mean = |name: &str| means.iter().find(|(n, _)| *n == name).map(|(_, m)| *m);
+        let ladder = [
+            "none",
+            "source-term",
+            "resistivity",
+            "cleaning",
+            "cleaning, overclean 2",
+        ];
+        for pair in ladder.windows(2) {
+            if let (Some(worse), Some(better)) = (mean(pair[0]), mean(pair[1]))
+                && better >= worse
+            {
+                disordered.push(format!(
+                    "{problem}: {} {better:.2e} >= {} {worse:.2e}",
+                    pair[1], pair[0]
+                ));
+            }
+        }
     }
     println!("{table}");
+    assert!(disordered.is_empty(), "{disordered:#?}");
 }

@@ -64,6 +64,15 @@ fn alfven_wave_converges_at_second_order() {
     }
 }
 
+/// What a resistivity switch may cost the wave: at most a quarter of the
+/// damping that constant resistivity adds. Measured at 32 per wavelength,
+/// M6, 5 periods, Cullen-Dehnen viscosity: amplitude 0.9576 with no
+/// resistivity and 0.9156 with constant alpha_B = 1 (0.042 more damping);
+/// the floor is 0.9576 - 0.042 / 4 = 0.947. The switches measure 0.9567
+/// (Tricco-Price, 2% of the constant's extra damping) and 0.9505 (the
+/// Eq. 15 source form, 17%).
+const SWITCHED_AMPLITUDE_FLOOR: f64 = 0.947;
+
 #[test]
 fn alfven_wave_keeps_its_amplitude_with_switched_dissipation() {
     for (label, resistivity) in [
@@ -86,7 +95,7 @@ fn alfven_wave_keeps_its_amplitude_with_switched_dissipation() {
             "Alfven wave, M6, 32 per wavelength, 5 periods, Cullen-Dehnen + {label} switches: amplitude {amplitude:.4}, L2 {error:.3e}, {steps} steps"
         );
         assert!(
-            amplitude >= 0.95,
+            amplitude >= SWITCHED_AMPLITUDE_FLOOR,
             "{label}: amplitude {amplitude} after 5 periods"
         );
     }

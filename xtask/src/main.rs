@@ -166,7 +166,7 @@ fn test(extra: &[String]) -> Result<()> {
     let mut all = cargo();
     all.args(["test", "--workspace", "--locked"]).args(extra);
     run(all)?;
-    // The accuracy atlas's smoke run: every row present, every order > 0.
+    // The accuracy atlas's smoke run: every row present, every order above its problem's floor.
     accuracy(true)?;
     // Real clients (yt, h5py, sarracen, scikit-learn, splash) when present;
     // required when PHANTOM_RS_INTEROP=required (as .ci/run sets it).

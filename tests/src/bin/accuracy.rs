@@ -8,7 +8,8 @@
 //! ```
 //!
 //! With `--quick` (the CI smoke test) the set is small and the run fails
-//! unless every row is present and every observed order is positive.
+//! unless every row is present and every observed order reaches its
+//! problem's floor (`Problem::smallest_quick_order`).
 
 use phantom_rs_validation::atlas::{self, Config, Knob, Outcome};
 use sph_analysis::plot::{LinePlot, Scale, Series, render_lines};
@@ -49,6 +50,26 @@ impl Problem {
             Problem::Alfven => "L2(B_perp)",
             Problem::Sedov => "|R - R_s|/R_s",
             Problem::OrszagTang => "time-mean <h|div B|/|B|>",
+        }
+    }
+    /// The smallest convergence order the quick atlas accepts between its
+    /// two resolutions: set from what the error can do and what the quick
+    /// run measured (M4, 2 threads).
+    fn smallest_quick_order(self) -> f64 {
+        match self {
+            // L1 across discontinuities converges at first order at best;
+            // measured 0.63 from 32 to 64 (the Sod tests assert 0.5 too).
+            Problem::Sod => 0.5,
+            // A smooth wave: second order asymptotically; the cubic kernel
+            // at 16 -> 32 per wavelength measures 1.10.
+            Problem::Alfven => 0.8,
+            // The density peak trails the shock by a fraction of h that
+            // shrinks slowly: measured 0.14 from 16 to 24, so only "the
+            // error does not grow" is asserted here; tests/tests/sedov.rs
+            // asserts the radius in units of h.
+            Problem::Sedov => 0.0,
+            // The div B error with cleaning, measured 1.10 from 16 to 24.
+            Problem::OrszagTang => 0.8,
         }
     }
     fn resolution_name(self) -> &'static str {
@@ -335,7 +356,7 @@ fn main() -> ExitCode {
         match report(problem, &rows, figures.as_ref()) {
             Ok((section, orders)) => {
                 text += &section;
-                all_orders.extend(orders);
+                all_orders.extend(orders.into_iter().map(|q| (problem, q)));
             }
             Err(e) => {
                 eprintln!("accuracy: {}: {e}", problem.file());
@@ -364,15 +385,22 @@ fn main() -> ExitCode {
             eprintln!("accuracy: {failures} run(s) failed");
             return ExitCode::FAILURE;
         }
-        if let Some(q) = all_orders.iter().find(|q| q.is_nan() || **q <= 0.0) {
-            eprintln!("accuracy: an observed convergence order is not positive ({q})");
+        if let Some((problem, q)) = all_orders
+            .iter()
+            .find(|(problem, q)| !(*q >= problem.smallest_quick_order()))
+        {
+            eprintln!(
+                "accuracy: {}: observed convergence order {q:.3} is below {}",
+                problem.name(),
+                problem.smallest_quick_order()
+            );
             return ExitCode::FAILURE;
         }
         eprintln!(
             "accuracy: quick atlas complete; orders {:?}",
             all_orders
                 .iter()
-                .map(|q| (q * 100.0).round() / 100.0)
+                .map(|(p, q)| (p.file(), (q * 100.0).round() / 100.0))
                 .collect::<Vec<_>>()
         );
     }

@@ -1,0 +1,254 @@
+//! The hydrodynamic operators against analytic fields (PHANTOM's
+//! `test_derivs`, PHYSICS_REFERENCE §14): div v, the pressure force and the
+//! PdV heating on a lattice carrying smooth sinusoidal fields, converging at
+//! second order; and the conservation a full step must keep (angular
+//! momentum with open boundaries; momentum with MHD).
+
+use sph_core::rng::Xoshiro256StarStar;
+use sph_core::{Domain, FieldGroups, Particles, Vec3};
+use sph_engine::{Physics, Simulation};
+use sph_hydro::eos::EquationOfState;
+use sph_hydro::switches::ViscositySwitch;
+use sph_kernels::KernelChoice;
+use sph_mhd::{MhdParams, Resistivity, TensileCorrection};
+use sph_setup::{LatticeKind, lattice};
+use std::f64::consts::TAU;
+
+const GAMMA: f64 = 5.0 / 3.0;
+const RHO0: f64 = 5.0;
+
+/// A smooth velocity field with non-zero divergence and curl.
+fn velocity(x: Vec3) -> Vec3 {
+    Vec3::new(
+        0.1 * (TAU * x.x).sin() + 0.05 * (TAU * x.y).cos(),
+        0.1 * (TAU * x.z).cos() + 0.05 * (TAU * x.x).sin(),
+        0.1 * (TAU * x.y).sin() + 0.05 * (TAU * x.z).sin(),
+    )
+}
+
+/// div v of [`velocity`].
+fn div_velocity(x: Vec3) -> f64 {
+    0.1 * TAU * (TAU * x.x).cos() + 0.05 * TAU * (TAU * x.z).cos()
+}
+
+/// A smooth specific internal energy.
+fn internal_energy(x: Vec3) -> f64 {
+    1.0 + 0.2 * (TAU * x.x).sin() * (TAU * x.y).cos() + 0.1 * (TAU * x.z).sin()
+}
+
+/// grad u of [`internal_energy`].
+fn grad_internal_energy(x: Vec3) -> Vec3 {
+    Vec3::new(
+        0.2 * TAU * (TAU * x.x).cos() * (TAU * x.y).cos(),
+        -0.2 * TAU * (TAU * x.x).sin() * (TAU * x.y).sin(),
+        0.1 * TAU * (TAU * x.z).cos(),
+    )
+}
+
+/// A cubic lattice of `cells`^3 in the unit periodic box at rho0 = 5, with
+/// the given velocity and internal energy fields, evaluated once.
+fn evaluated(cells: usize, v: impl Fn(Vec3) -> Vec3, u: impl Fn(Vec3) -> f64) -> Simulation {
+    let domain = Domain::periodic_cube(0.0, 1.0).unwrap();
+    let grid = lattice(&domain, LatticeKind::Cubic, cells).unwrap();
+    let n = grid.positions.len();
+    let mut p = Particles::new(
+        n,
+        FieldGroups {
+            thermal: true,
+            ..FieldGroups::default()
+        },
+    );
+    p.mass.fill(RHO0 / n as f64);
+    p.smoothing_length.fill(1.2 * grid.spacing);
+    p.velocity = grid.positions.iter().map(|&x| v(x)).collect();
+    p.thermal_mut().unwrap().internal_energy = grid.positions.iter().map(|&x| u(x)).collect();
+    p.position = grid.positions;
+    let mut physics = Physics::new(
+        KernelChoice::CubicM4,
+        EquationOfState::Adiabatic { gamma: GAMMA },
+    );
+    physics.h_tolerance = 1e-8;
+    Simulation::new(domain, p, physics).unwrap()
+}
+
+/// max |numeric - exact| / max |exact| over the particles.
+fn relative_error(pairs: impl Iterator<Item = (f64, f64)>) -> f64 {
+    let (mut worst, mut scale) = (0.0f64, 0.0f64);
+    for (numeric, exact) in pairs {
+        worst = worst.max((numeric - exact).abs());
+        scale = scale.max(exact.abs());
+    }
+    worst / scale
+}
+
+/// The errors at 40^3, max over max: measured 5.1e-3 (div v and PdV, the
+/// same sum) and 1.0e-2 (pressure force), order 1.99 and 1.98 from 20^3;
+/// bounds twice the measured values.
+const BOUND_AT_40: [f64; 3] = [1e-2, 1e-2, 2e-2];
+
+/// div v and the PdV heating -(P/rho) div v from a flow at uniform u; the
+/// pressure force -grad P / rho from a gas at rest with u varying (at rest
+/// no pair approaches, so the viscosity is off and the force is the
+/// pressure's alone). Second order in h on the lattice.
+#[test]
+fn div_v_pressure_force_and_pdv_heating_match_the_analytic_fields() {
+    let mut errors = Vec::new();
+    for cells in [20, 40] {
+        let flow = evaluated(cells, velocity, |_| 1.0);
+        let p = flow.particles();
+        let rates = flow.rates();
+        let div_v =
+            relative_error((0..p.len()).map(|i| (rates[i].div_v, div_velocity(p.position[i]))));
+        // P/rho = (gamma - 1) u, u = 1.
+        let pdv = relative_error((0..p.len()).map(|i| {
+            (
+                rates[i].du_pdv,
+                -(GAMMA - 1.0) * div_velocity(p.position[i]),
+            )
+        }));
+        let at_rest = evaluated(cells, |_| Vec3::ZERO, internal_energy);
+        let q = at_rest.particles();
+        // a = -grad P / rho = -(gamma - 1) grad u at uniform rho.
+        let force = (0..3)
+            .map(|k| {
+                relative_error((0..q.len()).map(|i| {
+                    (
+                        q.acceleration[i][k],
+                        -(GAMMA - 1.0) * grad_internal_energy(q.position[i])[k],
+                    )
+                }))
+            })
+            .fold(0.0, f64::max);
+        eprintln!(
+            "{cells}^3 cubic lattice, M4: div v {div_v:.2e}, PdV du/dt {pdv:.2e}, pressure force {force:.2e} (max error / max value)"
+        );
+        errors.push((cells, [div_v, pdv, force]));
+    }
+    let (coarse, fine) = (errors[0].1, errors[1].1);
+    for (k, name) in ["div v", "du/dt PdV", "pressure force"].iter().enumerate() {
+        let order = (coarse[k] / fine[k]).log2();
+        eprintln!("  {name}: order {order:.2}");
+        assert!(order >= 1.8, "{name}: order {order} from 20^3 to 40^3");
+        assert!(
+            fine[k] < BOUND_AT_40[k],
+            "{name}: error {} at 40^3",
+            fine[k]
+        );
+    }
+}
+
+/// An isolated ball of gas (open boundaries) with random velocities and
+/// internal energies: every hydro pair force is central, so a full step
+/// (kick, drift, kick) keeps the angular momentum to round-off, viscosity
+/// and its switch included.
+#[test]
+fn a_full_step_conserves_angular_momentum() {
+    let mut rng = Xoshiro256StarStar::seed_from_u64(7);
+    let n = 2000;
+    let mut p = Particles::new(
+        n,
+        FieldGroups {
+            thermal: true,
+            ..FieldGroups::default()
+        },
+    );
+    let mut placed = 0;
+    while placed < n {
+        let x = Vec3::new(rng.next_f64(), rng.next_f64(), rng.next_f64()) * 2.0 - Vec3::ONE;
+        if x.length() < 1.0 {
+            p.position[placed] = x;
+            placed += 1;
+        }
+    }
+    let spacing = (4.0 / 3.0 * std::f64::consts::PI / n as f64).cbrt();
+    for i in 0..n {
+        p.mass[i] = 1.0 / n as f64;
+        p.smoothing_length[i] = 1.2 * spacing;
+        p.velocity[i] = Vec3::new(rng.next_f64(), rng.next_f64(), rng.next_f64()) - 0.5;
+    }
+    p.thermal_mut().unwrap().internal_energy = (0..n).map(|_| 0.5 + rng.next_f64()).collect();
+    let mut physics = Physics::new(
+        KernelChoice::CubicM4,
+        EquationOfState::Adiabatic { gamma: GAMMA },
+    );
+    physics.viscosity = ViscositySwitch::CullenDehnen {
+        alpha_min: 0.1,
+        alpha_max: 1.0,
+    };
+    let mut sim = Simulation::new(Domain::open(), p, physics).unwrap();
+    let before = sim.diagnostics().angular_momentum;
+    let p = sim.particles();
+    let scale: f64 = (0..p.len())
+        .map(|i| p.mass[i] * p.position[i].cross(p.velocity[i]).length())
+        .sum();
+    for _ in 0..3 {
+        sim.step().unwrap();
+    }
+    let after = sim.diagnostics().angular_momentum;
+    let change = (after - before).length() / scale;
+    eprintln!("open ball, 3 steps: |dL| / sum m |x x v| = {change:.2e}");
+    assert!(change < 1e-14, "{change}");
+}
+
+/// MHD in a full step: the conservative force (no tensile correction)
+/// keeps the momentum to round-off with resistivity and cleaning on; the
+/// Borve correction (`always`) does not, by the amount its source term
+/// predicts to leading order (the negative control).
+#[test]
+fn a_full_mhd_step_conserves_momentum_without_the_borve_term() {
+    let change = |tensile: TensileCorrection| {
+        let mut rng = Xoshiro256StarStar::seed_from_u64(11);
+        let domain = Domain::periodic_cube(0.0, 1.0).unwrap();
+        let mut grid = lattice(&domain, LatticeKind::ClosePacked, 8).unwrap();
+        sph_setup::perturb(&mut grid.positions, &domain, 0.2 * grid.spacing, 3);
+        let n = grid.positions.len();
+        let mut p = Particles::new(
+            n,
+            FieldGroups {
+                thermal: true,
+                magnetic: true,
+                ..FieldGroups::default()
+            },
+        );
+        p.mass.fill(1.0 / n as f64);
+        p.smoothing_length.fill(1.2 * grid.spacing);
+        for i in 0..n {
+            p.velocity[i] = (Vec3::new(rng.next_f64(), rng.next_f64(), rng.next_f64()) - 0.5) * 0.3;
+        }
+        p.thermal_mut().unwrap().internal_energy = (0..n).map(|_| 0.5 + rng.next_f64()).collect();
+        p.magnetic_mut().unwrap().b_over_rho = (0..n)
+            .map(|_| Vec3::new(rng.next_f64(), rng.next_f64(), rng.next_f64()) - 0.5)
+            .collect();
+        p.position = grid.positions;
+        let mut physics = Physics::new(
+            KernelChoice::CubicM4,
+            EquationOfState::Adiabatic { gamma: GAMMA },
+        );
+        physics.mhd = Some(MhdParams {
+            tensile,
+            resistivity: Resistivity::Constant { alpha: 1.0 },
+            ..MhdParams::default()
+        });
+        physics.cleaning = Some(sph_cleaning::CleaningParams::default());
+        let mut sim = Simulation::new(domain, p, physics).unwrap();
+        let before = sim.diagnostics().linear_momentum;
+        let p = sim.particles();
+        let scale: f64 = (0..p.len())
+            .map(|i| p.mass[i] * p.velocity[i].length())
+            .sum();
+        for _ in 0..3 {
+            sim.step().unwrap();
+        }
+        (sim.diagnostics().linear_momentum - before).length() / scale
+    };
+    let conservative = change(TensileCorrection::Never);
+    let borve = change(TensileCorrection::Always);
+    eprintln!(
+        "random magnetised state, 3 steps: |dp| / sum m|v| = {conservative:.2e} conservative, {borve:.2e} with the Borve term"
+    );
+    assert!(conservative < 1e-14, "{conservative}");
+    assert!(
+        borve > 1e3 * conservative.max(1e-17),
+        "{borve}: the control does not bite"
+    );
+}
