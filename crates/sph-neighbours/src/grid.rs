@@ -519,7 +519,18 @@ impl NeighbourGrid {
         ];
         let span: [i64; 3] = std::array::from_fn(|i| {
             if self.width[i].is_finite() {
-                ((reach / self.width[i]).ceil() as i64).max(1)
+                let span = ((reach / self.width[i]).ceil() as i64).max(1);
+                // On an open axis no cell lies more than cells - 1 away, and
+                // one much thinner than the reach (its particles a hair
+                // apart: a single cell of that width) would otherwise step
+                // through ceil(reach / width) empty positions past its edge,
+                // up to ~1e15 of them. (Periodic axes need every image; there
+                // the cell cap keeps reach / width below cells / 2.)
+                if self.periodic[i] {
+                    span
+                } else {
+                    span.min(self.cells[i] as i64 - 1).max(0)
+                }
             } else {
                 0
             }

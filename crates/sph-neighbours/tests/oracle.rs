@@ -150,6 +150,16 @@ fn check_against_oracle(
     Ok(())
 }
 
+/// Failing cases are saved (as `cc <seed>` lines) in
+/// `tests/oracle.regressions`, which is committed: proptest replays every
+/// saved case before its random ones, so a rare failure seen once is
+/// reproduced on every later run instead of being lost.
+fn regressions() -> Option<Box<dyn proptest::test_runner::FailurePersistence>> {
+    Some(Box::new(
+        proptest::test_runner::FileFailurePersistence::WithSource("regressions"),
+    ))
+}
+
 fn boundary_set(code: u8) -> [Boundary; 3] {
     std::array::from_fn(|i| {
         if code & (1 << i) != 0 {
@@ -161,7 +171,7 @@ fn boundary_set(code: u8) -> [Boundary; 3] {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 48, failure_persistence: None, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 48, failure_persistence: regressions(), ..ProptestConfig::default() })]
 
     #[test]
     fn grid_matches_brute_force(
@@ -380,7 +390,7 @@ fn taking_build_matches_the_copying_build() {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 24, failure_persistence: None, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 24, failure_persistence: regressions(), ..ProptestConfig::default() })]
 
     /// `reachable_slots(first, last, r)` holds every trial candidate at
     /// reach r of every cell from `first` to `last` (what the single loop
@@ -422,5 +432,210 @@ proptest! {
                 }
             }
         }
+    }
+}
+
+fn env_u64(name: &str, default: u64) -> u64 {
+    std::env::var(name)
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(default)
+}
+
+/// Seeds `ORACLE_SCAN_START..+ORACLE_SCAN_COUNT` of the scans below.
+fn scan_seeds(default_count: u64) -> std::ops::Range<u64> {
+    let start = env_u64("ORACLE_SCAN_START", 0);
+    start..start + env_u64("ORACLE_SCAN_COUNT", default_count)
+}
+
+/// `grid_matches_brute_force` with fixed seeds and many more cases: the same
+/// parameter distribution as the property, or (`ORACLE_SCAN_BIASED=1`)
+/// log-uniform particle counts and extra weight on the edge values (radius
+/// fraction 0.999, 0.5, 0.001; cell fraction 0.15). Every failure is
+/// printed with its parameters before the test fails.
+#[test]
+#[ignore = "long scan (about 0.3 s a case, 2000 by default): cargo test --profile test \
+            -p sph-neighbours --test oracle scan_like_the_property -- --ignored --nocapture \
+            (ORACLE_SCAN_START, ORACLE_SCAN_COUNT, ORACLE_SCAN_BIASED=1)"]
+fn scan_like_the_property() {
+    let biased = env_u64("ORACLE_SCAN_BIASED", 0) == 1;
+    let mut failures = 0;
+    let seeds = scan_seeds(2000);
+    for s in seeds.clone() {
+        let mut r = SplitMix(s ^ 0xA5A5_5A5A_1234_5678);
+        let seed = (r.next() * (1u64 << 53) as f64) as u64 ^ s.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        let n = if biased {
+            (5000f64.ln() * r.next()).exp() as usize
+        } else {
+            1 + (r.next() * 5000.0) as usize
+        }
+        .clamp(1, 5000);
+        let boundaries = (r.next() * 8.0) as u8;
+        let clustered = r.next() < 0.5;
+        let pick = r.next();
+        let radius_fraction = if biased && pick < 0.25 {
+            [0.999, 0.9989, 0.5, 0.05, 0.001, 0.998][(r.next() * 6.0) as usize]
+        } else {
+            let u = r.next();
+            match (r.next() * 3.0) as usize {
+                0 => 0.001 + 0.049 * u,
+                1 => 0.05 + 0.45 * u,
+                _ => 0.5 + 0.499 * u,
+            }
+        };
+        let symmetric = r.next() < 0.5;
+        let cf = r.next();
+        let cell_fraction = if cf < 0.5 {
+            1.0
+        } else if biased && cf < 0.6 {
+            0.15
+        } else {
+            0.15 + 0.85 * r.next()
+        };
+        let case = make_case(
+            seed,
+            n,
+            boundary_set(boundaries),
+            clustered,
+            radius_fraction,
+        );
+        let criterion = if symmetric {
+            Criterion::Symmetric
+        } else {
+            Criterion::Gather
+        };
+        if let Err(e) = check_against_oracle(&case, criterion, cell_fraction) {
+            failures += 1;
+            println!(
+                "FAIL scan seed {s}: make_case({seed}, {n}, boundary_set({boundaries}), {clustered}, \
+                 {radius_fraction:?}), {criterion:?}, cell fraction {cell_fraction:?}: {e}"
+            );
+        }
+    }
+    assert_eq!(failures, 0, "{failures} of {} cases failed", seeds.count());
+}
+
+/// The measure-zero places a random property rarely hits: particles exactly
+/// on the faces of the grid the check builds (both ways of rounding
+/// min + k * width), on and one ulp either side of the box faces (wrapped
+/// or not), pairs exactly at and an ulp inside the search radius (also
+/// across a periodic face), all radii equal (so every cell searches the
+/// same reach), and cell fractions 1, 1/2, 1/3, 1/4, 0.15.
+#[test]
+#[ignore = "long scan (about 0.01 s a case, 20000 by default): cargo test --profile test \
+            -p sph-neighbours --test oracle scan_exact_faces_and_radii -- --ignored --nocapture \
+            (ORACLE_SCAN_START, ORACLE_SCAN_COUNT)"]
+fn scan_exact_faces_and_radii() {
+    let mut failures = 0;
+    let seeds = scan_seeds(20000);
+    for s in seeds.clone() {
+        let mut r = SplitMix(s ^ 0x5151_7777_DEAD_BEEF);
+        let seed = (r.next() * (1u64 << 53) as f64) as u64;
+        let n = 2 + (r.next() * 400.0) as usize;
+        let boundaries = (r.next() * 8.0) as u8;
+        let clustered = r.next() < 0.3;
+        let radius_fraction = if r.next() < 0.5 {
+            [0.999, 0.9989, 0.5, 0.05, 0.001, 0.998, 0.25, 0.7][(r.next() * 8.0) as usize]
+        } else {
+            0.001 + 0.998 * r.next()
+        };
+        let symmetric = r.next() < 0.5;
+        let cell_fraction =
+            [1.0, 0.5, 1.0 / 3.0, 0.25, 0.15, 0.15 + 0.85 * r.next()][(r.next() * 6.0) as usize];
+        let mut case = make_case(
+            seed,
+            n,
+            boundary_set(boundaries),
+            clustered,
+            radius_fraction,
+        );
+        let n = case.positions.len();
+        if r.next() < 0.5 {
+            let largest = case.radii.iter().copied().fold(0.0, f64::max);
+            case.radii.iter_mut().for_each(|x| *x = largest);
+        }
+        let largest = case.radii.iter().copied().fold(0.0, f64::max);
+        let build = |radius| {
+            NeighbourGrid::build_with_cell_size(
+                &case.domain,
+                &case.positions,
+                largest * cell_fraction,
+                radius,
+            )
+        };
+        let cells = build(largest * 1.05)
+            .or_else(|_| build(largest))
+            .unwrap()
+            .cells_per_axis();
+        let (min, max, len) = (case.domain.min(), case.domain.max(), case.domain.lengths());
+        for p in &mut case.positions {
+            let kind = (r.next() * 12.0) as usize;
+            let axis = (r.next() * 3.0) as usize;
+            let j = (r.next() * (cells[axis] + 1) as f64) as usize;
+            match kind {
+                0 => p[axis] = min[axis] + len[axis] * j as f64 / cells[axis] as f64,
+                1 => p[axis] = min[axis] + j as f64 * (len[axis] / cells[axis] as f64),
+                2 => p[axis] = max[axis],
+                3 => p[axis] = max[axis].next_down(),
+                4 => p[axis] = min[axis].next_up(),
+                5 => p[axis] = min[axis],
+                6 => p[axis] = min[axis].next_down(),
+                7 => p[axis] = max[axis].next_up(),
+                _ => {}
+            }
+        }
+        for k in (0..n.saturating_sub(1)).step_by(5) {
+            let axis = (r.next() * 3.0) as usize;
+            let (a, ra) = (case.positions[k], case.radii[k]);
+            let mut b = a;
+            b[axis] = match (r.next() * 4.0) as usize {
+                0 => a[axis] + ra,
+                1 => a[axis] - ra,
+                2 => a[axis] + ra.next_down(),
+                _ => a[axis] - len[axis] + ra,
+            };
+            case.positions[k + 1] = b;
+        }
+        let criterion = if symmetric {
+            Criterion::Symmetric
+        } else {
+            Criterion::Gather
+        };
+        if let Err(e) = check_against_oracle(&case, criterion, cell_fraction) {
+            failures += 1;
+            println!(
+                "FAIL scan seed {s}: make_case({seed}, {n}, boundary_set({boundaries}), {clustered}, \
+                 {radius_fraction:?}) with exact placements, {criterion:?}, cell fraction \
+                 {cell_fraction:?}: {e}"
+            );
+        }
+    }
+    assert_eq!(failures, 0, "{failures} of {} cases failed", seeds.count());
+}
+
+/// An open axis whose particles span far less than the search radius is
+/// one cell a hair wide; the stencil must stop at that axis's edge instead
+/// of stepping through ceil(radius / width) empty positions past it (here
+/// 2e11 of them: the search hung before the stencil was clamped).
+#[test]
+fn open_axis_much_thinner_than_the_radius() {
+    let domain = Domain::open();
+    let positions = [
+        Vec3::ZERO,
+        Vec3::new(1e-12, 0.0, 0.0),
+        Vec3::new(0.0, 0.05, 0.0),
+    ];
+    let radii = [0.1; 3];
+    let grid = NeighbourGrid::build(&domain, &positions, 0.1).unwrap();
+    for criterion in [Criterion::Gather, Criterion::Symmetric] {
+        let fast: Vec<_> = grid
+            .neighbour_lists(&radii, criterion)
+            .unwrap()
+            .into_iter()
+            .map(sorted)
+            .collect();
+        let slow = brute_force::neighbour_lists(&domain, &positions, &radii, criterion).unwrap();
+        assert_eq!(fast, slow);
+        assert!(fast.iter().all(|l| l.len() == 3));
     }
 }
