@@ -32,6 +32,7 @@ fn noise_history(
         velocity: Vec3::ZERO,
         internal_energy: None,
         hfact,
+        magnetic_field: None,
     }
     .build()
     .unwrap();

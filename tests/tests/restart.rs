@@ -133,6 +133,7 @@ fn single_loop_restart_is_bit_identical_with_other_threads() {
             velocity: Vec3::ZERO,
             internal_energy: None,
             hfact: 1.2,
+            magnetic_field: None,
         }
         .build()
         .unwrap();
@@ -194,6 +195,7 @@ fn driven_turbulence_restart_is_bit_identical_with_other_threads() {
             velocity: Vec3::ZERO,
             internal_energy: None,
             hfact: 1.2,
+            magnetic_field: None,
         }
         .build()
         .unwrap();

@@ -1,5 +1,7 @@
 //! `[problem] type = "file"`: a run's initial conditions read from a PHANTOM
-//! dump (e.g. phantomsetup's output) or a phantom-rs HDF5 snapshot.
+//! dump (e.g. phantomsetup's output), a phantom-rs HDF5 snapshot, or an
+//! initial-condition file in the GADGET-HDF5 layout of SWIFT, GIZMO and
+//! GADGET ([`sph_io::gadget_ic`]).
 //!
 //! The file gives the particles and the domain; the scene gives the
 //! physics. Every field the physics needs and the file lacks is named in
@@ -27,6 +29,7 @@ pub fn initial_conditions_from_file(path: &Path, scene: &Scene) -> Result<Initia
             dump.gas_particles()
                 .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?
         }
+        Format::Hdf5 if sph_io::gadget_ic::is_foreign(path) => sph_io::gadget_ic::read(path)?,
         Format::Hdf5 => {
             let (meta, particles) = sph_io::snapshot::read(path)?;
             (meta.domain, particles)

@@ -227,3 +227,115 @@ fn uniform_and_sedov_take_a_magnetic_field() {
         assert!(plain.unwrap().particles.magnetic().is_none(), "{problem}");
     }
 }
+
+/// An initial-condition file in SWIFT's layout (BoxSize, Coordinates,
+/// Velocities, Masses, SmoothingLength, InternalEnergy, ParticleIDs,
+/// MagneticFluxDensities): the particles as written, in the periodic
+/// [0, BoxSize]^3, B the file's after the engine's own density solve, and
+/// a file missing Velocities is refused with the dataset named.
+#[test]
+fn a_swift_style_initial_condition_file_runs() {
+    let dir = std::env::temp_dir().join(format!("phantom-rs-ic-swift-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let (cells, length) = (8usize, 2.0);
+    let n = cells.pow(3);
+    let spacing = length / cells as f64;
+    let positions: Vec<[f64; 3]> = (0..n)
+        .map(|i| {
+            let (a, b, c) = (i % cells, (i / cells) % cells, i / (cells * cells));
+            [a, b, c].map(|k| (k as f64 + 0.5) * spacing)
+        })
+        .collect();
+    let write = |path: &std::path::Path, with_velocities: bool| {
+        let file = hdf5::File::create(path).unwrap();
+        let header = file.create_group("Header").unwrap();
+        header
+            .new_attr::<f64>()
+            .shape(3)
+            .create("BoxSize")
+            .unwrap()
+            .write(&[length; 3])
+            .unwrap();
+        let gas = file.create_group("PartType0").unwrap();
+        let flat = |f: &dyn Fn(&[f64; 3]) -> [f64; 3]| -> ndarray::Array2<f64> {
+            ndarray::Array2::from_shape_vec((n, 3), positions.iter().flat_map(f).collect()).unwrap()
+        };
+        let put2 = |name: &str, values: ndarray::Array2<f64>| {
+            gas.new_dataset_builder()
+                .with_data(&values)
+                .create(name)
+                .unwrap();
+        };
+        let put1 = |name: &str, values: Vec<f64>| {
+            gas.new_dataset_builder()
+                .with_data(&values)
+                .create(name)
+                .unwrap();
+        };
+        put2("Coordinates", flat(&|x| *x));
+        if with_velocities {
+            put2("Velocities", flat(&|x| [0.1 * x[1], 0.0, -0.2]));
+        }
+        put2("MagneticFluxDensities", flat(&|_| [0.0, 0.0, 0.5]));
+        put1("Masses", vec![length.powi(3) / n as f64; n]);
+        put1("SmoothingLength", vec![2.0 * 1.2 * spacing; n]);
+        put1("InternalEnergy", vec![1.5; n]);
+        let ids: Vec<u64> = (0..n as u64).map(|i| 1000 + i).collect();
+        gas.new_dataset_builder()
+            .with_data(&ids)
+            .create("ParticleIDs")
+            .unwrap();
+    };
+    let path = dir.join("ics.hdf5");
+    write(&path, true);
+    let mut scene = Scene::preset("sedov", Some(8)).unwrap();
+    scene.problem = sph_io::scene::Problem::File {
+        path: path.display().to_string(),
+    };
+    scene.mhd = Some(sph_io::scene::MhdSection::default());
+    let ic = phantom_rs::initial_conditions(&scene).unwrap();
+    let bounds = (ic.domain.min(), ic.domain.max());
+    assert_eq!(
+        bounds,
+        (sph_core::Vec3::ZERO, sph_core::Vec3::splat(length))
+    );
+    let p = &ic.particles;
+    assert_eq!(p.len(), n);
+    assert!(p.id.iter().zip(1000..).all(|(&id, k)| id == k));
+    assert!(
+        p.thermal()
+            .unwrap()
+            .internal_energy
+            .iter()
+            .all(|&u| u == 1.5)
+    );
+    assert!((p.velocity[9].x - 0.1 * positions[9][1]).abs() < 1e-15);
+    let sim = Simulation::new(
+        ic.domain,
+        ic.particles,
+        phantom_rs::physics_from_scene(&scene),
+    )
+    .unwrap();
+    let q = sim.particles();
+    let m = q.magnetic().unwrap();
+    for i in 0..q.len() {
+        let b = m.b_over_rho[i] * q.density[i];
+        assert!(
+            (b - sph_core::Vec3::new(0.0, 0.0, 0.5)).length() < 1e-12,
+            "B = {b}"
+        );
+        assert!((q.density[i] - 1.0).abs() < 1e-3, "rho = {}", q.density[i]);
+    }
+    let broken = dir.join("broken.hdf5");
+    write(&broken, false);
+    scene.problem = sph_io::scene::Problem::File {
+        path: broken.display().to_string(),
+    };
+    let err = format!("{:#}", phantom_rs::initial_conditions(&scene).unwrap_err());
+    assert!(
+        err.contains("/PartType0/Velocities") && err.contains("broken.hdf5"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -13,6 +13,8 @@
 //!   and restart files (the same layout plus `/Restart`).
 //! * [`phantom`]: PHANTOM's native dump format, read and written (splash and
 //!   sarracen open what it writes).
+//! * [`gadget_ic`]: initial-condition files in the GADGET-HDF5 layout that
+//!   SWIFT, GIZMO and GADGET set-up tools write, read.
 //! * [`atomic`]: every file is replaced atomically (temporary name, fsync,
 //!   rename), so a killed run never leaves a half-written file under a final
 //!   name.
@@ -28,6 +30,7 @@
 pub mod atomic;
 pub mod ev;
 pub mod fields;
+pub mod gadget_ic;
 pub mod phantom;
 pub mod scene;
 pub mod snapshot;

@@ -387,7 +387,7 @@ fn main() -> ExitCode {
         }
         if let Some((problem, q)) = all_orders
             .iter()
-            .find(|(problem, q)| !(*q >= problem.smallest_quick_order()))
+            .find(|(problem, q)| q.is_nan() || *q < problem.smallest_quick_order())
         {
             eprintln!(
                 "accuracy: {}: observed convergence order {q:.3} is below {}",
