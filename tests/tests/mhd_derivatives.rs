@@ -142,6 +142,74 @@ fn the_induction_equation_matches_the_analytic_rate() {
     }
 }
 
+/// The cleaning's term in the induction equation (Tricco & Price 2012,
+/// PHYSICS_REFERENCE §6: dB/dt = -grad psi) against an analytic psi on
+/// the lattice at rest in a uniform field, where nothing else changes B:
+/// d(B/rho)/dt = -grad psi / rho, psi = (psi/c_h) c_h with c_h the fast
+/// speed sqrt(c_s^2 + B^2/rho). Second order in h: measured max error over
+/// max value 4.06e-2 at 20^3 and 1.02e-2 at 40^3 (order 1.99); the bound
+/// at 40^3 is twice that.
+#[test]
+fn the_cleaning_term_is_minus_grad_psi() {
+    let psi =
+        |x: Vec3| 0.1 * (TWO_PI * x.x).sin() * (TWO_PI * x.y).cos() + 0.05 * (TWO_PI * x.z).cos();
+    let grad_psi = |x: Vec3| {
+        Vec3::new(
+            0.1 * TWO_PI * (TWO_PI * x.x).cos() * (TWO_PI * x.y).cos(),
+            -0.1 * TWO_PI * (TWO_PI * x.x).sin() * (TWO_PI * x.y).sin(),
+            -0.05 * TWO_PI * (TWO_PI * x.z).sin(),
+        )
+    };
+    let b0 = Vec3::new(0.2, 0.3, 0.5);
+    let mut previous: Option<f64> = None;
+    for cells in [20, 40] {
+        let (domain, p) = lattice_with_field(cells);
+        let mut p = p.with_groups(FieldGroups {
+            thermal: true,
+            magnetic: true,
+            cleaning: true,
+            ..FieldGroups::default()
+        });
+        let rho0 = 5.0;
+        let guess = (1.0 + b0.length_squared() / rho0).sqrt();
+        p.magnetic_mut().unwrap().b_over_rho.fill(b0 / rho0);
+        let psi_over_ch: Vec<f64> = p.position.iter().map(|&x| psi(x) / guess).collect();
+        p.cleaning_mut().unwrap().psi_over_ch = psi_over_ch;
+        let mut physics = Physics::new(
+            KernelChoice::CubicM4,
+            EquationOfState::Isothermal { sound_speed: 1.0 },
+        );
+        physics.h_tolerance = 1e-8;
+        physics.mhd = Some(MhdParams {
+            tensile: TensileCorrection::Never,
+            resistivity: Resistivity::None,
+            ..MhdParams::default()
+        });
+        physics.cleaning = Some(sph_cleaning::CleaningParams::default());
+        physics.loop_form = sph_engine::LoopForm::TwoPass;
+        let sim = Simulation::new(domain, p, physics).unwrap();
+        let q = sim.particles();
+        let m = q.magnetic().unwrap();
+        let error = relative_error((0..q.len()).map(|i| {
+            let rho = q.density[i];
+            let c_h = (1.0 + b0.length_squared() / rho).sqrt();
+            // psi = (psi/c_h) c_h: the set psi scaled by c_h / guess.
+            let exact = -grad_psi(q.position[i]) * (c_h / guess) / rho;
+            (m.b_over_rho_rate[i], exact)
+        }));
+        eprintln!(
+            "{cells}^3 cubic lattice, M4: cleaning d(B/rho)/dt vs -grad psi/rho {error:.2e} (max error / max value)"
+        );
+        if let Some(coarse) = previous {
+            let order = (coarse / error).log2();
+            eprintln!("  order {order:.2}");
+            assert!(order >= 1.8, "order {order} from 20^3 to 40^3");
+            assert!(error < 2e-2, "error {error} at 40^3");
+        }
+        previous = Some(error);
+    }
+}
+
 #[test]
 fn div_b_curl_b_and_the_mhd_force_match_the_analytic_field() {
     let mut previous: Option<(f64, f64, f64)> = None;
