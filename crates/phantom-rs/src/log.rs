@@ -171,13 +171,15 @@ pub struct PhaseTimes {
     pub steps: StepTimings,
     /// Writing the `.ev` rows, snapshots and restart files.
     pub output: Duration,
-    /// The whole call, set-up included.
+    /// The run loop's wall time, from the first output to the last
+    /// restart (building the initial conditions and the first evaluation
+    /// come before it and are not counted).
     pub wall: Duration,
 }
 
 impl PhaseTimes {
     /// `(phase, seconds)` in PHANTOM's order; the last is what no phase
-    /// holds (set-up, diagnostics, the log).
+    /// holds (diagnostics, the log, the driver's own work).
     pub fn rows(&self) -> Vec<(&'static str, f64)> {
         let s = &self.steps;
         let mut rows = vec![("grid", s.neighbours)];
