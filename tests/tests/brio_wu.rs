@@ -248,21 +248,32 @@ fn brio_wu_matches_the_reference_and_stays_free_of_clumps() {
     assert!(spread / mean < 0.02 && v_y < 0.1);
 }
 
-/// Negative control of the tensile correction (M4, fcc, 128 per left half):
+/// Negative control of the tensile correction (M4, fcc, 64 per left half):
 /// the conservative force clumps in the low-beta right state (max |v_y|
-/// 1.9 measured), or the run fails outright.
+/// 1.03 measured; 1.9 at 128), or the run fails outright, while the same
+/// run with PHANTOM's correction stays below the threshold.
 #[test]
 fn brio_wu_without_the_tensile_correction_clumps() {
-    let conservative = Config {
-        tensile: TensileCorrection::Never,
-        ..Config::default_at(128)
-    };
-    match run(conservative) {
-        Ok(q) => {
-            let v_y = (0..q.len())
+    let right_state_v_y = |tensile: TensileCorrection| {
+        let config = Config {
+            tensile,
+            ..Config::default_at(64)
+        };
+        run(config).map(|q| {
+            (0..q.len())
                 .filter(|&i| !q.is_fixed(i) && q.position[i].x > 0.36 && q.position[i].x < 0.48)
                 .map(|i| q.velocity[i].y.abs())
-                .fold(0.0, f64::max);
+                .fold(0.0, f64::max)
+        })
+    };
+    let corrected = right_state_v_y(TensileCorrection::Phantom).unwrap();
+    eprintln!("Brio-Wu with the tensile correction: max |v_y| in the right state {corrected:.3}");
+    assert!(
+        corrected < 0.3,
+        "the corrected run clumps too (max |v_y| {corrected})"
+    );
+    match right_state_v_y(TensileCorrection::Never) {
+        Ok(v_y) => {
             eprintln!(
                 "Brio-Wu without the tensile correction: max |v_y| in the right state {v_y:.3}"
             );
