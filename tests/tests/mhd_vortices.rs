@@ -147,12 +147,12 @@ const ORSZAG_TANG_32: OrszagTang = OrszagTang {
     hfact: 1.2,
 };
 
-#[test]
-fn orszag_tang_with_and_without_cleaning() {
-    let build = || ORSZAG_TANG_32.build().unwrap();
-    compare("Orszag-Tang 32^2 x 16, t = 1", build, 5.0 / 3.0, 1.0);
-}
-
+/// Orszag-Tang on the lattice itself is a row of `divergence_mode_table`
+/// below (ignored, with its ordering asserted): on the lattice the
+/// problem's point symmetry cancels the source term's momentum error, so
+/// the jittered run here checks strictly more (the divergence error and
+/// the momentum error both lower with cleaning) for the same cost.
+///
 /// The momentum error, the price of the Borve source term (Price 2012
 /// Eq. 10: its net force is -sum_a m_a f(beta_a) B_a (div B)_a / rho_a, not
 /// zero unless div B is), is lower with cleaning. On the lattice both
@@ -173,6 +173,13 @@ fn jittered_orszag_tang_momentum_error_is_lower_with_cleaning() {
         resistive.momentum / cleaned.momentum,
         resistive.worst_momentum / cleaned.worst_momentum
     );
+    // PHANTOM's abort thresholds (checkconserved.f90).
+    for m in [&resistive, &cleaned] {
+        assert!(
+            m.worst_mean < 0.1 && m.worst_max < 100.0,
+            "{label}: divergence blew up"
+        );
+    }
     // Far above round-off (the lattice runs give 1e-15 to 1e-14): the
     // source term's error is what is measured.
     assert!(resistive.momentum > 1e-5 && cleaned.worst_momentum > 1e-5);
