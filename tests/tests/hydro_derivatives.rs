@@ -252,3 +252,130 @@ fn a_full_mhd_step_conserves_momentum_without_the_borve_term() {
         "{borve}: the control does not bite"
     );
 }
+
+/// d v^j / d x^i of [`velocity`], as rows i.
+fn velocity_gradient(x: Vec3) -> [Vec3; 3] {
+    let (cx, cy, cz) = ((TAU * x.x).cos(), (TAU * x.y).cos(), (TAU * x.z).cos());
+    let (sy, sz) = ((TAU * x.y).sin(), (TAU * x.z).sin());
+    [
+        Vec3::new(0.1 * TAU * cx, 0.05 * TAU * cx, 0.0),
+        Vec3::new(-0.05 * TAU * sy, 0.0, 0.1 * TAU * cy),
+        Vec3::new(0.0, -0.1 * TAU * sz, 0.05 * TAU * cz),
+    ]
+}
+
+/// An acceleration field for d(div v)/dt, with its divergence.
+fn acceleration(x: Vec3) -> Vec3 {
+    Vec3::new(
+        0.3 * (TAU * x.y).sin() + 0.2 * (TAU * x.x).cos(),
+        0.4 * (TAU * x.y).cos(),
+        0.1 * (TAU * x.z).sin() * (TAU * x.x).cos(),
+    )
+}
+
+fn div_acceleration(x: Vec3) -> f64 {
+    -0.2 * TAU * (TAU * x.x).sin() - 0.4 * TAU * (TAU * x.y).sin()
+        + 0.1 * TAU * (TAU * x.z).cos() * (TAU * x.x).cos()
+}
+
+/// The velocity derivatives the switches use (`sph_hydro::density::
+/// VelocityGradientSums`, the engine's density-pass estimator) against the
+/// analytic fields: curl v, and d(div v)/dt = div a - tr[(grad v)(grad v)]
+/// (Cullen & Dehnen 2010, Eq. 5); then the Cullen-Dehnen target
+/// alpha_loc = 10 h^2 xi max(-d(div v)/dt, 0)/c_s^2 from the SPH estimates
+/// against the same formula from the exact derivatives, at c_s chosen so
+/// that alpha_loc stays below its cap (the comparison is of the unclamped
+/// target). Second order on the lattice: measured max error over max value
+/// 1.96e-2, 2.47e-2, 2.50e-2 at 20^3 and 4.31e-3, 5.54e-3, 5.67e-3 at
+/// 40^3 (orders 2.14-2.18); asserted order >= 1.8 and at 40^3 below twice the
+/// measured values.
+#[test]
+fn curl_v_ddivv_dt_and_the_cullen_dehnen_target_match_the_analytic_fields() {
+    use sph_hydro::density::{DensitySums, VelocityGradientSums, density_from_h, omega};
+    let kernel = KernelChoice::CubicM4;
+    let mut errors = Vec::new();
+    for cells in [20, 40] {
+        let domain = Domain::periodic_cube(0.0, 1.0).unwrap();
+        let grid = lattice(&domain, LatticeKind::Cubic, cells).unwrap();
+        let x = &grid.positions;
+        let n = x.len();
+        let mass = RHO0 / n as f64;
+        let h = 1.2 * grid.spacing;
+        let support = kernel.radius() * h;
+        let lists = sph_neighbours::NeighbourGrid::build(&domain, x, support)
+            .unwrap()
+            .neighbour_lists(&vec![support; n], sph_neighbours::Criterion::Gather)
+            .unwrap();
+        let (mut curl, mut ddivv, mut target) = (Vec::new(), Vec::new(), Vec::new());
+        for a in 0..n {
+            let (mut sums, mut gradients) =
+                (DensitySums::default(), VelocityGradientSums::default());
+            for nb in &lists[a] {
+                let b = nb.index as usize;
+                let r = nb.separation.length();
+                let kv = kernel.evaluate(r, h);
+                sums.add(mass, kv);
+                if r > 0.0 {
+                    gradients.add(
+                        mass,
+                        velocity(x[a]) - velocity(x[b]),
+                        acceleration(x[a]) - acceleration(x[b]),
+                        nb.separation * (kv.dw_dr / r),
+                    );
+                }
+            }
+            let rho = density_from_h(mass, h, 1.2);
+            let d = gradients.finish(omega(h, rho, sums.drho_dh), rho);
+            let g = velocity_gradient(x[a]);
+            // g[i][j] = d v^j / d x^i here; tr(GG) is the same either way.
+            let trace: f64 = (0..3)
+                .map(|i| (0..3).map(|j| g[i][j] * g[j][i]).sum::<f64>())
+                .sum();
+            let exact_curl = Vec3::new(g[1].z - g[2].y, g[2].x - g[0].z, g[0].y - g[1].x);
+            let exact = sph_hydro::density::VelocityDerivatives {
+                div_v: div_velocity(x[a]),
+                curl_v: exact_curl,
+                ddiv_v_dt: div_acceleration(x[a]) - trace,
+            };
+            curl.push((d.curl_v, exact_curl));
+            ddivv.push((d.ddiv_v_dt, exact.ddiv_v_dt));
+            // c_s scales with h, so that the target (h^2 / c_s^2) is the
+            // same at both resolutions and well below its cap.
+            let sound_speed = 20.0 / cells as f64;
+            target.push((
+                sph_hydro::switches::cullen_dehnen_local(&d, h, sound_speed),
+                sph_hydro::switches::cullen_dehnen_local(&exact, h, sound_speed),
+            ));
+        }
+        // Over all components at once (one of them is zero everywhere).
+        let curl_error = relative_error(
+            curl.iter()
+                .flat_map(|(s, e)| (0..3).map(move |k| (s[k], e[k]))),
+        );
+        let ddivv_error = relative_error(ddivv.into_iter());
+        let largest = target.iter().map(|(_, e)| *e).fold(0.0, f64::max);
+        let target_error = relative_error(target.into_iter());
+        eprintln!(
+            "{cells}^3 cubic lattice, M4: curl v {curl_error:.2e}, d(div v)/dt {ddivv_error:.2e}, \
+             Cullen-Dehnen target {target_error:.2e} (largest target {largest:.3}) (max error / max value)"
+        );
+        assert!(
+            largest > 0.05 && largest < 1.0,
+            "the target {largest} is not exercised unclamped"
+        );
+        errors.push([curl_error, ddivv_error, target_error]);
+    }
+    for (k, name) in ["curl v", "d(div v)/dt", "Cullen-Dehnen target"]
+        .iter()
+        .enumerate()
+    {
+        let order = (errors[0][k] / errors[1][k]).log2();
+        eprintln!("  {name}: order {order:.2}");
+        assert!(order >= 1.8, "{name}: order {order} from 20^3 to 40^3");
+        assert!(
+            errors[1][k] < [9e-3, 1.1e-2, 1.2e-2][k],
+            "{name}: {} at 40^3",
+            errors[1][k]
+        );
+    }
+}
