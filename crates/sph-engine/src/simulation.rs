@@ -823,7 +823,9 @@ impl Simulation {
             d.advance_to(self.evaluation_time);
             d.accelerations_into(&p.position, &p.mass, &mut p.acceleration);
         });
-        self.timings.driving += driving_started.elapsed();
+        if driven.is_some() {
+            self.timings.driving += driving_started.elapsed();
+        }
         let mut dt_next = f64::INFINITY;
         for i in 0..p.len() {
             let d = &self.results.density[i];
