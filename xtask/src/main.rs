@@ -157,21 +157,36 @@ fn run(mut command: Command) -> Result<()> {
 }
 
 fn test(extra: &[String]) -> Result<()> {
+    // Each phase's wall time is printed, so a slow CI can be cut where it
+    // is slow.
+    let started = std::time::Instant::now();
+    let phase = |name: &str| {
+        eprintln!(
+            "xtask: {name} done after {:.0} s",
+            started.elapsed().as_secs_f64()
+        )
+    };
     deps()?;
-    // Each criterion benchmark once, so the benches keep compiling and running.
+    // Each criterion benchmark once (building everything in the test
+    // profile), so the benches keep compiling and running.
     let mut benches = cargo();
     benches.args(["test", "--workspace", "--locked", "--benches"]);
     run(benches)?;
+    phase("build and benches");
     // Unit, integration and doc tests.
     let mut all = cargo();
     all.args(["test", "--workspace", "--locked"]).args(extra);
     run(all)?;
+    phase("tests");
     // The accuracy atlas's smoke run: every row present, every order above its problem's floor.
     accuracy(true)?;
+    phase("accuracy --quick");
     // Real clients (yt, h5py, sarracen, scikit-learn, splash) when present;
     // required when PHANTOM_RS_INTEROP=required (as .ci/run sets it).
     let required = std::env::var("PHANTOM_RS_INTEROP").is_ok_and(|v| v == "required");
-    interop(required)
+    interop(required)?;
+    phase("interop");
+    Ok(())
 }
 
 /// The Python that runs the interop checks: $PHANTOM_RS_PYTHON, else the venv
