@@ -48,3 +48,37 @@ pub fn shared_fixture(relative: &str) -> Option<std::path::PathBuf> {
     );
     None
 }
+
+/// The analytic fields of the `test_derivs`-style tests (PHANTOM's set-up:
+/// sinusoids in every component of the unit periodic box, non-zero
+/// divergence and curl), shared by the hydro and MHD operator tests.
+pub mod analytic {
+    use sph_core::Vec3;
+    use std::f64::consts::TAU;
+
+    /// A smooth velocity field with non-zero divergence and curl.
+    pub fn velocity(x: Vec3) -> Vec3 {
+        Vec3::new(
+            0.1 * (TAU * x.x).sin() + 0.05 * (TAU * x.y).cos(),
+            0.1 * (TAU * x.z).cos() + 0.05 * (TAU * x.x).sin(),
+            0.1 * (TAU * x.y).sin() + 0.05 * (TAU * x.z).sin(),
+        )
+    }
+
+    /// d v^j / d x^i of [`velocity`], as rows i.
+    pub fn velocity_gradient(x: Vec3) -> [Vec3; 3] {
+        let (cx, cy, cz) = ((TAU * x.x).cos(), (TAU * x.y).cos(), (TAU * x.z).cos());
+        let (sy, sz) = ((TAU * x.y).sin(), (TAU * x.z).sin());
+        [
+            Vec3::new(0.1 * TAU * cx, 0.05 * TAU * cx, 0.0),
+            Vec3::new(-0.05 * TAU * sy, 0.0, 0.1 * TAU * cy),
+            Vec3::new(0.0, -0.1 * TAU * sz, 0.05 * TAU * cz),
+        ]
+    }
+
+    /// div v of [`velocity`].
+    pub fn div_velocity(x: Vec3) -> f64 {
+        let g = velocity_gradient(x);
+        g[0].x + g[1].y + g[2].z
+    }
+}

@@ -4,6 +4,7 @@
 //! second order; and the conservation a full step must keep (angular
 //! momentum with open boundaries; momentum with MHD).
 
+use phantom_rs_validation::analytic::{div_velocity, velocity, velocity_gradient};
 use sph_core::rng::Xoshiro256StarStar;
 use sph_core::{Domain, FieldGroups, Particles, Vec3};
 use sph_engine::{Physics, Simulation};
@@ -16,20 +17,6 @@ use std::f64::consts::TAU;
 
 const GAMMA: f64 = 5.0 / 3.0;
 const RHO0: f64 = 5.0;
-
-/// A smooth velocity field with non-zero divergence and curl.
-fn velocity(x: Vec3) -> Vec3 {
-    Vec3::new(
-        0.1 * (TAU * x.x).sin() + 0.05 * (TAU * x.y).cos(),
-        0.1 * (TAU * x.z).cos() + 0.05 * (TAU * x.x).sin(),
-        0.1 * (TAU * x.y).sin() + 0.05 * (TAU * x.z).sin(),
-    )
-}
-
-/// div v of [`velocity`].
-fn div_velocity(x: Vec3) -> f64 {
-    0.1 * TAU * (TAU * x.x).cos() + 0.05 * TAU * (TAU * x.z).cos()
-}
 
 /// A smooth specific internal energy.
 fn internal_energy(x: Vec3) -> f64 {
@@ -251,17 +238,6 @@ fn a_full_mhd_step_conserves_momentum_without_the_borve_term() {
         borve > 1e3 * conservative.max(1e-17),
         "{borve}: the control does not bite"
     );
-}
-
-/// d v^j / d x^i of [`velocity`], as rows i.
-fn velocity_gradient(x: Vec3) -> [Vec3; 3] {
-    let (cx, cy, cz) = ((TAU * x.x).cos(), (TAU * x.y).cos(), (TAU * x.z).cos());
-    let (sy, sz) = ((TAU * x.y).sin(), (TAU * x.z).sin());
-    [
-        Vec3::new(0.1 * TAU * cx, 0.05 * TAU * cx, 0.0),
-        Vec3::new(-0.05 * TAU * sy, 0.0, 0.1 * TAU * cy),
-        Vec3::new(0.0, -0.1 * TAU * sz, 0.05 * TAU * cz),
-    ]
 }
 
 /// An acceleration field for d(div v)/dt, with its divergence.

@@ -2,6 +2,7 @@
 //! PHYSICS_REFERENCE §14) and the semi-discrete energy balance of ideal MHD
 //! with resistivity (§13).
 
+use phantom_rs_validation::analytic::{velocity, velocity_gradient};
 use sph_core::rng::Xoshiro256StarStar;
 use sph_core::{Domain, FieldGroups, Particles, Vec3};
 use sph_engine::{Physics, Simulation};
@@ -84,27 +85,6 @@ fn relative_error(pairs: impl Iterator<Item = (Vec3, Vec3)>) -> f64 {
         scale = scale.max(exact.abs().max_element());
     }
     worst / scale
-}
-
-/// A smooth velocity field for the induction equation.
-fn velocity(x: Vec3) -> Vec3 {
-    Vec3::new(
-        0.1 * (TWO_PI * x.x).sin() + 0.05 * (TWO_PI * x.y).cos(),
-        0.1 * (TWO_PI * x.z).cos() + 0.05 * (TWO_PI * x.x).sin(),
-        0.1 * (TWO_PI * x.y).sin() + 0.05 * (TWO_PI * x.z).sin(),
-    )
-}
-
-/// d v^j / d x^i of [`velocity`], as rows i.
-fn velocity_gradient(x: Vec3) -> [Vec3; 3] {
-    let k = TWO_PI;
-    let (cx, cy, cz) = ((k * x.x).cos(), (k * x.y).cos(), (k * x.z).cos());
-    let (sy, sz) = ((k * x.y).sin(), (k * x.z).sin());
-    [
-        Vec3::new(0.1 * k * cx, 0.05 * k * cx, 0.0),
-        Vec3::new(-0.05 * k * sy, 0.0, 0.1 * k * cy),
-        Vec3::new(0.0, -0.1 * k * sz, 0.05 * k * cz),
-    ]
 }
 
 /// The induction equation of ideal MHD in SPH form (Price 2012 Eq. 5:

@@ -14,7 +14,7 @@
 //! start.
 
 use crate::Format;
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use sph_core::Particles;
 use sph_io::Scene;
 use sph_setup::InitialConditions;
@@ -43,7 +43,11 @@ pub fn initial_conditions_from_file(path: &Path, scene: &Scene) -> Result<Initia
             missing.join("\n  ")
         );
     }
-    check_values(&particles).with_context(|| path.display().to_string())?;
+    // Finite, positive masses, h and u are the engine's check
+    // (`Simulation::new` names the particle); an empty file is this one's.
+    if particles.is_empty() {
+        bail!("{}: the file holds no gas particles", path.display());
+    }
     Ok(InitialConditions { domain, particles })
 }
 
@@ -69,27 +73,4 @@ fn missing_fields(particles: &Particles, scene: &Scene, format: Format) -> Vec<S
         ));
     }
     missing
-}
-
-/// Masses, densities and smoothing lengths positive, everything finite:
-/// the first particle that is not is named.
-fn check_values(particles: &Particles) -> Result<()> {
-    if particles.is_empty() {
-        bail!("the file holds no gas particles");
-    }
-    for i in 0..particles.len() {
-        let (x, v) = (particles.position[i], particles.velocity[i]);
-        if !(x.is_finite() && v.is_finite()) {
-            bail!("particle {i}: position {x} or velocity {v} is not finite");
-        }
-        for (what, value) in [
-            ("mass", particles.mass[i]),
-            ("smoothing length h", particles.smoothing_length[i]),
-        ] {
-            if !(value.is_finite() && value > 0.0) {
-                bail!("particle {i}: {what} {value} must be finite and positive");
-            }
-        }
-    }
-    Ok(())
 }

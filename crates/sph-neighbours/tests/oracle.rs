@@ -160,6 +160,14 @@ fn regressions() -> Option<Box<dyn proptest::test_runner::FailurePersistence>> {
     ))
 }
 
+fn criterion_of(symmetric: bool) -> Criterion {
+    if symmetric {
+        Criterion::Symmetric
+    } else {
+        Criterion::Gather
+    }
+}
+
 fn boundary_set(code: u8) -> [Boundary; 3] {
     std::array::from_fn(|i| {
         if code & (1 << i) != 0 {
@@ -184,7 +192,7 @@ proptest! {
         cell_fraction in prop_oneof![Just(1.0f64), 0.15f64..1.0],
     ) {
         let case = make_case(seed, n, boundary_set(boundaries), clustered, radius_fraction);
-        let criterion = if symmetric { Criterion::Symmetric } else { Criterion::Gather };
+        let criterion = criterion_of(symmetric);
         check_against_oracle(&case, criterion, cell_fraction)?;
     }
 
@@ -499,11 +507,7 @@ fn scan_like_the_property() {
             clustered,
             radius_fraction,
         );
-        let criterion = if symmetric {
-            Criterion::Symmetric
-        } else {
-            Criterion::Gather
-        };
+        let criterion = criterion_of(symmetric);
         if let Err(e) = check_against_oracle(&case, criterion, cell_fraction) {
             failures += 1;
             println!(
@@ -596,11 +600,7 @@ fn scan_exact_faces_and_radii() {
             };
             case.positions[k + 1] = b;
         }
-        let criterion = if symmetric {
-            Criterion::Symmetric
-        } else {
-            Criterion::Gather
-        };
+        let criterion = criterion_of(symmetric);
         if let Err(e) = check_against_oracle(&case, criterion, cell_fraction) {
             failures += 1;
             println!(
