@@ -97,7 +97,7 @@ struct TurbArgs {
     /// End time in crossing times T = L/(2 M c_s) (default: 20 for Mach 10, 10 for Mach 0.3).
     #[arg(long)]
     t_end: Option<f64>,
-    /// Where the snapshots and report go (default: target/<task>).
+    /// Where the snapshots and report go (default: `target/<task>`).
     #[arg(long)]
     output_dir: Option<PathBuf>,
     /// Worker threads of the run (default: all cores).
@@ -167,6 +167,8 @@ fn test(extra: &[String]) -> Result<()> {
         )
     };
     deps()?;
+    lints()?;
+    phase("format, clippy and doc");
     // Each criterion benchmark once (building everything in the test
     // profile), so the benches keep compiling and running.
     let mut benches = cargo();
@@ -187,6 +189,30 @@ fn test(extra: &[String]) -> Result<()> {
     interop(required)?;
     phase("interop");
     Ok(())
+}
+
+/// The code's own checks, all with warnings denied: `cargo fmt --check`,
+/// `cargo clippy --all-targets -D warnings` and `cargo doc --no-deps`
+/// (broken intra-doc links, missing docs) over the whole workspace.
+fn lints() -> Result<()> {
+    let mut format = cargo();
+    format.args(["fmt", "--all", "--check"]);
+    run(format)?;
+    let mut clippy = cargo();
+    clippy.args([
+        "clippy",
+        "--workspace",
+        "--all-targets",
+        "--locked",
+        "--",
+        "-D",
+        "warnings",
+    ]);
+    run(clippy)?;
+    let mut doc = cargo();
+    doc.args(["doc", "--workspace", "--no-deps", "--locked"])
+        .env("RUSTDOCFLAGS", "-D warnings");
+    run(doc)
 }
 
 /// The Python that runs the interop checks: $PHANTOM_RS_PYTHON, else the venv

@@ -179,7 +179,7 @@ fn run(o: &Options) -> Result<String, String> {
         per_step(t.density),
         per_step(t.force),
         per_step(t.single_loop),
-        per_step(t.driving),
+        per_step(t.body_forces), // the driving is its only body force
         per_step(t.integration),
         sim.particles().heap_bytes(),
     ))

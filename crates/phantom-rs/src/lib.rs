@@ -47,6 +47,7 @@ pub fn physics_from_scene(scene: &Scene) -> Physics {
         });
     }
     physics.driving = scene.driving;
+    physics.external = scene.external;
     physics.loop_form = match p.loop_form {
         LoopChoice::Auto => {
             LoopForm::preferred(physics.force.conductivity.is_some() || physics.mhd.is_some())

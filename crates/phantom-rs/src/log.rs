@@ -166,7 +166,7 @@ impl ProgressLog {
 /// Wall time of one run call split by phase.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct PhaseTimes {
-    /// The engine's phases (grid, density, force, single loop, driving,
+    /// The engine's phases (grid, density, force, single loop, body forces,
     /// integration) over this call's steps.
     pub steps: StepTimings,
     /// Writing the `.ev` rows, snapshots and restart files.
@@ -190,8 +190,8 @@ impl PhaseTimes {
             rows.push(("density", s.density));
             rows.push(("force", s.force));
         }
-        if s.driving > Duration::ZERO {
-            rows.push(("driving", s.driving));
+        if s.body_forces > Duration::ZERO {
+            rows.push(("body forces", s.body_forces));
         }
         rows.push(("integration", s.integration));
         rows.push(("I/O", self.output));

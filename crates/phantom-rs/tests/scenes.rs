@@ -45,3 +45,46 @@ fn a_field_loop_scene_runs_on_euler_potentials() {
     let e1 = sim.diagnostics().magnetic.unwrap().energy;
     assert!((e1 / e0 - 1.0).abs() < 0.01, "{e1} vs {e0}");
 }
+
+/// `[external]` in a scene: the module's own section reaches the engine
+/// (`epot` in the diagnostics, in the total energy), its rules name the
+/// dotted key and its line, and the commented scene `setup` writes holds
+/// it with each key's doc and reads back the same.
+#[test]
+fn an_external_potential_section_reaches_the_run() {
+    let mut scene = Scene::preset("uniform", Some(8)).unwrap();
+    scene.run.end_time = 1e-3;
+    scene.external = Some(sph_external::ExternalPotential::PointMass {
+        mass: 0.5,
+        softening: 0.1,
+        position: [0.0; 3],
+    });
+    let text = scene.to_commented_toml();
+    assert!(
+        text.contains("[external]\ntype = \"point-mass\"  # point-mass"),
+        "{text}"
+    );
+    assert!(
+        text.contains("softening = 0.1  # Plummer softening"),
+        "{text}"
+    );
+    // (The writer spells out the defaults, so compare the section.)
+    assert_eq!(Scene::parse(&text).unwrap().external, scene.external);
+    let bad = text.replace("mass = 0.5", "mass = -0.5");
+    let error = Scene::parse(&bad).unwrap_err();
+    assert_eq!(error.key, "external.mass");
+    let line = bad
+        .lines()
+        .position(|l| l.starts_with("mass = -0.5"))
+        .unwrap()
+        + 1;
+    assert_eq!(error.line, Some(line), "{error}");
+    let physics = phantom_rs::physics_from_scene(&scene);
+    let ic = phantom_rs::initial_conditions(&scene).unwrap();
+    let sim = Simulation::new(ic.domain, ic.particles, physics).unwrap();
+    let d = sim.diagnostics();
+    let w = d.potential_energy.expect("epot with an external potential");
+    assert!(w < 0.0, "a point mass binds: {w}");
+    assert!((d.total_energy - (d.kinetic_energy + d.thermal_energy + w)).abs() < 1e-12);
+    assert!(d.column_names().contains(&"epot"));
+}

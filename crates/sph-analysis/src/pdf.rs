@@ -90,7 +90,7 @@ pub struct DensityPdf {
     /// Probability density per unit s in each bin (integrates to the
     /// fraction of the weight inside the bins).
     pub pdf: Vec<f64>,
-    /// Weighted mean <s>.
+    /// Weighted mean `<s>`.
     pub mean: f64,
     /// Weighted standard deviation sigma_s.
     pub sigma: f64,
@@ -244,7 +244,7 @@ pub fn rms_mach(velocity: &[sph_core::Vec3], weight: &[f64], sound_speed: f64) -
 }
 
 /// Averages PDFs over snapshots: mean and spread per bin, and the mean of
-/// the per-snapshot <s> and sigma_s.
+/// the per-snapshot `<s>` and sigma_s.
 #[derive(Debug, Clone, PartialEq)]
 pub struct AveragedPdf {
     /// The bins.
@@ -253,7 +253,7 @@ pub struct AveragedPdf {
     pub mean: Vec<f64>,
     /// Standard deviation per bin.
     pub spread: Vec<f64>,
-    /// Mean over snapshots of <s>.
+    /// Mean over snapshots of `<s>`.
     pub mean_s: f64,
     /// Mean over snapshots of sigma_s.
     pub sigma: f64,

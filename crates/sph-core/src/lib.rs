@@ -11,6 +11,8 @@
 //!   conversion to cgs.
 //! * [`divergence`]: the divergence error h|div B|/|B| and the particles it
 //!   is averaged over, shared by the engine's diagnostics and the analysis.
+//! * [`module`]: the interface a physics module implements (a body force,
+//!   a scene section owning its parameters) and its typed [`module::ParamError`].
 //! * [`CoreError`]: typed errors for everything above.
 //!
 //! ```
@@ -33,6 +35,7 @@
 pub mod divergence;
 mod domain;
 mod error;
+pub mod module;
 mod particles;
 pub mod permutation;
 pub mod rng;

@@ -42,8 +42,11 @@
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use sph_core::Vec3;
+use sph_core::module::{
+    BodyForce, ParamError, SceneSection, require_non_negative, require_positive,
+};
 use sph_core::rng::Xoshiro256StarStar;
+use sph_core::{Boundary, Domain, Vec3};
 
 /// The driving's parameters (PHANTOM's `st_*` options; defaults as its
 /// turbulence set-up except the energy, calibrated for Mach 10 in this
@@ -125,46 +128,6 @@ impl DrivingParams {
     /// energy^0.3, hence 3.5e-4: docs/turbulence.md).
     pub const MACH_0_3_ENERGY: f64 = 3.5e-4;
 
-    /// Why the parameters are impossible, if they are: (key, reason).
-    pub fn invalid_reason(&self) -> Option<(&'static str, String)> {
-        let positive = |x: f64| x.is_finite() && x > 0.0;
-        if !(positive(self.k_min)
-            && self.k_max.is_finite()
-            && self.k_max > self.k_min
-            && self.k_max <= 16.0)
-        {
-            return Some((
-                "k_min",
-                format!(
-                    "need 0 < k_min < k_max <= 16, got {} and {}",
-                    self.k_min, self.k_max
-                ),
-            ));
-        }
-        if !(0.0..=1.0).contains(&self.solenoidal_weight) {
-            return Some((
-                "solenoidal_weight",
-                format!("{} must be in [0, 1]", self.solenoidal_weight),
-            ));
-        }
-        if !positive(self.decay_time) {
-            return Some((
-                "decay_time",
-                format!("{} must be positive", self.decay_time),
-            ));
-        }
-        if !(self.energy.is_finite() && self.energy >= 0.0) {
-            return Some(("energy", format!("{} must be >= 0", self.energy)));
-        }
-        if !positive(self.update_interval) {
-            return Some((
-                "update_interval",
-                format!("{} must be positive", self.update_interval),
-            ));
-        }
-        None
-    }
-
     /// sqrt(3) / sqrt(1 - 2 zeta + 3 zeta^2): the rms force is then the
     /// same for any zeta (Federrath et al. 2010, Eq. 9 in 3D).
     pub fn projection_norm(&self) -> f64 {
@@ -173,22 +136,56 @@ impl DrivingParams {
     }
 }
 
-/// Why driving cannot be set up.
-#[derive(Debug, Clone, PartialEq)]
-pub struct DrivingError {
-    /// The parameter at fault.
-    pub key: &'static str,
-    /// Why.
-    pub reason: String,
-}
+impl SceneSection for DrivingParams {
+    const SECTION: &'static str = "driving";
 
-impl std::fmt::Display for DrivingError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "driving.{}: {}", self.key, self.reason)
+    fn key_docs(&self) -> &'static [(&'static str, &'static str)] {
+        &[
+            ("k_min", "smallest driven |k| L/2pi"),
+            (
+                "k_max",
+                "largest driven |k| L/2pi (parabolic amplitude, peak midway)",
+            ),
+            ("solenoidal_weight", "zeta: 1 solenoidal, 0 compressive"),
+            (
+                "decay_time",
+                "OU autocorrelation time T (L/(2 M c_s) at the target Mach)",
+            ),
+            (
+                "energy",
+                "OU variance = energy / decay_time (20: rms Mach ~10 with c_s = 1)",
+            ),
+            ("update_interval", "time between OU updates"),
+            ("seed", "seed of the driving's random sequence"),
+        ]
+    }
+
+    fn validate(&self) -> Result<(), ParamError> {
+        let positive = |x: f64| x.is_finite() && x > 0.0;
+        if !(positive(self.k_min)
+            && self.k_max.is_finite()
+            && self.k_max > self.k_min
+            && self.k_max <= 16.0)
+        {
+            return Err(ParamError::new(
+                "k_min",
+                format!(
+                    "need 0 < k_min < k_max <= 16, got {} and {}",
+                    self.k_min, self.k_max
+                ),
+            ));
+        }
+        if !(0.0..=1.0).contains(&self.solenoidal_weight) {
+            return Err(ParamError::new(
+                "solenoidal_weight",
+                format!("{} must be in [0, 1]", self.solenoidal_weight),
+            ));
+        }
+        require_positive("decay_time", self.decay_time)?;
+        require_non_negative("energy", self.energy)?;
+        require_positive("update_interval", self.update_interval)
     }
 }
-
-impl std::error::Error for DrivingError {}
 
 /// One driven mode.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -224,26 +221,22 @@ pub struct Driving {
     rng: Xoshiro256StarStar,
     updates: u64,
     max_n: i32,
+    /// The accelerations of the last evaluation as a body force (their
+    /// mean is removed before they are added; kept so that a step
+    /// allocates no particle-sized array).
+    scratch: Vec<Vec3>,
 }
 
 impl Driving {
     /// The driving at t = 0 for a periodic box `[box_min, box_min +
     /// box_length)`: amplitudes drawn from the OU's stationary distribution.
-    pub fn new(
-        params: DrivingParams,
-        box_min: Vec3,
-        box_length: Vec3,
-    ) -> Result<Self, DrivingError> {
-        if let Some((key, reason)) = params.invalid_reason() {
-            return Err(DrivingError { key, reason });
-        }
+    pub fn new(params: DrivingParams, box_min: Vec3, box_length: Vec3) -> Result<Self, ParamError> {
+        params.validate()?;
         if !(box_length.is_finite() && box_length.min_element() > 0.0 && box_min.is_finite()) {
-            return Err(DrivingError {
-                key: "box",
-                reason: format!(
-                    "driving needs a finite periodic box, got {box_min} + {box_length}"
-                ),
-            });
+            return Err(ParamError::new(
+                "box",
+                format!("driving needs a finite periodic box, got {box_min} + {box_length}"),
+            ));
         }
         let max_n = params.k_max.floor() as i32;
         let centre = 0.5 * (params.k_min + params.k_max);
@@ -281,6 +274,7 @@ impl Driving {
             rng,
             updates: 0,
             max_n,
+            scratch: Vec::new(),
         };
         driving.project();
         Ok(driving)
@@ -293,7 +287,7 @@ impl Driving {
         box_min: Vec3,
         box_length: Vec3,
         time: f64,
-    ) -> Result<Self, DrivingError> {
+    ) -> Result<Self, ParamError> {
         let mut driving = Self::new(params, box_min, box_length)?;
         driving.advance_to(time);
         Ok(driving)
@@ -429,5 +423,54 @@ impl Driving {
                 *a -= mean;
             }
         }
+    }
+}
+
+impl Driving {
+    /// The driving of a periodic `domain` at `time` (the box is the
+    /// domain's; every axis must be periodic: the modes are its Fourier
+    /// modes).
+    pub fn for_domain(
+        params: DrivingParams,
+        domain: &Domain,
+        time: f64,
+    ) -> Result<Self, ParamError> {
+        if domain.boundaries().iter().any(|b| *b != Boundary::Periodic) {
+            return Err(ParamError::new(
+                "type",
+                "turbulence driving needs a box periodic along x, y and z",
+            ));
+        }
+        Self::at_time(params, domain.min(), domain.lengths(), time)
+    }
+}
+
+/// The driving as a body force of the engine: the accelerations of
+/// [`Driving::accelerations_into`] (mean removed) at the evaluation's time,
+/// added to the hydrodynamic ones. It has no potential.
+impl BodyForce for Driving {
+    fn name(&self) -> &'static str {
+        DrivingParams::SECTION
+    }
+
+    fn add_accelerations(
+        &mut self,
+        time: f64,
+        x: &[Vec3],
+        mass: &[f64],
+        acceleration: &mut [Vec3],
+    ) {
+        self.advance_to(time);
+        let mut scratch = std::mem::take(&mut self.scratch);
+        scratch.resize(x.len(), Vec3::ZERO);
+        self.accelerations_into(x, mass, &mut scratch);
+        for (a, drive) in acceleration.iter_mut().zip(&scratch) {
+            *a += *drive;
+        }
+        self.scratch = scratch;
+    }
+
+    fn boxed_clone(&self) -> Box<dyn BodyForce> {
+        Box::new(self.clone())
     }
 }

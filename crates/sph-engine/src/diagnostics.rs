@@ -16,8 +16,11 @@ pub struct Diagnostics {
     pub kinetic_energy: f64,
     /// sum m u (zero for an isothermal gas, which has no energy equation).
     pub thermal_energy: f64,
-    /// kinetic + thermal (+ magnetic).
+    /// kinetic + thermal (+ external potential + magnetic).
     pub total_energy: f64,
+    /// sum m Phi in the body forces' potentials (an external potential),
+    /// when the physics has one; part of the total energy.
+    pub potential_energy: Option<f64>,
     /// sum m v.
     pub linear_momentum: Vec3,
     /// sum m x cross v (about the origin; not conserved in periodic boxes).
@@ -81,6 +84,9 @@ impl Diagnostics {
     /// The `.ev` column names of this run's physics.
     pub fn column_names(&self) -> Vec<&'static str> {
         let mut names = Self::COLUMN_NAMES.to_vec();
+        if self.potential_energy.is_some() {
+            names.push("epot");
+        }
         if let Some(m) = &self.magnetic {
             names.extend(Self::MAGNETIC_COLUMN_NAMES);
             if m.psi_energy.is_some() {
@@ -93,6 +99,7 @@ impl Diagnostics {
     /// The values of one `.ev` row, in [`Diagnostics::column_names`] order.
     pub fn columns(&self) -> Vec<f64> {
         let mut values = self.hydro_columns().to_vec();
+        values.extend(self.potential_energy);
         if let Some(m) = &self.magnetic {
             values.extend([m.energy, m.div_b_mean, m.div_b_max]);
             values.extend(m.psi_energy);
@@ -139,8 +146,9 @@ pub struct StepTimings {
     pub force: std::time::Duration,
     /// The single loop (density and force fused).
     pub single_loop: std::time::Duration,
-    /// Evaluating the turbulence driving at every particle.
-    pub driving: std::time::Duration,
+    /// Evaluating the body forces (turbulence driving, an external
+    /// potential) at every particle.
+    pub body_forces: std::time::Duration,
     /// Kicks, drift, predictions, storing results, the timestep and the
     /// finiteness checks.
     pub integration: std::time::Duration,
@@ -157,7 +165,7 @@ impl StepTimings {
             density: d(self.density, earlier.density),
             force: d(self.force, earlier.force),
             single_loop: d(self.single_loop, earlier.single_loop),
-            driving: d(self.driving, earlier.driving),
+            body_forces: d(self.body_forces, earlier.body_forces),
             integration: d(self.integration, earlier.integration),
         }
     }
@@ -168,7 +176,7 @@ impl StepTimings {
             + self.density
             + self.force
             + self.single_loop
-            + self.driving
+            + self.body_forces
             + self.integration
     }
 }

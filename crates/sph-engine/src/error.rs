@@ -1,4 +1,5 @@
 use sph_core::CoreError;
+use sph_core::module::ParamError;
 use sph_neighbours::NeighbourError;
 use thiserror::Error;
 
@@ -15,6 +16,10 @@ pub enum EngineError {
         /// What is wrong.
         reason: String,
     },
+    /// A module's parameter that breaks one of its rules (the key is
+    /// dotted below the module's scene section: `external.mass`).
+    #[error("invalid {0}")]
+    Module(ParamError),
     /// Inconsistent particle arrays.
     #[error("particles: {0}")]
     Particles(CoreError),

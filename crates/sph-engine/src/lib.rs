@@ -35,6 +35,7 @@
 
 mod diagnostics;
 mod error;
+mod modules;
 mod passes;
 mod physics;
 mod simulation;

@@ -3,6 +3,9 @@
 use crate::EngineError;
 use serde::{Deserialize, Serialize};
 use sph_cleaning::{CleaningParams, EulerPotentialParams};
+use sph_core::module::{ParamError, SceneSection};
+use sph_driving::DrivingParams;
+use sph_external::ExternalPotential;
 use sph_hydro::density::{H_TOLERANCE_RANGE, HFACT_RANGE};
 use sph_hydro::eos::EquationOfState;
 use sph_hydro::force::ForceParams;
@@ -69,10 +72,12 @@ pub struct Physics {
     /// Divergence cleaning (needs `mhd`); `None`: no psi array exists.
     pub cleaning: Option<CleaningParams>,
     /// Turbulence driving (needs a periodic box); `None`: no driving force.
-    pub driving: Option<sph_driving::DrivingParams>,
+    pub driving: Option<DrivingParams>,
     /// B from Euler potentials (needs `mhd`, excludes `cleaning`); `None`:
     /// B/rho is evolved by the induction equation.
     pub euler_potentials: Option<EulerPotentialParams>,
+    /// A fixed external gravitational potential; `None`: none.
+    pub external: Option<ExternalPotential>,
 }
 
 impl Physics {
@@ -97,6 +102,7 @@ impl Physics {
             cleaning: None,
             driving: None,
             euler_potentials: None,
+            external: None,
         }
     }
 
@@ -119,8 +125,17 @@ impl Physics {
         if let Some(reason) = self.viscosity.invalid_reason() {
             return invalid("viscosity", reason);
         }
-        if let Some((key, reason)) = self.driving.as_ref().and_then(|d| d.invalid_reason()) {
-            return invalid("driving", format!("{key}: {reason}"));
+        // The body-force modules check their own parameters.
+        let in_section = |e: ParamError, section| EngineError::Module(e.in_section(section));
+        if let Some(driving) = &self.driving {
+            driving
+                .validate()
+                .map_err(|e| in_section(e, DrivingParams::SECTION))?;
+        }
+        if let Some(external) = &self.external {
+            external
+                .validate()
+                .map_err(|e| in_section(e, ExternalPotential::SECTION))?;
         }
         if !(self.force.beta.is_finite() && self.force.beta >= 0.0) {
             return invalid(

@@ -1,5 +1,6 @@
 //! The simulation state and the kick-drift-kick leapfrog.
 
+use crate::modules::body_forces;
 use crate::passes::{
     AlphaSource, DensityContext, DensityOutputs, DensityResult, EulerInputs, ForceInputs,
     ForceOutputs, ForceResult, HeatingResult, MagneticInputs, MhdInputs, MhdOutputs, PassFailure,
@@ -10,6 +11,7 @@ use crate::{Diagnostics, EngineError, LoopForm, MagneticDiagnostics, Physics, St
 use rayon::prelude::*;
 use sph_cleaning::{psi_energy, psi_rate};
 use sph_core::divergence::divergence_error;
+use sph_core::module::BodyForce;
 use sph_core::{Domain, FieldGroups, Particles, Vec3};
 use sph_hydro::density::SmoothingLengthSolver;
 use sph_hydro::eos::{EquationOfState, ThermoState};
@@ -110,8 +112,9 @@ pub struct Simulation {
     dt_next: f64,
     max_dt: f64,
     grid_growth: f64,
-    /// The driving force field, with turbulence driving.
-    driving: Option<sph_driving::Driving>,
+    /// The body forces (driving, an external potential), in the order
+    /// their accelerations are added ([`crate::modules::body_forces`]).
+    body_forces: Vec<Box<dyn BodyForce>>,
     /// The time the next evaluation is at (the end of the step being taken).
     evaluation_time: f64,
     /// B = grad alpha_E x grad beta_E from the last evaluation (empty
@@ -187,33 +190,6 @@ fn evaluated_thermo(eos: &EquationOfState, predicted_u: &[f64], i: usize, rho: f
     eos.state(rho, predicted_u.get(i).copied().unwrap_or(0.0))
 }
 
-/// The driving for a domain at a time (replayed from the seed).
-fn driving_at(
-    physics: &Physics,
-    domain: &Domain,
-    time: f64,
-) -> Result<Option<sph_driving::Driving>, EngineError> {
-    let Some(params) = physics.driving else {
-        return Ok(None);
-    };
-    if domain
-        .boundaries()
-        .iter()
-        .any(|b| *b != sph_core::Boundary::Periodic)
-    {
-        return Err(EngineError::InvalidParameter {
-            parameter: "driving",
-            reason: "turbulence driving needs a box periodic along x, y and z".into(),
-        });
-    }
-    sph_driving::Driving::at_time(params, domain.min(), domain.lengths(), time)
-        .map(Some)
-        .map_err(|e| EngineError::InvalidParameter {
-            parameter: "driving",
-            reason: e.to_string(),
-        })
-}
-
 impl Simulation {
     /// Build a simulation and evaluate the initial derivatives. The particle
     /// groups are made to match the physics exactly (internal energy only
@@ -261,6 +237,7 @@ impl Simulation {
         if let (Some(m), Some(r)) = (particles.magnetic_mut(), resistivity) {
             m.alpha_b.fill(r.initial_alpha());
         }
+        let body_forces = body_forces(&physics, &domain, 0.0)?;
         let mut sim = Self {
             results: EvaluationResults::new(&physics, &particles),
             physics,
@@ -272,13 +249,12 @@ impl Simulation {
             dt_next: f64::INFINITY,
             max_dt: f64::INFINITY,
             grid_growth: GRID_MARGIN,
-            driving: None,
+            body_forces,
             evaluation_time: 0.0,
             euler_field: Vec::new(),
             scratch: EvaluationScratch::default(),
             timings: StepTimings::default(),
         };
-        sim.driving = driving_at(&sim.physics, &sim.domain, 0.0)?;
         // The field the initial conditions mean is B = (B/rho) x their
         // density (where they give one); once the SPH density is known, B/rho
         // is re-derived from it, so that B is exactly as set up (a uniform
@@ -344,9 +320,9 @@ impl Simulation {
                 ),
             });
         }
-        let driving = driving_at(&physics, &domain, state.time)?;
+        let body_forces = body_forces(&physics, &domain, state.time)?;
         Ok(Self {
-            driving,
+            body_forces,
             evaluation_time: state.time,
             results: EvaluationResults::new(&physics, &particles),
             physics,
@@ -813,18 +789,23 @@ impl Simulation {
 
     /// Copy the pass results into the particles and find the next timestep.
     fn store(&mut self, switch_dt: f64) {
-        // The driving force at the evaluation time joins the acceleration
-        // (and so the force timestep, as in PHANTOM).
-        let driving_started = Instant::now();
-        // Written into the acceleration array (whose previous values are no
-        // longer needed) and the force added below: no per-step array.
         let p = &mut self.particles;
-        let driven = self.driving.as_mut().map(|d| {
-            d.advance_to(self.evaluation_time);
-            d.accelerations_into(&p.position, &p.mass, &mut p.acceleration);
-        });
-        if driven.is_some() {
-            self.timings.driving += driving_started.elapsed();
+        for (a, f) in p.acceleration.iter_mut().zip(&self.results.force) {
+            *a = f.acceleration;
+        }
+        // The body forces at the evaluation time join the acceleration (and
+        // so the force timestep, as in PHANTOM), added in composition order.
+        if !self.body_forces.is_empty() {
+            let started = Instant::now();
+            for force in &mut self.body_forces {
+                force.add_accelerations(
+                    self.evaluation_time,
+                    &p.position,
+                    &p.mass,
+                    &mut p.acceleration,
+                );
+            }
+            self.timings.body_forces += started.elapsed();
         }
         let mut dt_next = f64::INFINITY;
         for i in 0..p.len() {
@@ -836,10 +817,6 @@ impl Simulation {
                 continue;
             }
             let f = &self.results.force[i];
-            p.acceleration[i] = match driven {
-                Some(()) => f.acceleration + p.acceleration[i],
-                None => f.acceleration,
-            };
             let limit =
                 self.physics
                     .timestep
@@ -996,6 +973,12 @@ impl Simulation {
                 .sum();
         }
         d.total_energy = d.kinetic_energy + d.thermal_energy;
+        for force in &self.body_forces {
+            if let Some(w) = force.potential_energy(&p.position, &p.mass) {
+                *d.potential_energy.get_or_insert(0.0) += w;
+            }
+        }
+        d.total_energy += d.potential_energy.unwrap_or(0.0);
         if let Some(m) = p.magnetic() {
             let mut magnetic = MagneticDiagnostics::default();
             let mut counted = 0usize;
@@ -1270,9 +1253,11 @@ fn single_loop_groups() -> usize {
         .max(MIN_SINGLE_LOOP_GROUPS)
 }
 
-/// See [`single_loop_groups`]. Each group holds a reaction buffer of 24 bytes
-/// per particle its cells can reach (its own and the cells around them)
-/// while the loop runs.
+/// The fewest cell groups the single loop sums its reactions in (more, a
+/// power of two, only with more threads): the result depends on the number
+/// of groups, so any thread count up to this one gives bit-identical
+/// results. Each group holds a reaction buffer of 24 bytes per particle its
+/// cells can reach (its own and the cells around them) while the loop runs.
 pub const MIN_SINGLE_LOOP_GROUPS: usize = 4;
 
 /// Occupied cells split into `count` runs of consecutive cells with about

@@ -24,6 +24,7 @@
 
 use serde::{Deserialize, Serialize};
 use sph_cleaning::{CleaningParams, Conjugacy, EulerPotentialParams};
+use sph_core::module::SceneSection;
 use sph_hydro::density::{H_TOLERANCE_RANGE, HFACT_RANGE};
 use sph_hydro::eos::EquationOfState;
 use sph_hydro::force::ViscositySignalSpeed;
@@ -54,6 +55,10 @@ pub struct Scene {
     /// modes 1 <= kL/2pi <= 3 of a periodic box); absent: no driving.
     #[serde(default)]
     pub driving: Option<sph_driving::DrivingParams>,
+    /// A fixed external gravitational potential (sph-external: a softened
+    /// point mass, or a uniform field); absent: none.
+    #[serde(default)]
+    pub external: Option<sph_external::ExternalPotential>,
 }
 
 /// The `[mhd]` section: the MHD terms' options (sph-mhd), PHANTOM's defaults.
@@ -768,9 +773,9 @@ impl Scene {
                 ),
             );
         }
-        if let Some((key, reason)) = self.driving.as_ref().and_then(|d| d.invalid_reason()) {
-            return fail(&format!("driving.{key}"), reason);
-        }
+        // The modules' own rules, each checked where the module defines it.
+        module_section(self.driving.as_ref())?;
+        module_section(self.external.as_ref())?;
         if self.driving.is_some() && !matches!(self.problem, Problem::Uniform { .. }) {
             return fail(
                 "driving",
@@ -1114,6 +1119,36 @@ impl Scene {
 }
 
 /// The literal value in a serde "invalid type: string \"x\", expected ..." message.
+/// A module's rules on its own section; the error's key is dotted below
+/// the section (`external.mass`).
+fn module_section<S: SceneSection>(section: Option<&S>) -> Result<(), (String, String)> {
+    match section.map(S::validate) {
+        Some(Err(e)) => {
+            let e = e.in_section(S::SECTION);
+            Err((e.key, e.reason))
+        }
+        _ => Ok(()),
+    }
+}
+
+/// A module's section as commented TOML: its header, then each key as the
+/// module serialises it, with the module's one-line doc of that key.
+fn commented_section<S: SceneSection + Serialize>(section: &S) -> String {
+    let body = toml::to_string(section).expect("a module's parameters serialise as a TOML table");
+    let docs = section.key_docs();
+    let mut out = format!("[{}]", S::SECTION);
+    for line in body.lines().filter(|l| !l.trim().is_empty()) {
+        out.push('\n');
+        out.push_str(line);
+        let key = line.split('=').next().unwrap_or("").trim();
+        if let Some((_, doc)) = docs.iter().find(|(k, _)| *k == key) {
+            out.push_str("  # ");
+            out.push_str(doc);
+        }
+    }
+    out
+}
+
 fn offending_value(message: &str) -> Option<String> {
     let rest = message
         .strip_prefix("invalid type: ")
@@ -1363,6 +1398,7 @@ impl Scene {
             problem,
             mhd,
             driving: None,
+            external: None,
             physics: PhysicsSection {
                 eos,
                 kernel,
@@ -1773,38 +1809,15 @@ impl Scene {
             "compress = {}  # gzip the datasets of HDF5 snapshots",
             self.run.compress
         ));
-        if let Some(d) = &self.driving {
+        for section in [
+            self.driving.as_ref().map(commented_section),
+            self.external.as_ref().map(commented_section),
+        ]
+        .into_iter()
+        .flatten()
+        {
             put(String::new());
-            put("[driving]".into());
-            put(format!(
-                "k_min = {:?}  # smallest driven |k| L/2pi",
-                d.k_min
-            ));
-            put(format!(
-                "k_max = {:?}  # largest driven |k| L/2pi (parabolic amplitude, peak midway)",
-                d.k_max
-            ));
-            put(format!(
-                "solenoidal_weight = {:?}  # zeta: 1 solenoidal, 0 compressive",
-                d.solenoidal_weight
-            ));
-            put(format!(
-                "decay_time = {:?}  # OU autocorrelation time T (L/(2 M c_s) at the target Mach)",
-                d.decay_time
-            ));
-            put(format!(
-                "energy = {:?}  # OU variance = energy / decay_time ({:?}: rms Mach ~10 with c_s = 1)",
-                d.energy,
-                sph_driving::DrivingParams::MACH_10_ENERGY
-            ));
-            put(format!(
-                "update_interval = {:?}  # time between OU updates",
-                d.update_interval
-            ));
-            put(format!(
-                "seed = {}  # seed of the driving's random sequence",
-                d.seed
-            ));
+            put(section);
         }
         if let Some(m) = &self.mhd {
             put(String::new());

@@ -347,7 +347,7 @@ fn write_file(
     Ok(())
 }
 
-/// Read a snapshot written by [`write`]: its metadata and particles.
+/// Read a snapshot written by [`write()`]: its metadata and particles.
 pub fn read(path: &Path) -> Result<(SnapshotMeta, Particles), SnapshotError> {
     let e = h5err(path);
     let invalid = |message: String| SnapshotError::Invalid {
