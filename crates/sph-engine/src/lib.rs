@@ -35,6 +35,7 @@
 
 mod diagnostics;
 mod error;
+mod force_terms;
 mod modules;
 mod passes;
 mod physics;

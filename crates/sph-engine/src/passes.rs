@@ -7,19 +7,22 @@
 //! the candidates inside its reach into a short local list, so the
 //! Newton-Raphson iterations for h touch only those.
 
+use crate::force_terms::{
+    Cleaning, ForceTerms, Hydro, InductionOnly, Mhd, PairContext, PotentialDissipation, SharedSums,
+};
 use rayon::prelude::*;
-use sph_cleaning::euler::{PotentialGradientSums, dissipation_pair};
-use sph_cleaning::{CleaningParams, CleaningParticle, EulerPotentialParams, gradient_pair};
-use sph_core::{Mat3, Vec3};
+use sph_cleaning::euler::PotentialGradientSums;
+use sph_cleaning::{CleaningParams, EulerPotentialParams};
+use sph_core::Vec3;
 use sph_hydro::density::{
     DensitySums, HSolveOutcome, SmoothingLengthSolver, VelocityDerivatives, VelocityGradientSums,
     density_from_h, omega,
 };
 use sph_hydro::eos::EquationOfState;
-use sph_hydro::force::{ForceParams, ForceParticle, PairGeometry, half_pair, pair_force};
+use sph_hydro::force::{ForceParams, ForceParticle, PairGeometry, half_pair};
 use sph_hydro::switches::ViscositySwitch;
 use sph_kernels::Kernel;
-use sph_mhd::{MhdParams, MhdParticle, MhdSide, field_derivatives, mhd_pair};
+use sph_mhd::{MhdParams, MhdParticle};
 use sph_neighbours::{NeighbourError, NeighbourGrid, ScatterRadii, TrialList};
 
 /// The trial list reaches this much beyond the current kernel support, so h
@@ -74,30 +77,6 @@ impl HeatingResult {
     }
 }
 
-/// Per-particle MHD sums of the force pass (times m_b), while a particle's
-/// neighbours are summed.
-#[derive(Debug, Clone, Copy)]
-struct MhdSums {
-    d_b_over_rho: Vec3,
-    /// (div B)_sym / rho (Price 2012 Eq. 11).
-    div_b_symmetric: f64,
-    /// sum m_b grad_a W_ab(h_a) (outer) (B_a - B_b).
-    grad_b: Mat3,
-    potential_dissipation: [f64; 2],
-}
-
-impl Default for MhdSums {
-    /// Zero sums (glam's `Mat3::default()` is the identity, not zero).
-    fn default() -> Self {
-        Self {
-            d_b_over_rho: Vec3::ZERO,
-            div_b_symmetric: 0.0,
-            grad_b: Mat3::ZERO,
-            potential_dissipation: [0.0; 2],
-        }
-    }
-}
-
 /// Where the force pass writes its MHD results, in cell order: the field's
 /// derivatives (the difference operators of PHYSICS_REFERENCE §5, not the
 /// 9-component gradient sum they come from) and d(B/rho)/dt straight into
@@ -123,31 +102,6 @@ impl<'a> MhdOutputs<'a> {
             grad_b_norm: self.grad_b_norm,
             div_b: self.div_b,
             curl_b: self.curl_b,
-        }
-    }
-
-    /// One slice set per cell (or group) of `lengths` particles; `count`
-    /// `None`s without MHD.
-    fn split(
-        outputs: Option<Self>,
-        lengths: impl ExactSizeIterator<Item = usize> + Clone,
-    ) -> Vec<Option<Self>> {
-        match outputs {
-            Some(m) => split_by_lengths(m.b_over_rho_rate, lengths.clone())
-                .into_iter()
-                .zip(split_by_lengths(m.grad_b_norm, lengths.clone()))
-                .zip(split_by_lengths(m.div_b, lengths.clone()))
-                .zip(split_by_lengths(m.curl_b, lengths))
-                .map(|(((b_over_rho_rate, grad_b_norm), div_b), curl_b)| {
-                    Some(Self {
-                        b_over_rho_rate,
-                        grad_b_norm,
-                        div_b,
-                        curl_b,
-                    })
-                })
-                .collect(),
-            None => (0..lengths.len()).map(|_| None).collect(),
         }
     }
 }
@@ -367,7 +321,7 @@ struct Scratch {
 
 /// Split `data` (in cell order) into consecutive mutable slices of the
 /// given lengths.
-fn split_by_lengths<T>(
+pub(crate) fn split_by_lengths<T>(
     mut data: &mut [T],
     lengths: impl ExactSizeIterator<Item = usize>,
 ) -> Vec<&mut [T]> {
@@ -627,9 +581,9 @@ pub(crate) fn density_pass<K: Kernel>(
 
 /// The force pass of the two-pass form: every particle gathers both halves
 /// of each pair with r < max(R h_a, R h_b). The physics set is chosen here,
-/// once: the pair loop is compiled separately for hydro, MHD, MHD with
-/// cleaning and MHD with Euler potentials, so a module that is off costs no
-/// branch per pair.
+/// once: the modules the inputs hold are composed into one type
+/// (`force_terms`), and the pair loop is compiled for that composition, so
+/// a module that is off costs no branch per pair.
 pub(crate) fn force_pass<K: Kernel>(
     kernel: K,
     grid: &NeighbourGrid,
@@ -638,18 +592,66 @@ pub(crate) fn force_pass<K: Kernel>(
     params: &ForceParams,
     out: ForceOutputs<'_>,
 ) -> Result<(), PassFailure> {
-    let mhd = inputs.mhd.as_ref();
-    let cleaning = mhd.is_some_and(|m| m.cleaning.is_some());
-    let euler = mhd.is_some_and(|m| m.euler.is_some_and(|e| e.params.dissipation > 0.0));
-    let run = force_pass_for::<K, false, false, false>;
-    let run = match (mhd.is_some(), cleaning, euler) {
-        (false, _, _) => run,
-        (true, false, false) => force_pass_for::<K, true, false, false>,
-        (true, true, false) => force_pass_for::<K, true, true, false>,
-        (true, false, true) => force_pass_for::<K, true, false, true>,
-        (true, true, true) => force_pass_for::<K, true, true, true>,
+    let ForceOutputs {
+        force,
+        heating,
+        mhd: mhd_out,
+        potential_rates,
+    } = out;
+    let shared = SharedOutputs { force, heating };
+    let hydro = Hydro { params };
+    let (Some(m), Some(fields)) = (inputs.mhd.as_ref(), mhd_out) else {
+        return force_pass_with(kernel, grid, cells, inputs, &hydro, shared, ());
     };
-    run(kernel, grid, cells, inputs, params, out)
+    let cleaning = m.cleaning.map(|(psi_over_ch, params)| Cleaning {
+        psi_over_ch,
+        params,
+    });
+    let dissipation = m
+        .euler
+        .filter(|e| e.params.dissipation > 0.0)
+        .zip(potential_rates)
+        .map(|(e, rates)| {
+            let terms = PotentialDissipation {
+                potentials: e.potentials,
+                params: e.params,
+            };
+            (terms, rates)
+        });
+    macro_rules! run {
+        ($field:expr, $field_out:expr) => {{
+            let mhd = Mhd {
+                particles: m.particles,
+                density: m.density,
+                params: m.params,
+                field: $field,
+            };
+            let terms = (hydro, mhd);
+            force_pass_with(
+                kernel,
+                grid,
+                cells,
+                inputs,
+                &terms,
+                shared,
+                ((), (fields, $field_out)),
+            )
+        }};
+    }
+    match (cleaning, dissipation) {
+        (None, None) => run!(InductionOnly, ()),
+        (Some(c), None) => run!(c, ()),
+        (None, Some((d, rates))) => run!(d, rates),
+        (Some(c), Some((d, rates))) => run!((c, d), ((), rates)),
+    }
+}
+
+/// What the force pass writes of the sums every module shares, in cell
+/// order.
+struct SharedOutputs<'a> {
+    force: &'a mut [ForceResult],
+    /// The parts of du/dt (where u is evolved).
+    heating: Option<&'a mut [HeatingResult]>,
 }
 
 /// What the force pass writes, in cell order.
@@ -664,38 +666,37 @@ pub(crate) struct ForceOutputs<'a> {
     pub potential_rates: Option<&'a mut [[f64; 2]]>,
 }
 
-/// [`force_pass`] for one physics set: `MHD` (the stress, induction and
-/// resistivity), `CLEANING` (the psi gradient) and `EULER` (dissipation of
-/// the Euler potentials) are compile-time switches.
-fn force_pass_for<K: Kernel, const MHD: bool, const CLEANING: bool, const EULER: bool>(
+/// The pair loop of the force pass, once for any composition `M` of
+/// modules: per cell one trial list (gather and scatter radii), per
+/// particle the sums over its neighbours, then the modules' finish.
+fn force_pass_with<K: Kernel, M: ForceTerms>(
     kernel: K,
     grid: &NeighbourGrid,
     cells: &[usize],
     inputs: &ForceInputs<'_>,
-    params: &ForceParams,
-    out: ForceOutputs<'_>,
+    terms: &M,
+    out: SharedOutputs<'_>,
+    terms_out: M::Out<'_>,
 ) -> Result<(), PassFailure> {
     let ForceInputs {
         particles: force_particles,
         mass,
         support,
-        mhd,
+        mhd: _,
     } = *inputs;
-    let slices = split_by_lengths(out.force, cell_lengths(grid, cells));
-    let heating_slices = split_optional(out.heating, cell_lengths(grid, cells));
-    let mhd_slices = MhdOutputs::split(out.mhd, cell_lengths(grid, cells));
-    let potential_slices = split_optional(out.potential_rates, cell_lengths(grid, cells));
+    let lengths: Vec<usize> = cell_lengths(grid, cells).collect();
+    let slices = split_by_lengths(out.force, lengths.iter().copied());
+    let heating_slices = split_optional(out.heating, lengths.iter().copied());
+    let term_slices = M::split(terms_out, &lengths);
     let scatter = ScatterRadii::new(support)?;
     cells
         .par_iter()
         .zip(slices)
         .zip(heating_slices)
-        .zip(mhd_slices)
-        .zip(potential_slices)
+        .zip(term_slices)
         .map_init(
             || (TrialList::new(), Vec::<(Vec3, u32)>::new()),
-            |(trial, candidates),
-             ((((&cell, slice), mut heating_slice), mut mhd_slice), mut potential_slice)| {
+            |(trial, candidates), (((&cell, slice), mut heating_slice), mut term_out)| {
                 let range = grid.cell_range(cell);
                 let gather = range.clone().map(|a| support[a]).fold(0.0, f64::max);
                 grid.trial_list(cell, gather, Some(&scatter), trial)?;
@@ -705,12 +706,9 @@ fn force_pass_for<K: Kernel, const MHD: bool, const CLEANING: bool, const EULER:
                     let x_a = grid.cell_positions(cell)[k];
                     let p_a = &force_particles[a];
                     let s_a = support[a];
-                    let mut result = ForceResult {
-                        signal_speed: p_a.sound_speed,
-                        ..ForceResult::default()
-                    };
-                    let mut heating = HeatingResult::default();
-                    let mut magnetic = MhdSums::default();
+                    let mut shared = SharedSums::default();
+                    terms.start(p_a, &mut shared);
+                    let mut sums = M::Sums::default();
                     for &(y, b) in candidates.iter() {
                         let b = b as usize;
                         let separation = x_a - y;
@@ -733,103 +731,22 @@ fn force_pass_for<K: Kernel, const MHD: bool, const CLEANING: bool, const EULER:
                             0.0
                         };
                         let geometry = PairGeometry::new(separation, f_a, f_b);
-                        let pair = pair_force(p_a, p_b, &geometry, params);
-                        let m_b = mass[b];
-                        result.acceleration += m_b * pair.acceleration;
-                        heating.du_pdv += m_b * pair.du_pdv;
-                        heating.du_viscous += m_b * pair.du_viscous;
-                        heating.du_conductive += m_b * pair.du_conductive;
-                        if r < s_a {
-                            result.signal_speed = result.signal_speed.max(pair.signal_speed);
-                        }
-                        if !MHD {
-                            continue;
-                        }
-                        if let Some(m) = &mhd {
-                            // rho and 1/(Omega rho^2) from the hydro records.
-                            let (side_a, side_b) = (
-                                MhdSide {
-                                    mhd: &m.particles[a],
-                                    density: p_a.density,
-                                    inv_omega_rho2: p_a.inv_omega_rho2,
-                                },
-                                MhdSide {
-                                    mhd: &m.particles[b],
-                                    density: p_b.density,
-                                    inv_omega_rho2: p_b.inv_omega_rho2,
-                                },
-                            );
-                            let terms = mhd_pair(
-                                &side_a,
-                                &side_b,
-                                p_a.velocity - p_b.velocity,
-                                &geometry,
-                                m.params,
-                            );
-                            result.acceleration += m_b * terms.acceleration;
-                            heating.du_resistive += m_b * terms.du_resistive;
-                            magnetic.d_b_over_rho += m_b * terms.d_b_over_rho;
-                            magnetic.div_b_symmetric += m_b * terms.div_b_symmetric;
-                            magnetic.grad_b += terms.grad_b * m_b;
-                            if CLEANING && let Some((psi_over_ch, cleaning)) = m.cleaning {
-                                let side = |i: usize| CleaningParticle {
-                                    psi: psi_over_ch[i]
-                                        * cleaning.cleaning_speed(force_particles[i].sound_speed),
-                                    inv_omega_rho2: force_particles[i].inv_omega_rho2,
-                                };
-                                magnetic.d_b_over_rho += m_b
-                                    * gradient_pair(
-                                        &side(a),
-                                        &side(b),
-                                        &geometry,
-                                        cleaning.conjugacy,
-                                    );
-                            }
-                            if EULER && let Some(e) = &m.euler {
-                                let v_sig = m.params.resistive_signal_speed.speed(
-                                    &side_a,
-                                    &side_b,
-                                    p_a.velocity - p_b.velocity,
-                                    geometry.r_hat,
-                                );
-                                // The remainders only: the background is
-                                // linear, its Laplacian zero (its SPH
-                                // estimate on disordered particles is not).
-                                let (pa, pb) = (e.potentials[a], e.potentials[b]);
-                                let rates = dissipation_pair(
-                                    [pa[0] - pb[0], pa[1] - pb[1]],
-                                    e.params.dissipation * v_sig,
-                                    &geometry,
-                                    [
-                                        p_a.inv_omega_rho2 * p_a.density,
-                                        p_b.inv_omega_rho2 * p_b.density,
-                                    ],
-                                );
-                                magnetic.potential_dissipation[0] += m_b * rates[0];
-                                magnetic.potential_dissipation[1] += m_b * rates[1];
-                            }
-                        }
+                        let pair = PairContext {
+                            a,
+                            b,
+                            hydro_a: p_a,
+                            hydro_b: p_b,
+                            geometry: &geometry,
+                            inside_a: r < s_a,
+                            m_b: mass[b],
+                        };
+                        terms.pair(&pair, &mut shared, &mut sums);
                     }
-                    if let (Some(m), Some(out)) = (&mhd, mhd_slice.as_mut()) {
-                        // The Borve correction, Price 2012 Eq. 10.
-                        let own = &m.particles[a];
-                        let f = own.tensile_factor(p_a.pressure, m.params);
-                        result.acceleration -= f * magnetic.div_b_symmetric * own.b;
-                        let d = &m.density[a];
-                        let (div_b, curl_b, grad_b_norm) =
-                            field_derivatives(&magnetic.grad_b, d.omega, p_a.density);
-                        out.b_over_rho_rate[k] = magnetic.d_b_over_rho;
-                        out.grad_b_norm[k] = grad_b_norm;
-                        out.div_b[k] = div_b;
-                        out.curl_b[k] = curl_b;
-                    }
-                    if EULER && let Some(out) = potential_slice.as_deref_mut() {
-                        out[k] = magnetic.potential_dissipation;
-                    }
+                    terms.finish(a, p_a, &sums, &mut shared, &mut term_out, k);
                     if let Some(out) = heating_slice.as_deref_mut() {
-                        out[k] = heating;
+                        out[k] = shared.heating;
                     }
-                    slice[k] = result;
+                    slice[k] = shared.force;
                 }
                 Ok(())
             },
@@ -1040,13 +957,13 @@ pub(crate) fn single_loop<K: Kernel>(
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use sph_core::{Boundary, Domain};
 
     /// A jittered lattice of `side`^3 particles in the periodic unit box,
     /// renumbered into cell order, with its grid.
-    fn lattice_grid(side: usize, cell_size: f64, radius: f64) -> NeighbourGrid {
+    pub(crate) fn lattice_grid(side: usize, cell_size: f64, radius: f64) -> NeighbourGrid {
         let domain = Domain::new(Vec3::ZERO, Vec3::ONE, [Boundary::Periodic; 3]).unwrap();
         let spacing = 1.0 / side as f64;
         let mut state = 12345u64;
