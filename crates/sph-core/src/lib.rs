@@ -44,8 +44,8 @@ pub mod units;
 pub use domain::{Axis, Boundary, Domain};
 pub use error::CoreError;
 pub use particles::{
-    BoundaryFields, CleaningFields, EulerPotentialFields, FieldGroups, MagneticFields, Particles,
-    ThermalFields, ViscositySwitchFields,
+    BoundaryFields, CleaningFields, EulerPotentialFields, EvolvedField, FieldGroups,
+    MagneticFields, Particles, ThermalFields, ViscositySwitchFields,
 };
 
 /// The vector type of phantom-rs: three `f64` components.

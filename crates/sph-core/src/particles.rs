@@ -88,6 +88,61 @@ pub struct BoundaryFields {
     pub fixed: Vec<bool>,
 }
 
+/// One evolved per-particle field with its rate of change, as its group
+/// declares it: the integrator kicks it (value += dt rate, fixed particles
+/// skipped) and checks both for finiteness, with no code of its own per
+/// field. The names are those of errors (`"B/rho"`, `"d(B/rho)/dt"`).
+pub enum EvolvedField<'a> {
+    /// A scalar field (u, psi/c_h, an Euler potential).
+    Scalar {
+        /// The value's name.
+        name: &'static str,
+        /// The rate's name.
+        rate_name: &'static str,
+        /// The values.
+        value: &'a mut [f64],
+        /// Their rates from the last force evaluation.
+        rate: &'a [f64],
+    },
+    /// A vector field (B/rho).
+    Vector {
+        /// The value's name.
+        name: &'static str,
+        /// The rate's name.
+        rate_name: &'static str,
+        /// The values.
+        value: &'a mut [Vec3],
+        /// Their rates from the last force evaluation.
+        rate: &'a [Vec3],
+    },
+}
+
+impl EvolvedField<'_> {
+    /// The name and value of the first non-finite entry of particle `i`
+    /// (value, then rate), if either is not finite.
+    pub fn non_finite(&self, i: usize) -> Option<(&'static str, f64)> {
+        match self {
+            EvolvedField::Scalar {
+                name,
+                rate_name,
+                value,
+                rate,
+            } => [(*name, value[i]), (*rate_name, rate[i])]
+                .into_iter()
+                .find(|(_, v)| !v.is_finite()),
+            EvolvedField::Vector {
+                name,
+                rate_name,
+                value,
+                rate,
+            } => [(*name, value[i]), (*rate_name, rate[i])]
+                .into_iter()
+                .find(|(_, v)| !v.is_finite())
+                .map(|(n, v)| (n, v.length())),
+        }
+    }
+}
+
 /// Particle storage as structure of arrays.
 ///
 /// The always-present arrays are public fields so that a loop can borrow
@@ -309,6 +364,52 @@ impl Particles {
             self.euler_potentials.as_mut(),
             self.boundary.as_ref().map(|b| b.fixed.as_slice()),
         )
+    }
+
+    /// Every evolved field of the groups present (internal energy, B/rho,
+    /// psi/c_h, the Euler potentials), with the boundary flags; each group
+    /// declares its own here, once.
+    pub fn evolved_fields_mut(&mut self) -> (Vec<EvolvedField<'_>>, Option<&[bool]>) {
+        let mut fields = Vec::new();
+        if let Some(t) = self.thermal.as_mut() {
+            fields.push(EvolvedField::Scalar {
+                name: "internal energy",
+                rate_name: "du/dt",
+                value: &mut t.internal_energy,
+                rate: &t.internal_energy_rate,
+            });
+        }
+        if let Some(m) = self.magnetic.as_mut() {
+            fields.push(EvolvedField::Vector {
+                name: "B/rho",
+                rate_name: "d(B/rho)/dt",
+                value: &mut m.b_over_rho,
+                rate: &m.b_over_rho_rate,
+            });
+        }
+        if let Some(c) = self.cleaning.as_mut() {
+            fields.push(EvolvedField::Scalar {
+                name: "psi/c_h",
+                rate_name: "d(psi/c_h)/dt",
+                value: &mut c.psi_over_ch,
+                rate: &c.psi_over_ch_rate,
+            });
+        }
+        if let Some(e) = self.euler_potentials.as_mut() {
+            fields.push(EvolvedField::Scalar {
+                name: "Euler potential alpha_E",
+                rate_name: "d alpha_E/dt",
+                value: &mut e.alpha,
+                rate: &e.alpha_rate,
+            });
+            fields.push(EvolvedField::Scalar {
+                name: "Euler potential beta_E",
+                rate_name: "d beta_E/dt",
+                value: &mut e.beta,
+                rate: &e.beta_rate,
+            });
+        }
+        (fields, self.boundary.as_ref().map(|b| b.fixed.as_slice()))
     }
 
     /// Whether particle `i` is a fixed boundary particle.

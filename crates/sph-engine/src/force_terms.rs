@@ -472,7 +472,7 @@ impl FieldTerms for PotentialDissipation<'_> {
 
 #[cfg(test)]
 mod tests {
-    use crate::passes::tests::lattice_grid;
+    use crate::passes::test_support::lattice_grid;
     use crate::passes::{
         DensityResult, ForceInputs, ForceOutputs, ForceResult, MhdInputs, MhdOutputs, force_pass,
     };

@@ -1,0 +1,514 @@
+//! One evaluation of the derivatives: the grid, the passes in the form the
+//! physics runs, and storing their results with the next timestep.
+
+use super::*;
+
+impl Simulation {
+    /// The grid's search radius must stay below half of every periodic box
+    /// length; name the particle whose h set it when it does not.
+    fn check_box_holds(&self, radius: f64) -> Result<(), EngineError> {
+        for axis in sph_core::Axis::ALL {
+            let half_length = 0.5 * self.domain.lengths()[axis.index()];
+            if self.domain.is_periodic(axis) && radius >= half_length {
+                let p = &self.particles;
+                let widest = (0..p.len())
+                    .max_by(|&a, &b| p.smoothing_length[a].total_cmp(&p.smoothing_length[b]))
+                    .unwrap_or(0);
+                return Err(EngineError::BoxTooSmall {
+                    step: self.steps,
+                    id: p.id.get(widest).copied().unwrap_or(0),
+                    h: p.smoothing_length.get(widest).copied().unwrap_or(0.0),
+                    radius,
+                    axis: axis.name(),
+                    half_length,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Rebuild the grid, renumber the particles into cell order, and compute
+    /// density, h, Omega, switches, accelerations, du/dt and the next dt.
+    /// Velocities and energies are predicted `predict_dt` ahead; the switch
+    /// evolves alpha over `switch_dt`.
+    pub(super) fn evaluate(&mut self, predict_dt: f64, switch_dt: f64) -> Result<(), EngineError> {
+        let kernel = self.physics.kernel;
+        let n = self.particles.len();
+        loop {
+            let grid_started = Instant::now();
+            let max_h = self
+                .particles
+                .smoothing_length
+                .iter()
+                .copied()
+                .fold(0.0, f64::max);
+            let radius = kernel.radius() * max_h * TRIAL_HEADROOM * self.grid_growth;
+            self.check_box_holds(radius)?;
+            // Cells sized for the median particle: in a clustered flow a few
+            // particles in voids have a much larger h, and cells sized for
+            // them would hold hundreds of particles in the dense regions.
+            let cell_size =
+                (kernel.radius() * median(&self.particles.smoothing_length) * TRIAL_HEADROOM)
+                    .min(radius);
+            // The grid holds the only copy of the positions while the passes
+            // run (they read them from it); they come back in cell order.
+            let mut grid = NeighbourGrid::build_taking_positions(
+                &self.domain,
+                &mut self.particles.position,
+                cell_size,
+                radius,
+            )?;
+            let order = grid.renumber_to_cell_order();
+            self.particles.permute_except_positions(&order);
+            let cells = grid.occupied_cells();
+            self.timings.neighbours += grid_started.elapsed();
+
+            // d(B/rho)/dt, div B and curl B are written by the force pass
+            // straight into the particles' arrays (moved out while the passes
+            // read the rest; the prediction of B reads the rates first).
+            let mut field_derivatives = self.particles.magnetic_mut().map(|m| {
+                (
+                    std::mem::take(&mut m.b_over_rho_rate),
+                    std::mem::take(&mut m.div_b),
+                    std::mem::take(&mut m.curl_b),
+                )
+            });
+            let mut psi_rates = self
+                .particles
+                .cleaning_mut()
+                .map(|c| std::mem::take(&mut c.psi_over_ch_rate));
+            let p = &self.particles;
+            let scratch = &mut self.scratch;
+            // Isothermal runs have no internal energy array, and read none.
+            let internal_energy = p.thermal().map(|t| {
+                let out = &mut scratch.internal_energy;
+                predict_into(
+                    p,
+                    &t.internal_energy,
+                    &t.internal_energy_rate,
+                    predict_dt,
+                    out,
+                );
+            });
+            // (The rates were moved out above: the force pass writes the new
+            // ones in their place once this prediction has read them.)
+            let psi_over_ch = p.cleaning().zip(psi_rates.as_deref()).map(|(c, rates)| {
+                let out = &mut scratch.psi_over_ch;
+                predict_into(p, &c.psi_over_ch, rates, predict_dt, out);
+            });
+            let potentials = p.euler_potentials().map(|e| {
+                scratch.potentials.clear();
+                scratch.potentials.extend((0..n).map(|i| {
+                    if p.is_fixed(i) {
+                        [e.alpha[i], e.beta[i]]
+                    } else {
+                        [
+                            e.alpha[i] + e.alpha_rate[i] * predict_dt,
+                            e.beta[i] + e.beta_rate[i] * predict_dt,
+                        ]
+                    }
+                }));
+            });
+            scratch.alpha.resize(n, 0.0);
+            let EvaluationScratch {
+                internal_energy: predicted_u,
+                psi_over_ch: predicted_psi,
+                potentials: predicted_potentials,
+                alpha: new_alpha,
+                records,
+            } = scratch;
+            let magnetic = match (p.magnetic(), &self.physics.mhd) {
+                (Some(m), Some(params)) => Some(MagneticInputs {
+                    b_over_rho: &m.b_over_rho,
+                    predict_dt,
+                    alpha_b: &m.alpha_b,
+                    params,
+                    cleaning: psi_over_ch
+                        .map(|()| predicted_psi.as_slice())
+                        .zip(self.physics.cleaning.as_ref()),
+                }),
+                _ => None,
+            };
+            let euler = match (potentials, &self.physics.euler_potentials) {
+                (Some(()), Some(params)) => Some(EulerInputs {
+                    potentials: predicted_potentials,
+                    params,
+                }),
+                _ => None,
+            };
+            let alpha = match (p.viscosity_switch(), self.physics.viscosity.initial_alpha()) {
+                (Some(v), _) => AlphaSource::PerParticle(&v.alpha),
+                (None, alpha) => AlphaSource::Constant(alpha),
+            };
+            let inputs = PassInputs {
+                mass: &p.mass,
+                h: &p.smoothing_length,
+                velocity: PredictedVelocity {
+                    velocity: &p.velocity,
+                    acceleration: &p.acceleration,
+                    dt: predict_dt,
+                    fixed: p.boundary().map(|b| b.fixed.as_slice()),
+                },
+                internal_energy: internal_energy.map(|()| predicted_u.as_slice()),
+                alpha,
+                fixed: p.boundary().map(|b| b.fixed.as_slice()),
+                magnetic,
+                euler,
+            };
+            let physics = PassPhysics {
+                solver: SmoothingLengthSolver {
+                    hfact: self.physics.hfact,
+                    tolerance: self.physics.h_tolerance,
+                    max_iterations: 100,
+                },
+                eos: &self.physics.eos,
+                viscosity: &self.physics.viscosity,
+                force: &self.physics.force,
+                switch_dt,
+            };
+            if euler.is_some() {
+                self.euler_field.resize(n, Vec3::ZERO);
+            }
+            let context = DensityContext {
+                grid: &grid,
+                inputs: &inputs,
+                physics: &physics,
+            };
+            let outputs = PassOutputs {
+                density: &mut self.results.density,
+                force: &mut self.results.force,
+                heating: (!self.results.heating.is_empty())
+                    .then_some(self.results.heating.as_mut_slice()),
+                alpha: new_alpha,
+                mhd: field_derivatives
+                    .as_mut()
+                    .filter(|_| !self.results.grad_b_norm.is_empty())
+                    .map(|(b_over_rho_rate, div_b, curl_b)| MhdOutputs {
+                        b_over_rho_rate,
+                        grad_b_norm: self.results.grad_b_norm.as_mut_slice(),
+                        div_b,
+                        curl_b,
+                    }),
+                cleaning: psi_rates.as_deref_mut(),
+                potential_rates: (!self.results.potential_rates.is_empty())
+                    .then_some(self.results.potential_rates.as_mut_slice()),
+                euler_field: euler.map(|_| self.euler_field.as_mut_slice()),
+            };
+            let timings = &mut self.timings;
+            let outcome = match self.physics.loop_form {
+                LoopForm::TwoPass => {
+                    with_kernel!(kernel, |k| two_pass(
+                        k, &context, &cells, outputs, records, timings
+                    ))
+                }
+                LoopForm::SingleLoop => {
+                    let started = Instant::now();
+                    let groups = cell_groups(&grid, &cells, single_loop_groups());
+                    let outcome =
+                        with_kernel!(kernel, |k| single_loop(k, &context, &groups, outputs));
+                    timings.single_loop += started.elapsed();
+                    outcome
+                }
+            };
+            self.particles.position = grid.into_positions();
+            if let (Some(m), Some((rates, div_b, curl_b))) =
+                (self.particles.magnetic_mut(), field_derivatives)
+            {
+                (m.b_over_rho_rate, m.div_b, m.curl_b) = (rates, div_b, curl_b);
+            }
+            if let (Some(c), Some(rates)) = (self.particles.cleaning_mut(), psi_rates) {
+                c.psi_over_ch_rate = rates;
+            }
+            match outcome {
+                Ok(()) => {
+                    self.grid_growth = (self.grid_growth * 0.99).max(GRID_MARGIN);
+                    self.store(switch_dt);
+                    return Ok(());
+                }
+                Err(PassFailure::NeedsLargerGrid { .. }) => self.grid_growth *= GRID_GROWTH_STEP,
+                Err(PassFailure::SmoothingLength { index, h }) => {
+                    return Err(EngineError::SmoothingLength {
+                        id: self.particles.id[index],
+                        step: self.steps,
+                        h,
+                        reason: "did not converge",
+                    });
+                }
+                Err(PassFailure::Neighbours(e)) => return Err(e.into()),
+            }
+        }
+    }
+
+    /// Copy the pass results into the particles and find the next timestep.
+    fn store(&mut self, switch_dt: f64) {
+        let p = &mut self.particles;
+        for (a, f) in p.acceleration.iter_mut().zip(&self.results.force) {
+            *a = f.acceleration;
+        }
+        // The body forces at the evaluation time join the acceleration (and
+        // so the force timestep, as in PHANTOM), added in composition order.
+        if !self.body_forces.is_empty() {
+            let started = Instant::now();
+            for force in &mut self.body_forces {
+                force.add_accelerations(
+                    self.evaluation_time,
+                    &p.position,
+                    &p.mass,
+                    &mut p.acceleration,
+                );
+            }
+            self.timings.body_forces += started.elapsed();
+        }
+        let mut dt_next = f64::INFINITY;
+        for i in 0..p.len() {
+            let d = &self.results.density[i];
+            p.smoothing_length[i] = d.h;
+            p.density[i] = d.density(p.mass[i], self.physics.hfact);
+            if p.is_fixed(i) {
+                p.acceleration[i] = Vec3::ZERO;
+                continue;
+            }
+            let f = &self.results.force[i];
+            let limit =
+                self.physics
+                    .timestep
+                    .limit(d.h, f.signal_speed, p.acceleration[i].length());
+            dt_next = dt_next.min(limit);
+        }
+        let heating = &self.results.heating;
+        if let (Some(t), fixed) = p.thermal_mut_and_fixed() {
+            for (i, rate) in t.internal_energy_rate.iter_mut().enumerate() {
+                *rate = if fixed.is_some_and(|f| f[i]) {
+                    0.0
+                } else {
+                    heating[i].du_dt()
+                };
+            }
+        }
+        if let Some(v) = p.viscosity_switch_mut() {
+            // The old alphas' buffer becomes the next evaluation's scratch.
+            std::mem::swap(&mut v.alpha, &mut self.scratch.alpha);
+        }
+        if let Some(params) = self.physics.mhd {
+            let density = &self.results.density;
+            let (eos, predicted_u) = (&self.physics.eos, &self.scratch.internal_energy);
+            if let (Some(m), fixed, rho) = p.magnetic_mut_and_fixed() {
+                for (i, &norm) in self.results.grad_b_norm.iter().enumerate() {
+                    let d = &density[i];
+                    let (div, curl) = (m.div_b[i], m.curl_b[i]);
+                    let b = m.b_over_rho[i] * rho[i];
+                    let sound = evaluated_thermo(eos, predicted_u, i, rho[i]).sound_speed;
+                    m.alpha_b[i] = params.resistivity.next_alpha(&AlphaBInputs {
+                        alpha: m.alpha_b[i],
+                        smoothing_length: d.h,
+                        density: rho[i],
+                        field: b.length(),
+                        grad_b: norm,
+                        curl_b: curl.length(),
+                        div_b: div.abs(),
+                        signal_speed: (sound * sound + b.length_squared() / rho[i]).sqrt(),
+                        dt: switch_dt,
+                    });
+                    if fixed.is_some_and(|f| f[i]) {
+                        m.b_over_rho_rate[i] = Vec3::ZERO;
+                    }
+                }
+                // With Euler potentials B/rho is derived, not evolved.
+                if !self.euler_field.is_empty() {
+                    for i in 0..m.b_over_rho.len() {
+                        m.b_over_rho[i] = self.euler_field[i] / rho[i];
+                        m.b_over_rho_rate[i] = Vec3::ZERO;
+                    }
+                }
+            }
+        }
+        if let (Some(e), fixed) = p.euler_potentials_mut_and_fixed() {
+            for (i, r) in self.results.potential_rates.iter().enumerate() {
+                let moving = !fixed.is_some_and(|f| f[i]);
+                e.alpha_rate[i] = if moving { r[0] } else { 0.0 };
+                e.beta_rate[i] = if moving { r[1] } else { 0.0 };
+            }
+        }
+        if let (Some(c), Some(fixed)) = p.cleaning_mut_and_fixed() {
+            for (rate, _) in c
+                .psi_over_ch_rate
+                .iter_mut()
+                .zip(fixed)
+                .filter(|(_, f)| **f)
+            {
+                *rate = 0.0;
+            }
+        }
+        self.dt_next = dt_next;
+    }
+}
+
+/// Both passes of the two-pass form.
+fn two_pass<K: Kernel>(
+    kernel: K,
+    context: &DensityContext<'_>,
+    cells: &[usize],
+    outputs: PassOutputs<'_>,
+    records: &mut PassRecords,
+    timings: &mut StepTimings,
+) -> Result<(), PassFailure> {
+    let density_started = Instant::now();
+    let PassOutputs {
+        density,
+        force,
+        heating,
+        alpha,
+        mhd: mhd_out,
+        cleaning: cleaning_out,
+        potential_rates,
+        euler_field,
+    } = outputs;
+    let mut gradients = context
+        .inputs
+        .euler
+        .map(|_| vec![[Vec3::ZERO; 2]; density.len()]);
+    let PassRecords {
+        force: particles,
+        mhd: magnetic_records,
+        support,
+    } = records;
+    particles.clear();
+    particles.resize(density.len(), ForceParticle::default());
+    density_pass(
+        kernel,
+        context,
+        cells,
+        DensityOutputs {
+            density: &mut *density,
+            alpha,
+            particles,
+            potential_gradients: gradients.as_deref_mut(),
+        },
+    )?;
+    let density = &*density;
+    timings.density += density_started.elapsed();
+    let force_started = Instant::now();
+    // With Euler potentials B = grad alpha_E x grad beta_E (Price 2012
+    // Eq. 21) replaces rho (B/rho).
+    let potential_field: Option<&[Vec3]> = match (&gradients, euler_field) {
+        (Some(gradients), Some(field)) => {
+            for (b, g) in field.iter_mut().zip(gradients) {
+                *b = sph_cleaning::euler::field(*g);
+            }
+            Some(field)
+        }
+        _ => None,
+    };
+    let (inputs, physics) = (context.inputs, context.physics);
+    // With MHD, B = rho (B/rho) and the fast magnetosonic speed replaces the
+    // sound speed in the viscosity and the timestep.
+    let magnetic: Option<&[MhdParticle]> = inputs.magnetic.map(|m| {
+        // The previous rates, read here before the force pass overwrites them.
+        let rates: &[Vec3] = mhd_out.as_ref().map_or(&[], |o| &*o.b_over_rho_rate);
+        magnetic_records.clear();
+        magnetic_records.extend((0..density.len()).map(|a| {
+            let rho = particles[a].density;
+            MhdParticle {
+                b: potential_field.map_or_else(
+                    || {
+                        let fixed = inputs.fixed.is_some_and(|f| f[a]);
+                        m.predicted_b_over_rho(a, rates[a], fixed) * rho
+                    },
+                    |b| b[a],
+                ),
+                alpha_b: m.alpha_b[a],
+            }
+        }));
+        &magnetic_records[..]
+    });
+    if let Some(magnetic) = magnetic {
+        for (p, m) in particles.iter_mut().zip(magnetic) {
+            p.sound_speed = m.fast_speed(p.sound_speed, p.density);
+        }
+    }
+    // Cleaning: psi = (psi/c_h) c_h with c_h = overclean x the fast speed
+    // (now in `sound_speed`), formed by the force pass where it is read.
+    let cleaning_inputs = inputs.magnetic.and_then(|m| m.cleaning);
+    support.clear();
+    support.extend(density.iter().map(|d| kernel.support(d.h)));
+    let particles = &*particles;
+    let force_inputs = ForceInputs {
+        particles,
+        mass: inputs.mass,
+        support,
+        mhd: match (magnetic, inputs.magnetic) {
+            (Some(particles), Some(m)) => Some(MhdInputs {
+                particles,
+                density,
+                params: m.params,
+                cleaning: cleaning_inputs,
+                euler: inputs.euler,
+            }),
+            _ => None,
+        },
+    };
+    let mut mhd_out = mhd_out;
+    force_pass(
+        kernel,
+        context.grid,
+        cells,
+        &force_inputs,
+        physics.force,
+        ForceOutputs {
+            force: &mut *force,
+            heating,
+            mhd: mhd_out.as_mut().map(MhdOutputs::reborrow),
+            potential_rates,
+        },
+    )?;
+    // d(psi/c_h)/dt needs the particle's complete div B; c_h joins the
+    // signal speed of the timestep.
+    if let (Some((psi, params)), Some(mhd), Some(out)) = (cleaning_inputs, mhd_out, cleaning_out) {
+        let particles = &particles;
+        out.par_iter_mut()
+            .zip(force.par_iter_mut())
+            .enumerate()
+            .for_each(|(a, (rate, f))| {
+                let d = &density[a];
+                let speed = params.cleaning_speed(particles[a].sound_speed);
+                f.signal_speed = f.signal_speed.max(speed);
+                *rate = psi_rate(psi[a], mhd.div_b[a], d.div_v, speed, d.h, params);
+            });
+    }
+    timings.force += force_started.elapsed();
+    Ok(())
+}
+
+/// The number of cell groups of the single loop: at least
+/// [`MIN_SINGLE_LOOP_GROUPS`], more (a power of two) only with more threads.
+/// The reactions are summed group by group, so the result depends on the
+/// number of groups, not on the number of threads: any thread count up to
+/// `MIN_SINGLE_LOOP_GROUPS` gives bit-identical results.
+fn single_loop_groups() -> usize {
+    rayon::current_num_threads()
+        .next_power_of_two()
+        .max(MIN_SINGLE_LOOP_GROUPS)
+}
+
+/// The fewest cell groups the single loop sums its reactions in (more, a
+/// power of two, only with more threads): the result depends on the number
+/// of groups, so any thread count up to this one gives bit-identical
+/// results. Each group holds a reaction buffer of 24 bytes per particle its
+/// cells can reach (its own and the cells around them) while the loop runs.
+pub const MIN_SINGLE_LOOP_GROUPS: usize = 4;
+
+/// Occupied cells split into `count` runs of consecutive cells with about
+/// equal numbers of particles (deterministic for a given count).
+fn cell_groups(grid: &NeighbourGrid, cells: &[usize], count: usize) -> Vec<Vec<usize>> {
+    let total = grid.n_particles().max(1);
+    let count = count.max(1);
+    let mut groups = vec![Vec::new(); count];
+    let mut seen = 0usize;
+    for &cell in cells {
+        let group = (seen * count / total).min(count - 1);
+        groups[group].push(cell);
+        seen += grid.cell_range(cell).len();
+    }
+    groups.retain(|g| !g.is_empty());
+    groups
+}

@@ -1,0 +1,530 @@
+//! The simulation state and the kick-drift-kick leapfrog: this file holds
+//! the state, its construction and the step; `evaluate` the derivatives,
+//! `checks` the particles' checks, `diagnostics` the run's sums, `state`
+//! the restart's integrator state.
+
+mod checks;
+mod diagnostics;
+mod evaluate;
+mod state;
+
+use checks::check_particles;
+pub use evaluate::MIN_SINGLE_LOOP_GROUPS;
+pub use state::{IntegratorState, ParticleRates};
+
+use crate::modules::body_forces;
+use crate::passes::{
+    AlphaSource, DensityContext, DensityOutputs, DensityResult, EulerInputs, ForceInputs,
+    ForceOutputs, ForceResult, HeatingResult, MagneticInputs, MhdInputs, MhdOutputs, PassFailure,
+    PassInputs, PassOutputs, PassPhysics, PredictedVelocity, TRIAL_HEADROOM, density_pass,
+    force_pass, single_loop,
+};
+use crate::{Diagnostics, EngineError, LoopForm, MagneticDiagnostics, Physics, StepTimings};
+use rayon::prelude::*;
+use sph_cleaning::{psi_energy, psi_rate};
+use sph_core::divergence::divergence_error;
+use sph_core::module::BodyForce;
+use sph_core::{Domain, EvolvedField, FieldGroups, Particles, Vec3};
+use sph_hydro::density::SmoothingLengthSolver;
+use sph_hydro::eos::{EquationOfState, ThermoState};
+use sph_hydro::force::ForceParticle;
+use sph_kernels::{Kernel, with_kernel};
+use sph_mhd::{AlphaBInputs, MhdParticle, Resistivity};
+use sph_neighbours::NeighbourGrid;
+use std::time::Instant;
+
+/// The grid is built for this much more than the largest trial reach; a
+/// particle that needs more makes the grid grow by [`GRID_GROWTH_STEP`].
+const GRID_MARGIN: f64 = 1.1;
+const GRID_GROWTH_STEP: f64 = 1.3;
+
+/// A running SPH simulation: particles in cell order, the domain, the
+/// physics, and the time integration state.
+#[derive(Debug, Clone)]
+pub struct Simulation {
+    physics: Physics,
+    domain: Domain,
+    particles: Particles,
+    /// What the last evaluation computed per particle.
+    results: EvaluationResults,
+    time: f64,
+    steps: u64,
+    last_dt: f64,
+    dt_next: f64,
+    max_dt: f64,
+    grid_growth: f64,
+    /// The body forces (driving, an external potential), in the order
+    /// their accelerations are added ([`crate::modules::body_forces`]).
+    body_forces: Vec<Box<dyn BodyForce>>,
+    /// The time the next evaluation is at (the end of the step being taken).
+    evaluation_time: f64,
+    /// B = grad alpha_E x grad beta_E from the last evaluation (empty
+    /// without Euler potentials).
+    euler_field: Vec<Vec3>,
+    /// Wall time per phase (not part of the state: a restart starts at zero).
+    timings: StepTimings,
+    /// Per-evaluation buffers, kept between steps so a step allocates no
+    /// particle-sized arrays (not part of the state).
+    scratch: EvaluationScratch,
+}
+
+/// The per-particle results of the last evaluation, in cell order; an array
+/// exists only where its physics is on (empty otherwise).
+#[derive(Debug, Clone)]
+struct EvaluationResults {
+    density: Vec<DensityResult>,
+    force: Vec<ForceResult>,
+    /// The parts of du/dt (only where u is evolved).
+    heating: Vec<HeatingResult>,
+    /// |grad B| for the resistivity switch (with MHD; the other MHD
+    /// results go straight into the particles).
+    grad_b_norm: Vec<f64>,
+    /// The Euler potentials' dissipation rates (with them).
+    potential_rates: Vec<[f64; 2]>,
+}
+
+impl EvaluationResults {
+    fn new(physics: &Physics, particles: &Particles) -> Self {
+        let n = particles.len();
+        let sized = |on: bool| if on { n } else { 0 };
+        Self {
+            density: vec![DensityResult::default(); n],
+            force: vec![ForceResult::default(); n],
+            heating: vec![HeatingResult::default(); sized(particles.thermal().is_some())],
+            grad_b_norm: vec![0.0; sized(physics.mhd.is_some())],
+            potential_rates: vec![[0.0; 2]; sized(physics.euler_potentials.is_some())],
+        }
+    }
+}
+
+/// The buffers one evaluation fills before or during its passes: the
+/// predicted values the passes read and the new viscosity alphas. Their
+/// contents are dead between evaluations; only the capacity is kept.
+#[derive(Debug, Clone, Default)]
+struct EvaluationScratch {
+    internal_energy: Vec<f64>,
+    psi_over_ch: Vec<f64>,
+    potentials: Vec<[f64; 2]>,
+    alpha: Vec<f64>,
+    records: PassRecords,
+}
+
+/// The force pass's per-particle inputs in the two-pass form, assembled
+/// after the density pass. Kept between evaluations (contents dead, capacity
+/// kept): freed and allocated again every step, these 88-120 bytes per
+/// particle left holes in glibc's heap that it did not give back (kept, the
+/// resident stepping peak with MHD and cleaning at 64^3 fell from 528 to 503
+/// bytes per particle, `macro-bench --state stirred --cells 64`).
+#[derive(Debug, Clone, Default)]
+struct PassRecords {
+    force: Vec<ForceParticle>,
+    /// With MHD.
+    mhd: Vec<MhdParticle>,
+    /// The kernel supports R h at the new h.
+    support: Vec<f64>,
+}
+
+/// The equation of state at density `rho` and particle `i`'s internal energy
+/// as the last evaluation predicted it (`predicted_u`, empty when
+/// isothermal: u = 0), exactly as the passes computed it.
+fn evaluated_thermo(eos: &EquationOfState, predicted_u: &[f64], i: usize, rho: f64) -> ThermoState {
+    eos.state(rho, predicted_u.get(i).copied().unwrap_or(0.0))
+}
+
+impl Simulation {
+    /// Build a simulation and evaluate the initial derivatives. The particle
+    /// groups are made to match the physics exactly (internal energy only
+    /// for an adiabatic EOS, alpha only with a switch); alpha starts at the
+    /// switch's initial value unless the particles bring their own (a
+    /// state read from a file).
+    pub fn new(
+        domain: Domain,
+        particles: Particles,
+        physics: Physics,
+    ) -> Result<Self, EngineError> {
+        physics.validate()?;
+        let groups = FieldGroups {
+            thermal: physics.eos.evolves_energy(),
+            viscosity_switch: physics.viscosity.per_particle(),
+            magnetic: physics.mhd.is_some(),
+            cleaning: physics.cleaning.is_some(),
+            boundary: particles.groups().boundary,
+            euler_potentials: physics.euler_potentials.is_some(),
+        };
+        if groups.euler_potentials && !particles.groups().euler_potentials {
+            return Err(EngineError::InvalidParameter {
+                parameter: "euler_potentials",
+                reason: "the particles carry no Euler potentials: the problem must set them \
+                         (sph_setup::with_planar_potentials, or a problem that defines A_z)"
+                    .into(),
+            });
+        }
+        // Alphas that arrive with the particles (a file's state) are kept;
+        // a switch the particles do not carry starts from its initial value.
+        let brought_alpha = particles.groups().viscosity_switch;
+        let mut particles = particles.with_groups(groups);
+        particles.validate()?;
+        check_particles(&particles)?;
+        for x in &mut particles.position {
+            *x = domain.wrap(*x);
+        }
+        let initial_alpha = physics.viscosity.initial_alpha();
+        if let Some(v) = particles.viscosity_switch_mut()
+            && !brought_alpha
+        {
+            v.alpha.fill(initial_alpha);
+        }
+        let resistivity = physics.mhd.map(|m| m.resistivity);
+        if let (Some(m), Some(r)) = (particles.magnetic_mut(), resistivity) {
+            m.alpha_b.fill(r.initial_alpha());
+        }
+        let body_forces = body_forces(&physics, &domain, 0.0)?;
+        let mut sim = Self {
+            results: EvaluationResults::new(&physics, &particles),
+            physics,
+            domain,
+            particles,
+            time: 0.0,
+            steps: 0,
+            last_dt: 0.0,
+            dt_next: f64::INFINITY,
+            max_dt: f64::INFINITY,
+            grid_growth: GRID_MARGIN,
+            body_forces,
+            evaluation_time: 0.0,
+            euler_field: Vec::new(),
+            scratch: EvaluationScratch::default(),
+            timings: StepTimings::default(),
+        };
+        // The field the initial conditions mean is B = (B/rho) x their
+        // density (where they give one); once the SPH density is known, B/rho
+        // is re-derived from it, so that B is exactly as set up (a uniform
+        // field across a density jump stays uniform, div B = 0).
+        // With Euler potentials B is derived from them at every evaluation.
+        let derives_b = sim.physics.euler_potentials.is_none();
+        let intended: Option<Vec<(u64, Vec3)>> =
+            sim.particles.magnetic().filter(|_| derives_b).map(|m| {
+                let p = &sim.particles;
+                (0..p.len())
+                    .filter(|&i| p.density[i] > 0.0)
+                    .map(|i| (p.id[i], m.b_over_rho[i] * p.density[i]))
+                    .collect()
+            });
+        sim.evaluate(0.0, 0.0)?;
+        let mut again = matches!(resistivity, Some(Resistivity::TriccoPrice { .. }));
+        if let Some(intended) = intended.filter(|v| !v.is_empty()) {
+            let field: std::collections::HashMap<u64, Vec3> = intended.into_iter().collect();
+            let p = &mut sim.particles;
+            let (ids, density) = (p.id.clone(), p.density.clone());
+            if let Some(m) = p.magnetic_mut() {
+                for i in 0..ids.len() {
+                    if let Some(b) = field.get(&ids[i]) {
+                        m.b_over_rho[i] = *b / density[i];
+                    }
+                }
+            }
+            again = true;
+        }
+        if again {
+            // Evaluate with the re-derived B/rho (and, for the Tricco-Price
+            // switch, with alpha_B from the initial field's grad B).
+            sim.evaluate(0.0, 0.0)?;
+        }
+        Ok(sim)
+    }
+
+    /// Continue a run from a restart: the particles exactly as they were
+    /// stored (order, accelerations, du/dt, alpha) and the integrator state.
+    /// Nothing is re-evaluated, so the next step is bit-identical to the one
+    /// the original run would have taken.
+    pub fn resume(
+        domain: Domain,
+        particles: Particles,
+        physics: Physics,
+        state: IntegratorState,
+    ) -> Result<Self, EngineError> {
+        physics.validate()?;
+        particles.validate()?;
+        check_particles(&particles)?;
+        let groups = particles.groups();
+        if groups.thermal != physics.eos.evolves_energy()
+            || groups.viscosity_switch != physics.viscosity.per_particle()
+            || groups.magnetic != physics.mhd.is_some()
+            || groups.cleaning != physics.cleaning.is_some()
+            || groups.euler_potentials != physics.euler_potentials.is_some()
+        {
+            return Err(EngineError::InvalidParameter {
+                parameter: "restart",
+                reason: format!(
+                    "the restart's particles (internal energy: {}, per-particle alpha: {}, B/rho: {}, psi/c_h: {}) do not match the scene's physics",
+                    groups.thermal, groups.viscosity_switch, groups.magnetic, groups.cleaning
+                ),
+            });
+        }
+        let body_forces = body_forces(&physics, &domain, state.time)?;
+        Ok(Self {
+            body_forces,
+            evaluation_time: state.time,
+            results: EvaluationResults::new(&physics, &particles),
+            physics,
+            domain,
+            particles,
+            euler_field: Vec::new(),
+            scratch: EvaluationScratch::default(),
+            timings: StepTimings::default(),
+            time: state.time,
+            steps: state.steps,
+            last_dt: state.last_dt,
+            dt_next: state.dt_next,
+            max_dt: state.max_dt,
+            grid_growth: state.grid_growth,
+        })
+    }
+
+    /// Wall time per phase of the steps taken since the simulation was built
+    /// or the timings were reset.
+    pub fn timings(&self) -> StepTimings {
+        self.timings
+    }
+
+    /// Start the phase timings again from zero (e.g. after warm-up steps).
+    pub fn reset_timings(&mut self) {
+        self.timings = StepTimings::default();
+    }
+
+    /// The integrator state a restart needs (see [`Simulation::resume`]).
+    pub fn integrator_state(&self) -> IntegratorState {
+        IntegratorState {
+            time: self.time,
+            steps: self.steps,
+            last_dt: self.last_dt,
+            dt_next: self.dt_next,
+            max_dt: self.max_dt,
+            grid_growth: self.grid_growth,
+        }
+    }
+
+    /// The physics being solved.
+    pub fn physics(&self) -> &Physics {
+        &self.physics
+    }
+
+    /// The domain.
+    pub fn domain(&self) -> &Domain {
+        &self.domain
+    }
+
+    /// The particles (in the engine's cell order; use `id` to identify them).
+    pub fn particles(&self) -> &Particles {
+        &self.particles
+    }
+
+    /// Simulation time.
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// Steps taken.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// The timestep the limits allow next (before `max_dt`).
+    pub fn dt_next(&self) -> f64 {
+        self.dt_next
+    }
+
+    /// Cap every step at `max_dt` (PHANTOM's dtmax).
+    pub fn set_max_dt(&mut self, max_dt: f64) {
+        self.max_dt = max_dt;
+    }
+
+    /// Per-particle parts of du/dt and the grad-h term from the last evaluation.
+    pub fn rates(&self) -> Vec<ParticleRates> {
+        self.results
+            .density
+            .iter()
+            .enumerate()
+            .map(|(i, d)| {
+                let f = self.results.heating.get(i).copied().unwrap_or_default();
+                ParticleRates {
+                    du_pdv: f.du_pdv,
+                    du_viscous: f.du_viscous,
+                    du_conductive: f.du_conductive,
+                    du_resistive: f.du_resistive,
+                    div_v: d.div_v,
+                    inverse_omega: 1.0 / d.omega,
+                    h_evaluations: d.evaluations,
+                }
+            })
+            .collect()
+    }
+
+    /// Pressure and sound speed of every particle as the last evaluation
+    /// used them (from its density and its internal energy predicted to the
+    /// evaluation; after [`Simulation::resume`], before a step, from the
+    /// internal energy as stored). Computed on demand: the passes keep no
+    /// copy.
+    pub fn thermo(&self) -> Vec<ThermoState> {
+        let p = &self.particles;
+        let predicted_u = match p.thermal() {
+            Some(t) if self.scratch.internal_energy.len() != p.len() => &t.internal_energy,
+            _ => &self.scratch.internal_energy,
+        };
+        (0..p.len())
+            .map(|i| evaluated_thermo(&self.physics.eos, predicted_u, i, p.density[i]))
+            .collect()
+    }
+
+    /// Take one step with the timestep the limits allow (capped by `max_dt`).
+    pub fn step(&mut self) -> Result<Diagnostics, EngineError> {
+        self.step_with_dt(self.dt_next.min(self.max_dt))
+    }
+
+    /// Advance to `t_end` exactly (the last step is shortened), calling
+    /// `on_step` after every step.
+    pub fn advance_to(
+        &mut self,
+        t_end: f64,
+        mut on_step: impl FnMut(&Diagnostics),
+    ) -> Result<Diagnostics, EngineError> {
+        let mut last = self.diagnostics();
+        while !self.reached(t_end) {
+            last = self.step_towards(t_end)?;
+            on_step(&last);
+        }
+        Ok(last)
+    }
+
+    /// Whether the time has reached `t` (to a relative 1e-12, so that round-off
+    /// in the summed timesteps never leaves a sliver of a step).
+    pub fn reached(&self, t: f64) -> bool {
+        self.time >= t * (1.0 - 1e-12)
+    }
+
+    /// One step with the timestep the limits allow, shortened so as not to
+    /// pass `t_end`. A driver that must be able to stop between steps (on a
+    /// signal, or to write a restart) loops over this until [`Self::reached`].
+    pub fn step_towards(&mut self, t_end: f64) -> Result<Diagnostics, EngineError> {
+        let dt = self.dt_next.min(self.max_dt).min(t_end - self.time);
+        self.step_with_dt(dt)
+    }
+
+    /// One kick-drift-kick step of length `dt`:
+    /// v += dt/2 a; x += dt v; evaluate a, du/dt at the new positions with the
+    /// predicted v + dt/2 a; v += dt/2 a (and the same for u).
+    pub fn step_with_dt(&mut self, dt: f64) -> Result<Diagnostics, EngineError> {
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(EngineError::InvalidParameter {
+                parameter: "dt",
+                reason: format!(
+                    "timestep {dt} at step {} must be finite and positive",
+                    self.steps
+                ),
+            });
+        }
+        let started = Instant::now();
+        let before = self.timings;
+        let half = 0.5 * dt;
+        self.kick(half);
+        let domain = self.domain;
+        let p = &mut self.particles;
+        // A full Euler potential g.x + remainder is constant along the
+        // particle's path (Price 2012 Eq. 22): the remainder takes up the
+        // background's change over the drift, exactly.
+        if let Some(params) = &self.physics.euler_potentials {
+            let shifts: Vec<[f64; 2]> = (0..p.len())
+                .map(|i| {
+                    let moved = dt * p.velocity[i];
+                    [
+                        params.background[0].dot(moved),
+                        params.background[1].dot(moved),
+                    ]
+                })
+                .collect();
+            if let Some(e) = p.euler_potentials_mut() {
+                for (i, shift) in shifts.iter().enumerate() {
+                    e.alpha[i] -= shift[0];
+                    e.beta[i] -= shift[1];
+                }
+            }
+        }
+        // Fixed (boundary) particles drift too, with the velocity they were
+        // given and keep: a wall of a Riemann problem whose state moves
+        // travels with it, as PHANTOM moves its boundary particles, instead
+        // of opening a gap the fluid's h grows into.
+        for i in 0..p.len() {
+            p.position[i] = domain.wrap(p.position[i] + dt * p.velocity[i]);
+        }
+        self.steps += 1;
+        self.evaluation_time = self.time + dt;
+        self.evaluate(half, dt)?;
+        self.kick(half);
+        self.time += dt;
+        self.last_dt = dt;
+        self.check_finite()?;
+        // Integration is what the step took beyond the timed passes.
+        let passes = self.timings.total() - before.total();
+        self.timings.integration += started.elapsed().saturating_sub(passes);
+        self.timings.steps += 1;
+        Ok(self.diagnostics())
+    }
+
+    fn kick(&mut self, dt: f64) {
+        let p = &mut self.particles;
+        for i in 0..p.len() {
+            if p.is_fixed(i) {
+                continue;
+            }
+            p.velocity[i] += dt * p.acceleration[i];
+        }
+        // Every evolved field its group declares, kicked alike.
+        let (fields, fixed) = p.evolved_fields_mut();
+        for field in fields {
+            match field {
+                EvolvedField::Scalar { value, rate, .. } => advance(value, rate, fixed, dt),
+                EvolvedField::Vector { value, rate, .. } => advance(value, rate, fixed, dt),
+            }
+        }
+    }
+}
+
+/// values += dt rates for every particle but the fixed ones (the kicks of
+/// the kick-drift-kick for every evolved field).
+fn advance<T>(values: &mut [T], rates: &[T], fixed: Option<&[bool]>, dt: f64)
+where
+    T: Copy + std::ops::AddAssign + std::ops::Mul<f64, Output = T>,
+{
+    for (i, (value, rate)) in values.iter_mut().zip(rates).enumerate() {
+        if !fixed.is_some_and(|f| f[i]) {
+            *value += *rate * dt;
+        }
+    }
+}
+
+/// `out = values + dt rates` for every particle but the fixed ones (the
+/// prediction of the kick-drift-kick's force evaluation), reusing `out`'s
+/// allocation.
+fn predict_into<T>(particles: &Particles, values: &[T], rates: &[T], dt: f64, out: &mut Vec<T>)
+where
+    T: Copy + std::ops::Add<Output = T> + std::ops::Mul<f64, Output = T>,
+{
+    out.clear();
+    out.extend((0..values.len()).map(|i| {
+        if particles.is_fixed(i) {
+            values[i]
+        } else {
+            values[i] + rates[i] * dt
+        }
+    }));
+}
+
+/// The median of `values` (0 when empty), in O(N).
+fn median(values: &[f64]) -> f64 {
+    if values.is_empty() {
+        return 0.0;
+    }
+    let mut copy = values.to_vec();
+    let mid = copy.len() / 2;
+    *copy.select_nth_unstable_by(mid, f64::total_cmp).1
+}
