@@ -571,6 +571,34 @@ impl Particles {
 mod tests {
     use super::*;
 
+    /// Each group present declares its evolved fields once (none for a
+    /// hydro-only isothermal gas, five with u, B/rho, psi/c_h and both
+    /// Euler potentials), and a bad value is found before its rate.
+    #[test]
+    fn evolved_fields_are_those_of_the_groups_present() {
+        let mut hydro = Particles::new(4, FieldGroups::default());
+        assert!(hydro.evolved_fields_mut().0.is_empty());
+        let all = FieldGroups {
+            thermal: true,
+            magnetic: true,
+            cleaning: true,
+            euler_potentials: true,
+            ..FieldGroups::default()
+        };
+        let mut p = Particles::new(4, all);
+        if let Some(c) = p.cleaning_mut() {
+            c.psi_over_ch[1] = f64::NAN;
+            c.psi_over_ch_rate[1] = f64::INFINITY;
+        }
+        let (fields, fixed) = p.evolved_fields_mut();
+        assert!(fixed.is_none());
+        assert_eq!(fields.len(), 5);
+        let faults: Vec<_> = fields.iter().filter_map(|f| f.non_finite(1)).collect();
+        assert_eq!(faults.len(), 1);
+        assert_eq!(faults[0].0, "psi/c_h");
+        assert!(fields.iter().all(|f| f.non_finite(0).is_none()));
+    }
+
     #[test]
     fn only_requested_groups_are_allocated() {
         let hydro = Particles::new(100, FieldGroups::default());

@@ -89,3 +89,57 @@ pub(super) fn check_particles(particles: &Particles) -> Result<(), EngineError> 
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use sph_kernels::KernelChoice;
+    use sph_setup::{LatticeKind, lattice};
+
+    /// An adiabatic gas at rest on a 6^3 lattice (it has u and du/dt).
+    fn gas() -> Simulation {
+        let domain = Domain::periodic_cube(0.0, 1.0).unwrap();
+        let grid = lattice(&domain, LatticeKind::Cubic, 6).unwrap();
+        let groups = FieldGroups {
+            thermal: true,
+            ..FieldGroups::default()
+        };
+        let mut particles = Particles::new(grid.positions.len(), groups);
+        particles.position = grid.positions;
+        particles.mass.fill(1.0 / 216.0);
+        particles.smoothing_length.fill(1.2 / 6.0);
+        if let Some(t) = particles.thermal_mut() {
+            t.internal_energy.fill(1.0);
+        }
+        let eos = EquationOfState::Adiabatic { gamma: 5.0 / 3.0 };
+        Simulation::new(domain, particles, Physics::new(KernelChoice::CubicM4, eos)).unwrap()
+    }
+
+    /// The error names the lowest particle at fault, whether the fault is
+    /// in a core array or in an evolved field's rate; a clean state passes.
+    #[test]
+    fn the_lowest_particle_at_fault_is_named() {
+        let mut sim = gas();
+        assert!(sim.check_finite().is_ok());
+        sim.particles.density[3] = f64::INFINITY;
+        if let Some(t) = sim.particles.thermal_mut() {
+            t.internal_energy_rate[2] = f64::NAN;
+        }
+        let (id_2, id_3) = (sim.particles.id[2], sim.particles.id[3]);
+        match sim.check_finite() {
+            Err(EngineError::NonFinite { id, quantity, .. }) => {
+                assert_eq!((id, quantity), (id_2, "du/dt"));
+            }
+            other => panic!("expected a non-finite du/dt, got {other:?}"),
+        }
+        if let Some(t) = sim.particles.thermal_mut() {
+            t.internal_energy_rate[2] = 0.0;
+        }
+        match sim.check_finite() {
+            Err(EngineError::NonFinite { id, quantity, .. }) => {
+                assert_eq!((id, quantity), (id_3, "density"));
+            }
+            other => panic!("expected a non-finite density, got {other:?}"),
+        }
+    }
+}

@@ -512,3 +512,37 @@ fn cell_groups(grid: &NeighbourGrid, cells: &[usize], count: usize) -> Vec<Vec<u
     groups.retain(|g| !g.is_empty());
     groups
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::passes::test_support::lattice_grid;
+
+    /// The single loop's groups hold every occupied cell once, in cell
+    /// order (each a run of consecutive cells), with particle counts within
+    /// one cell's worth of an equal share.
+    #[test]
+    fn cell_groups_partition_the_cells_in_order_and_balance_them() {
+        let grid = lattice_grid(12, 0.1, 0.1);
+        let cells = grid.occupied_cells();
+        let largest_cell = cells
+            .iter()
+            .map(|&c| grid.cell_range(c).len())
+            .max()
+            .unwrap();
+        for count in [1, 2, 4, 8] {
+            let groups = cell_groups(&grid, &cells, count);
+            assert_eq!(groups.len(), count);
+            let flat: Vec<usize> = groups.iter().flatten().copied().collect();
+            assert_eq!(flat, cells, "{count} groups");
+            let share = grid.n_particles() as f64 / count as f64;
+            for g in &groups {
+                let n: usize = g.iter().map(|&c| grid.cell_range(c).len()).sum();
+                assert!(
+                    (n as f64 - share).abs() <= largest_cell as f64,
+                    "{n} particles against a share of {share} ({count} groups)"
+                );
+            }
+        }
+    }
+}
