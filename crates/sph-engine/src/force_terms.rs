@@ -487,6 +487,12 @@ mod tests {
     /// particle (and alpha_B = 0.5): the accelerations, signal speeds and
     /// (with MHD) d(B/rho)/dt.
     fn evaluate(b: Option<Vec3>) -> (Vec<ForceResult>, Vec<Vec3>) {
+        evaluate_active(b, None)
+    }
+
+    /// [`evaluate`] for the particles `active` marks (all when `None`); the
+    /// others' outputs start (and should stay) at a sentinel.
+    fn evaluate_active(b: Option<Vec3>, active: Option<&[bool]>) -> (Vec<ForceResult>, Vec<Vec3>) {
         let kernel = CubicM4;
         let side = 10;
         let h = 1.2 / side as f64;
@@ -505,7 +511,7 @@ mod tests {
         let support = vec![kernel.support(h); n];
         let cells = grid.occupied_cells();
         let params = ForceParams::default();
-        let mut force = vec![ForceResult::default(); n];
+        let mut force = vec![SENTINEL; n];
         let mhd_params = MhdParams::default();
         let magnetic: Vec<MhdParticle> = (0..n)
             .map(|_| MhdParticle {
@@ -522,7 +528,7 @@ mod tests {
             n
         ];
         let (mut rate, mut norm, mut div, mut curl) = (
-            vec![Vec3::ZERO; n],
+            vec![Vec3::splat(-1.0); n],
             vec![0.0; n],
             vec![0.0; n],
             vec![Vec3::ZERO; n],
@@ -538,6 +544,7 @@ mod tests {
                 cleaning: None,
                 euler: None,
             }),
+            active,
         };
         let outputs = ForceOutputs {
             force: &mut force,
@@ -552,6 +559,34 @@ mod tests {
         };
         force_pass(kernel, &grid, &cells, &inputs, &params, outputs).unwrap();
         (force, rate)
+    }
+
+    /// The value an output slot holds before the pass.
+    const SENTINEL: ForceResult = ForceResult {
+        acceleration: Vec3::splat(-1.0),
+        signal_speed: -1.0,
+    };
+
+    /// The pass over an active subset (every third particle, with MHD):
+    /// each active particle's results are bit for bit those of the pass
+    /// over all (its neighbours, active or not, are read alike), and an
+    /// inactive particle's outputs are untouched.
+    #[test]
+    fn a_pass_over_an_active_subset_gives_the_active_particles_results() {
+        let field = Some(Vec3::new(0.3, 0.1, -0.2));
+        let (all, all_rates) = evaluate(field);
+        let active: Vec<bool> = (0..all.len()).map(|i| i % 3 == 0).collect();
+        let (some, some_rates) = evaluate_active(field, Some(&active));
+        for i in 0..all.len() {
+            if active[i] {
+                assert_eq!(some[i].acceleration, all[i].acceleration, "particle {i}");
+                assert_eq!(some[i].signal_speed, all[i].signal_speed, "particle {i}");
+                assert_eq!(some_rates[i], all_rates[i], "particle {i}");
+            } else {
+                assert_eq!(some[i].acceleration, SENTINEL.acceleration, "particle {i}");
+                assert_eq!(some_rates[i], Vec3::splat(-1.0), "particle {i}");
+            }
+        }
     }
 
     /// A module adds to the shared sums only what its terms are: with B = 0

@@ -6,9 +6,13 @@
 //! leapfrog and a global timestep. Each evaluation of the derivatives runs
 //! either the two-pass gather form (a density pass, then a force pass) or
 //! the seed paper's single global loop (Price 2012, §III.B), chosen by
-//! [`LoopForm`]; the pair physics comes from `sph-hydro`. The kernel is
-//! matched once per evaluation into a concrete type, so the hot loops are
-//! monomorphised. Parallelism is over cells with rayon; every reduction has a
+//! [`LoopForm`]. The pair physics comes from the physics crates (`sph-hydro`,
+//! `sph-mhd`, `sph-cleaning`) through the force pass's modules
+//! (`force_terms.rs`: one pair loop, generic over a composition of them,
+//! chosen once per evaluation), and the body forces (driving, an external
+//! potential) through `sph_core::module::BodyForce` (`modules.rs`). The
+//! kernel is likewise matched once per evaluation into a concrete type, so
+//! the hot loops are monomorphised. Parallelism is over cells with rayon; every reduction has a
 //! fixed order, so the same state, scene and thread count give bit-identical
 //! results (and the two-pass form is identical for any thread count).
 //!

@@ -26,11 +26,19 @@ pub(super) fn density_cell<K: Kernel>(
         physics,
     } = *context;
     let range = grid.cell_range(cell);
+    if let Some(active) = inputs.active
+        && !range.clone().any(|a| active[a])
+    {
+        return Ok(());
+    }
     let positions = grid.cell_positions(cell);
     let mut reach =
         (kernel.support(cell_h_max(grid, cell, inputs.h)) * TRIAL_HEADROOM).min(grid.radius());
     grid.trial_list(cell, reach, None, &mut scratch.trial)?;
     for (k, a) in range.enumerate() {
+        if inputs.active.is_some_and(|active| !active[a]) {
+            continue;
+        }
         let m_a = inputs.mass[a];
         if inputs.fixed.is_some_and(|fixed| fixed[a]) {
             let h = inputs.h[a];
@@ -180,4 +188,105 @@ pub(crate) fn density_pass<K: Kernel>(
             },
         )
         .collect::<Result<(), PassFailure>>()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::passes::test_support::lattice_grid;
+    use sph_hydro::eos::EquationOfState;
+    use sph_hydro::force::ForceParams;
+    use sph_hydro::switches::ViscositySwitch;
+    use sph_kernels::CubicM4;
+
+    /// The density pass over a jittered 10^3 lattice for the particles
+    /// `active` marks (all when `None`): h, Omega and the force records;
+    /// inactive particles' outputs start at a sentinel.
+    fn solve(active: Option<&[bool]>) -> (Vec<DensityResult>, Vec<ForceParticle>) {
+        let kernel = CubicM4;
+        let side = 10;
+        let h0 = 1.2 / side as f64;
+        let grid = lattice_grid(side, kernel.support(h0) * 1.05, kernel.support(h0) * 1.4);
+        let n = grid.n_particles();
+        let mass = vec![1.0 / n as f64; n];
+        let h = vec![h0; n];
+        let velocity: Vec<Vec3> = (0..n)
+            .map(|i| Vec3::new((i as f64 * 0.37).sin(), 0.2, 0.0))
+            .collect();
+        let acceleration = vec![Vec3::ZERO; n];
+        let inputs = PassInputs {
+            mass: &mass,
+            h: &h,
+            velocity: PredictedVelocity {
+                velocity: &velocity,
+                acceleration: &acceleration,
+                dt: 0.0,
+                fixed: None,
+            },
+            internal_energy: None,
+            alpha: AlphaSource::Constant(1.0),
+            fixed: None,
+            magnetic: None,
+            euler: None,
+            active,
+        };
+        let (eos, viscosity, force) = (
+            EquationOfState::Isothermal { sound_speed: 1.0 },
+            ViscositySwitch::default(),
+            ForceParams::default(),
+        );
+        let physics = PassPhysics {
+            solver: SmoothingLengthSolver {
+                hfact: 1.2,
+                tolerance: 1e-4,
+                max_iterations: 100,
+            },
+            eos: &eos,
+            viscosity: &viscosity,
+            force: &force,
+            switch_dt: 0.0,
+        };
+        let context = DensityContext {
+            grid: &grid,
+            inputs: &inputs,
+            physics: &physics,
+        };
+        let sentinel = DensityResult {
+            h: -1.0,
+            ..DensityResult::default()
+        };
+        let mut density = vec![sentinel; n];
+        let mut alpha = vec![-1.0; n];
+        let mut particles = vec![ForceParticle::default(); n];
+        let cells = grid.occupied_cells();
+        let out = DensityOutputs {
+            density: &mut density,
+            alpha: &mut alpha,
+            particles: &mut particles,
+            potential_gradients: None,
+        };
+        density_pass(kernel, &context, &cells, out).unwrap();
+        (density, particles)
+    }
+
+    /// Over an active subset (every fourth particle) each active particle
+    /// gets the h, Omega and force record of the pass over all, bit for bit
+    /// (no cell's trial list grows on this lattice), and an inactive one's
+    /// outputs are untouched.
+    #[test]
+    fn a_density_pass_over_an_active_subset_gives_the_active_particles_results() {
+        let (all, all_records) = solve(None);
+        let active: Vec<bool> = (0..all.len()).map(|i| i % 4 == 1).collect();
+        let (some, some_records) = solve(Some(&active));
+        for i in 0..all.len() {
+            if active[i] {
+                assert_eq!(some[i].h, all[i].h, "particle {i}");
+                assert_eq!(some[i].omega, all[i].omega, "particle {i}");
+                assert_eq!(some_records[i], all_records[i], "particle {i}");
+            } else {
+                assert_eq!(some[i].h, -1.0, "particle {i}");
+                assert_eq!(some_records[i], ForceParticle::default(), "particle {i}");
+            }
+        }
+    }
 }

@@ -107,7 +107,9 @@ fn force_pass_with<K: Kernel, M: ForceTerms>(
         mass,
         support,
         mhd: _,
+        active,
     } = *inputs;
+    let is_active = |a: usize| active.is_none_or(|active| active[a]);
     let lengths: Vec<usize> = cell_lengths(grid, cells).collect();
     let slices = split_by_lengths(out.force, lengths.iter().copied());
     let heating_slices = split_optional(out.heating, lengths.iter().copied());
@@ -122,11 +124,17 @@ fn force_pass_with<K: Kernel, M: ForceTerms>(
             || (TrialList::new(), Vec::<(Vec3, u32)>::new()),
             |(trial, candidates), (((&cell, slice), mut heating_slice), mut term_out)| {
                 let range = grid.cell_range(cell);
+                if !range.clone().any(is_active) {
+                    return Ok(());
+                }
                 let gather = range.clone().map(|a| support[a]).fold(0.0, f64::max);
                 grid.trial_list(cell, gather, Some(&scatter), trial)?;
                 candidates.clear();
                 candidates.extend((0..trial.len()).map(|k| (trial.position(k), trial.index[k])));
                 for (k, a) in range.enumerate() {
+                    if !is_active(a) {
+                        continue;
+                    }
                     let x_a = grid.cell_positions(cell)[k];
                     let p_a = &force_particles[a];
                     let s_a = support[a];

@@ -207,6 +207,12 @@ pub(crate) struct PassInputs<'a> {
     pub magnetic: Option<MagneticInputs<'a>>,
     /// Predicted Euler potentials, with B from them.
     pub euler: Option<EulerInputs<'a>>,
+    /// The particles whose h and density the pass solves (`None`: all); an
+    /// inactive particle is only a neighbour, its outputs are left as they
+    /// were and it is not visited. (An active particle's result is that of
+    /// the pass over all unless its cell's trial list had to grow for a
+    /// particle the subset skips: the h iteration's bracket is the reach.)
+    pub active: Option<&'a [bool]>,
 }
 
 /// v + a dt of each particle at the start of the step, formed where it is
@@ -408,6 +414,12 @@ pub(crate) struct ForceInputs<'a> {
     pub support: &'a [f64],
     /// The MHD terms, joined to the same pair loop (no extra pass).
     pub mhd: Option<MhdInputs<'a>>,
+    /// The particles the pass evaluates (`None`: all). An inactive particle
+    /// takes part only as a neighbour, read from its record as given (its
+    /// state predicted to the evaluation, for individual timesteps); its
+    /// outputs are left as they were, and a cell without an active
+    /// particle is skipped.
+    pub active: Option<&'a [bool]>,
 }
 
 /// Per-particle outputs of an evaluation (either loop form), in cell order.

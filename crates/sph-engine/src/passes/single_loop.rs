@@ -74,6 +74,8 @@ pub(crate) fn single_loop<K: Kernel>(
         inputs,
         physics,
     } = *context;
+    // Every particle gives and takes reactions: no active subset (yet).
+    debug_assert!(inputs.active.is_none(), "the single loop evaluates all");
     let n = inputs.mass.len();
     let PassOutputs {
         density,

@@ -154,6 +154,8 @@ impl Simulation {
                 fixed: p.boundary().map(|b| b.fixed.as_slice()),
                 magnetic,
                 euler,
+                // Every particle is active (a global timestep).
+                active: None,
             };
             let physics = PassPhysics {
                 solver: SmoothingLengthSolver {
@@ -436,6 +438,8 @@ fn two_pass<K: Kernel>(
         particles,
         mass: inputs.mass,
         support,
+        // Every particle is active (a global timestep).
+        active: None,
         mhd: match (magnetic, inputs.magnetic) {
             (Some(particles), Some(m)) => Some(MhdInputs {
                 particles,
