@@ -50,7 +50,7 @@ pub enum Kind {
 }
 
 /// One registered field.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy)]
 pub struct FieldSpec {
     /// Dataset name (GADGET-HDF5 convention where one exists).
     pub name: &'static str,
@@ -69,6 +69,12 @@ pub struct FieldSpec {
     pub derived: bool,
     /// How PHANTOM's native dump stores it, if it does.
     pub phantom: Option<PhantomArray>,
+    /// Its values as f64, `components` per particle, when the particles
+    /// carry it (the second argument is the kernel radius R, for
+    /// `SmoothingLength` = R h).
+    pub get: fn(&Particles, f64) -> Option<Vec<f64>>,
+    /// Store values read back from a file (a derived field stores nothing).
+    pub set: fn(&mut Particles, &[f64]),
 }
 
 /// PHANTOM's storage of a field: one tagged array per component.
@@ -108,6 +114,8 @@ pub const FIELDS: &[FieldSpec] = &[
         kind: Kind::Real,
         derived: false,
         phantom: phantom(&["x", "y", "z"], PhantomType::Real),
+        get: |p, _| Some(flatten(&p.position)),
+        set: |p, v| p.position = unflatten(v),
     },
     FieldSpec {
         name: "Velocities",
@@ -118,6 +126,8 @@ pub const FIELDS: &[FieldSpec] = &[
         kind: Kind::Real,
         derived: false,
         phantom: phantom(&["vx", "vy", "vz"], PhantomType::Real),
+        get: |p, _| Some(flatten(&p.velocity)),
+        set: |p, v| p.velocity = unflatten(v),
     },
     FieldSpec {
         name: "Masses",
@@ -128,6 +138,8 @@ pub const FIELDS: &[FieldSpec] = &[
         kind: Kind::Real,
         derived: false,
         phantom: None,
+        get: |p, _| Some(p.mass.clone()),
+        set: |p, v| p.mass = v.to_vec(),
     },
     FieldSpec {
         name: "ParticleIDs",
@@ -138,6 +150,8 @@ pub const FIELDS: &[FieldSpec] = &[
         kind: Kind::Id,
         derived: false,
         phantom: phantom(&["iorig"], PhantomType::Int8),
+        get: |p, _| Some(p.id.iter().map(|&i| i as f64).collect()),
+        set: |p, v| p.id = v.iter().map(|&i| i as u64).collect(),
     },
     FieldSpec {
         name: "Density",
@@ -148,6 +162,8 @@ pub const FIELDS: &[FieldSpec] = &[
         kind: Kind::Real,
         derived: false,
         phantom: None,
+        get: |p, _| Some(p.density.clone()),
+        set: |p, v| p.density = v.to_vec(),
     },
     FieldSpec {
         name: "SmoothingLength",
@@ -158,6 +174,8 @@ pub const FIELDS: &[FieldSpec] = &[
         kind: Kind::Real,
         derived: true,
         phantom: None,
+        get: |p, radius| Some(p.smoothing_length.iter().map(|h| radius * h).collect()),
+        set: |_, _| {},
     },
     FieldSpec {
         name: "SmoothingLengthH",
@@ -168,6 +186,8 @@ pub const FIELDS: &[FieldSpec] = &[
         kind: Kind::Real,
         derived: false,
         phantom: phantom(&["h"], PhantomType::Real4),
+        get: |p, _| Some(p.smoothing_length.clone()),
+        set: |p, v| p.smoothing_length = v.to_vec(),
     },
     FieldSpec {
         name: "Accelerations",
@@ -178,6 +198,8 @@ pub const FIELDS: &[FieldSpec] = &[
         kind: Kind::Real,
         derived: false,
         phantom: None,
+        get: |p, _| Some(flatten(&p.acceleration)),
+        set: |p, v| p.acceleration = unflatten(v),
     },
     FieldSpec {
         name: "InternalEnergy",
@@ -188,6 +210,12 @@ pub const FIELDS: &[FieldSpec] = &[
         kind: Kind::Real,
         derived: false,
         phantom: phantom(&["u"], PhantomType::Real),
+        get: |p, _| p.thermal().map(|g| g.internal_energy.clone()),
+        set: |p, v| {
+            if let Some(g) = p.thermal_mut() {
+                g.internal_energy = v.to_vec();
+            }
+        },
     },
     FieldSpec {
         name: "InternalEnergyRate",
@@ -198,6 +226,12 @@ pub const FIELDS: &[FieldSpec] = &[
         kind: Kind::Real,
         derived: false,
         phantom: None,
+        get: |p, _| p.thermal().map(|g| g.internal_energy_rate.clone()),
+        set: |p, v| {
+            if let Some(g) = p.thermal_mut() {
+                g.internal_energy_rate = v.to_vec();
+            }
+        },
     },
     FieldSpec {
         name: "ViscosityAlpha",
@@ -208,6 +242,12 @@ pub const FIELDS: &[FieldSpec] = &[
         kind: Kind::Real,
         derived: false,
         phantom: phantom(&["alpha"], PhantomType::Real4),
+        get: |p, _| p.viscosity_switch().map(|g| g.alpha.clone()),
+        set: |p, v| {
+            if let Some(g) = p.viscosity_switch_mut() {
+                g.alpha = v.to_vec();
+            }
+        },
     },
     FieldSpec {
         name: "MagneticFieldOverDensity",
@@ -218,6 +258,12 @@ pub const FIELDS: &[FieldSpec] = &[
         kind: Kind::Real,
         derived: false,
         phantom: None,
+        get: |p, _| p.magnetic().map(|g| flatten(&g.b_over_rho)),
+        set: |p, v| {
+            if let Some(g) = p.magnetic_mut() {
+                g.b_over_rho = unflatten(v);
+            }
+        },
     },
     FieldSpec {
         name: "MagneticFieldOverDensityRate",
@@ -228,6 +274,12 @@ pub const FIELDS: &[FieldSpec] = &[
         kind: Kind::Real,
         derived: false,
         phantom: None,
+        get: |p, _| p.magnetic().map(|g| flatten(&g.b_over_rho_rate)),
+        set: |p, v| {
+            if let Some(g) = p.magnetic_mut() {
+                g.b_over_rho_rate = unflatten(v);
+            }
+        },
     },
     FieldSpec {
         name: "MagneticField",
@@ -238,6 +290,8 @@ pub const FIELDS: &[FieldSpec] = &[
         kind: Kind::Real,
         derived: true,
         phantom: phantom(&["Bx", "By", "Bz"], PhantomType::Real),
+        get: magnetic_field,
+        set: set_magnetic_field,
     },
     FieldSpec {
         name: "DivB",
@@ -248,6 +302,12 @@ pub const FIELDS: &[FieldSpec] = &[
         kind: Kind::Real,
         derived: false,
         phantom: phantom(&["divB"], PhantomType::Real4),
+        get: |p, _| p.magnetic().map(|g| g.div_b.clone()),
+        set: |p, v| {
+            if let Some(g) = p.magnetic_mut() {
+                g.div_b = v.to_vec();
+            }
+        },
     },
     FieldSpec {
         name: "CurlB",
@@ -258,6 +318,12 @@ pub const FIELDS: &[FieldSpec] = &[
         kind: Kind::Real,
         derived: false,
         phantom: phantom(&["curlBx", "curlBy", "curlBz"], PhantomType::Real4),
+        get: |p, _| p.magnetic().map(|g| flatten(&g.curl_b)),
+        set: |p, v| {
+            if let Some(g) = p.magnetic_mut() {
+                g.curl_b = unflatten(v);
+            }
+        },
     },
     FieldSpec {
         name: "ResistivityAlpha",
@@ -268,6 +334,12 @@ pub const FIELDS: &[FieldSpec] = &[
         kind: Kind::Real,
         derived: false,
         phantom: None,
+        get: |p, _| p.magnetic().map(|g| g.alpha_b.clone()),
+        set: |p, v| {
+            if let Some(g) = p.magnetic_mut() {
+                g.alpha_b = v.to_vec();
+            }
+        },
     },
     FieldSpec {
         name: "DivergenceCleaningPsiOverCh",
@@ -278,6 +350,12 @@ pub const FIELDS: &[FieldSpec] = &[
         kind: Kind::Real,
         derived: false,
         phantom: phantom(&["psi"], PhantomType::Real),
+        get: |p, _| p.cleaning().map(|g| g.psi_over_ch.clone()),
+        set: |p, v| {
+            if let Some(g) = p.cleaning_mut() {
+                g.psi_over_ch = v.to_vec();
+            }
+        },
     },
     FieldSpec {
         name: "DivergenceCleaningPsiOverChRate",
@@ -288,6 +366,12 @@ pub const FIELDS: &[FieldSpec] = &[
         kind: Kind::Real,
         derived: false,
         phantom: None,
+        get: |p, _| p.cleaning().map(|g| g.psi_over_ch_rate.clone()),
+        set: |p, v| {
+            if let Some(g) = p.cleaning_mut() {
+                g.psi_over_ch_rate = v.to_vec();
+            }
+        },
     },
     FieldSpec {
         name: "EulerPotentialAlpha",
@@ -298,6 +382,12 @@ pub const FIELDS: &[FieldSpec] = &[
         kind: Kind::Real,
         derived: false,
         phantom: None,
+        get: |p, _| p.euler_potentials().map(|g| g.alpha.clone()),
+        set: |p, v| {
+            if let Some(g) = p.euler_potentials_mut() {
+                g.alpha = v.to_vec();
+            }
+        },
     },
     FieldSpec {
         name: "EulerPotentialBeta",
@@ -308,6 +398,12 @@ pub const FIELDS: &[FieldSpec] = &[
         kind: Kind::Real,
         derived: false,
         phantom: None,
+        get: |p, _| p.euler_potentials().map(|g| g.beta.clone()),
+        set: |p, v| {
+            if let Some(g) = p.euler_potentials_mut() {
+                g.beta = v.to_vec();
+            }
+        },
     },
     FieldSpec {
         name: "EulerPotentialAlphaRate",
@@ -318,6 +414,12 @@ pub const FIELDS: &[FieldSpec] = &[
         kind: Kind::Real,
         derived: false,
         phantom: None,
+        get: |p, _| p.euler_potentials().map(|g| g.alpha_rate.clone()),
+        set: |p, v| {
+            if let Some(g) = p.euler_potentials_mut() {
+                g.alpha_rate = v.to_vec();
+            }
+        },
     },
     FieldSpec {
         name: "EulerPotentialBetaRate",
@@ -328,6 +430,12 @@ pub const FIELDS: &[FieldSpec] = &[
         kind: Kind::Real,
         derived: false,
         phantom: None,
+        get: |p, _| p.euler_potentials().map(|g| g.beta_rate.clone()),
+        set: |p, v| {
+            if let Some(g) = p.euler_potentials_mut() {
+                g.beta_rate = v.to_vec();
+            }
+        },
     },
     FieldSpec {
         name: "Fixed",
@@ -338,6 +446,15 @@ pub const FIELDS: &[FieldSpec] = &[
         kind: Kind::Flag,
         derived: false,
         phantom: None,
+        get: |p, _| {
+            p.boundary()
+                .map(|b| b.fixed.iter().map(|&f| f as u8 as f64).collect())
+        },
+        set: |p, v| {
+            if let Some(b) = p.boundary_mut() {
+                b.fixed = v.iter().map(|&x| x != 0.0).collect();
+            }
+        },
     },
 ];
 
@@ -365,154 +482,140 @@ fn unflatten(v: &[f64]) -> Vec<Vec3> {
         .collect()
 }
 
+/// B = rho (B/rho), as PHANTOM stores it.
+fn magnetic_field(p: &Particles, _radius: f64) -> Option<Vec<f64>> {
+    let m = p.magnetic()?;
+    let field: Vec<Vec3> = m
+        .b_over_rho
+        .iter()
+        .zip(&p.density)
+        .map(|(b, rho)| *b * *rho)
+        .collect();
+    Some(flatten(&field))
+}
+
+/// B (PHANTOM's Bx, By, Bz) into B/rho: needs the density set first.
+fn set_magnetic_field(p: &mut Particles, values: &[f64]) {
+    let density = p.density.clone();
+    if let Some(m) = p.magnetic_mut() {
+        m.b_over_rho = unflatten(values)
+            .into_iter()
+            .zip(density)
+            .map(|(b, rho)| b / rho)
+            .collect();
+    }
+}
+
 /// The values of a field as f64, `components` per particle (ids exactly,
-/// below 2^53; `SmoothingLength` is R h with the kernel radius `radius`).
+/// below 2^53; `SmoothingLength` is R h with the kernel radius `radius`),
+/// when the particles carry it: the field's own accessor.
 pub fn extract(spec: &FieldSpec, p: &Particles, radius: f64) -> Option<Vec<f64>> {
     if !present(p, spec.owner) {
         return None;
     }
-    Some(match spec.name {
-        "Coordinates" => flatten(&p.position),
-        "Velocities" => flatten(&p.velocity),
-        "Masses" => p.mass.clone(),
-        "ParticleIDs" => p.id.iter().map(|&i| i as f64).collect(),
-        "Density" => p.density.clone(),
-        "SmoothingLength" => p.smoothing_length.iter().map(|h| radius * h).collect(),
-        "SmoothingLengthH" => p.smoothing_length.clone(),
-        "Accelerations" => flatten(&p.acceleration),
-        "InternalEnergy" => p.thermal()?.internal_energy.clone(),
-        "InternalEnergyRate" => p.thermal()?.internal_energy_rate.clone(),
-        "ViscosityAlpha" => p.viscosity_switch()?.alpha.clone(),
-        "MagneticFieldOverDensity" => flatten(&p.magnetic()?.b_over_rho),
-        "MagneticFieldOverDensityRate" => flatten(&p.magnetic()?.b_over_rho_rate),
-        "MagneticField" => {
-            let m = p.magnetic()?;
-            flatten(
-                &m.b_over_rho
-                    .iter()
-                    .zip(&p.density)
-                    .map(|(b, rho)| *b * *rho)
-                    .collect::<Vec<_>>(),
-            )
-        }
-        "DivB" => p.magnetic()?.div_b.clone(),
-        "CurlB" => flatten(&p.magnetic()?.curl_b),
-        "ResistivityAlpha" => p.magnetic()?.alpha_b.clone(),
-        "DivergenceCleaningPsiOverCh" => p.cleaning()?.psi_over_ch.clone(),
-        "DivergenceCleaningPsiOverChRate" => p.cleaning()?.psi_over_ch_rate.clone(),
-        "EulerPotentialAlpha" => p.euler_potentials()?.alpha.clone(),
-        "EulerPotentialBeta" => p.euler_potentials()?.beta.clone(),
-        "EulerPotentialAlphaRate" => p.euler_potentials()?.alpha_rate.clone(),
-        "EulerPotentialBetaRate" => p.euler_potentials()?.beta_rate.clone(),
-        "Fixed" => p
-            .boundary()?
-            .fixed
-            .iter()
-            .map(|&f| f as u8 as f64)
-            .collect(),
-        _ => return None,
-    })
+    (spec.get)(p, radius)
 }
 
 /// Store a field read back from a file into `p` (whose groups must already
-/// include the field's owner). `SmoothingLength` (R h) is not read back:
-/// `SmoothingLengthH` is the evolved quantity. `MagneticField` (B, as
-/// PHANTOM stores it) becomes B/rho with the density already in `p`.
+/// include the field's owner), by the field's own accessor.
+/// `SmoothingLength` (R h) is not read back: `SmoothingLengthH` is the
+/// evolved quantity. `MagneticField` (B, as PHANTOM stores it) becomes B/rho
+/// with the density already in `p`.
 pub fn inject(spec: &FieldSpec, p: &mut Particles, values: &[f64]) {
-    match spec.name {
-        "Coordinates" => p.position = unflatten(values),
-        "Velocities" => p.velocity = unflatten(values),
-        "Masses" => p.mass = values.to_vec(),
-        "ParticleIDs" => p.id = values.iter().map(|&v| v as u64).collect(),
-        "Density" => p.density = values.to_vec(),
-        "SmoothingLengthH" => p.smoothing_length = values.to_vec(),
-        "Accelerations" => p.acceleration = unflatten(values),
-        "InternalEnergy" => {
-            if let Some(t) = p.thermal_mut() {
-                t.internal_energy = values.to_vec();
-            }
+    (spec.set)(p, values);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use sph_core::FieldGroups;
+
+    /// Particles with every group and distinct values in every array.
+    fn every_group() -> Particles {
+        let groups = FieldGroups {
+            thermal: true,
+            viscosity_switch: true,
+            magnetic: true,
+            cleaning: true,
+            boundary: true,
+            euler_potentials: true,
+        };
+        let n = 5;
+        let mut p = Particles::new(n, groups);
+        let value = |i: usize, k: f64| 1.0 + k + 0.1 * i as f64;
+        let vector = |i: usize, k: f64| Vec3::new(value(i, k), -value(i, k), 2.0 * value(i, k));
+        for i in 0..n {
+            p.position[i] = vector(i, 0.0);
+            p.velocity[i] = vector(i, 1.0);
+            p.acceleration[i] = vector(i, 2.0);
+            p.mass[i] = value(i, 3.0);
+            p.density[i] = value(i, 4.0);
+            p.smoothing_length[i] = value(i, 5.0);
+            p.id[i] = 7 + i as u64;
         }
-        "InternalEnergyRate" => {
-            if let Some(t) = p.thermal_mut() {
-                t.internal_energy_rate = values.to_vec();
+        let t = p.thermal_mut().unwrap();
+        t.internal_energy = (0..n).map(|i| value(i, 6.0)).collect();
+        t.internal_energy_rate = (0..n).map(|i| value(i, 7.0)).collect();
+        p.viscosity_switch_mut().unwrap().alpha = (0..n).map(|i| value(i, 8.0)).collect();
+        let m = p.magnetic_mut().unwrap();
+        m.b_over_rho = (0..n).map(|i| vector(i, 9.0)).collect();
+        m.b_over_rho_rate = (0..n).map(|i| vector(i, 10.0)).collect();
+        m.div_b = (0..n).map(|i| value(i, 11.0)).collect();
+        m.curl_b = (0..n).map(|i| vector(i, 12.0)).collect();
+        m.alpha_b = (0..n).map(|i| value(i, 13.0)).collect();
+        let c = p.cleaning_mut().unwrap();
+        c.psi_over_ch = (0..n).map(|i| value(i, 14.0)).collect();
+        c.psi_over_ch_rate = (0..n).map(|i| value(i, 15.0)).collect();
+        let e = p.euler_potentials_mut().unwrap();
+        e.alpha = (0..n).map(|i| value(i, 16.0)).collect();
+        e.beta = (0..n).map(|i| value(i, 17.0)).collect();
+        e.alpha_rate = (0..n).map(|i| value(i, 18.0)).collect();
+        e.beta_rate = (0..n).map(|i| value(i, 19.0)).collect();
+        p.boundary_mut().unwrap().fixed = vec![true, false, true, false, false];
+        p
+    }
+
+    /// Each field's accessors are a pair: what `get` reads, `set` stores
+    /// back (into particles that differ everywhere), field by field, so
+    /// every format that goes through the registry round-trips; each field
+    /// is read with `components` values per particle; names are unique.
+    #[test]
+    fn every_field_reads_and_stores_its_own_array() {
+        let source = every_group();
+        let blank = Particles::new(source.len(), source.groups());
+        for spec in FIELDS {
+            let values = extract(spec, &source, 2.0).unwrap_or_else(|| panic!("{}", spec.name));
+            assert_eq!(
+                values.len(),
+                spec.components * source.len(),
+                "{}",
+                spec.name
+            );
+            assert_eq!(
+                FIELDS.iter().filter(|s| s.name == spec.name).count(),
+                1,
+                "{} is declared twice",
+                spec.name
+            );
+            if spec.derived {
+                continue;
             }
+            let mut target = blank.clone();
+            // B is stored as B/rho: the density must be in place first.
+            target.density = source.density.clone();
+            inject(spec, &mut target, &values);
+            assert_eq!(
+                extract(spec, &target, 2.0).unwrap(),
+                values,
+                "{}",
+                spec.name
+            );
+            assert_ne!(
+                extract(spec, &blank, 2.0).unwrap(),
+                values,
+                "{}: the blank particles already held these values",
+                spec.name
+            );
         }
-        "ViscosityAlpha" => {
-            if let Some(v) = p.viscosity_switch_mut() {
-                v.alpha = values.to_vec();
-            }
-        }
-        "MagneticFieldOverDensity" => {
-            if let Some(m) = p.magnetic_mut() {
-                m.b_over_rho = unflatten(values);
-            }
-        }
-        "MagneticFieldOverDensityRate" => {
-            if let Some(m) = p.magnetic_mut() {
-                m.b_over_rho_rate = unflatten(values);
-            }
-        }
-        // B itself (PHANTOM's Bx, By, Bz): needs the density set first.
-        "MagneticField" => {
-            let density = p.density.clone();
-            if let Some(m) = p.magnetic_mut() {
-                m.b_over_rho = unflatten(values)
-                    .into_iter()
-                    .zip(density)
-                    .map(|(b, rho)| b / rho)
-                    .collect();
-            }
-        }
-        "DivB" => {
-            if let Some(m) = p.magnetic_mut() {
-                m.div_b = values.to_vec();
-            }
-        }
-        "CurlB" => {
-            if let Some(m) = p.magnetic_mut() {
-                m.curl_b = unflatten(values);
-            }
-        }
-        "ResistivityAlpha" => {
-            if let Some(m) = p.magnetic_mut() {
-                m.alpha_b = values.to_vec();
-            }
-        }
-        "DivergenceCleaningPsiOverCh" => {
-            if let Some(c) = p.cleaning_mut() {
-                c.psi_over_ch = values.to_vec();
-            }
-        }
-        "DivergenceCleaningPsiOverChRate" => {
-            if let Some(c) = p.cleaning_mut() {
-                c.psi_over_ch_rate = values.to_vec();
-            }
-        }
-        "EulerPotentialAlpha" => {
-            if let Some(e) = p.euler_potentials_mut() {
-                e.alpha = values.to_vec();
-            }
-        }
-        "EulerPotentialBeta" => {
-            if let Some(e) = p.euler_potentials_mut() {
-                e.beta = values.to_vec();
-            }
-        }
-        "EulerPotentialAlphaRate" => {
-            if let Some(e) = p.euler_potentials_mut() {
-                e.alpha_rate = values.to_vec();
-            }
-        }
-        "EulerPotentialBetaRate" => {
-            if let Some(e) = p.euler_potentials_mut() {
-                e.beta_rate = values.to_vec();
-            }
-        }
-        "Fixed" => {
-            if let Some(b) = p.boundary_mut() {
-                b.fixed = values.iter().map(|&v| v != 0.0).collect();
-            }
-        }
-        _ => {}
     }
 }
