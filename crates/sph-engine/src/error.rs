@@ -73,6 +73,14 @@ pub enum EngineError {
     },
 }
 
+impl EngineError {
+    /// A module's parameter error, its key dotted below the module's scene
+    /// `section` (`external.mass`).
+    pub fn module(section: &str, error: ParamError) -> Self {
+        Self::Module(error.in_section(section))
+    }
+}
+
 // The inner errors are printed as part of the message, not as a `source`:
 // a chain printer (`{:#}`) would repeat them.
 impl From<CoreError> for EngineError {

@@ -20,7 +20,7 @@ pub(crate) fn body_forces(
     let mut forces: Vec<Box<dyn BodyForce>> = Vec::new();
     if let Some(params) = physics.driving {
         let driving = Driving::for_domain(params, domain, time)
-            .map_err(|e| EngineError::Module(e.in_section(DrivingParams::SECTION)))?;
+            .map_err(|e| EngineError::module(DrivingParams::SECTION, e))?;
         forces.push(Box::new(driving));
     }
     if let Some(external) = physics.external {

@@ -3,7 +3,7 @@
 use crate::EngineError;
 use serde::{Deserialize, Serialize};
 use sph_cleaning::{CleaningParams, EulerPotentialParams};
-use sph_core::module::{ParamError, SceneSection};
+use sph_core::module::SceneSection;
 use sph_driving::DrivingParams;
 use sph_external::ExternalPotential;
 use sph_hydro::density::{H_TOLERANCE_RANGE, HFACT_RANGE};
@@ -126,16 +126,15 @@ impl Physics {
             return invalid("viscosity", reason);
         }
         // The body-force modules check their own parameters.
-        let in_section = |e: ParamError, section| EngineError::Module(e.in_section(section));
         if let Some(driving) = &self.driving {
             driving
                 .validate()
-                .map_err(|e| in_section(e, DrivingParams::SECTION))?;
+                .map_err(|e| EngineError::module(DrivingParams::SECTION, e))?;
         }
         if let Some(external) = &self.external {
             external
                 .validate()
-                .map_err(|e| in_section(e, ExternalPotential::SECTION))?;
+                .map_err(|e| EngineError::module(ExternalPotential::SECTION, e))?;
         }
         if !(self.force.beta.is_finite() && self.force.beta >= 0.0) {
             return invalid(

@@ -6,9 +6,11 @@
 //!   Plummer softening epsilon,
 //!   `Phi = -G M / sqrt(r^2 + eps^2)`, `a = -G M r_vec / (r^2 + eps^2)^(3/2)`
 //!   (Plummer 1911; Binney & Tremaine 2008, *Galactic Dynamics*, Eq. 2.44a);
-//!   PHANTOM's `iexternalforce = 1` (`extern_pointmass`) without softening.
+//!   PHANTOM's central point mass (`externalforces`: `mass1`, Plummer
+//!   softening `eps_soft`).
 //! * [`ExternalPotential::Uniform`]: a uniform field g, `Phi = -g . x`,
-//!   `a = g` (a plane-parallel atmosphere; PHANTOM's `extern_gravity`).
+//!   `a = g` (a plane-parallel atmosphere; sphNG's vertical gravitational
+//!   field, `externf` option 1).
 //!
 //! Code units have G = 1 (so the time unit is sqrt(L^3 / (G M)) for the
 //! length and mass units, `sph_core::units`). The potential energy

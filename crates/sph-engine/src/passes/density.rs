@@ -26,9 +26,7 @@ pub(super) fn density_cell<K: Kernel>(
         physics,
     } = *context;
     let range = grid.cell_range(cell);
-    if let Some(active) = inputs.active
-        && !range.clone().any(|a| active[a])
-    {
+    if !range.clone().any(|a| is_active(inputs.active, a)) {
         return Ok(());
     }
     let positions = grid.cell_positions(cell);
@@ -36,7 +34,7 @@ pub(super) fn density_cell<K: Kernel>(
         (kernel.support(cell_h_max(grid, cell, inputs.h)) * TRIAL_HEADROOM).min(grid.radius());
     grid.trial_list(cell, reach, None, &mut scratch.trial)?;
     for (k, a) in range.enumerate() {
-        if inputs.active.is_some_and(|active| !active[a]) {
+        if !is_active(inputs.active, a) {
             continue;
         }
         let m_a = inputs.mass[a];

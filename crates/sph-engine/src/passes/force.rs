@@ -109,7 +109,6 @@ fn force_pass_with<K: Kernel, M: ForceTerms>(
         mhd: _,
         active,
     } = *inputs;
-    let is_active = |a: usize| active.is_none_or(|active| active[a]);
     let lengths: Vec<usize> = cell_lengths(grid, cells).collect();
     let slices = split_by_lengths(out.force, lengths.iter().copied());
     let heating_slices = split_optional(out.heating, lengths.iter().copied());
@@ -124,7 +123,7 @@ fn force_pass_with<K: Kernel, M: ForceTerms>(
             || (TrialList::new(), Vec::<(Vec3, u32)>::new()),
             |(trial, candidates), (((&cell, slice), mut heating_slice), mut term_out)| {
                 let range = grid.cell_range(cell);
-                if !range.clone().any(is_active) {
+                if !range.clone().any(|a| is_active(active, a)) {
                     return Ok(());
                 }
                 let gather = range.clone().map(|a| support[a]).fold(0.0, f64::max);
@@ -132,7 +131,7 @@ fn force_pass_with<K: Kernel, M: ForceTerms>(
                 candidates.clear();
                 candidates.extend((0..trial.len()).map(|k| (trial.position(k), trial.index[k])));
                 for (k, a) in range.enumerate() {
-                    if !is_active(a) {
+                    if !is_active(active, a) {
                         continue;
                     }
                     let x_a = grid.cell_positions(cell)[k];

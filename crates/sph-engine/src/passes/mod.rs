@@ -334,6 +334,13 @@ struct Scratch {
     local: Vec<Local>,
 }
 
+/// Whether particle `a` is evaluated by a pass over the subset `active`
+/// (`None`: every particle is).
+#[inline]
+pub(crate) fn is_active(active: Option<&[bool]>, a: usize) -> bool {
+    active.is_none_or(|active| active[a])
+}
+
 /// Split `data` (in cell order) into consecutive mutable slices of the
 /// given lengths.
 pub(crate) fn split_by_lengths<T>(
