@@ -175,11 +175,12 @@ fn euler_potentials_refuse_what_they_cannot_do() {
     let mut both = physics(true);
     both.cleaning = Some(sph_cleaning::CleaningParams::default());
     let err = both.validate().unwrap_err();
-    assert!(err.to_string().contains("euler_potentials"), "{err}");
+    assert!(err.to_string().contains("mhd.divergence"), "{err}");
     // Resistivity on B as well as dissipation on the potentials.
     let mut resistive = physics(true);
     resistive.mhd = Some(MhdParams::default());
-    assert!(resistive.validate().is_err());
+    let err = resistive.validate().unwrap_err();
+    assert!(err.to_string().contains("mhd.resistivity"), "{err}");
 }
 
 /// The field loop for ten periods with the MHD problems' defaults (the

@@ -1,5 +1,6 @@
 //! The phantom-rs driver as a library: turn a [`Scene`] into initial
-//! conditions and [`Physics`], run it, and write the `.ev` time series.
+//! conditions and [`Physics`](sph_engine::Physics) (`Scene::physics`), run
+//! it, and write the `.ev` time series.
 //! The `phantom-rs` binary is a thin command-line layer over this.
 //!
 //! ```
@@ -13,252 +14,29 @@
 //! ```
 
 use anyhow::{Context, Result, anyhow, bail};
-use sph_core::Vec3;
-use sph_engine::{LoopForm, Physics};
 use sph_hydro::eos::EquationOfState;
-use sph_io::scene::{LatticeChoice, LoopChoice, Problem, Scene};
-use sph_setup::{
-    AlfvenWave, Blast, FieldLoop, FluidState, InitialConditions, KelvinHelmholtz, LatticeKind,
-    MhdRotor, OrszagTang, Sedov, ShockTube, TensileTest, Uniform, with_planar_potentials,
-};
+use sph_io::scene::{DivergenceControl, Problem, Scene};
+use sph_setup::{InitialConditions, with_planar_potentials};
 use std::path::Path;
 
-/// The physics a scene names.
-pub fn physics_from_scene(scene: &Scene) -> Physics {
-    let p = &scene.physics;
-    let mut physics = Physics::new(p.kernel, p.eos);
-    physics.hfact = p.hfact();
-    physics.h_tolerance = p.h_tolerance;
-    physics.viscosity = p.viscosity;
-    physics.force.beta = p.beta;
-    physics.force.signal_speed = p.signal_speed;
-    physics.force.conductivity = p.conductivity();
-    physics.timestep = p.timestep;
-    if let Some(section) = &scene.mhd {
-        let (mhd, cleaning) = section.params();
-        physics.mhd = Some(mhd);
-        physics.cleaning = cleaning;
-        // The rotor's uniform B_x is alpha_E = B_x y: a background gradient.
-        physics.euler_potentials = section.euler_potentials().map(|mut e| {
-            if matches!(scene.problem, Problem::MhdRotor { .. }) {
-                e.background[0] = MhdRotor::potential_background();
-            }
-            e
-        });
-    }
-    physics.driving = scene.driving;
-    physics.external = scene.external;
-    physics.loop_form = match p.loop_form {
-        LoopChoice::Auto => {
-            LoopForm::preferred(physics.force.conductivity.is_some() || physics.mhd.is_some())
-        }
-        LoopChoice::TwoPass => LoopForm::TwoPass,
-        LoopChoice::SingleLoop => LoopForm::SingleLoop,
-    };
-    physics
-}
-
-fn lattice(choice: LatticeChoice) -> LatticeKind {
-    match choice {
-        LatticeChoice::Cubic => LatticeKind::Cubic,
-        LatticeChoice::ClosePacked => LatticeKind::ClosePacked,
-        LatticeChoice::Hexagonal => LatticeKind::Hexagonal,
-    }
-}
-
-/// The initial conditions a scene describes.
+/// The initial conditions a scene describes: the problem's builder (or
+/// the file it names), with the Euler potentials of the problem's planar
+/// vector potential when the scene evolves them.
 pub fn initial_conditions(scene: &Scene) -> Result<InitialConditions> {
-    let p = &scene.physics;
-    let gamma = match p.eos {
-        sph_hydro::eos::EquationOfState::Adiabatic { gamma } => gamma,
-        sph_hydro::eos::EquationOfState::Isothermal { .. } => 1.0,
-    };
-    let side = |s: &sph_io::scene::SideState| FluidState {
-        density: s.density,
-        pressure: s.pressure,
-        velocity: Vec3::from_array(s.velocity),
-        magnetic_field: Vec3::from_array(s.magnetic_field),
-    };
-    // A zero field means no field: the arrays exist only with [mhd].
-    let field = |b: &[f64; 3]| (*b != [0.0; 3]).then(|| Vec3::from_array(*b));
-    let ic = match &scene.problem {
-        Problem::Sod {
-            resolution,
-            transverse_spacings,
-            lattice: l,
-        } => ShockTube {
-            transverse_spacings: *transverse_spacings,
-            lattice: lattice(*l),
-            hfact: p.hfact(),
-            duration: scene.run.end_time,
-            ..ShockTube::sod(*resolution, gamma, p.kernel)
-        }
-        .build(),
-        Problem::ShockTube {
-            resolution,
-            left,
-            right,
-            transverse_spacings,
-            lattice: l,
-        } => ShockTube {
-            left: side(left),
-            right: side(right),
-            transverse_spacings: *transverse_spacings,
-            lattice: lattice(*l),
-            hfact: p.hfact(),
-            duration: scene.run.end_time,
-            ..ShockTube::sod(*resolution, gamma, p.kernel)
-        }
-        .build(),
-        Problem::Sedov {
-            cells,
-            energy,
-            density,
-            lattice: l,
-            magnetic_field,
-        } => Sedov {
-            energy: *energy,
-            density: *density,
-            lattice: lattice(*l),
-            hfact: p.hfact(),
-            magnetic_field: field(magnetic_field),
-            ..Sedov::new(*cells, p.kernel)
-        }
-        .build(),
-        Problem::Blast {
-            cells,
-            density,
-            pressure,
-            blast_pressure,
-            radius,
-            magnetic_field,
-            lattice: l,
-        } => Blast {
-            cells: *cells,
-            lattice: lattice(*l),
-            density: *density,
-            pressure: *pressure,
-            blast_pressure: *blast_pressure,
-            radius: *radius,
-            magnetic_field: field(magnetic_field),
-            gamma,
-            hfact: p.hfact(),
-        }
-        .build(),
-        Problem::File { path } => {
-            return from_file::initial_conditions_from_file(Path::new(path), scene);
-        }
-        Problem::KelvinHelmholtz {
-            cells,
-            thickness_cells,
-            perturbation,
-        } => KelvinHelmholtz {
-            thickness_cells: *thickness_cells,
-            perturbation: *perturbation,
-            gamma,
-            hfact: p.hfact(),
-            ..KelvinHelmholtz::new(*cells, p.kernel)
-        }
-        .build(),
-        Problem::BrioWu {
-            resolution,
-            transverse_spacings,
-            lattice: l,
-            smoothing,
-        } => ShockTube {
-            transverse_spacings: *transverse_spacings,
-            lattice: lattice(*l),
-            hfact: p.hfact(),
-            smoothing: *smoothing,
-            gamma,
-            ..ShockTube::brio_wu(*resolution, p.kernel)
-        }
-        .build(),
-        Problem::AlfvenWave {
-            cells_per_wavelength,
-            transverse_cells,
-            amplitude,
-            pressure,
-        } => AlfvenWave {
-            transverse_cells: *transverse_cells,
-            amplitude: *amplitude,
-            pressure: *pressure,
-            gamma,
-            ..AlfvenWave::new(*cells_per_wavelength, p.hfact())
-        }
-        .build(),
-        Problem::TensileTest {
-            cells,
-            beta,
-            jitter,
-            seed,
-        } => TensileTest {
-            beta: *beta,
-            jitter: *jitter,
-            seed: *seed,
-            gamma,
-            ..TensileTest::new(*cells, p.hfact())
-        }
-        .build(),
-        Problem::OrszagTang { cells, layers } => OrszagTang {
-            cells: *cells,
-            layers: *layers,
-            gamma,
-            hfact: p.hfact(),
-        }
-        .build(),
-        Problem::MhdRotor { cells, layers } => MhdRotor {
-            cells: *cells,
-            layers: *layers,
-            gamma,
-            hfact: p.hfact(),
-        }
-        .build(),
-        Problem::FieldLoop {
-            cells,
-            layers,
-            jitter,
-        } => FieldLoop {
-            cells: *cells,
-            layers: *layers,
-            jitter: *jitter,
-            hfact: p.hfact(),
-            gamma,
-        }
-        .build(),
-        Problem::Uniform {
-            cells,
-            density,
-            velocity,
-            internal_energy,
-            lattice: l,
-            magnetic_field,
-        } => Uniform {
-            cells: *cells,
-            lattice: lattice(*l),
-            density: *density,
-            velocity: Vec3::from_array(*velocity),
-            internal_energy: p.eos.evolves_energy().then_some(*internal_energy),
-            hfact: p.hfact(),
-            magnetic_field: field(magnetic_field),
-        }
-        .build(),
-    };
-    let ic = ic.with_context(|| format!("setting up problem `{}`", scene.problem.type_name()))?;
-    // Euler potentials from the problem's planar vector potential (the scene
-    // check has refused the mode for problems without one).
+    if let Problem::File { path } = &scene.problem {
+        return from_file::initial_conditions_from_file(Path::new(path), scene);
+    }
+    let ic = scene
+        .problem
+        .build(&scene.setup_physics())
+        .with_context(|| format!("setting up problem `{}`", scene.problem.type_name()))?;
     let euler = scene
         .mhd
-        .is_some_and(|m| m.divergence == sph_io::scene::DivergenceControl::EulerPotentials);
-    Ok(match (&scene.problem, euler) {
-        (Problem::OrszagTang { .. }, true) => {
-            with_planar_potentials(ic, OrszagTang::vector_potential)
-        }
-        (Problem::FieldLoop { .. }, true) => {
-            with_planar_potentials(ic, FieldLoop::vector_potential)
-        }
-        (Problem::MhdRotor { .. }, true) => with_planar_potentials(ic, |_| 0.0),
-        _ => ic,
+        .is_some_and(|m| m.divergence == DivergenceControl::EulerPotentials);
+    // The scene check has refused the mode for problems without a potential.
+    Ok(match scene.problem.planar_potential().filter(|_| euler) {
+        Some(potential) => with_planar_potentials(ic, potential.a_z),
+        None => ic,
     })
 }
 

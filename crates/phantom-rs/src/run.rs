@@ -7,8 +7,8 @@
 //! the snapshot of the time it holds, and a resumed run never repeats or
 //! skips one.
 
+use crate::initial_conditions;
 use crate::log::{LogOptions, PhaseTimes, Progress, ProgressLog};
-use crate::{initial_conditions, physics_from_scene};
 use anyhow::{Context, Result, anyhow, bail};
 use sph_engine::{IntegratorState, Simulation};
 use sph_io::Scene;
@@ -133,7 +133,7 @@ impl DriverState {
 /// step and the quantity, and the `.ev` file holds every step up to it.
 pub fn run_scene(scene: &Scene, options: &RunOptions) -> Result<RunSummary> {
     let ic = initial_conditions(scene)?;
-    let mut sim = Simulation::new(ic.domain, ic.particles, physics_from_scene(scene))
+    let mut sim = Simulation::new(ic.domain, ic.particles, scene.physics())
         .context("building the simulation")?;
     if let Some(dt) = scene.run.max_dt {
         sim.set_max_dt(dt);
@@ -176,13 +176,8 @@ pub fn resume_run(
     let state = IntegratorState::from_pairs(&pairs)
         .and_then(|s| DriverState::from_pairs(&pairs).map(|d| (s, d)));
     let (integrator, driver) = state.map_err(|e| anyhow!("{}: {e}", restart.display()))?;
-    let mut sim = Simulation::resume(
-        meta.domain,
-        particles,
-        physics_from_scene(&scene),
-        integrator,
-    )
-    .with_context(|| format!("resuming from {}", restart.display()))?;
+    let mut sim = Simulation::resume(meta.domain, particles, scene.physics(), integrator)
+        .with_context(|| format!("resuming from {}", restart.display()))?;
     if let Some(dt) = scene.run.max_dt {
         sim.set_max_dt(dt);
     }

@@ -45,12 +45,7 @@ fn a_phantom_dump_runs_from_a_scene_with_the_densities_phantom_stored() {
     let dump = sph_io::phantom::read(&path).unwrap();
     let (h, alpha) = (dump.array("h").unwrap(), dump.array("alpha").unwrap());
     assert_eq!(ic.particles.len(), 32768);
-    let mut sim = Simulation::new(
-        ic.domain,
-        ic.particles,
-        phantom_rs::physics_from_scene(&scene),
-    )
-    .unwrap();
+    let mut sim = Simulation::new(ic.domain, ic.particles, scene.physics()).unwrap();
     let p = sim.particles();
     let mut worst: f64 = 0.0;
     for (i, &id) in p.id.iter().enumerate() {
@@ -190,12 +185,7 @@ fn the_blast_preset_is_phantoms_mhd_blast() {
     );
     let scene = Scene::preset("blast", Some(8)).unwrap();
     let ic = phantom_rs::initial_conditions(&scene).unwrap();
-    let mut sim = Simulation::new(
-        ic.domain,
-        ic.particles,
-        phantom_rs::physics_from_scene(&scene),
-    )
-    .unwrap();
+    let mut sim = Simulation::new(ic.domain, ic.particles, scene.physics()).unwrap();
     sim.advance_to(1e-3, |_| {}).unwrap();
 }
 
@@ -311,12 +301,7 @@ fn a_swift_style_initial_condition_file_runs() {
             .all(|&u| u == 1.5)
     );
     assert!((p.velocity[9].x - 0.1 * positions[9][1]).abs() < 1e-15);
-    let sim = Simulation::new(
-        ic.domain,
-        ic.particles,
-        phantom_rs::physics_from_scene(&scene),
-    )
-    .unwrap();
+    let sim = Simulation::new(ic.domain, ic.particles, scene.physics()).unwrap();
     let q = sim.particles();
     let m = q.magnetic().unwrap();
     for i in 0..q.len() {

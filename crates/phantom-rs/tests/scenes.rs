@@ -1,4 +1,4 @@
-//! Scene presets through `physics_from_scene` and `initial_conditions` into
+//! Scene presets through `Scene::physics` and `initial_conditions` into
 //! a running simulation, for the paths only a scene takes.
 
 use sph_engine::Simulation;
@@ -14,7 +14,7 @@ fn a_field_loop_scene_runs_on_euler_potentials() {
     if let Some(m) = scene.mhd.as_mut() {
         m.divergence = DivergenceControl::EulerPotentials;
     }
-    let physics = phantom_rs::physics_from_scene(&scene);
+    let physics = scene.physics();
     assert!(physics.euler_potentials.is_some() && physics.cleaning.is_none());
     let ic = phantom_rs::initial_conditions(&scene).unwrap();
     assert!(ic.particles.euler_potentials().is_some());
@@ -79,7 +79,7 @@ fn an_external_potential_section_reaches_the_run() {
         .unwrap()
         + 1;
     assert_eq!(error.line, Some(line), "{error}");
-    let physics = phantom_rs::physics_from_scene(&scene);
+    let physics = scene.physics();
     let ic = phantom_rs::initial_conditions(&scene).unwrap();
     let sim = Simulation::new(ic.domain, ic.particles, physics).unwrap();
     let d = sim.diagnostics();

@@ -12,7 +12,7 @@ use sph_io::Scene;
 #[test]
 fn a_small_driven_box_holds_mach_10_with_no_net_momentum() {
     let scene = Scene::turbulence(16);
-    let physics = phantom_rs::physics_from_scene(&scene);
+    let physics = scene.physics();
     let ic = phantom_rs::initial_conditions(&scene).unwrap();
     let mut sim = Simulation::new(ic.domain, ic.particles, physics).unwrap();
     let target_mach = 10.0;

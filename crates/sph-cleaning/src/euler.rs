@@ -17,6 +17,7 @@
 //! it is offered for the problems it suits and as a reference that has no
 //! divergence to clean.
 
+use sph_core::module::{ParamError, require_non_negative};
 use sph_core::{Mat3, Vec3};
 use sph_hydro::force::PairGeometry;
 
@@ -43,18 +44,16 @@ impl EulerPotentialParams {
         }
     }
 
-    /// Why the parameters are impossible, if they are.
-    pub fn invalid_reason(&self) -> Option<String> {
-        if !(self.dissipation.is_finite() && self.dissipation >= 0.0) {
-            return Some(format!(
-                "the dissipation alpha = {} must be finite and non-negative",
-                self.dissipation
+    /// Check the parameters; the error names the key at fault.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        require_non_negative("dissipation", self.dissipation)?;
+        if !self.background.iter().all(|g| g.is_finite()) {
+            return Err(ParamError::new(
+                "background",
+                "the background gradients must be finite",
             ));
         }
-        if !self.background.iter().all(|g| g.is_finite()) {
-            return Some("the background gradients must be finite".into());
-        }
-        None
+        Ok(())
     }
 
     /// alpha_E,a - alpha_E,b and beta_E,a - beta_E,b with the backgrounds,
@@ -256,7 +255,7 @@ mod tests {
     #[test]
     fn validation_names_the_parameter() {
         let bad = EulerPotentialParams::planar(-1.0);
-        assert!(bad.invalid_reason().unwrap().contains("dissipation"));
-        assert!(EulerPotentialParams::planar(1.0).invalid_reason().is_none());
+        assert_eq!(bad.validate().unwrap_err().key, "dissipation");
+        assert!(EulerPotentialParams::planar(1.0).validate().is_ok());
     }
 }

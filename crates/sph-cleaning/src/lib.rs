@@ -33,6 +33,7 @@ pub mod euler;
 pub use euler::EulerPotentialParams;
 use serde::{Deserialize, Serialize};
 use sph_core::Vec3;
+use sph_core::module::ParamError;
 use sph_hydro::force::PairGeometry;
 
 /// Which gradient of psi enters the induction equation.
@@ -83,15 +84,21 @@ impl Default for CleaningParams {
 }
 
 impl CleaningParams {
-    /// Why the parameters are impossible, if they are.
-    pub fn invalid_reason(&self) -> Option<String> {
+    /// Check the parameters; the error names the key at fault.
+    pub fn validate(&self) -> Result<(), ParamError> {
         if !(self.sigma.is_finite() && (0.0..=2.0).contains(&self.sigma)) {
-            return Some(format!("sigma = {} must be in [0, 2]", self.sigma));
+            return Err(ParamError::new(
+                "sigma",
+                format!("{} must be in [0, 2]", self.sigma),
+            ));
         }
         if !(self.overclean.is_finite() && self.overclean >= 1.0) {
-            return Some(format!("overclean = {} must be >= 1", self.overclean));
+            return Err(ParamError::new(
+                "overclean",
+                format!("{} must be >= 1", self.overclean),
+            ));
         }
-        None
+        Ok(())
     }
 
     /// The cleaning speed c_h for a fast magnetosonic speed.
@@ -210,11 +217,11 @@ mod tests {
             sigma: 3.0,
             ..CleaningParams::default()
         };
-        assert!(bad.invalid_reason().unwrap().contains("sigma"));
+        assert_eq!(bad.validate().unwrap_err().key, "sigma");
         let bad = CleaningParams {
             overclean: 0.5,
             ..CleaningParams::default()
         };
-        assert!(bad.invalid_reason().unwrap().contains("overclean"));
+        assert_eq!(bad.validate().unwrap_err().key, "overclean");
     }
 }

@@ -122,6 +122,23 @@ pub fn require_non_negative(key: &str, value: f64) -> Result<(), ParamError> {
     }
 }
 
+/// `Ok` when both bounds are finite and >= 0 and the lower one does not
+/// exceed the upper; the error names the bound at fault.
+pub fn require_ordered(
+    (min_key, min): (&str, f64),
+    (max_key, max): (&str, f64),
+) -> Result<(), ParamError> {
+    require_non_negative(min_key, min)?;
+    require_non_negative(max_key, max)?;
+    if min > max {
+        return Err(ParamError::new(
+            min_key,
+            format!("{min} exceeds {max_key} = {max}"),
+        ));
+    }
+    Ok(())
+}
+
 /// A module's parameters as a scene section: its name, its keys' one-line
 /// docs and its rules. The struct itself deserialises the section (serde,
 /// with the defaults as `#[serde(default)]`), so a key's name, type, default,

@@ -47,5 +47,5 @@ mod simulation;
 
 pub use diagnostics::{Diagnostics, MagneticDiagnostics, StepTimings};
 pub use error::EngineError;
-pub use physics::{LoopForm, Physics};
+pub use physics::{LoopChoice, LoopForm, Physics};
 pub use simulation::{IntegratorState, MIN_SINGLE_LOOP_GROUPS, ParticleRates, Simulation};

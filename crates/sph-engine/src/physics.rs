@@ -3,7 +3,7 @@
 use crate::EngineError;
 use serde::{Deserialize, Serialize};
 use sph_cleaning::{CleaningParams, EulerPotentialParams};
-use sph_core::module::SceneSection;
+use sph_core::module::{ParamError, SceneSection, require_non_negative};
 use sph_driving::DrivingParams;
 use sph_external::ExternalPotential;
 use sph_hydro::density::{H_TOLERANCE_RANGE, HFACT_RANGE};
@@ -32,6 +32,21 @@ pub enum LoopForm {
     /// any thread count up to 4 and differ at round-off level beyond. Needs
     /// nothing of a neighbour's density, so artificial conductivity (whose
     /// signal speed uses P_b) is not available.
+    SingleLoop,
+}
+
+/// The loop form a scene asks for (`[physics] loop`): `auto` is resolved
+/// against the physics by [`Physics::loop_form_for`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LoopChoice {
+    /// The faster form the physics allows: the single loop, unless
+    /// conductivity or MHD needs the two passes.
+    #[default]
+    Auto,
+    /// [`LoopForm::TwoPass`].
+    TwoPass,
+    /// [`LoopForm::SingleLoop`].
     SingleLoop,
 }
 
@@ -106,119 +121,121 @@ impl Physics {
         }
     }
 
-    /// Check every parameter; the error names the first bad one.
+    /// The loop form `choice` asks for, `auto` resolved to the faster form
+    /// this physics allows.
+    pub fn loop_form_for(&self, choice: LoopChoice) -> LoopForm {
+        match choice {
+            LoopChoice::Auto => {
+                LoopForm::preferred(self.force.conductivity.is_some() || self.mhd.is_some())
+            }
+            LoopChoice::TwoPass => LoopForm::TwoPass,
+            LoopChoice::SingleLoop => LoopForm::SingleLoop,
+        }
+    }
+
+    /// Check every parameter and every combination; the error names the
+    /// first key at fault as a scene spells it (`physics.eos.gamma`,
+    /// `mhd.cleaning.sigma`), so a scene reports it at its line. This is
+    /// the one place these rules are written: the scene reader calls it.
     pub fn validate(&self) -> Result<(), EngineError> {
-        let invalid =
-            |parameter, reason: String| Err(EngineError::InvalidParameter { parameter, reason });
+        self.check().map_err(EngineError::Module)
+    }
+
+    fn check(&self) -> Result<(), ParamError> {
+        let fail = |key: &str, reason: &str| Err(ParamError::new(key, reason));
         if !HFACT_RANGE.contains(&self.hfact) {
-            return invalid("hfact", format!("{} is outside [0.8, 3.0]", self.hfact));
-        }
-        if !(self.h_tolerance > H_TOLERANCE_RANGE.0 && self.h_tolerance < H_TOLERANCE_RANGE.1) {
-            return invalid(
-                "h_tolerance",
-                format!("{} is outside (0, 0.1)", self.h_tolerance),
+            return fail(
+                "physics.hfact",
+                &format!("{} is outside [0.8, 3.0]", self.hfact),
             );
         }
-        if let Some(reason) = self.eos.invalid_reason() {
-            return invalid("eos", reason);
-        }
-        if let Some(reason) = self.viscosity.invalid_reason() {
-            return invalid("viscosity", reason);
-        }
-        // The body-force modules check their own parameters.
-        if let Some(driving) = &self.driving {
-            driving
-                .validate()
-                .map_err(|e| EngineError::module(DrivingParams::SECTION, e))?;
-        }
-        if let Some(external) = &self.external {
-            external
-                .validate()
-                .map_err(|e| EngineError::module(ExternalPotential::SECTION, e))?;
-        }
-        if !(self.force.beta.is_finite() && self.force.beta >= 0.0) {
-            return invalid(
-                "beta",
-                format!("{} must be finite and non-negative", self.force.beta),
+        let (lo, hi) = H_TOLERANCE_RANGE;
+        if !(self.h_tolerance > lo && self.h_tolerance < hi) {
+            return fail(
+                "physics.h_tolerance",
+                &format!("{} is outside ({lo}, {hi})", self.h_tolerance),
             );
         }
+        let section = |prefix: &'static str| move |e: ParamError| e.in_section(prefix);
+        self.eos.validate().map_err(section("physics.eos"))?;
+        self.viscosity
+            .validate()
+            .map_err(section("physics.viscosity"))?;
+        require_non_negative("physics.beta", self.force.beta)?;
         if let Some(alpha_u) = self.force.conductivity {
-            if !(alpha_u.is_finite() && alpha_u >= 0.0) {
-                return invalid(
-                    "conductivity",
-                    format!("alpha_u = {alpha_u} must be finite and non-negative"),
-                );
-            }
+            require_non_negative("physics.conductivity", alpha_u)?;
             if !self.eos.evolves_energy() {
-                return invalid(
-                    "conductivity",
-                    "artificial conductivity needs an energy equation; the isothermal EOS has none"
-                        .into(),
+                return fail(
+                    "physics.conductivity",
+                    "an isothermal gas has no energy equation to conduct; set it to 0",
                 );
             }
             if self.loop_form == LoopForm::SingleLoop {
-                return invalid(
-                    "loop",
-                    "the single-loop form cannot evaluate conductivity (its signal speed needs the \
-                     neighbour's pressure before that is known); use loop = \"two-pass\" or turn \
-                     conductivity off"
-                        .into(),
+                return fail(
+                    "physics.loop",
+                    "\"single-loop\" cannot evaluate artificial conductivity (its signal speed \
+                     needs the neighbour's pressure before that is known); use \"two-pass\" or \
+                     \"auto\", or set physics.conductivity = 0",
                 );
             }
         }
+        self.timestep
+            .validate()
+            .map_err(section("physics.timestep"))?;
         if let Some(mhd) = &self.mhd {
-            if let Some(reason) = mhd.resistivity.invalid_reason() {
-                return invalid("resistivity", reason);
-            }
+            mhd.resistivity
+                .validate()
+                .map_err(section("mhd.resistivity"))?;
             if self.loop_form == LoopForm::SingleLoop {
-                return invalid(
-                    "loop",
-                    "MHD needs the two-pass form (the resistivity and the difference div B use the \
-                     neighbour's B = rho B/rho, known only after the density pass); use loop = \
-                     \"two-pass\""
-                        .into(),
+                return fail(
+                    "physics.loop",
+                    "MHD needs the two-pass form (the resistivity and the difference div B use \
+                     the neighbour's B = rho B/rho, known only after the density pass); use \
+                     \"two-pass\" or \"auto\"",
                 );
             }
         }
         if let Some(cleaning) = &self.cleaning {
             if self.mhd.is_none() {
-                return invalid(
-                    "cleaning",
-                    "divergence cleaning needs MHD (a magnetic field to clean)".into(),
+                return fail(
+                    "mhd.divergence",
+                    "divergence cleaning needs MHD (a magnetic field to clean)",
                 );
             }
-            if let Some(reason) = cleaning.invalid_reason() {
-                return invalid("cleaning", reason);
-            }
+            cleaning.validate().map_err(section("mhd.cleaning"))?;
         }
         if let Some(euler) = &self.euler_potentials {
             let Some(mhd) = &self.mhd else {
-                return invalid(
-                    "euler_potentials",
-                    "Euler potentials need MHD (they define the magnetic field)".into(),
+                return fail(
+                    "mhd.divergence",
+                    "Euler potentials need MHD (they define the magnetic field)",
                 );
             };
             if self.cleaning.is_some() {
-                return invalid(
-                    "euler_potentials",
-                    "Euler potentials give a field without a divergence to clean; turn cleaning off"
-                        .into(),
+                return fail(
+                    "mhd.divergence",
+                    "Euler potentials give a field without a divergence to clean; turn cleaning off",
                 );
             }
             if mhd.resistivity != sph_mhd::Resistivity::None {
-                return invalid(
-                    "euler_potentials",
+                return fail(
+                    "mhd.resistivity",
                     "with Euler potentials the dissipation acts on the potentials \
-                     (EulerPotentialParams::dissipation), not on B: set the MHD resistivity to none"
-                        .into(),
+                     (EulerPotentialParams::dissipation), not on B: set the MHD resistivity to none",
                 );
             }
-            if let Some(reason) = euler.invalid_reason() {
-                return invalid("euler_potentials", reason);
-            }
+            euler.validate().map_err(section("mhd.euler_potentials"))?;
         }
-        if let Some(reason) = self.timestep.invalid_reason() {
-            return invalid("timestep", reason);
+        // The body-force modules check their own sections.
+        if let Some(driving) = &self.driving {
+            driving
+                .validate()
+                .map_err(section(DrivingParams::SECTION))?;
+        }
+        if let Some(external) = &self.external {
+            external
+                .validate()
+                .map_err(section(ExternalPotential::SECTION))?;
         }
         Ok(())
     }

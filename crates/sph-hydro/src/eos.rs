@@ -1,6 +1,7 @@
 //! Equations of state.
 
 use serde::{Deserialize, Serialize};
+use sph_core::module::{ParamError, require_positive};
 
 /// Pressure and sound speed of one particle, evaluated once per step and
 /// stored, so the force loop never re-evaluates the EOS per neighbour.
@@ -53,20 +54,19 @@ impl EquationOfState {
         }
     }
 
-    /// A description of what is wrong with the parameters, if anything.
-    pub fn invalid_reason(&self) -> Option<String> {
+    /// Check the parameters; the error names the key at fault.
+    pub fn validate(&self) -> Result<(), ParamError> {
         match *self {
-            EquationOfState::Isothermal { sound_speed }
-                if !(sound_speed.is_finite() && sound_speed > 0.0) =>
-            {
-                Some(format!(
-                    "sound_speed = {sound_speed} must be finite and positive"
-                ))
+            EquationOfState::Isothermal { sound_speed } => {
+                require_positive("sound_speed", sound_speed)
             }
             EquationOfState::Adiabatic { gamma } if !(gamma.is_finite() && gamma > 1.0) => {
-                Some(format!("gamma = {gamma} must be finite and greater than 1"))
+                Err(ParamError::new(
+                    "gamma",
+                    format!("{gamma} must be finite and greater than 1"),
+                ))
             }
-            _ => None,
+            EquationOfState::Adiabatic { .. } => Ok(()),
         }
     }
 }
@@ -84,13 +84,13 @@ mod tests {
         assert_eq!((s.pressure, s.sound_speed), (12.0, 2.0));
         assert!(
             EquationOfState::Adiabatic { gamma: -1.0 }
-                .invalid_reason()
-                .is_some()
+                .validate()
+                .is_err_and(|e| e.key == "gamma")
         );
         assert!(
             EquationOfState::Isothermal { sound_speed: 0.0 }
-                .invalid_reason()
-                .is_some()
+                .validate()
+                .is_err_and(|e| e.key == "sound_speed")
         );
     }
 }

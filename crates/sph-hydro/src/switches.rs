@@ -4,6 +4,7 @@
 
 use crate::density::VelocityDerivatives;
 use serde::{Deserialize, Serialize};
+use sph_core::module::{ParamError, require_non_negative, require_ordered};
 
 /// The viscosity switch: a typed choice in the scene.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -74,15 +75,13 @@ impl ViscositySwitch {
         }
     }
 
-    /// A description of what is wrong with the parameters, if anything.
-    pub fn invalid_reason(&self) -> Option<String> {
+    /// Check the parameters; the error names the key at fault.
+    pub fn validate(&self) -> Result<(), ParamError> {
         let (lo, hi) = self.bounds();
-        if !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && lo <= hi) {
-            return Some(format!(
-                "need 0 <= alpha_min <= alpha_max, got {lo} and {hi}"
-            ));
+        match self {
+            ViscositySwitch::Constant { .. } => require_non_negative("alpha", lo),
+            _ => require_ordered(("alpha_min", lo), ("alpha_max", hi)),
         }
-        None
     }
 
     /// alpha after a step of length `dt`, given the particle's velocity
@@ -201,8 +200,8 @@ mod tests {
                 alpha_min: 2.0,
                 alpha_max: 1.0
             }
-            .invalid_reason()
-            .is_some()
+            .validate()
+            .is_err_and(|e| e.key == "alpha_min")
         );
     }
 }

@@ -1,6 +1,7 @@
 //! Timestep limits (PHANTOM `timestep.f90`; Price 2012 §III.B).
 
 use serde::{Deserialize, Serialize};
+use sph_core::module::ParamError;
 
 /// The two timestep factors.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -41,14 +42,14 @@ impl TimestepFactors {
         courant.min(force)
     }
 
-    /// A description of what is wrong with the factors, if anything.
-    pub fn invalid_reason(&self) -> Option<String> {
+    /// Check the factors; the error names the key at fault.
+    pub fn validate(&self) -> Result<(), ParamError> {
         for (name, value) in [("courant", self.courant), ("force", self.force)] {
             if !(value > 0.0 && value <= 1.0) {
-                return Some(format!("{name} = {value} must be in (0, 1]"));
+                return Err(ParamError::new(name, format!("{value} must be in (0, 1]")));
             }
         }
-        None
+        Ok(())
     }
 }
 
@@ -67,8 +68,8 @@ mod tests {
                 courant: 1.5,
                 force: 0.25
             }
-            .invalid_reason()
-            .is_some()
+            .validate()
+            .is_err_and(|e| e.key == "courant")
         );
     }
 }

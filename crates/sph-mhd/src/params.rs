@@ -1,6 +1,7 @@
 //! The runtime choices of the MHD terms, with PHANTOM's defaults.
 
 use serde::{Deserialize, Serialize};
+use sph_core::module::{ParamError, require_non_negative, require_ordered};
 
 /// How the tensile instability of the conservative MHD force is removed
 /// (Price 2012 §II.C; PHYSICS_REFERENCE §7).
@@ -116,27 +117,20 @@ impl Default for Resistivity {
 }
 
 impl Resistivity {
-    /// Why the parameters are impossible, if they are.
-    pub fn invalid_reason(&self) -> Option<String> {
-        let bad = |name: &str, v: f64| {
-            (!(v.is_finite() && v >= 0.0))
-                .then(|| format!("{name} = {v} must be finite and non-negative"))
-        };
+    /// Check the parameters; the error names the key at fault.
+    pub fn validate(&self) -> Result<(), ParamError> {
         match *self {
-            Resistivity::None => None,
-            Resistivity::Constant { alpha } => bad("alpha", alpha),
-            Resistivity::TriccoPrice { alpha_max } => bad("alpha_max", alpha_max),
+            Resistivity::None => Ok(()),
+            Resistivity::Constant { alpha } => require_non_negative("alpha", alpha),
+            Resistivity::TriccoPrice { alpha_max } => require_non_negative("alpha_max", alpha_max),
             Resistivity::SourceTerm {
                 alpha_min,
                 alpha_max,
                 decay,
-            } => bad("alpha_min", alpha_min)
-                .or_else(|| bad("alpha_max", alpha_max))
-                .or_else(|| bad("decay", decay))
-                .or_else(|| {
-                    (alpha_min > alpha_max)
-                        .then(|| format!("alpha_min = {alpha_min} exceeds alpha_max = {alpha_max}"))
-                }),
+            } => {
+                require_non_negative("decay", decay)?;
+                require_ordered(("alpha_min", alpha_min), ("alpha_max", alpha_max))
+            }
         }
     }
 

@@ -15,6 +15,10 @@
 //! ([`with_planar_potentials`] adds Euler potentials to a planar field).
 //! [`riemann`] is the exact ideal-gas Riemann solver (Toro 2009 ch. 4) the
 //! shock tubes size their slab with, and the tests measure against.
+//! Each builder's `validate` holds its parameters' rules (its `build` calls
+//! it first); [`Problem`] is a scene's `[problem]` table (serde, one variant
+//! per problem, each key with its default), checked and built through those
+//! builders with the physics of the rest of the scene ([`SetupPhysics`]).
 //!
 //! ```
 //! use sph_core::Domain;
@@ -28,12 +32,28 @@
 //! // Close-packed: 4 particles per cubic cell, 8 cells across.
 //! let fcc = lattice(&domain, LatticeKind::ClosePacked, 8).unwrap();
 //! assert_eq!(fcc.positions.len(), 4 * 8 * 8 * 8);
+//!
+//! // A problem as a scene names it, built with the scene's physics.
+//! use sph_setup::{Problem, SetupPhysics};
+//! let problem = Problem::OrszagTang { cells: 8, layers: 4 };
+//! let physics = SetupPhysics {
+//!     kernel: sph_kernels::KernelChoice::QuinticM6,
+//!     hfact: 1.0,
+//!     gamma: 5.0 / 3.0,
+//!     evolves_energy: true,
+//!     duration: 1.0,
+//! };
+//! problem.validate(&physics).unwrap();
+//! assert_eq!(problem.build(&physics).unwrap().particles.len(), 8 * 8 * 4);
+//! let too_coarse = Problem::OrszagTang { cells: 4, layers: 4 };
+//! assert!(too_coarse.validate(&physics).is_err());
 //! ```
 
 mod mhd;
 mod problems;
 pub mod riemann;
 mod sedov;
+mod spec;
 pub use mhd::{
     AlfvenWave, DivbAdvection, FieldLoop, MhdRotor, OrszagTang, TensileTest, with_planar_potentials,
 };
@@ -42,7 +62,9 @@ pub use problems::{
     with_uniform_field,
 };
 pub use sedov::sedov_xi0;
+pub use spec::{PlanarPotential, Problem, SetupPhysics, SideState};
 
+use serde::{Deserialize, Serialize};
 use sph_core::rng::Xoshiro256StarStar;
 use sph_core::{Axis, Domain, Vec3};
 use thiserror::Error;
@@ -61,7 +83,8 @@ pub enum SetupError {
 }
 
 /// The arrangement of particles in a lattice.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum LatticeKind {
     /// Simple cubic: one particle per cell.
     #[default]

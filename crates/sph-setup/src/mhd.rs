@@ -2,7 +2,7 @@
 //! boxes with B/rho set on every particle. Brio & Wu is
 //! [`crate::ShockTube::brio_wu`].
 
-use crate::problems::{InitialConditions, invalid, positive};
+use crate::problems::{InitialConditions, above_one, at_least, invalid, jitter_fraction, positive};
 use crate::{LatticeKind, SetupError, lattice, perturb};
 use sph_core::{Domain, FieldGroups, Particles, Vec3};
 use std::f64::consts::PI;
@@ -50,6 +50,17 @@ impl Magnetised<'_> {
         }
         p
     }
+}
+
+/// The rules of a thin periodic slab of `cells` x `cells` x `layers`
+/// (Orszag-Tang, the rotor): at least 8 cells across, so the flow's
+/// smallest structures (a quarter of the box) span two cells.
+fn validate_slab(cells: usize, layers: usize, gamma: f64, hfact: f64) -> Result<(), SetupError> {
+    at_least("cells", cells, 8)?;
+    at_least("layers", layers, 1)?;
+    above_one("gamma", gamma)?;
+    positive("hfact", hfact)?;
+    Ok(())
 }
 
 fn slab(length_x: f64, length_y: f64, thickness: f64, origin: Vec3) -> Result<Domain, SetupError> {
@@ -100,16 +111,25 @@ impl AlfvenWave {
         (self.amplitude * phase.sin(), self.amplitude * phase.cos())
     }
 
-    /// Build the particles.
-    pub fn build(&self) -> Result<InitialConditions, SetupError> {
-        positive("hfact", self.hfact)?;
+    /// Check the parameters.
+    pub fn validate(&self) -> Result<(), SetupError> {
+        at_least("cells_per_wavelength", self.cells_per_wavelength, 4)?;
+        at_least("transverse_cells", self.transverse_cells, 1)?;
         positive("pressure", self.pressure)?;
-        if self.cells_per_wavelength < 4 || self.transverse_cells == 0 {
+        if !self.amplitude.is_finite() {
             return Err(invalid(
-                "cells_per_wavelength",
-                "need at least 4 cells per wavelength and 1 across",
+                "amplitude",
+                format!("{} must be finite", self.amplitude),
             ));
         }
+        above_one("gamma", self.gamma)?;
+        positive("hfact", self.hfact)?;
+        Ok(())
+    }
+
+    /// Build the particles.
+    pub fn build(&self) -> Result<InitialConditions, SetupError> {
+        self.validate()?;
         let cell = 1.0 / self.cells_per_wavelength as f64;
         let width = cell * self.transverse_cells as f64;
         let domain = slab(1.0, width, width, Vec3::ZERO)?;
@@ -173,13 +193,19 @@ impl TensileTest {
         }
     }
 
+    /// Check the parameters.
+    pub fn validate(&self) -> Result<(), SetupError> {
+        at_least("cells", self.cells, 4)?;
+        positive("beta", self.beta)?;
+        jitter_fraction("jitter", self.jitter)?;
+        above_one("gamma", self.gamma)?;
+        positive("hfact", self.hfact)?;
+        Ok(())
+    }
+
     /// Build the particles.
     pub fn build(&self) -> Result<InitialConditions, SetupError> {
-        positive("hfact", self.hfact)?;
-        positive("beta", self.beta)?;
-        if !(self.jitter.is_finite() && (0.0..0.5).contains(&self.jitter)) {
-            return Err(invalid("jitter", "must be in [0, 0.5)"));
-        }
+        self.validate()?;
         let domain =
             Domain::periodic_cube(0.0, 1.0).map_err(|e| invalid("domain", e.to_string()))?;
         let mut grid = lattice(&domain, self.lattice, self.cells)?;
@@ -231,6 +257,11 @@ impl OrszagTang {
         b0 * ((2.0 * PI * x.y).cos() / (2.0 * PI) + (4.0 * PI * x.x).cos() / (4.0 * PI))
     }
 
+    /// Check the parameters.
+    pub fn validate(&self) -> Result<(), SetupError> {
+        validate_slab(self.cells, self.layers, self.gamma, self.hfact)
+    }
+
     /// Build the particles (cubic lattice).
     pub fn build(&self) -> Result<InitialConditions, SetupError> {
         self.build_jittered(0.0, 0)
@@ -245,13 +276,8 @@ impl OrszagTang {
     /// the jitter breaks that symmetry so the momentum error can be
     /// measured. `jitter` = 0 is [`OrszagTang::build`].
     pub fn build_jittered(&self, jitter: f64, seed: u64) -> Result<InitialConditions, SetupError> {
-        positive("hfact", self.hfact)?;
-        if self.cells < 4 || self.layers == 0 {
-            return Err(invalid("cells", "need at least 4 cells and 1 layer"));
-        }
-        if !(jitter.is_finite() && (0.0..0.5).contains(&jitter)) {
-            return Err(invalid("jitter", "must be in [0, 0.5) lattice spacings"));
-        }
+        self.validate()?;
+        jitter_fraction("jitter", jitter)?;
         let cell = 1.0 / self.cells as f64;
         let domain = slab(
             1.0,
@@ -314,12 +340,14 @@ impl MhdRotor {
         Vec3::new(0.0, Self::FIELD, 0.0)
     }
 
+    /// Check the parameters.
+    pub fn validate(&self) -> Result<(), SetupError> {
+        validate_slab(self.cells, self.layers, self.gamma, self.hfact)
+    }
+
     /// Build the particles (cubic lattices).
     pub fn build(&self) -> Result<InitialConditions, SetupError> {
-        positive("hfact", self.hfact)?;
-        if self.cells < 8 || self.layers == 0 {
-            return Err(invalid("cells", "need at least 8 cells and 1 layer"));
-        }
+        self.validate()?;
         let dx = 1.0 / self.cells as f64;
         let thickness = dx * self.layers as f64;
         let origin = Vec3::new(-0.5, -0.5, 0.0);
@@ -531,23 +559,21 @@ impl FieldLoop {
         }
     }
 
+    /// Check the parameters.
+    pub fn validate(&self) -> Result<(), SetupError> {
+        at_least("cells", self.cells, 4)?;
+        at_least("layers", self.layers, 1)?;
+        jitter_fraction("jitter", self.jitter)?;
+        above_one("gamma", self.gamma)?;
+        positive("hfact", self.hfact)?;
+        Ok(())
+    }
+
     /// Build the particles (close-packed lattice) with B/rho set; add the
     /// potentials with [`with_planar_potentials`] and
     /// [`FieldLoop::vector_potential`].
     pub fn build(&self) -> Result<InitialConditions, SetupError> {
-        positive("hfact", self.hfact)?;
-        if self.cells < 4 || self.layers == 0 {
-            return Err(invalid("cells", "need at least 4 cells and 1 layer"));
-        }
-        if !(self.jitter.is_finite() && (0.0..0.5).contains(&self.jitter)) {
-            return Err(invalid("jitter", "must be in [0, 0.5)"));
-        }
-        if !(self.gamma.is_finite() && self.gamma > 1.0) {
-            return Err(invalid(
-                "gamma",
-                format!("{} must be greater than 1", self.gamma),
-            ));
-        }
+        self.validate()?;
         let cell = 1.0 / self.cells as f64;
         let domain = slab(
             2.0,

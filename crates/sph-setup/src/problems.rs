@@ -21,6 +21,67 @@ pub(crate) fn invalid(parameter: &'static str, reason: impl Into<String>) -> Set
     }
 }
 
+/// `Ok` when `value` is at least `min`.
+pub(crate) fn at_least(
+    parameter: &'static str,
+    value: usize,
+    min: usize,
+) -> Result<(), SetupError> {
+    if value < min {
+        Err(invalid(
+            parameter,
+            format!("{value} must be at least {min}"),
+        ))
+    } else {
+        Ok(())
+    }
+}
+
+/// `Ok` when `value` is finite and >= 0.
+pub(crate) fn non_negative(parameter: &'static str, value: f64) -> Result<(), SetupError> {
+    if value.is_finite() && value >= 0.0 {
+        Ok(())
+    } else {
+        Err(invalid(
+            parameter,
+            format!("{value} must be finite and >= 0"),
+        ))
+    }
+}
+
+/// `Ok` when every component of `value` is finite.
+pub(crate) fn finite(parameter: &'static str, value: Vec3) -> Result<(), SetupError> {
+    if value.is_finite() {
+        Ok(())
+    } else {
+        Err(invalid(parameter, format!("{value:?} must be finite")))
+    }
+}
+
+/// `Ok` when `gamma` is finite and > 1 (a gas set up by its pressure).
+pub(crate) fn above_one(parameter: &'static str, gamma: f64) -> Result<(), SetupError> {
+    if gamma.is_finite() && gamma > 1.0 {
+        Ok(())
+    } else {
+        Err(invalid(
+            parameter,
+            format!("{gamma} must be finite and greater than 1"),
+        ))
+    }
+}
+
+/// `Ok` when a jitter, in lattice spacings, is in [0, 0.5).
+pub(crate) fn jitter_fraction(parameter: &'static str, jitter: f64) -> Result<(), SetupError> {
+    if jitter.is_finite() && (0.0..0.5).contains(&jitter) {
+        Ok(())
+    } else {
+        Err(invalid(
+            parameter,
+            format!("{jitter} must be in [0, 0.5) lattice spacings"),
+        ))
+    }
+}
+
 pub(crate) fn positive(parameter: &'static str, value: f64) -> Result<f64, SetupError> {
     if value.is_finite() && value > 0.0 {
         Ok(value)
@@ -158,62 +219,47 @@ impl ShockTube {
             .min(star_right))
     }
 
+    /// Check the parameters (the slab's thickness against the kernel is
+    /// checked when the particles are built, from the lattice).
+    pub fn validate(&self) -> Result<(), SetupError> {
+        at_least("resolution", self.resolution, 4)?;
+        at_least("transverse_spacings", self.transverse_spacings, 1)?;
+        for (keys, s) in [
+            (
+                [
+                    "left.density",
+                    "left.pressure",
+                    "left.velocity",
+                    "left.magnetic_field",
+                ],
+                &self.left,
+            ),
+            (
+                [
+                    "right.density",
+                    "right.pressure",
+                    "right.velocity",
+                    "right.magnetic_field",
+                ],
+                &self.right,
+            ),
+        ] {
+            positive(keys[0], s.density)?;
+            non_negative(keys[1], s.pressure)?;
+            finite(keys[2], s.velocity)?;
+            finite(keys[3], s.magnetic_field)?;
+        }
+        non_negative("duration", self.duration)?;
+        non_negative("smoothing", self.smoothing)?;
+        above_one("gamma", self.gamma)?;
+        positive("hfact", self.hfact)?;
+        Ok(())
+    }
+
     /// Build the particles. Internal energies follow from P = (gamma-1) rho u;
     /// the particles carry B/rho when either side has a field.
     pub fn build(&self) -> Result<InitialConditions, SetupError> {
-        if self.resolution < 2 {
-            return Err(invalid(
-                "resolution",
-                "need at least 2 particles across the left half",
-            ));
-        }
-        for (name, s) in [("left", &self.left), ("right", &self.right)] {
-            positive(
-                if name == "left" {
-                    "left.density"
-                } else {
-                    "right.density"
-                },
-                s.density,
-            )?;
-            if !(s.pressure.is_finite() && s.pressure >= 0.0) {
-                return Err(invalid(
-                    "pressure",
-                    format!("{name} pressure {} must be finite and >= 0", s.pressure),
-                ));
-            }
-            if !s.velocity.is_finite() {
-                return Err(invalid(
-                    "velocity",
-                    format!("{name} velocity is not finite"),
-                ));
-            }
-            if !s.magnetic_field.is_finite() {
-                return Err(invalid(
-                    "magnetic_field",
-                    format!("{name} magnetic field is not finite"),
-                ));
-            }
-        }
-        if !(self.duration.is_finite() && self.duration >= 0.0) {
-            return Err(invalid(
-                "duration",
-                format!("{} must be finite and >= 0", self.duration),
-            ));
-        }
-        if !(self.smoothing.is_finite() && self.smoothing >= 0.0) {
-            return Err(invalid(
-                "smoothing",
-                format!("{} must be finite and >= 0", self.smoothing),
-            ));
-        }
-        if !(self.gamma.is_finite() && self.gamma > 1.0) {
-            return Err(invalid(
-                "gamma",
-                format!("{} must be greater than 1", self.gamma),
-            ));
-        }
-        positive("hfact", self.hfact)?;
+        self.validate()?;
         let support = self.kernel.radius() * self.hfact;
         let kind = self.lattice;
         let basis = kind.basis();
@@ -430,11 +476,18 @@ impl Sedov {
         Ok(sedov_xi0(gamma)? * (self.energy * time * time / self.density).powf(0.2))
     }
 
-    /// Build the particles.
-    pub fn build(&self) -> Result<InitialConditions, SetupError> {
+    /// Check the parameters.
+    pub fn validate(&self) -> Result<(), SetupError> {
+        at_least("cells", self.cells, 8)?;
         positive("energy", self.energy)?;
         positive("density", self.density)?;
         positive("hfact", self.hfact)?;
+        finite("magnetic_field", self.magnetic_field.unwrap_or(Vec3::ZERO))
+    }
+
+    /// Build the particles.
+    pub fn build(&self) -> Result<InitialConditions, SetupError> {
+        self.validate()?;
         let domain =
             Domain::periodic_cube(-0.5, 0.5).map_err(|e| invalid("domain", e.to_string()))?;
         let grid = lattice(&domain, self.lattice, self.cells)?;
@@ -486,13 +539,21 @@ pub struct Uniform {
 }
 
 impl Uniform {
-    /// Build the particles.
-    pub fn build(&self) -> Result<InitialConditions, SetupError> {
+    /// Check the parameters.
+    pub fn validate(&self) -> Result<(), SetupError> {
+        at_least("cells", self.cells, 4)?;
         positive("density", self.density)?;
         positive("hfact", self.hfact)?;
-        if !self.velocity.is_finite() {
-            return Err(invalid("velocity", "must be finite"));
+        finite("velocity", self.velocity)?;
+        if let Some(u) = self.internal_energy {
+            non_negative("internal_energy", u)?;
         }
+        finite("magnetic_field", self.magnetic_field.unwrap_or(Vec3::ZERO))
+    }
+
+    /// Build the particles.
+    pub fn build(&self) -> Result<InitialConditions, SetupError> {
+        self.validate()?;
         let domain =
             Domain::periodic_cube(0.0, 1.0).map_err(|e| invalid("domain", e.to_string()))?;
         let grid = lattice(&domain, self.lattice, self.cells)?;
@@ -589,15 +650,15 @@ impl Blast {
         }
     }
 
-    /// Build the particles.
-    pub fn build(&self) -> Result<InitialConditions, SetupError> {
+    /// Check the parameters (that the sphere holds a particle is checked
+    /// when the lattice is built).
+    pub fn validate(&self) -> Result<(), SetupError> {
+        at_least("cells", self.cells, 8)?;
         positive("density", self.density)?;
         positive("pressure", self.pressure)?;
         positive("blast_pressure", self.blast_pressure)?;
         positive("hfact", self.hfact)?;
-        if !(self.gamma.is_finite() && self.gamma > 1.0) {
-            return Err(invalid("gamma", format!("{} must exceed 1", self.gamma)));
-        }
+        above_one("gamma", self.gamma)?;
         if !(self.radius.is_finite() && self.radius > 0.0 && self.radius < 0.5) {
             return Err(invalid(
                 "radius",
@@ -607,6 +668,12 @@ impl Blast {
                 ),
             ));
         }
+        finite("magnetic_field", self.magnetic_field.unwrap_or(Vec3::ZERO))
+    }
+
+    /// Build the particles.
+    pub fn build(&self) -> Result<InitialConditions, SetupError> {
+        self.validate()?;
         let domain =
             Domain::periodic_cube(-0.5, 0.5).map_err(|e| invalid("domain", e.to_string()))?;
         let grid = lattice(&domain, self.lattice, self.cells)?;
@@ -710,19 +777,30 @@ impl KelvinHelmholtz {
         self.outer_density + (self.inner_density - self.outer_density) * self.ramp(y)
     }
 
-    /// Build the particles.
-    pub fn build(&self) -> Result<InitialConditions, SetupError> {
+    /// Check the parameters.
+    pub fn validate(&self) -> Result<(), SetupError> {
+        at_least("cells", self.cells, 8)?;
+        at_least("thickness_cells", self.thickness_cells, 1)?;
         positive("inner_density", self.inner_density)?;
         positive("outer_density", self.outer_density)?;
         positive("pressure", self.pressure)?;
         positive("ramp_width", self.ramp_width)?;
         positive("hfact", self.hfact)?;
-        if !(self.gamma.is_finite() && self.gamma > 1.0) {
-            return Err(invalid("gamma", "must be greater than 1"));
+        above_one("gamma", self.gamma)?;
+        if !(self.shear_velocity.is_finite() && self.perturbation.is_finite()) {
+            let key = if self.perturbation.is_finite() {
+                "shear_velocity"
+            } else {
+                "perturbation"
+            };
+            return Err(invalid(key, "must be finite"));
         }
-        if self.cells < 8 || self.thickness_cells < 1 {
-            return Err(invalid("cells", "need at least 8 columns and 1 layer in z"));
-        }
+        Ok(())
+    }
+
+    /// Build the particles.
+    pub fn build(&self) -> Result<InitialConditions, SetupError> {
+        self.validate()?;
         let dx = 1.0 / self.cells as f64;
         let thickness = self.thickness_cells as f64 * dx;
         // Cumulative mass per unit area M(y) on a fine table.

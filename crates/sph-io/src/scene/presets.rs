@@ -1,0 +1,265 @@
+//! Complete scenes for the standard problems, with the physics each
+//! usually runs with (`phantom-rs setup <problem>`).
+
+use super::sections::{default_progress_every, default_restart_minutes};
+use super::{MhdSection, PhysicsSection, Problem, RunSection, Scene, SideState, SnapshotFormat};
+use sph_hydro::eos::EquationOfState;
+use sph_hydro::switches::ViscositySwitch;
+use sph_kernels::KernelChoice;
+use sph_setup::LatticeKind;
+
+impl Scene {
+    /// A complete scene for `problem` at `resolution`, with the defaults the
+    /// problem usually runs with (PHYSICS_REFERENCE §§2, 8).
+    pub fn preset(problem: &str, resolution: Option<usize>) -> Option<Self> {
+        if problem == "turbulence" {
+            return Some(Self::turbulence(resolution.unwrap_or(32)));
+        }
+        if problem == "turbulence-subsonic" {
+            return Some(Self::turbulence_subsonic(resolution.unwrap_or(32)));
+        }
+        let adiabatic = EquationOfState::Adiabatic { gamma: 5.0 / 3.0 };
+        let (problem, eos, end_time) = match problem {
+            "sod" => (
+                Problem::Sod {
+                    resolution: resolution.unwrap_or(128),
+                    transverse_spacings: 10,
+                    lattice: LatticeKind::Hexagonal,
+                },
+                adiabatic,
+                0.2,
+            ),
+            "shock-tube" => (
+                Problem::ShockTube {
+                    resolution: resolution.unwrap_or(128),
+                    left: SideState {
+                        density: 1.0,
+                        pressure: 1.0,
+                        velocity: [0.0; 3],
+                        magnetic_field: [0.0; 3],
+                    },
+                    right: SideState {
+                        density: 0.125,
+                        pressure: 0.1,
+                        velocity: [0.0; 3],
+                        magnetic_field: [0.0; 3],
+                    },
+                    transverse_spacings: 10,
+                    lattice: LatticeKind::Hexagonal,
+                },
+                adiabatic,
+                0.2,
+            ),
+            "sedov" => (
+                Problem::Sedov {
+                    cells: resolution.unwrap_or(32),
+                    energy: 1.0,
+                    density: 1.0,
+                    lattice: LatticeKind::Cubic,
+                    magnetic_field: [0.0; 3],
+                },
+                adiabatic,
+                0.1,
+            ),
+            // PHANTOM's mhdblast: npartx 64 on its close-packed lattice is
+            // 32 cells of two spacings.
+            "blast" => (
+                Problem::Blast {
+                    cells: resolution.unwrap_or(32),
+                    density: 1.0,
+                    pressure: 1.0,
+                    blast_pressure: 100.0,
+                    radius: 0.125,
+                    magnetic_field: [10.0 / 2f64.sqrt(), 0.0, 10.0 / 2f64.sqrt()],
+                    lattice: LatticeKind::ClosePacked,
+                },
+                EquationOfState::Adiabatic { gamma: 1.4 },
+                0.02,
+            ),
+            "kelvin-helmholtz" => (
+                Problem::KelvinHelmholtz {
+                    cells: resolution.unwrap_or(64),
+                    thickness_cells: 8,
+                    perturbation: 0.1,
+                },
+                adiabatic,
+                2.0,
+            ),
+            "uniform" => (
+                Problem::Uniform {
+                    cells: resolution.unwrap_or(16),
+                    density: 1.0,
+                    velocity: [0.0; 3],
+                    internal_energy: 1.0,
+                    lattice: LatticeKind::Cubic,
+                    magnetic_field: [0.0; 3],
+                },
+                EquationOfState::Isothermal { sound_speed: 1.0 },
+                0.1,
+            ),
+            "brio-wu" => (
+                Problem::BrioWu {
+                    resolution: resolution.unwrap_or(256),
+                    transverse_spacings: 10,
+                    lattice: LatticeKind::Hexagonal,
+                    smoothing: 1.0,
+                },
+                EquationOfState::Adiabatic { gamma: 2.0 },
+                0.1,
+            ),
+            "alfven-wave" => (
+                Problem::AlfvenWave {
+                    cells_per_wavelength: resolution.unwrap_or(32),
+                    transverse_cells: 8,
+                    amplitude: 0.1,
+                    pressure: 0.1,
+                },
+                adiabatic,
+                1.0,
+            ),
+            "tensile-test" => (
+                Problem::TensileTest {
+                    cells: resolution.unwrap_or(8),
+                    beta: 0.1,
+                    jitter: 0.01,
+                    seed: 1,
+                },
+                adiabatic,
+                1.0,
+            ),
+            "orszag-tang" => (
+                Problem::OrszagTang {
+                    cells: resolution.unwrap_or(128),
+                    layers: 16,
+                },
+                adiabatic,
+                1.0,
+            ),
+            "mhd-rotor" => (
+                Problem::MhdRotor {
+                    cells: resolution.unwrap_or(128),
+                    layers: 8,
+                },
+                EquationOfState::Adiabatic { gamma: 1.4 },
+                0.15,
+            ),
+            "field-loop" => (
+                Problem::FieldLoop {
+                    cells: resolution.unwrap_or(32),
+                    layers: 6,
+                    jitter: 0.0,
+                },
+                adiabatic,
+                2.0,
+            ),
+            _ => return None,
+        };
+        let name = problem.type_name().to_string();
+        let mhd = problem.magnetised().then(MhdSection::default);
+        let tube = problem.transverse_spacings().is_some();
+        // PHANTOM's configuration for its shock-tube and MHD tests: the
+        // quintic kernel at hfact 1.0 keeps a lattice at rest or in uniform
+        // motion quiet (the cubic one's lattice modes grow, docs/validation.md
+        // "Lattices at rest"), and the shock tubes use the Cullen-Dehnen
+        // switch; the other problems keep the cubic kernel and alpha = 1.
+        let kernel = if tube || problem.magnetised() {
+            KernelChoice::QuinticM6
+        } else {
+            KernelChoice::default()
+        };
+        let viscosity = if tube {
+            ViscositySwitch::CullenDehnen {
+                alpha_min: 0.0,
+                alpha_max: 1.0,
+            }
+        } else {
+            ViscositySwitch::default()
+        };
+        Some(Scene {
+            name,
+            problem,
+            mhd,
+            driving: None,
+            external: None,
+            physics: PhysicsSection {
+                eos,
+                kernel,
+                viscosity,
+                ..PhysicsSection::default()
+            },
+            run: RunSection {
+                end_time,
+                max_dt: None,
+                ev_every: 1,
+                snapshot_every: None,
+                final_snapshot: true,
+                progress_every: default_progress_every(),
+                restart_every_minutes: default_restart_minutes(),
+                snapshot_format: SnapshotFormat::default(),
+                compress: false,
+            },
+        })
+    }
+
+    /// Driven isothermal supersonic turbulence (Price & Federrath 2010;
+    /// seed §III; PHYSICS_REFERENCE §9): a unit periodic box of `cells`^3
+    /// particles at rest, c_s = 1, rho0 = 1, Cullen-Dehnen viscosity
+    /// (alpha 0.05-1), solenoidal driving calibrated for Mach 10, to 20
+    /// crossing times T = L/(2 M c_s) = 0.05 with a snapshot every 0.1 T.
+    pub fn turbulence(cells: usize) -> Self {
+        let mut scene = Self::preset("uniform", Some(cells)).expect("uniform is a preset");
+        scene.name = "turbulence".into();
+        scene.physics.viscosity = ViscositySwitch::CullenDehnen {
+            alpha_min: 0.05,
+            alpha_max: 1.0,
+        };
+        scene.driving = Some(sph_driving::DrivingParams::default());
+        scene.run.end_time = 1.0;
+        scene.run.snapshot_every = Some(0.005);
+        scene.run.ev_every = 10;
+        scene
+    }
+
+    /// Driven subsonic turbulence at Mach 0.3 (Price 2012, MNRAS 420, L33;
+    /// seed §III.D, Fig. 4; PHYSICS_REFERENCE §10): as [`Scene::turbulence`]
+    /// with the crossing time T = L/(2 M c_s) = 5/3 as the autocorrelation
+    /// time, the energy scaled for M = 0.3, and the Cullen-Dehnen switch
+    /// from alpha = 0 (the switch is what lets an inertial range appear), to
+    /// 10 T with a snapshot every 0.1 T.
+    pub fn turbulence_subsonic(cells: usize) -> Self {
+        let mut scene = Self::turbulence(cells);
+        scene.name = "turbulence-subsonic".into();
+        scene.physics.viscosity = ViscositySwitch::CullenDehnen {
+            alpha_min: 0.0,
+            alpha_max: 1.0,
+        };
+        let crossing = 1.0 / (2.0 * 0.3);
+        scene.driving = Some(sph_driving::DrivingParams {
+            decay_time: crossing,
+            energy: sph_driving::DrivingParams::MACH_0_3_ENERGY,
+            update_interval: crossing / 5.0,
+            ..sph_driving::DrivingParams::default()
+        });
+        scene.run.end_time = 10.0 * crossing;
+        scene.run.snapshot_every = Some(0.1 * crossing);
+        scene
+    }
+
+    /// The problem names [`Scene::preset`] knows.
+    pub const PRESETS: [&'static str; 14] = [
+        "turbulence",
+        "turbulence-subsonic",
+        "sod",
+        "shock-tube",
+        "sedov",
+        "blast",
+        "kelvin-helmholtz",
+        "uniform",
+        "brio-wu",
+        "alfven-wave",
+        "tensile-test",
+        "orszag-tang",
+        "mhd-rotor",
+        "field-loop",
+    ];
+}

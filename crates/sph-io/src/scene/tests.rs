@@ -1,0 +1,155 @@
+use super::*;
+use sph_mhd::Resistivity;
+
+#[test]
+fn presets_round_trip_through_the_commented_file() {
+    for name in Scene::PRESETS {
+        let scene = Scene::preset(name, None).unwrap();
+        let text = scene.to_commented_toml();
+        let back = Scene::parse(&text).unwrap_or_else(|e| panic!("{name}: {e}\n{text}"));
+        // hfact and conductivity are written resolved.
+        let mut expected = scene.clone();
+        expected.physics.hfact = Some(scene.physics.hfact());
+        expected.physics.conductivity = Some(scene.physics.conductivity().unwrap_or(0.0));
+        assert_eq!(back, expected, "{name}");
+    }
+}
+
+fn error_of(text: &str) -> SceneError {
+    Scene::parse(text).unwrap_err()
+}
+
+const SOD: &str = "name = \"sod\"\n[problem]\ntype = \"sod\"\nresolution = 64\n[physics]\neos = { type = \"adiabatic\", gamma = 1.4 }\n[run]\nend_time = 0.2\n";
+
+#[test]
+fn bad_scenes_name_the_key_and_line() {
+    Scene::parse(SOD).unwrap();
+    // Unknown key.
+    let e = error_of(&SOD.replace("end_time", "end_tme"));
+    assert!(
+        e.to_string().contains("end_tme") && e.line == Some(8),
+        "{e}"
+    );
+    // Wrong type.
+    let e = error_of(&SOD.replace("resolution = 64", "resolution = \"many\""));
+    assert_eq!(e.line, Some(4), "{e}");
+    assert!(e.to_string().contains("resolution"), "{e}");
+    // Impossible values.
+    let e = error_of(&SOD.replace("gamma = 1.4", "gamma = -1.0"));
+    assert_eq!(
+        (e.key.as_str(), e.line),
+        ("physics.eos.gamma", Some(6)),
+        "{e}"
+    );
+    let e = error_of(&SOD.replace("[physics]\n", "[physics]\nhfact = 7.0\n"));
+    assert_eq!((e.key.as_str(), e.line), ("physics.hfact", Some(6)), "{e}");
+    let e = error_of(&SOD.replace("[run]\n", "[physics.timestep]\ncourant = 1.5\n[run]\n"));
+    assert_eq!(e.key, "physics.timestep.courant", "{e}");
+    assert_eq!(e.line, Some(8), "{e}");
+    // Incompatible combinations.
+    let e = error_of(&SOD.replace(
+        "{ type = \"adiabatic\", gamma = 1.4 }",
+        "{ type = \"isothermal\", sound_speed = 1.0 }",
+    ));
+    assert_eq!(e.key, "physics.eos", "{e}");
+    let e = error_of(&SOD.replace("[physics]\n", "[physics]\nloop = \"single-loop\"\n"));
+    assert_eq!((e.key.as_str(), e.line), ("physics.loop", Some(6)), "{e}");
+    let e = error_of(&SOD.replace("[problem]", "[problem]\nunknown_option = 3"));
+    assert!(e.to_string().contains("unknown_option"), "{e}");
+    let e = error_of(&SOD.replace("type = \"sod\"", "type = \"sodd\""));
+    assert!(e.to_string().contains("sodd"), "{e}");
+}
+
+#[test]
+fn euler_potentials_need_a_vector_potential_and_a_constant_alpha() {
+    let with_mode = |scene: &Scene, extra: &str| {
+        let text = scene.to_commented_toml().replace(
+            "divergence = \"cleaning\"",
+            "divergence = \"euler-potentials\"",
+        );
+        Scene::parse(&format!("{text}{extra}"))
+    };
+    let field_loop = Scene::preset("field-loop", Some(8)).unwrap();
+    let parsed = with_mode(&field_loop, "").unwrap();
+    let params = parsed.mhd.unwrap().euler_potentials().unwrap();
+    assert_eq!(params.dissipation, 1.0);
+    assert_eq!(
+        parsed.mhd.unwrap().params().0.resistivity,
+        Resistivity::None
+    );
+    let tube = Scene::preset("brio-wu", Some(16)).unwrap();
+    let e = with_mode(&tube, "").unwrap_err();
+    assert_eq!(e.key, "mhd.divergence", "{e}");
+    let switched = field_loop
+        .to_commented_toml()
+        .replace(
+            "divergence = \"cleaning\"",
+            "divergence = \"euler-potentials\"",
+        )
+        .replace(
+            "resistivity = { type = \"constant\", alpha = 1.0 }",
+            "resistivity = { type = \"tricco-price\", alpha_max = 1.0 }",
+        );
+    let e = Scene::parse(&switched).unwrap_err();
+    assert_eq!(e.key, "mhd.resistivity", "{e}");
+}
+
+#[test]
+fn a_rule_is_the_builders_and_the_scene_reports_it_at_its_line() {
+    // Orszag-Tang's cells: one rule, in sph_setup::OrszagTang::validate,
+    // met by the scene at the key's line.
+    let scene = Scene::preset("orszag-tang", Some(6)).unwrap();
+    let text = scene.to_commented_toml();
+    let e = Scene::parse(&text).unwrap_err();
+    let line = text
+        .lines()
+        .position(|l| l.starts_with("cells = 6"))
+        .map(|i| i + 1);
+    assert_eq!((e.key.as_str(), e.line), ("problem.cells", line), "{e}");
+    let builder = sph_setup::OrszagTang {
+        cells: 6,
+        layers: 16,
+        gamma: 5.0 / 3.0,
+        hfact: 1.0,
+    };
+    assert!(builder.validate().is_err() && builder.build().is_err());
+    assert!(
+        Scene::parse(
+            &Scene::preset("orszag-tang", Some(8))
+                .unwrap()
+                .to_commented_toml()
+        )
+        .is_ok()
+    );
+    // A side of a shock tube names its own key.
+    let tube = Scene::preset("shock-tube", Some(16))
+        .unwrap()
+        .to_commented_toml()
+        .replace("pressure = 0.1,", "pressure = -0.1,");
+    let e = Scene::parse(&tube).unwrap_err();
+    assert_eq!(e.key, "problem.right.pressure", "{e}");
+    // A physics rule met through the builder names the physics key.
+    let e = error_of(&SOD.replace("[physics]\n", "[physics]\nhfact = -1.0\n"));
+    assert_eq!(e.key, "physics.hfact", "{e}");
+    // A negative conductivity is refused, not read as "off".
+    let e = error_of(&SOD.replace("[physics]\n", "[physics]\nconductivity = -1.0\n"));
+    assert_eq!(
+        (e.key.as_str(), e.line),
+        ("physics.conductivity", Some(6)),
+        "{e}"
+    );
+}
+
+#[test]
+fn every_key_written_is_documented_by_its_owner() {
+    for name in Scene::PRESETS {
+        let text = Scene::preset(name, None).unwrap().to_commented_toml();
+        for line in text.lines() {
+            let is_key = !line.starts_with('#') && !line.starts_with('[') && line.contains(" = ");
+            assert!(
+                !is_key || line.contains("  # "),
+                "{name}: `{line}` has no doc"
+            );
+        }
+    }
+}
