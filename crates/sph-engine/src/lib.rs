@@ -37,6 +37,7 @@
 //! assert!(d.kinetic_energy < 1e-20);
 //! ```
 
+mod density_terms;
 mod diagnostics;
 mod error;
 mod force_terms;

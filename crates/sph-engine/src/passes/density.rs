@@ -1,25 +1,44 @@
 //! The density pass: h, rho and Omega of each particle by the h-rho
-//! iteration on its cell's trial list (Price 2012, §III.B), then the
-//! particle's finish (switch, thermodynamic state, force records).
+//! iteration on its cell's trial list (Price 2012, §III.B), then, at the
+//! converged h, one loop over the particle's neighbours for the density
+//! modules' sums (`density_terms`: the velocity derivatives, the Euler
+//! potentials' gradients) and their finish (switch, thermodynamic state,
+//! force records).
 
 use super::*;
+use crate::density_terms::{
+    ConvergedParticle, DensityNeighbour, DensityTerms, HydroDensity, HydroRecords,
+    PotentialGradients,
+};
 
 /// Largest h among a cell's particles.
 fn cell_h_max(grid: &NeighbourGrid, cell: usize, h: &[f64]) -> f64 {
     grid.cell_range(cell).map(|a| h[a]).fold(0.0, f64::max)
 }
 
-/// Solve h and rho for every particle of one cell; fills `out` (the cell's
-/// slice) and leaves each particle's velocity derivatives and final local
-/// list to `visit`.
-pub(super) fn density_cell<K: Kernel>(
+/// What the density pass writes of one cell: its particles' results and
+/// the modules' outputs (slices of the cell).
+pub(super) struct CellOutputs<'c, 'o, T: DensityTerms> {
+    pub density: &'c mut [DensityResult],
+    pub terms: &'c mut T::Out<'o>,
+}
+
+/// Solve h and rho for every active particle of one cell and complete each
+/// through `terms`; then `visit` sees the particle's index, result, final
+/// neighbour list, the modules' outputs and its slot in the cell.
+pub(super) fn density_cell<K: Kernel, T: DensityTerms>(
     kernel: K,
     context: &DensityContext<'_>,
+    terms: &T,
     cell: usize,
     scratch: &mut Scratch,
-    out: &mut [DensityResult],
-    mut visit: impl FnMut(usize, &DensityResult, &VelocityDerivatives, &[Local]),
+    outputs: CellOutputs<'_, '_, T>,
+    mut visit: impl FnMut(usize, &DensityResult, &[Local], &T::Out<'_>, usize),
 ) -> Result<(), PassFailure> {
+    let CellOutputs {
+        density: out,
+        terms: terms_out,
+    } = outputs;
     let DensityContext {
         grid,
         inputs,
@@ -29,6 +48,7 @@ pub(super) fn density_cell<K: Kernel>(
     if !range.clone().any(|a| is_active(inputs.active, a)) {
         return Ok(());
     }
+    let hfact = physics.solver.hfact;
     let positions = grid.cell_positions(cell);
     let mut reach =
         (kernel.support(cell_h_max(grid, cell, inputs.h)) * TRIAL_HEADROOM).min(grid.radius());
@@ -38,6 +58,17 @@ pub(super) fn density_cell<K: Kernel>(
             continue;
         }
         let m_a = inputs.mass[a];
+        let mut sums = T::Sums::default();
+        terms.start(a, &mut sums);
+        let neighbour = |n: &Local, h: f64, dw_dr: f64| DensityNeighbour {
+            a,
+            b: n.index as usize,
+            separation: n.separation,
+            r: n.r,
+            h,
+            dw_dr,
+            m_b: inputs.mass[n.index as usize],
+        };
         if inputs.fixed.is_some_and(|fixed| fixed[a]) {
             let h = inputs.h[a];
             collect_local(
@@ -46,12 +77,23 @@ pub(super) fn density_cell<K: Kernel>(
                 kernel.support(h),
                 &mut scratch.local,
             );
+            for n in scratch.local.iter().filter(|n| n.r > 0.0) {
+                terms.pair(&neighbour(n, h, kernel.dw_dr(n.r, h)), &mut sums);
+            }
             out[k] = DensityResult {
                 h,
                 omega: 1.0,
                 ..DensityResult::default()
             };
-            visit(a, &out[k], &VelocityDerivatives::default(), &scratch.local);
+            let rho = out[k].density(m_a, hfact);
+            let mut particle = ConvergedParticle {
+                a,
+                result: &mut out[k],
+                rho,
+                fixed: true,
+            };
+            terms.finish(&mut particle, &sums, terms_out, k);
+            visit(a, &out[k], &scratch.local, terms_out, k);
             continue;
         }
         let (h, evaluations) = loop {
@@ -84,38 +126,33 @@ pub(super) fn density_cell<K: Kernel>(
                 }
             }
         };
-        // Final sums at the converged h: Omega and the velocity derivatives.
+        // Final sums at the converged h: Omega, and every module's terms.
         let support = kernel.support(h);
-        let acceleration = inputs.velocity.acceleration;
-        let (v_a, acc_a) = (inputs.velocity.at(a), acceleration[a]);
-        let mut sums = DensitySums::default();
-        let mut gradients = VelocityGradientSums::default();
+        let mut density_sums = DensitySums::default();
         scratch.local.retain(|n| n.r < support);
         for n in &scratch.local {
-            let b = n.index as usize;
             let kv = kernel.evaluate(n.r, h);
-            sums.add(inputs.mass[b], kv);
+            density_sums.add(inputs.mass[n.index as usize], kv);
             if n.r > 0.0 {
-                let grad_w = n.separation * (kv.dw_dr / n.r);
-                gradients.add(
-                    inputs.mass[b],
-                    v_a - inputs.velocity.at(b),
-                    acc_a - acceleration[b],
-                    grad_w,
-                );
+                terms.pair(&neighbour(n, h, kv.dw_dr), &mut sums);
             }
         }
-        let rho = density_from_h(m_a, h, physics.solver.hfact);
-        let om = omega(h, rho, sums.drho_dh);
-        let derivatives = gradients.finish(om, rho);
+        let rho = density_from_h(m_a, h, hfact);
         out[k] = DensityResult {
             h,
-            omega: om,
-            div_v: derivatives.div_v,
+            omega: omega(h, rho, density_sums.drho_dh),
+            div_v: 0.0,
             evaluations: evaluations + 1,
-            neighbours: sums.neighbours,
+            neighbours: density_sums.neighbours,
         };
-        visit(a, &out[k], &derivatives, &scratch.local);
+        let mut particle = ConvergedParticle {
+            a,
+            result: &mut out[k],
+            rho,
+            fixed: false,
+        };
+        terms.finish(&mut particle, &sums, terms_out, k);
+        visit(a, &out[k], &scratch.local, terms_out, k);
     }
     Ok(())
 }
@@ -134,57 +171,77 @@ pub(crate) struct DensityOutputs<'a> {
 /// The density pass of the two-pass form, in parallel over cells: h, rho
 /// and Omega, then (as each particle converges) its thermodynamic state,
 /// new alpha and force inputs; with Euler potentials also grad alpha_E and
-/// grad beta_E at the converged h.
+/// grad beta_E at the converged h. The composition of modules is chosen
+/// here, once.
 pub(crate) fn density_pass<K: Kernel>(
     kernel: K,
     context: &DensityContext<'_>,
     cells: &[usize],
     out: DensityOutputs<'_>,
 ) -> Result<(), PassFailure> {
-    let grid = context.grid;
     let DensityOutputs {
         density,
         alpha,
         particles,
         potential_gradients,
     } = out;
-    let density = split_by_lengths(density, cell_lengths(grid, cells));
-    let alpha = split_by_lengths(alpha, cell_lengths(grid, cells));
-    let particles = split_by_lengths(particles, cell_lengths(grid, cells));
-    let gradient_slices = split_optional(potential_gradients, cell_lengths(grid, cells));
-    let (inputs, physics) = (context.inputs, context.physics);
-    let euler = inputs.euler;
-    let mass = inputs.mass;
+    let hydro = HydroDensity {
+        inputs: context.inputs,
+        physics: context.physics,
+    };
+    let records = HydroRecords { alpha, particles };
+    match (context.inputs.euler, potential_gradients) {
+        (Some(euler), Some(gradients)) => {
+            let potentials = PotentialGradients {
+                kernel,
+                mass: context.inputs.mass,
+                euler,
+            };
+            density_pass_with(
+                kernel,
+                context,
+                cells,
+                &(hydro, potentials),
+                density,
+                (records, gradients),
+            )
+        }
+        _ => density_pass_with(kernel, context, cells, &hydro, density, records),
+    }
+}
+
+/// [`density_pass`] for one composition `T`.
+fn density_pass_with<'o, K: Kernel, T: DensityTerms>(
+    kernel: K,
+    context: &DensityContext<'_>,
+    cells: &[usize],
+    terms: &T,
+    density: &'o mut [DensityResult],
+    terms_out: T::Out<'o>,
+) -> Result<(), PassFailure> {
+    let grid = context.grid;
+    let lengths: Vec<usize> = cell_lengths(grid, cells).collect();
+    let density = split_by_lengths(density, lengths.iter().copied());
+    let terms_out = T::split(terms_out, &lengths);
     cells
         .par_iter()
         .zip(density)
-        .zip(alpha)
-        .zip(particles)
-        .zip(gradient_slices)
-        .map_init(
-            Scratch::default,
-            |scratch, ((((&cell, density), alpha), particles), mut gradients)| {
-                let first = grid.cell_range(cell).start;
-                density_cell(
-                    kernel,
-                    context,
-                    cell,
-                    scratch,
-                    density,
-                    |a, d, derivatives, local| {
-                        let slot = a - first;
-                        let (new_alpha, particle) =
-                            physics.finish_particle(inputs, a, d, derivatives);
-                        alpha[slot] = new_alpha;
-                        particles[slot] = particle;
-                        if let (Some(e), Some(g)) = (&euler, gradients.as_deref_mut()) {
-                            let rho = particles[slot].density;
-                            g[slot] = e.gradients(kernel, mass, a, d, rho, local);
-                        }
-                    },
-                )
-            },
-        )
+        .zip(terms_out)
+        .map_init(Scratch::default, |scratch, ((&cell, density), mut out)| {
+            let outputs = CellOutputs {
+                density,
+                terms: &mut out,
+            };
+            density_cell(
+                kernel,
+                context,
+                terms,
+                cell,
+                scratch,
+                outputs,
+                |_, _, _, _, _| {},
+            )
+        })
         .collect::<Result<(), PassFailure>>()
 }
 

@@ -20,12 +20,10 @@ use crate::force_terms::{
     Cleaning, ForceTerms, Hydro, InductionOnly, Mhd, PairContext, PotentialDissipation, SharedSums,
 };
 use rayon::prelude::*;
-use sph_cleaning::euler::PotentialGradientSums;
 use sph_cleaning::{CleaningParams, EulerPotentialParams};
 use sph_core::Vec3;
 use sph_hydro::density::{
-    DensitySums, HSolveOutcome, SmoothingLengthSolver, VelocityDerivatives, VelocityGradientSums,
-    density_from_h, omega,
+    DensitySums, HSolveOutcome, SmoothingLengthSolver, VelocityDerivatives, density_from_h, omega,
 };
 use sph_hydro::eos::EquationOfState;
 use sph_hydro::force::{ForceParams, ForceParticle, PairGeometry, half_pair};
@@ -136,34 +134,6 @@ pub(crate) struct MhdInputs<'a> {
 pub(crate) struct EulerInputs<'a> {
     pub potentials: &'a [[f64; 2]],
     pub params: &'a EulerPotentialParams,
-}
-
-impl EulerInputs<'_> {
-    /// grad alpha_E and grad beta_E of particle `a` at its converged h, from
-    /// its final neighbour list (the density pass's last sums).
-    fn gradients<K: Kernel>(
-        &self,
-        kernel: K,
-        mass: &[f64],
-        a: usize,
-        d: &DensityResult,
-        rho: f64,
-        local: &[Local],
-    ) -> [Vec3; 2] {
-        let mut sums = PotentialGradientSums::default();
-        for n in local {
-            if n.r == 0.0 {
-                continue;
-            }
-            let b = n.index as usize;
-            let a_minus_b =
-                self.params
-                    .difference(self.potentials[a], self.potentials[b], n.separation);
-            let grad_w = n.separation * (kernel.dw_dr(n.r, d.h) / n.r);
-            sums.add(mass[b], a_minus_b, n.separation, grad_w);
-        }
-        sums.finish(d.omega, rho)
-    }
 }
 
 /// Why a pass stopped.

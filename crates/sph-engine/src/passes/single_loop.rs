@@ -1,6 +1,8 @@
 //! The seed paper's single global loop (Price 2012, §III.B).
 
+use super::density::CellOutputs;
 use super::*;
+use crate::density_terms::{HydroDensity, HydroRecords};
 
 /// The particles one group of the single loop can give reactions to: a
 /// circular run of `len` indices from `start` (particles are in cell order,
@@ -126,21 +128,34 @@ pub(crate) fn single_loop<K: Kernel>(
                 window,
             } = out;
             let mut scratch = Scratch::default();
+            let hydro = HydroDensity { inputs, physics };
+            // The force record of each particle of the cell, made by the
+            // density module as the particle converges and read at once.
+            let mut records = Vec::new();
             let first = cells.first().map_or(0, |&c| grid.cell_range(c).start);
             let mut offset = 0;
             for &cell in cells {
                 let len = grid.cell_range(cell).len();
-                let cell_density = &mut density[offset..offset + len];
+                records.clear();
+                records.resize(len, ForceParticle::default());
+                let mut cell_records = HydroRecords {
+                    alpha: &mut alpha[offset..offset + len],
+                    particles: &mut records,
+                };
+                let outputs = CellOutputs {
+                    density: &mut density[offset..offset + len],
+                    terms: &mut cell_records,
+                };
                 density_cell(
                     kernel,
                     context,
+                    &hydro,
                     cell,
                     &mut scratch,
-                    cell_density,
-                    |a, d, derivatives, local| {
-                        let (new_alpha, p_a) = physics.finish_particle(inputs, a, d, derivatives);
+                    outputs,
+                    |a, d, local, records, k| {
+                        let p_a = &records.particles[k];
                         let slot = a - first;
-                        alpha[slot] = new_alpha;
                         let m_a = inputs.mass[a];
                         let mut result = ForceResult {
                             signal_speed: p_a.sound_speed,
@@ -155,7 +170,7 @@ pub(crate) fn single_loop<K: Kernel>(
                             let r_hat = nb.separation / nb.r;
                             let v_dot_r = (p_a.velocity - inputs.velocity.at(b)).dot(r_hat);
                             let half =
-                                half_pair(&p_a, v_dot_r, kernel.dw_dr(nb.r, d.h), physics.force);
+                                half_pair(p_a, v_dot_r, kernel.dw_dr(nb.r, d.h), physics.force);
                             let m_b = inputs.mass[b];
                             result.acceleration -= (m_b * half.momentum) * r_hat;
                             received[window.offset_of(b, n)] += (m_a * half.momentum) * r_hat;

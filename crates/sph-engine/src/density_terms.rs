@@ -1,0 +1,237 @@
+//! The physics modules of the density pass: each is a type that holds what
+//! it reads of the particles, accumulates its own sums over a particle's
+//! neighbours at the converged h, and completes the particle into its own
+//! outputs. The h-rho iteration and the loop over the final neighbour list
+//! (`passes::density`) are written once, generic over a composition of
+//! modules chosen once per evaluation (`passes::density_pass`), as the force
+//! pass is over [`crate::force_terms::ForceTerms`].
+//!
+//! A composition is a tuple `(A, B)`: A's terms of each neighbour are added
+//! before B's and A finishes first, so B may read what A wrote.
+//!
+//! * [`HydroDensity`]: the velocity derivatives (div v, curl v, d(div v)/dt,
+//!   for the viscosity switch; Cullen & Dehnen 2010 Eqs. 5-8) and the
+//!   particle's finish: its thermodynamic state, new alpha and the force
+//!   pass's record of it.
+//! * [`PotentialGradients`]: grad alpha_E and grad beta_E of the Euler
+//!   potentials by the exact linear gradient (Price 2012 Eq. 22 and §IV.B).
+
+use crate::passes::{DensityResult, EulerInputs, PassInputs, PassPhysics, split_by_lengths};
+use sph_cleaning::euler::PotentialGradientSums;
+use sph_core::Vec3;
+use sph_hydro::density::{VelocityDerivatives, VelocityGradientSums};
+use sph_hydro::force::ForceParticle;
+use sph_kernels::Kernel;
+
+/// One neighbour b (not a itself) of particle a at a's converged h.
+pub(crate) struct DensityNeighbour {
+    pub a: usize,
+    pub b: usize,
+    /// x_a - x_b and its length (> 0).
+    pub separation: Vec3,
+    pub r: f64,
+    /// a's smoothing length.
+    pub h: f64,
+    /// dW/dr(r, h), from the kernel evaluation of the density sums.
+    pub dw_dr: f64,
+    pub m_b: f64,
+}
+
+/// Particle a once its h is known.
+pub(crate) struct ConvergedParticle<'r> {
+    pub a: usize,
+    /// h, Omega and the neighbour counts; a module may add its part (the
+    /// hydro module writes div v).
+    pub result: &'r mut DensityResult,
+    /// rho = m (hfact/h)^3.
+    pub rho: f64,
+    /// A fixed boundary particle keeps the h and density it was given
+    /// (Omega = 1) and has no derivatives of its own.
+    pub fixed: bool,
+}
+
+/// A physics module's terms in the density pass.
+pub(crate) trait DensityTerms: Sync {
+    /// Its per-particle sums over neighbours.
+    type Sums: Copy + Default;
+    /// Where it writes its results, for one cell (slices in cell order).
+    type Out<'o>: Send;
+
+    /// Before particle a's neighbours are summed.
+    #[inline]
+    fn start(&self, _a: usize, _sums: &mut Self::Sums) {}
+
+    /// Add neighbour b's terms.
+    fn pair(&self, pair: &DensityNeighbour, sums: &mut Self::Sums);
+
+    /// After every neighbour: complete particle a (its `k`-th slot in the
+    /// cell's outputs).
+    fn finish(
+        &self,
+        particle: &mut ConvergedParticle<'_>,
+        sums: &Self::Sums,
+        out: &mut Self::Out<'_>,
+        k: usize,
+    );
+
+    /// The outputs split into consecutive cells of `lengths` particles.
+    fn split<'o>(out: Self::Out<'o>, lengths: &[usize]) -> Vec<Self::Out<'o>>;
+}
+
+/// Two modules: A's terms of each neighbour, then B's.
+impl<A: DensityTerms, B: DensityTerms> DensityTerms for (A, B) {
+    type Sums = (A::Sums, B::Sums);
+    type Out<'o> = (A::Out<'o>, B::Out<'o>);
+
+    #[inline]
+    fn start(&self, a: usize, sums: &mut Self::Sums) {
+        self.0.start(a, &mut sums.0);
+        self.1.start(a, &mut sums.1);
+    }
+
+    #[inline]
+    fn pair(&self, pair: &DensityNeighbour, sums: &mut Self::Sums) {
+        self.0.pair(pair, &mut sums.0);
+        self.1.pair(pair, &mut sums.1);
+    }
+
+    #[inline]
+    fn finish(
+        &self,
+        particle: &mut ConvergedParticle<'_>,
+        sums: &Self::Sums,
+        out: &mut Self::Out<'_>,
+        k: usize,
+    ) {
+        self.0.finish(particle, &sums.0, &mut out.0, k);
+        self.1.finish(particle, &sums.1, &mut out.1, k);
+    }
+
+    fn split<'o>(out: Self::Out<'o>, lengths: &[usize]) -> Vec<Self::Out<'o>> {
+        A::split(out.0, lengths)
+            .into_iter()
+            .zip(B::split(out.1, lengths))
+            .collect()
+    }
+}
+
+/// The hydrodynamics of the density pass: the velocity derivatives for the
+/// viscosity switch, then the particle's state and force record.
+pub(crate) struct HydroDensity<'a> {
+    pub inputs: &'a PassInputs<'a>,
+    pub physics: &'a PassPhysics<'a>,
+}
+
+/// The hydro sums of one particle: its predicted velocity and acceleration
+/// (read once), and the velocity-gradient sums.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct HydroDensitySums {
+    velocity: Vec3,
+    acceleration: Vec3,
+    gradients: VelocityGradientSums,
+}
+
+/// What the hydro module writes of each particle, in cell order.
+pub(crate) struct HydroRecords<'o> {
+    /// alpha after this step's switch update.
+    pub alpha: &'o mut [f64],
+    /// What the force pass reads of the particle (its pressure and sound
+    /// speed are its thermodynamic state).
+    pub particles: &'o mut [ForceParticle],
+}
+
+impl DensityTerms for HydroDensity<'_> {
+    type Sums = HydroDensitySums;
+    type Out<'o> = HydroRecords<'o>;
+
+    #[inline]
+    fn start(&self, a: usize, sums: &mut HydroDensitySums) {
+        sums.velocity = self.inputs.velocity.at(a);
+        sums.acceleration = self.inputs.velocity.acceleration[a];
+    }
+
+    #[inline]
+    fn pair(&self, pair: &DensityNeighbour, sums: &mut HydroDensitySums) {
+        let velocity = &self.inputs.velocity;
+        let grad_w = pair.separation * (pair.dw_dr / pair.r);
+        sums.gradients.add(
+            pair.m_b,
+            sums.velocity - velocity.at(pair.b),
+            sums.acceleration - velocity.acceleration[pair.b],
+            grad_w,
+        );
+    }
+
+    #[inline]
+    fn finish(
+        &self,
+        particle: &mut ConvergedParticle<'_>,
+        sums: &HydroDensitySums,
+        out: &mut HydroRecords<'_>,
+        k: usize,
+    ) {
+        let derivatives = if particle.fixed {
+            VelocityDerivatives::default()
+        } else {
+            sums.gradients.finish(particle.result.omega, particle.rho)
+        };
+        particle.result.div_v = derivatives.div_v;
+        let (alpha, record) =
+            self.physics
+                .finish_particle(self.inputs, particle.a, particle.result, &derivatives);
+        out.alpha[k] = alpha;
+        out.particles[k] = record;
+    }
+
+    fn split<'o>(out: Self::Out<'o>, lengths: &[usize]) -> Vec<Self::Out<'o>> {
+        let alpha = split_by_lengths(out.alpha, lengths.iter().copied());
+        let particles = split_by_lengths(out.particles, lengths.iter().copied());
+        alpha
+            .into_iter()
+            .zip(particles)
+            .map(|(alpha, particles)| HydroRecords { alpha, particles })
+            .collect()
+    }
+}
+
+/// The Euler potentials' gradients at the converged h (Price 2012 §IV.B:
+/// the exact linear gradient, so a uniform field is represented exactly).
+pub(crate) struct PotentialGradients<'a, K> {
+    pub kernel: K,
+    pub mass: &'a [f64],
+    pub euler: EulerInputs<'a>,
+}
+
+impl<K: Kernel> DensityTerms for PotentialGradients<'_, K> {
+    type Sums = PotentialGradientSums;
+    type Out<'o> = &'o mut [[Vec3; 2]];
+
+    #[inline]
+    fn pair(&self, pair: &DensityNeighbour, sums: &mut PotentialGradientSums) {
+        let (a, b) = (pair.a, pair.b);
+        let potentials = self.euler.potentials;
+        let a_minus_b = self
+            .euler
+            .params
+            .difference(potentials[a], potentials[b], pair.separation);
+        // dW/dr evaluated alone, as this module always has (the density
+        // sums' combined evaluation rounds its last bit differently).
+        let grad_w = pair.separation * (self.kernel.dw_dr(pair.r, pair.h) / pair.r);
+        sums.add(self.mass[b], a_minus_b, pair.separation, grad_w);
+    }
+
+    #[inline]
+    fn finish(
+        &self,
+        particle: &mut ConvergedParticle<'_>,
+        sums: &PotentialGradientSums,
+        out: &mut &mut [[Vec3; 2]],
+        k: usize,
+    ) {
+        out[k] = sums.finish(particle.result.omega, particle.rho);
+    }
+
+    fn split<'o>(out: Self::Out<'o>, lengths: &[usize]) -> Vec<Self::Out<'o>> {
+        split_by_lengths(out, lengths.iter().copied())
+    }
+}
