@@ -7,21 +7,31 @@
 //! pass is over [`crate::force_terms::ForceTerms`].
 //!
 //! A composition is a tuple `(A, B)`: A's terms of each neighbour are added
-//! before B's and A finishes first, so B may read what A wrote.
+//! before B's, and A finishes first: what the modules share of a particle
+//! (the force pass's record of it, and B where a module defines it) is in
+//! [`ConvergedParticle`], so B reads what A made of it.
 //!
 //! * [`HydroDensity`]: the velocity derivatives (div v, curl v, d(div v)/dt,
 //!   for the viscosity switch; Cullen & Dehnen 2010 Eqs. 5-8) and the
 //!   particle's finish: its thermodynamic state, new alpha and the force
 //!   pass's record of it.
 //! * [`PotentialGradients`]: grad alpha_E and grad beta_E of the Euler
-//!   potentials by the exact linear gradient (Price 2012 Eq. 22 and §IV.B).
+//!   potentials by the exact linear gradient (Price 2012 §IV.B), and the
+//!   field B = grad alpha_E x grad beta_E they define (Eq. 21).
+//! * [`MhdDensity`]: the force pass's MHD record of the particle (B =
+//!   rho (B/rho) predicted to the evaluation, or the potentials' B, and
+//!   alpha_B), and the fast magnetosonic speed in place of the sound speed
+//!   in its hydro record (the viscosity's signal speed and the timestep).
 
-use crate::passes::{DensityResult, EulerInputs, PassInputs, PassPhysics, split_by_lengths};
-use sph_cleaning::euler::PotentialGradientSums;
+use crate::passes::{
+    DensityResult, EulerInputs, MagneticInputs, PassInputs, PassPhysics, split_by_lengths,
+};
+use sph_cleaning::euler::{PotentialGradientSums, field};
 use sph_core::Vec3;
 use sph_hydro::density::{VelocityDerivatives, VelocityGradientSums};
 use sph_hydro::force::ForceParticle;
 use sph_kernels::Kernel;
+use sph_mhd::MhdParticle;
 
 /// One neighbour b (not a itself) of particle a at a's converged h.
 pub(crate) struct DensityNeighbour {
@@ -48,6 +58,12 @@ pub(crate) struct ConvergedParticle<'r> {
     /// A fixed boundary particle keeps the h and density it was given
     /// (Omega = 1) and has no derivatives of its own.
     pub fixed: bool,
+    /// The force pass's record of the particle: made by the hydro module,
+    /// refined by later ones (the fast speed with MHD); the pass stores it.
+    pub record: ForceParticle,
+    /// B, where a module derives it from its own fields (the Euler
+    /// potentials) for the MHD module to read.
+    pub field: Option<Vec3>,
 }
 
 /// A physics module's terms in the density pass.
@@ -131,18 +147,10 @@ pub(crate) struct HydroDensitySums {
     gradients: VelocityGradientSums,
 }
 
-/// What the hydro module writes of each particle, in cell order.
-pub(crate) struct HydroRecords<'o> {
-    /// alpha after this step's switch update.
-    pub alpha: &'o mut [f64],
-    /// What the force pass reads of the particle (its pressure and sound
-    /// speed are its thermodynamic state).
-    pub particles: &'o mut [ForceParticle],
-}
-
 impl DensityTerms for HydroDensity<'_> {
     type Sums = HydroDensitySums;
-    type Out<'o> = HydroRecords<'o>;
+    /// alpha after this step's switch update.
+    type Out<'o> = &'o mut [f64];
 
     #[inline]
     fn start(&self, a: usize, sums: &mut HydroDensitySums) {
@@ -167,7 +175,7 @@ impl DensityTerms for HydroDensity<'_> {
         &self,
         particle: &mut ConvergedParticle<'_>,
         sums: &HydroDensitySums,
-        out: &mut HydroRecords<'_>,
+        out: &mut &mut [f64],
         k: usize,
     ) {
         let derivatives = if particle.fixed {
@@ -179,18 +187,12 @@ impl DensityTerms for HydroDensity<'_> {
         let (alpha, record) =
             self.physics
                 .finish_particle(self.inputs, particle.a, particle.result, &derivatives);
-        out.alpha[k] = alpha;
-        out.particles[k] = record;
+        out[k] = alpha;
+        particle.record = record;
     }
 
     fn split<'o>(out: Self::Out<'o>, lengths: &[usize]) -> Vec<Self::Out<'o>> {
-        let alpha = split_by_lengths(out.alpha, lengths.iter().copied());
-        let particles = split_by_lengths(out.particles, lengths.iter().copied());
-        alpha
-            .into_iter()
-            .zip(particles)
-            .map(|(alpha, particles)| HydroRecords { alpha, particles })
-            .collect()
+        split_by_lengths(out, lengths.iter().copied())
     }
 }
 
@@ -204,7 +206,8 @@ pub(crate) struct PotentialGradients<'a, K> {
 
 impl<K: Kernel> DensityTerms for PotentialGradients<'_, K> {
     type Sums = PotentialGradientSums;
-    type Out<'o> = &'o mut [[Vec3; 2]];
+    /// B = grad alpha_E x grad beta_E.
+    type Out<'o> = &'o mut [Vec3];
 
     #[inline]
     fn pair(&self, pair: &DensityNeighbour, sums: &mut PotentialGradientSums) {
@@ -225,10 +228,57 @@ impl<K: Kernel> DensityTerms for PotentialGradients<'_, K> {
         &self,
         particle: &mut ConvergedParticle<'_>,
         sums: &PotentialGradientSums,
-        out: &mut &mut [[Vec3; 2]],
+        out: &mut &mut [Vec3],
         k: usize,
     ) {
-        out[k] = sums.finish(particle.result.omega, particle.rho);
+        let b = field(sums.finish(particle.result.omega, particle.rho));
+        out[k] = b;
+        particle.field = Some(b);
+    }
+
+    fn split<'o>(out: Self::Out<'o>, lengths: &[usize]) -> Vec<Self::Out<'o>> {
+        split_by_lengths(out, lengths.iter().copied())
+    }
+}
+
+/// The MHD module's part of the density pass: the particle's MHD record and
+/// its fast magnetosonic speed, sqrt(c^2 + B^2/rho), in place of the sound
+/// speed (Price 2012 §II.D: the signal speed of the MHD dissipation terms).
+pub(crate) struct MhdDensity<'a> {
+    pub magnetic: MagneticInputs<'a>,
+    /// d(B/rho)/dt of the previous evaluation, which predicts B/rho to this
+    /// one (read before the force pass overwrites it).
+    pub previous_rates: &'a [Vec3],
+}
+
+impl DensityTerms for MhdDensity<'_> {
+    type Sums = ();
+    /// B and alpha_B as the force pass reads them.
+    type Out<'o> = &'o mut [MhdParticle];
+
+    #[inline]
+    fn pair(&self, _pair: &DensityNeighbour, _sums: &mut ()) {}
+
+    #[inline]
+    fn finish(
+        &self,
+        particle: &mut ConvergedParticle<'_>,
+        _sums: &(),
+        out: &mut &mut [MhdParticle],
+        k: usize,
+    ) {
+        let a = particle.a;
+        let rho = particle.record.density;
+        let b = particle.field.unwrap_or_else(|| {
+            let rate = self.previous_rates[a];
+            self.magnetic.predicted_b_over_rho(a, rate, particle.fixed) * rho
+        });
+        let record = MhdParticle {
+            b,
+            alpha_b: self.magnetic.alpha_b[a],
+        };
+        particle.record.sound_speed = record.fast_speed(particle.record.sound_speed, rho);
+        out[k] = record;
     }
 
     fn split<'o>(out: Self::Out<'o>, lengths: &[usize]) -> Vec<Self::Out<'o>> {

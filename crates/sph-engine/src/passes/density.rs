@@ -7,25 +7,27 @@
 
 use super::*;
 use crate::density_terms::{
-    ConvergedParticle, DensityNeighbour, DensityTerms, HydroDensity, HydroRecords,
-    PotentialGradients,
+    ConvergedParticle, DensityNeighbour, DensityTerms, HydroDensity, MhdDensity, PotentialGradients,
 };
+use sph_mhd::MhdParticle;
 
 /// Largest h among a cell's particles.
 fn cell_h_max(grid: &NeighbourGrid, cell: usize, h: &[f64]) -> f64 {
     grid.cell_range(cell).map(|a| h[a]).fold(0.0, f64::max)
 }
 
-/// What the density pass writes of one cell: its particles' results and
-/// the modules' outputs (slices of the cell).
+/// What the density pass writes of one cell (slices of the cell): its
+/// particles' results, the force pass's records of them, and the modules'
+/// own outputs.
 pub(super) struct CellOutputs<'c, 'o, T: DensityTerms> {
     pub density: &'c mut [DensityResult],
+    pub records: &'c mut [ForceParticle],
     pub terms: &'c mut T::Out<'o>,
 }
 
 /// Solve h and rho for every active particle of one cell and complete each
-/// through `terms`; then `visit` sees the particle's index, result, final
-/// neighbour list, the modules' outputs and its slot in the cell.
+/// through `terms`; then `visit` sees the particle's index, result, force
+/// record and final neighbour list.
 pub(super) fn density_cell<K: Kernel, T: DensityTerms>(
     kernel: K,
     context: &DensityContext<'_>,
@@ -33,10 +35,11 @@ pub(super) fn density_cell<K: Kernel, T: DensityTerms>(
     cell: usize,
     scratch: &mut Scratch,
     outputs: CellOutputs<'_, '_, T>,
-    mut visit: impl FnMut(usize, &DensityResult, &[Local], &T::Out<'_>, usize),
+    mut visit: impl FnMut(usize, &DensityResult, &ForceParticle, &[Local]),
 ) -> Result<(), PassFailure> {
     let CellOutputs {
         density: out,
+        records,
         terms: terms_out,
     } = outputs;
     let DensityContext {
@@ -91,9 +94,12 @@ pub(super) fn density_cell<K: Kernel, T: DensityTerms>(
                 result: &mut out[k],
                 rho,
                 fixed: true,
+                record: ForceParticle::default(),
+                field: None,
             };
             terms.finish(&mut particle, &sums, terms_out, k);
-            visit(a, &out[k], &scratch.local, terms_out, k);
+            records[k] = particle.record;
+            visit(a, &out[k], &records[k], &scratch.local);
             continue;
         }
         let (h, evaluations) = loop {
@@ -150,9 +156,12 @@ pub(super) fn density_cell<K: Kernel, T: DensityTerms>(
             result: &mut out[k],
             rho,
             fixed: false,
+            record: ForceParticle::default(),
+            field: None,
         };
         terms.finish(&mut particle, &sums, terms_out, k);
-        visit(a, &out[k], &scratch.local, terms_out, k);
+        records[k] = particle.record;
+        visit(a, &out[k], &records[k], &scratch.local);
     }
     Ok(())
 }
@@ -162,17 +171,27 @@ pub(crate) struct DensityOutputs<'a> {
     pub density: &'a mut [DensityResult],
     pub alpha: &'a mut [f64],
     /// What the force pass reads of each particle (its pressure and sound
-    /// speed are the particle's thermodynamic state: none is kept apart).
+    /// speed are the particle's thermodynamic state: none is kept apart;
+    /// with MHD the sound speed is the fast magnetosonic speed).
     pub particles: &'a mut [ForceParticle],
-    /// grad alpha_E and grad beta_E (with Euler potentials).
-    pub potential_gradients: Option<&'a mut [[Vec3; 2]]>,
+    /// With MHD, the force pass's MHD records.
+    pub magnetic: Option<MagneticDensity<'a>>,
+    /// With Euler potentials, B = grad alpha_E x grad beta_E.
+    pub potential_field: Option<&'a mut [Vec3]>,
+}
+
+/// The MHD records the density pass makes, and the previous d(B/rho)/dt
+/// that predicts B/rho to the evaluation.
+pub(crate) struct MagneticDensity<'a> {
+    pub records: &'a mut [MhdParticle],
+    pub previous_rates: &'a [Vec3],
 }
 
 /// The density pass of the two-pass form, in parallel over cells: h, rho
 /// and Omega, then (as each particle converges) its thermodynamic state,
-/// new alpha and force inputs; with Euler potentials also grad alpha_E and
-/// grad beta_E at the converged h. The composition of modules is chosen
-/// here, once.
+/// new alpha and force record; with Euler potentials the field they
+/// define, with MHD the MHD record and the fast speed. The composition of
+/// modules is chosen here, once per evaluation.
 pub(crate) fn density_pass<K: Kernel>(
     kernel: K,
     context: &DensityContext<'_>,
@@ -183,31 +202,61 @@ pub(crate) fn density_pass<K: Kernel>(
         density,
         alpha,
         particles,
-        potential_gradients,
+        magnetic,
+        potential_field,
     } = out;
+    let inputs = context.inputs;
     let hydro = HydroDensity {
-        inputs: context.inputs,
+        inputs,
         physics: context.physics,
     };
-    let records = HydroRecords { alpha, particles };
-    match (context.inputs.euler, potential_gradients) {
-        (Some(euler), Some(gradients)) => {
+    let pass = DensityPassOutputs {
+        density,
+        records: particles,
+    };
+    let mhd = match (inputs.magnetic, magnetic) {
+        (Some(magnetic), Some(out)) => Some((
+            MhdDensity {
+                magnetic,
+                previous_rates: out.previous_rates,
+            },
+            out.records,
+        )),
+        _ => None,
+    };
+    match (mhd, inputs.euler.zip(potential_field)) {
+        (Some((mhd, mhd_out)), Some((euler, field))) => {
             let potentials = PotentialGradients {
                 kernel,
-                mass: context.inputs.mass,
+                mass: inputs.mass,
                 euler,
             };
             density_pass_with(
                 kernel,
                 context,
                 cells,
-                &(hydro, potentials),
-                density,
-                (records, gradients),
+                &(hydro, (potentials, mhd)),
+                pass,
+                (alpha, (field, mhd_out)),
             )
         }
-        _ => density_pass_with(kernel, context, cells, &hydro, density, records),
+        (Some((mhd, mhd_out)), None) => density_pass_with(
+            kernel,
+            context,
+            cells,
+            &(hydro, mhd),
+            pass,
+            (alpha, mhd_out),
+        ),
+        // Euler potentials define B: they come only with MHD (Physics::validate).
+        (None, _) => density_pass_with(kernel, context, cells, &hydro, pass, alpha),
     }
+}
+
+/// What every composition writes: the results and the force records.
+struct DensityPassOutputs<'o> {
+    density: &'o mut [DensityResult],
+    records: &'o mut [ForceParticle],
 }
 
 /// [`density_pass`] for one composition `T`.
@@ -216,32 +265,38 @@ fn density_pass_with<'o, K: Kernel, T: DensityTerms>(
     context: &DensityContext<'_>,
     cells: &[usize],
     terms: &T,
-    density: &'o mut [DensityResult],
+    out: DensityPassOutputs<'o>,
     terms_out: T::Out<'o>,
 ) -> Result<(), PassFailure> {
     let grid = context.grid;
     let lengths: Vec<usize> = cell_lengths(grid, cells).collect();
-    let density = split_by_lengths(density, lengths.iter().copied());
+    let density = split_by_lengths(out.density, lengths.iter().copied());
+    let records = split_by_lengths(out.records, lengths.iter().copied());
     let terms_out = T::split(terms_out, &lengths);
     cells
         .par_iter()
         .zip(density)
+        .zip(records)
         .zip(terms_out)
-        .map_init(Scratch::default, |scratch, ((&cell, density), mut out)| {
-            let outputs = CellOutputs {
-                density,
-                terms: &mut out,
-            };
-            density_cell(
-                kernel,
-                context,
-                terms,
-                cell,
-                scratch,
-                outputs,
-                |_, _, _, _, _| {},
-            )
-        })
+        .map_init(
+            Scratch::default,
+            |scratch, (((&cell, density), records), mut terms_out)| {
+                let outputs = CellOutputs {
+                    density,
+                    records,
+                    terms: &mut terms_out,
+                };
+                density_cell(
+                    kernel,
+                    context,
+                    terms,
+                    cell,
+                    scratch,
+                    outputs,
+                    |_, _, _, _| {},
+                )
+            },
+        )
         .collect::<Result<(), PassFailure>>()
 }
 
@@ -318,7 +373,8 @@ mod tests {
             density: &mut density,
             alpha: &mut alpha,
             particles: &mut particles,
-            potential_gradients: None,
+            magnetic: None,
+            potential_field: None,
         };
         density_pass(kernel, &context, &cells, out).unwrap();
         (density, particles)

@@ -2,7 +2,7 @@
 
 use super::density::CellOutputs;
 use super::*;
-use crate::density_terms::{HydroDensity, HydroRecords};
+use crate::density_terms::HydroDensity;
 
 /// The particles one group of the single loop can give reactions to: a
 /// circular run of `len` indices from `start` (particles are in cell order,
@@ -138,13 +138,10 @@ pub(crate) fn single_loop<K: Kernel>(
                 let len = grid.cell_range(cell).len();
                 records.clear();
                 records.resize(len, ForceParticle::default());
-                let mut cell_records = HydroRecords {
-                    alpha: &mut alpha[offset..offset + len],
-                    particles: &mut records,
-                };
                 let outputs = CellOutputs {
                     density: &mut density[offset..offset + len],
-                    terms: &mut cell_records,
+                    records: &mut records,
+                    terms: &mut &mut alpha[offset..offset + len],
                 };
                 density_cell(
                     kernel,
@@ -153,8 +150,7 @@ pub(crate) fn single_loop<K: Kernel>(
                     cell,
                     &mut scratch,
                     outputs,
-                    |a, d, local, records, k| {
-                        let p_a = &records.particles[k];
+                    |a, d, p_a, local| {
                         let slot = a - first;
                         let m_a = inputs.mass[a];
                         let mut result = ForceResult {

@@ -365,10 +365,6 @@ fn two_pass<K: Kernel>(
         potential_rates,
         euler_field,
     } = outputs;
-    let mut gradients = context
-        .inputs
-        .euler
-        .map(|_| vec![[Vec3::ZERO; 2]; density.len()]);
     let PassRecords {
         force: particles,
         mhd: magnetic_records,
@@ -376,6 +372,17 @@ fn two_pass<K: Kernel>(
     } = records;
     particles.clear();
     particles.resize(density.len(), ForceParticle::default());
+    let inputs = context.inputs;
+    let magnetic = inputs.magnetic.map(|_| {
+        magnetic_records.clear();
+        magnetic_records.resize(density.len(), MhdParticle::default());
+        MagneticDensity {
+            records: magnetic_records.as_mut_slice(),
+            // The previous rates, read before the force pass overwrites them.
+            previous_rates: mhd_out.as_ref().map_or(&[][..], |o| &*o.b_over_rho_rate),
+        }
+    });
+    let has_magnetic = magnetic.is_some();
     density_pass(
         kernel,
         context,
@@ -384,50 +391,17 @@ fn two_pass<K: Kernel>(
             density: &mut *density,
             alpha,
             particles,
-            potential_gradients: gradients.as_deref_mut(),
+            magnetic,
+            // With Euler potentials B = grad alpha_E x grad beta_E (Price
+            // 2012 Eq. 21) replaces rho (B/rho).
+            potential_field: euler_field,
         },
     )?;
     let density = &*density;
     timings.density += density_started.elapsed();
     let force_started = Instant::now();
-    // With Euler potentials B = grad alpha_E x grad beta_E (Price 2012
-    // Eq. 21) replaces rho (B/rho).
-    let potential_field: Option<&[Vec3]> = match (&gradients, euler_field) {
-        (Some(gradients), Some(field)) => {
-            for (b, g) in field.iter_mut().zip(gradients) {
-                *b = sph_cleaning::euler::field(*g);
-            }
-            Some(field)
-        }
-        _ => None,
-    };
-    let (inputs, physics) = (context.inputs, context.physics);
-    // With MHD, B = rho (B/rho) and the fast magnetosonic speed replaces the
-    // sound speed in the viscosity and the timestep.
-    let magnetic: Option<&[MhdParticle]> = inputs.magnetic.map(|m| {
-        // The previous rates, read here before the force pass overwrites them.
-        let rates: &[Vec3] = mhd_out.as_ref().map_or(&[], |o| &*o.b_over_rho_rate);
-        magnetic_records.clear();
-        magnetic_records.extend((0..density.len()).map(|a| {
-            let rho = particles[a].density;
-            MhdParticle {
-                b: potential_field.map_or_else(
-                    || {
-                        let fixed = inputs.fixed.is_some_and(|f| f[a]);
-                        m.predicted_b_over_rho(a, rates[a], fixed) * rho
-                    },
-                    |b| b[a],
-                ),
-                alpha_b: m.alpha_b[a],
-            }
-        }));
-        &magnetic_records[..]
-    });
-    if let Some(magnetic) = magnetic {
-        for (p, m) in particles.iter_mut().zip(magnetic) {
-            p.sound_speed = m.fast_speed(p.sound_speed, p.density);
-        }
-    }
+    let physics = context.physics;
+    let magnetic: Option<&[MhdParticle]> = has_magnetic.then_some(&magnetic_records[..]);
     // Cleaning: psi = (psi/c_h) c_h with c_h = overclean x the fast speed
     // (now in `sound_speed`), formed by the force pass where it is read.
     let cleaning_inputs = inputs.magnetic.and_then(|m| m.cleaning);

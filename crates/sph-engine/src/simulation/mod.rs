@@ -15,9 +15,9 @@ pub use state::{IntegratorState, ParticleRates};
 use crate::modules::body_forces;
 use crate::passes::{
     AlphaSource, DensityContext, DensityOutputs, DensityResult, EulerInputs, ForceInputs,
-    ForceOutputs, ForceResult, HeatingResult, MagneticInputs, MhdInputs, MhdOutputs, PassFailure,
-    PassInputs, PassOutputs, PassPhysics, PredictedVelocity, TRIAL_HEADROOM, density_pass,
-    force_pass, single_loop,
+    ForceOutputs, ForceResult, HeatingResult, MagneticDensity, MagneticInputs, MhdInputs,
+    MhdOutputs, PassFailure, PassInputs, PassOutputs, PassPhysics, PredictedVelocity,
+    TRIAL_HEADROOM, density_pass, force_pass, single_loop,
 };
 use crate::{Diagnostics, EngineError, LoopForm, MagneticDiagnostics, Physics, StepTimings};
 use rayon::prelude::*;
