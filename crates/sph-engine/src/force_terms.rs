@@ -23,7 +23,9 @@
 
 use crate::passes::{DensityResult, ForceResult, HeatingResult, MhdOutputs, split_by_lengths};
 use sph_cleaning::euler::dissipation_pair;
-use sph_cleaning::{CleaningParams, CleaningParticle, EulerPotentialParams, gradient_pair};
+use sph_cleaning::{
+    CleaningParams, CleaningParticle, EulerPotentialParams, gradient_pair, psi_rate,
+};
 use sph_core::{Mat3, Vec3};
 use sph_hydro::force::{ForceParams, ForceParticle, PairGeometry, pair_force};
 use sph_mhd::{MhdParams, MhdParticle, MhdSide, field_derivatives, mhd_pair};
@@ -279,7 +281,13 @@ impl<F: FieldTerms> ForceTerms for Mhd<'_, F> {
         fields.grad_b_norm[k] = grad_b_norm;
         fields.div_b[k] = div_b;
         fields.curl_b[k] = curl_b;
-        self.field.finish(&sums.field, sub, k);
+        let particle = FieldParticle {
+            a,
+            hydro_a,
+            density: &self.density[a],
+            div_b,
+        };
+        self.field.finish(&particle, &sums.field, shared, sub, k);
     }
 
     fn split<'o>(out: Self::Out<'o>, lengths: &[usize]) -> Vec<Self::Out<'o>> {
@@ -303,6 +311,16 @@ impl<F: FieldTerms> ForceTerms for Mhd<'_, F> {
     }
 }
 
+/// Particle a as [`Mhd`] completes it, for its field sub-terms' finish.
+pub(crate) struct FieldParticle<'p> {
+    pub a: usize,
+    pub hydro_a: &'p ForceParticle,
+    /// The density pass's result (h, Omega, div v).
+    pub density: &'p DensityResult,
+    /// div B (difference form), complete.
+    pub div_b: f64,
+}
+
 /// Further terms of the induction equation inside [`Mhd`]'s pair loop.
 pub(crate) trait FieldTerms: Sync {
     /// Its per-particle sums.
@@ -319,8 +337,17 @@ pub(crate) trait FieldTerms: Sync {
         sums: &mut Self::Sums,
     );
 
-    /// Write particle a's results (slot `k` of the cell).
-    fn finish(&self, sums: &Self::Sums, out: &mut Self::Out<'_>, k: usize);
+    /// Write particle a's results (slot `k` of the cell), once its field
+    /// derivatives are complete; a module may raise the shared signal speed
+    /// (its timestep limit).
+    fn finish(
+        &self,
+        particle: &FieldParticle<'_>,
+        sums: &Self::Sums,
+        shared: &mut SharedSums,
+        out: &mut Self::Out<'_>,
+        k: usize,
+    );
 
     /// The outputs split into cells.
     fn split<'o>(out: Self::Out<'o>, lengths: &[usize]) -> Vec<Self::Out<'o>>;
@@ -337,7 +364,7 @@ impl FieldTerms for InductionOnly {
     fn pair(&self, _: &PairContext<'_>, _: &MagneticPair<'_>, _: &mut Vec3, _: &mut ()) {}
 
     #[inline]
-    fn finish(&self, _sums: &(), _out: &mut (), _k: usize) {}
+    fn finish(&self, _: &FieldParticle<'_>, _: &(), _: &mut SharedSums, _: &mut (), _: usize) {}
 
     fn split<'o>(_out: Self::Out<'o>, lengths: &[usize]) -> Vec<Self::Out<'o>> {
         units(lengths)
@@ -362,9 +389,16 @@ impl<A: FieldTerms, B: FieldTerms> FieldTerms for (A, B) {
     }
 
     #[inline]
-    fn finish(&self, sums: &Self::Sums, out: &mut Self::Out<'_>, k: usize) {
-        self.0.finish(&sums.0, &mut out.0, k);
-        self.1.finish(&sums.1, &mut out.1, k);
+    fn finish(
+        &self,
+        particle: &FieldParticle<'_>,
+        sums: &Self::Sums,
+        shared: &mut SharedSums,
+        out: &mut Self::Out<'_>,
+        k: usize,
+    ) {
+        self.0.finish(particle, &sums.0, shared, &mut out.0, k);
+        self.1.finish(particle, &sums.1, shared, &mut out.1, k);
     }
 
     fn split<'o>(out: Self::Out<'o>, lengths: &[usize]) -> Vec<Self::Out<'o>> {
@@ -377,7 +411,9 @@ impl<A: FieldTerms, B: FieldTerms> FieldTerms for (A, B) {
 
 /// Constrained hyperbolic/parabolic cleaning's -grad psi / rho in
 /// d(B/rho)/dt (Tricco & Price 2012; Price 2012 §IV.C): psi =
-/// (psi/c_h) c_h, with c_h from the fast speed in the hydro record.
+/// (psi/c_h) c_h, with c_h from the fast speed in the hydro record; and,
+/// once div B is complete, d(psi/c_h)/dt (Tricco, Price & Bate 2016
+/// Eq. 25) and c_h in the signal speed, its timestep limit.
 pub(crate) struct Cleaning<'a> {
     /// The predicted psi/c_h of each particle.
     pub psi_over_ch: &'a [f64],
@@ -386,7 +422,8 @@ pub(crate) struct Cleaning<'a> {
 
 impl FieldTerms for Cleaning<'_> {
     type Sums = ();
-    type Out<'o> = ();
+    /// d(psi/c_h)/dt.
+    type Out<'o> = &'o mut [f64];
 
     #[inline]
     fn pair(
@@ -410,10 +447,29 @@ impl FieldTerms for Cleaning<'_> {
     }
 
     #[inline]
-    fn finish(&self, _sums: &(), _out: &mut (), _k: usize) {}
+    fn finish(
+        &self,
+        particle: &FieldParticle<'_>,
+        _sums: &(),
+        shared: &mut SharedSums,
+        out: &mut &mut [f64],
+        k: usize,
+    ) {
+        let d = particle.density;
+        let speed = self.params.cleaning_speed(particle.hydro_a.sound_speed);
+        shared.force.signal_speed = shared.force.signal_speed.max(speed);
+        out[k] = psi_rate(
+            self.psi_over_ch[particle.a],
+            particle.div_b,
+            d.div_v,
+            speed,
+            d.h,
+            self.params,
+        );
+    }
 
-    fn split<'o>(_out: Self::Out<'o>, lengths: &[usize]) -> Vec<Self::Out<'o>> {
-        units(lengths)
+    fn split<'o>(out: Self::Out<'o>, lengths: &[usize]) -> Vec<Self::Out<'o>> {
+        split_by_lengths(out, lengths.iter().copied())
     }
 }
 
@@ -461,7 +517,14 @@ impl FieldTerms for PotentialDissipation<'_> {
     }
 
     #[inline]
-    fn finish(&self, sums: &[f64; 2], out: &mut &mut [[f64; 2]], k: usize) {
+    fn finish(
+        &self,
+        _particle: &FieldParticle<'_>,
+        sums: &[f64; 2],
+        _shared: &mut SharedSums,
+        out: &mut &mut [[f64; 2]],
+        k: usize,
+    ) {
         out[k] = *sums;
     }
 
@@ -555,6 +618,7 @@ mod tests {
                 div_b: &mut div,
                 curl_b: &mut curl,
             }),
+            psi_rates: None,
             potential_rates: None,
         };
         force_pass(kernel, &grid, &cells, &inputs, &params, outputs).unwrap();

@@ -20,6 +20,7 @@ pub(crate) fn force_pass<K: Kernel>(
         force,
         heating,
         mhd: mhd_out,
+        psi_rates,
         potential_rates,
     } = out;
     let shared = SharedOutputs { force, heating };
@@ -27,10 +28,16 @@ pub(crate) fn force_pass<K: Kernel>(
     let (Some(m), Some(fields)) = (inputs.mhd.as_ref(), mhd_out) else {
         return force_pass_with(kernel, grid, cells, inputs, &hydro, shared, ());
     };
-    let cleaning = m.cleaning.map(|(psi_over_ch, params)| Cleaning {
-        psi_over_ch,
-        params,
-    });
+    let cleaning = m
+        .cleaning
+        .zip(psi_rates)
+        .map(|((psi_over_ch, params), rates)| {
+            let terms = Cleaning {
+                psi_over_ch,
+                params,
+            };
+            (terms, rates)
+        });
     let dissipation = m
         .euler
         .filter(|e| e.params.dissipation > 0.0)
@@ -64,9 +71,9 @@ pub(crate) fn force_pass<K: Kernel>(
     }
     match (cleaning, dissipation) {
         (None, None) => run!(InductionOnly, ()),
-        (Some(c), None) => run!(c, ()),
+        (Some((c, psi)), None) => run!(c, psi),
         (None, Some((d, rates))) => run!(d, rates),
-        (Some(c), Some((d, rates))) => run!((c, d), ((), rates)),
+        (Some((c, psi)), Some((d, rates))) => run!((c, d), (psi, rates)),
     }
 }
 
@@ -85,6 +92,8 @@ pub(crate) struct ForceOutputs<'a> {
     pub heating: Option<&'a mut [HeatingResult]>,
     /// The MHD results (with MHD).
     pub mhd: Option<MhdOutputs<'a>>,
+    /// d(psi/c_h)/dt, with cleaning.
+    pub psi_rates: Option<&'a mut [f64]>,
     /// d/dt of both Euler potentials from their dissipation (with Euler
     /// potentials).
     pub potential_rates: Option<&'a mut [[f64; 2]]>,

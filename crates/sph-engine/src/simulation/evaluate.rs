@@ -436,23 +436,12 @@ fn two_pass<K: Kernel>(
             force: &mut *force,
             heating,
             mhd: mhd_out.as_mut().map(MhdOutputs::reborrow),
+            // The cleaning module writes d(psi/c_h)/dt once a particle's
+            // div B is complete, and joins c_h to its signal speed.
+            psi_rates: cleaning_out,
             potential_rates,
         },
     )?;
-    // d(psi/c_h)/dt needs the particle's complete div B; c_h joins the
-    // signal speed of the timestep.
-    if let (Some((psi, params)), Some(mhd), Some(out)) = (cleaning_inputs, mhd_out, cleaning_out) {
-        let particles = &particles;
-        out.par_iter_mut()
-            .zip(force.par_iter_mut())
-            .enumerate()
-            .for_each(|(a, (rate, f))| {
-                let d = &density[a];
-                let speed = params.cleaning_speed(particles[a].sound_speed);
-                f.signal_speed = f.signal_speed.max(speed);
-                *rate = psi_rate(psi[a], mhd.div_b[a], d.div_v, speed, d.h, params);
-            });
-    }
     timings.force += force_started.elapsed();
     Ok(())
 }

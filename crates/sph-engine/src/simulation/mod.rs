@@ -20,8 +20,7 @@ use crate::passes::{
     TRIAL_HEADROOM, density_pass, force_pass, single_loop,
 };
 use crate::{Diagnostics, EngineError, LoopForm, MagneticDiagnostics, Physics, StepTimings};
-use rayon::prelude::*;
-use sph_cleaning::{psi_energy, psi_rate};
+use sph_cleaning::psi_energy;
 use sph_core::divergence::divergence_error;
 use sph_core::module::BodyForce;
 use sph_core::{Domain, EvolvedField, FieldGroups, Particles, Vec3};
