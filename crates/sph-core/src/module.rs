@@ -21,8 +21,9 @@
 //! scene section, with its defaults, the one-line doc of each key
 //! ([`SceneSection::key_docs`], from which `phantom-rs setup` writes the
 //! commented section) and its validation ([`SceneSection::validate`], the
-//! one place each rule is checked; the scene reader and the engine both call
-//! it). A rule that is broken is a [`ParamError`] naming the key.
+//! one place each rule is checked; `Physics::validate` calls it, and the
+//! scene reader calls that). A rule that is broken is a [`ParamError`]
+//! naming the key.
 //!
 //! ```
 //! use sph_core::module::{BodyForce, ParamError, SceneSection};

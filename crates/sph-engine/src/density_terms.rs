@@ -15,7 +15,7 @@
 //!   for the viscosity switch; Cullen & Dehnen 2010 Eqs. 5-8) and the
 //!   particle's finish: its thermodynamic state, new alpha and the force
 //!   pass's record of it.
-//! * [`PotentialGradients`]: grad alpha_E and grad beta_E of the Euler
+//! * [`PotentialField`]: grad alpha_E and grad beta_E of the Euler
 //!   potentials by the exact linear gradient (Price 2012 §IV.B), and the
 //!   field B = grad alpha_E x grad beta_E they define (Eq. 21).
 //! * [`MhdDensity`]: the force pass's MHD record of the particle (B =
@@ -198,13 +198,13 @@ impl DensityTerms for HydroDensity<'_> {
 
 /// The Euler potentials' gradients at the converged h (Price 2012 §IV.B:
 /// the exact linear gradient, so a uniform field is represented exactly).
-pub(crate) struct PotentialGradients<'a, K> {
+pub(crate) struct PotentialField<'a, K> {
     pub kernel: K,
     pub mass: &'a [f64],
     pub euler: EulerInputs<'a>,
 }
 
-impl<K: Kernel> DensityTerms for PotentialGradients<'_, K> {
+impl<K: Kernel> DensityTerms for PotentialField<'_, K> {
     type Sums = PotentialGradientSums;
     /// B = grad alpha_E x grad beta_E.
     type Out<'o> = &'o mut [Vec3];
@@ -268,7 +268,11 @@ impl DensityTerms for MhdDensity<'_> {
         k: usize,
     ) {
         let a = particle.a;
-        let rho = particle.record.density;
+        let rho = particle.rho;
+        debug_assert_eq!(
+            particle.record.density, rho,
+            "the hydro module finishes the record before the MHD module"
+        );
         let b = particle.field.unwrap_or_else(|| {
             let rate = self.previous_rates[a];
             self.magnetic.predicted_b_over_rho(a, rate, particle.fixed) * rho

@@ -16,8 +16,9 @@ pub enum EngineError {
         /// What is wrong.
         reason: String,
     },
-    /// A module's parameter that breaks one of its rules (the key is
-    /// dotted below the module's scene section: `external.mass`).
+    /// A parameter that breaks a rule of its module or of the physics
+    /// (`Physics::validate`), its key as a scene spells it
+    /// (`external.mass`, `physics.hfact`, `mhd.divergence`).
     #[error("invalid {0}")]
     Module(ParamError),
     /// Inconsistent particle arrays.

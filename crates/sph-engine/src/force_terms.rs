@@ -16,8 +16,9 @@
 //!   (`sph_hydro::force::pair_force`; Price 2012 Eqs. 5, 18-20).
 //! * [`Mhd`]: the Maxwell stress, the tensile correction, induction and
 //!   artificial resistivity (`sph_mhd::mhd_pair`; Price 2012 Eqs. 4, 6-13),
-//!   with its own sub-terms of the induction equation ([`FieldTerms`]):
-//!   [`Cleaning`] (the psi gradient, Tricco & Price 2012) and
+//!   with its own sub-terms of the field's equations ([`FieldTerms`]):
+//!   [`Cleaning`] (the psi gradient, Tricco & Price 2012, and once div B is
+//!   complete d(psi/c_h)/dt and c_h in the signal speed) and
 //!   [`PotentialDissipation`] (the Euler potentials' dissipation, Price
 //!   2012 §IV.B).
 
@@ -321,7 +322,8 @@ pub(crate) struct FieldParticle<'p> {
     pub div_b: f64,
 }
 
-/// Further terms of the induction equation inside [`Mhd`]'s pair loop.
+/// Further terms of the field's equations inside [`Mhd`]'s pair loop (the
+/// induction equation's, and fields evolved with B such as psi).
 pub(crate) trait FieldTerms: Sync {
     /// Its per-particle sums.
     type Sums: Copy + Default;
@@ -412,8 +414,9 @@ impl<A: FieldTerms, B: FieldTerms> FieldTerms for (A, B) {
 /// Constrained hyperbolic/parabolic cleaning's -grad psi / rho in
 /// d(B/rho)/dt (Tricco & Price 2012; Price 2012 §IV.C): psi =
 /// (psi/c_h) c_h, with c_h from the fast speed in the hydro record; and,
-/// once div B is complete, d(psi/c_h)/dt (Tricco, Price & Bate 2016
-/// Eq. 25) and c_h in the signal speed, its timestep limit.
+/// once div B is complete, d(psi/c_h)/dt (`sph_cleaning::psi_rate`,
+/// Tricco, Price & Bate 2016) and c_h in the signal speed, its timestep
+/// limit.
 pub(crate) struct Cleaning<'a> {
     /// The predicted psi/c_h of each particle.
     pub psi_over_ch: &'a [f64],

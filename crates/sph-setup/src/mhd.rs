@@ -2,7 +2,9 @@
 //! boxes with B/rho set on every particle. Brio & Wu is
 //! [`crate::ShockTube::brio_wu`].
 
-use crate::problems::{InitialConditions, above_one, at_least, invalid, jitter_fraction, positive};
+use crate::problems::{
+    InitialConditions, above_one, at_least, cubic_box_lattice, invalid, jitter_fraction, positive,
+};
 use crate::{LatticeKind, SetupError, lattice, perturb};
 use sph_core::{Domain, FieldGroups, Particles, Vec3};
 use std::f64::consts::PI;
@@ -196,6 +198,7 @@ impl TensileTest {
     /// Check the parameters.
     pub fn validate(&self) -> Result<(), SetupError> {
         at_least("cells", self.cells, 4)?;
+        cubic_box_lattice("lattice", self.lattice)?;
         positive("beta", self.beta)?;
         jitter_fraction("jitter", self.jitter)?;
         above_one("gamma", self.gamma)?;
@@ -427,13 +430,18 @@ impl DivbAdvection {
     /// The bump's peak B_x (and the uniform B_z).
     pub const B0: f64 = 0.282_094_791_773_878_14; // 1/sqrt(4 pi)
 
+    /// Check the parameters.
+    pub fn validate(&self) -> Result<(), SetupError> {
+        at_least("cells", self.cells, 8)?;
+        at_least("layers", self.layers, 1)?;
+        positive("density_jump", self.density_jump)?;
+        positive("hfact", self.hfact)?;
+        Ok(())
+    }
+
     /// Build the particles (cubic lattice).
     pub fn build(&self) -> Result<InitialConditions, SetupError> {
-        positive("hfact", self.hfact)?;
-        positive("density_jump", self.density_jump)?;
-        if self.cells < 8 || self.layers == 0 {
-            return Err(invalid("cells", "need at least 8 cells and 1 layer"));
-        }
+        self.validate()?;
         let cell = 2.0 / self.cells as f64;
         let domain = slab(
             2.0,

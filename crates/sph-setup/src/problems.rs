@@ -70,6 +70,22 @@ pub(crate) fn above_one(parameter: &'static str, gamma: f64) -> Result<(), Setup
     }
 }
 
+/// `Ok` when the lattice tiles a cube: the hexagonal cell (1 x sqrt 3 x
+/// 2 sqrt(2/3)) does not, so it serves only the shock tubes' slabs.
+pub(crate) fn cubic_box_lattice(
+    parameter: &'static str,
+    kind: LatticeKind,
+) -> Result<(), SetupError> {
+    if kind == LatticeKind::Hexagonal {
+        Err(invalid(
+            parameter,
+            "the hexagonal lattice does not tile a cubic box; use close-packed or cubic",
+        ))
+    } else {
+        Ok(())
+    }
+}
+
 /// `Ok` when a jitter, in lattice spacings, is in [0, 0.5).
 pub(crate) fn jitter_fraction(parameter: &'static str, jitter: f64) -> Result<(), SetupError> {
     if jitter.is_finite() && (0.0..0.5).contains(&jitter) {
@@ -479,6 +495,7 @@ impl Sedov {
     /// Check the parameters.
     pub fn validate(&self) -> Result<(), SetupError> {
         at_least("cells", self.cells, 8)?;
+        cubic_box_lattice("lattice", self.lattice)?;
         positive("energy", self.energy)?;
         positive("density", self.density)?;
         positive("hfact", self.hfact)?;
@@ -542,6 +559,7 @@ impl Uniform {
     /// Check the parameters.
     pub fn validate(&self) -> Result<(), SetupError> {
         at_least("cells", self.cells, 4)?;
+        cubic_box_lattice("lattice", self.lattice)?;
         positive("density", self.density)?;
         positive("hfact", self.hfact)?;
         finite("velocity", self.velocity)?;
@@ -654,6 +672,7 @@ impl Blast {
     /// when the lattice is built).
     pub fn validate(&self) -> Result<(), SetupError> {
         at_least("cells", self.cells, 8)?;
+        cubic_box_lattice("lattice", self.lattice)?;
         positive("density", self.density)?;
         positive("pressure", self.pressure)?;
         positive("blast_pressure", self.blast_pressure)?;

@@ -31,10 +31,17 @@ pub struct SetupPhysics {
 }
 
 impl SetupPhysics {
-    /// The names the builders give these parameters in their errors
-    /// (`SetupError::InvalidParameter::parameter`): an error on one of them
-    /// is about the physics, not the problem's keys.
-    pub const KEYS: [&'static str; 3] = ["gamma", "hfact", "duration"];
+    /// The scene key of a parameter the builders name in their errors
+    /// (`SetupError::InvalidParameter::parameter`) when it is one of these
+    /// (an error about the physics, not the problem's own keys).
+    pub fn scene_key(parameter: &str) -> Option<&'static str> {
+        match parameter {
+            "gamma" => Some("physics.eos.gamma"),
+            "hfact" => Some("physics.hfact"),
+            "duration" => Some("run.end_time"),
+            _ => None,
+        }
+    }
 }
 
 /// One side of a shock tube.
@@ -435,16 +442,22 @@ impl Problem {
         !matches!(self, Problem::Uniform { .. } | Problem::File { .. })
     }
 
-    /// Check the problem's parameters with its builder's rules. An error
-    /// names a key of the `[problem]` table, or one of
-    /// [`SetupPhysics::KEYS`] when the physics is at fault.
+    /// Check the problem's parameters with its builder's rules, every key
+    /// whether or not the physics uses it (a uniform gas's internal energy
+    /// is checked for an isothermal gas too). An error names a key of the
+    /// `[problem]` table, or a parameter [`SetupPhysics::scene_key`] maps
+    /// when the physics is at fault.
     pub fn validate(&self, physics: &SetupPhysics) -> Result<(), SetupError> {
+        let every_key = SetupPhysics {
+            evolves_energy: true,
+            ..*physics
+        };
         match self {
             Problem::File { path } if path.trim().is_empty() => Err(invalid(
                 "path",
                 "must name a PHANTOM dump or an HDF5 snapshot",
             )),
-            _ => self.builder(physics).map_or(Ok(()), |b| b.validate()),
+            _ => self.builder(&every_key).map_or(Ok(()), |b| b.validate()),
         }
     }
 
@@ -631,7 +644,7 @@ impl Problem {
                 "hexagonal (PHANTOM's close packing) | close-packed (fcc) | cubic",
             ),
         ];
-        const LATTICE: (&str, &str) = ("lattice", "close-packed | cubic | hexagonal");
+        const LATTICE: (&str, &str) = ("lattice", "close-packed | cubic");
         const TYPE: (&str, &str) = (
             "type",
             "sod | shock-tube | sedov | blast | kelvin-helmholtz | uniform | brio-wu | alfven-wave | tensile-test | orszag-tang | mhd-rotor | field-loop | file",

@@ -3,11 +3,11 @@
 //! converged h, one loop over the particle's neighbours for the density
 //! modules' sums (`density_terms`: the velocity derivatives, the Euler
 //! potentials' gradients) and their finish (switch, thermodynamic state,
-//! force records).
+//! the force records, the potentials' B, the MHD records and fast speed).
 
 use super::*;
 use crate::density_terms::{
-    ConvergedParticle, DensityNeighbour, DensityTerms, HydroDensity, MhdDensity, PotentialGradients,
+    ConvergedParticle, DensityNeighbour, DensityTerms, HydroDensity, MhdDensity, PotentialField,
 };
 use sph_mhd::MhdParticle;
 
@@ -175,14 +175,14 @@ pub(crate) struct DensityOutputs<'a> {
     /// with MHD the sound speed is the fast magnetosonic speed).
     pub particles: &'a mut [ForceParticle],
     /// With MHD, the force pass's MHD records.
-    pub magnetic: Option<MagneticDensity<'a>>,
+    pub magnetic: Option<MhdRecordsOutput<'a>>,
     /// With Euler potentials, B = grad alpha_E x grad beta_E.
     pub potential_field: Option<&'a mut [Vec3]>,
 }
 
 /// The MHD records the density pass makes, and the previous d(B/rho)/dt
 /// that predicts B/rho to the evaluation.
-pub(crate) struct MagneticDensity<'a> {
+pub(crate) struct MhdRecordsOutput<'a> {
     pub records: &'a mut [MhdParticle],
     pub previous_rates: &'a [Vec3],
 }
@@ -206,6 +206,8 @@ pub(crate) fn density_pass<K: Kernel>(
         potential_field,
     } = out;
     let inputs = context.inputs;
+    debug_assert_eq!(inputs.magnetic.is_some(), magnetic.is_some());
+    debug_assert_eq!(inputs.euler.is_some(), potential_field.is_some());
     let hydro = HydroDensity {
         inputs,
         physics: context.physics,
@@ -226,7 +228,7 @@ pub(crate) fn density_pass<K: Kernel>(
     };
     match (mhd, inputs.euler.zip(potential_field)) {
         (Some((mhd, mhd_out)), Some((euler, field))) => {
-            let potentials = PotentialGradients {
+            let potentials = PotentialField {
                 kernel,
                 mass: inputs.mass,
                 euler,

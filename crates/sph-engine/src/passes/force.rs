@@ -28,6 +28,11 @@ pub(crate) fn force_pass<K: Kernel>(
     let (Some(m), Some(fields)) = (inputs.mhd.as_ref(), mhd_out) else {
         return force_pass_with(kernel, grid, cells, inputs, &hydro, shared, ());
     };
+    debug_assert_eq!(
+        m.cleaning.is_some(),
+        psi_rates.is_some(),
+        "the cleaning's inputs and its rates come together"
+    );
     let cleaning = m
         .cleaning
         .zip(psi_rates)

@@ -12,7 +12,7 @@ mod force;
 mod single_loop;
 
 use density::density_cell;
-pub(crate) use density::{DensityOutputs, MagneticDensity, density_pass};
+pub(crate) use density::{DensityOutputs, MhdRecordsOutput, density_pass};
 pub(crate) use force::{ForceOutputs, force_pass};
 pub(crate) use single_loop::single_loop;
 

@@ -376,7 +376,7 @@ fn two_pass<K: Kernel>(
     let magnetic = inputs.magnetic.map(|_| {
         magnetic_records.clear();
         magnetic_records.resize(density.len(), MhdParticle::default());
-        MagneticDensity {
+        MhdRecordsOutput {
             records: magnetic_records.as_mut_slice(),
             // The previous rates, read before the force pass overwrites them.
             previous_rates: mhd_out.as_ref().map_or(&[][..], |o| &*o.b_over_rho_rate),

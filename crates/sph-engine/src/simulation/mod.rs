@@ -15,8 +15,8 @@ pub use state::{IntegratorState, ParticleRates};
 use crate::modules::body_forces;
 use crate::passes::{
     AlphaSource, DensityContext, DensityOutputs, DensityResult, EulerInputs, ForceInputs,
-    ForceOutputs, ForceResult, HeatingResult, MagneticDensity, MagneticInputs, MhdInputs,
-    MhdOutputs, PassFailure, PassInputs, PassOutputs, PassPhysics, PredictedVelocity,
+    ForceOutputs, ForceResult, HeatingResult, MagneticInputs, MhdInputs, MhdOutputs,
+    MhdRecordsOutput, PassFailure, PassInputs, PassOutputs, PassPhysics, PredictedVelocity,
     TRIAL_HEADROOM, density_pass, force_pass, single_loop,
 };
 use crate::{Diagnostics, EngineError, LoopForm, MagneticDiagnostics, Physics, StepTimings};

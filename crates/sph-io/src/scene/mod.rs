@@ -155,8 +155,9 @@ impl Scene {
     /// Check every value and every combination; the error is (dotted key,
     /// message). Each rule is written once, by the part it belongs to: the
     /// problem's builder (`sph_setup::Problem::validate`), the physics
-    /// (`Physics::validate`, which calls each module's own), the run
-    /// section; what is checked here is only how the sections fit together.
+    /// (`Physics::validate`, which calls each module's own), the `[mhd]`
+    /// keys whatever the mode uses (`MhdSection::validate`), the run
+    /// section; what is written here is only how the sections fit together.
     pub fn validate(&self) -> Result<(), (String, String)> {
         let fail = |key: &str, message: String| Err((key.to_string(), message));
         if self.name.is_empty()
@@ -182,17 +183,6 @@ impl Scene {
                 ),
             );
         }
-        self.problem.validate(&self.setup_physics()).map_err(
-            |SetupError::InvalidParameter { parameter, reason }| {
-                let key = match parameter {
-                    "gamma" => "physics.eos.gamma".to_string(),
-                    "hfact" => "physics.hfact".to_string(),
-                    "duration" => "run.end_time".to_string(),
-                    key => format!("problem.{key}"),
-                };
-                (key, reason)
-            },
-        )?;
         if self.problem.magnetised() && self.mhd.is_none() {
             return fail(
                 "problem.type",
@@ -206,6 +196,10 @@ impl Scene {
                 "driving",
                 format!("driving needs a periodic box: use problem `uniform`, not `{problem}`"),
             );
+        }
+        if let Some(m) = &self.mhd {
+            m.validate()
+                .map_err(|e| (format!("mhd.{}", e.key), e.reason))?;
         }
         if let Some(m) = self
             .mhd
@@ -237,10 +231,19 @@ impl Scene {
             .validate()
             .map_err(|e| (format!("run.{}", e.key), e.reason))?;
         match self.physics().validate() {
-            Err(EngineError::Module(e)) => Err((e.key, e.reason)),
-            Err(other) => fail("physics", other.to_string()),
-            Ok(()) => Ok(()),
+            Err(EngineError::Module(e)) => return Err((e.key, e.reason)),
+            Err(other) => return fail("physics", other.to_string()),
+            Ok(()) => {}
         }
+        // The problem last: its builder also guards the physics it is given
+        // (gamma, hfact), whose own rules are reported first, above.
+        self.problem.validate(&self.setup_physics()).map_err(
+            |SetupError::InvalidParameter { parameter, reason }| {
+                let key = SetupPhysics::scene_key(parameter)
+                    .map_or_else(|| format!("problem.{parameter}"), str::to_string);
+                (key, reason)
+            },
+        )
     }
 
     /// What the problem's set-up takes from the physics and the run.

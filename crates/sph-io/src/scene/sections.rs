@@ -66,6 +66,18 @@ pub enum DivergenceControl {
 }
 
 impl MhdSection {
+    /// Check every key of the section, used by the divergence mode or not
+    /// (a key `setup` writes back must be valid): the resistivity's and the
+    /// cleaning's own rules, named below `mhd`.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        self.resistivity
+            .validate()
+            .map_err(|e| e.in_section("resistivity"))?;
+        self.cleaning
+            .validate()
+            .map_err(|e| e.in_section("cleaning"))
+    }
+
     /// The one-line doc of each key.
     pub const KEY_DOCS: &'static [(&'static str, &'static str)] = &[
         (

@@ -153,3 +153,53 @@ fn every_key_written_is_documented_by_its_owner() {
         }
     }
 }
+
+#[test]
+fn every_key_is_checked_whether_or_not_the_physics_uses_it() {
+    let orszag_tang = Scene::preset("orszag-tang", Some(16))
+        .unwrap()
+        .to_commented_toml();
+    let bad_alpha = |text: &str| {
+        text.replace(
+            "resistivity = { type = \"constant\", alpha = 1.0 }",
+            "resistivity = { type = \"constant\", alpha = -1.0 }",
+        )
+    };
+    // A resistivity the mode turns off, and one the potentials take over.
+    for mode in ["source-term", "euler-potentials"] {
+        let text = bad_alpha(&orszag_tang).replace(
+            "divergence = \"cleaning\"",
+            &format!("divergence = \"{mode}\""),
+        );
+        let e = Scene::parse(&text).unwrap_err();
+        let line = text
+            .lines()
+            .position(|l| l.starts_with("resistivity"))
+            .map(|i| i + 1);
+        assert_eq!(
+            (e.key.as_str(), e.line),
+            ("mhd.resistivity.alpha", line),
+            "{mode}: {e}"
+        );
+    }
+    // Cleaning parameters with cleaning off.
+    let text = orszag_tang
+        .replace("divergence = \"cleaning\"", "divergence = \"resistivity\"")
+        .replace("sigma = 1.0", "sigma = 5.0");
+    assert_eq!(Scene::parse(&text).unwrap_err().key, "mhd.cleaning.sigma");
+    // A uniform gas's internal energy with an isothermal gas.
+    let uniform = Scene::preset("uniform", Some(8))
+        .unwrap()
+        .to_commented_toml();
+    let e = Scene::parse(&uniform.replace("internal_energy = 1.0", "internal_energy = -1.0"))
+        .unwrap_err();
+    assert_eq!(e.key, "problem.internal_energy", "{e}");
+    // A lattice that cannot tile the box, refused by the builder's check.
+    let e = Scene::parse(&uniform.replace("lattice = \"cubic\"", "lattice = \"hexagonal\""))
+        .unwrap_err();
+    assert_eq!(e.key, "problem.lattice", "{e}");
+    // The run's own rule is the one reported for the end time.
+    let e = error_of(&SOD.replace("end_time = 0.2", "end_time = -1.0"));
+    assert_eq!(e.key, "run.end_time", "{e}");
+    assert!(e.message.contains("finite and positive"), "{e}");
+}
