@@ -22,6 +22,9 @@
 //!   rho (B/rho) predicted to the evaluation, or the potentials' B, and
 //!   alpha_B), and the fast magnetosonic speed in place of the sound speed
 //!   in its hydro record (the viscosity's signal speed and the timestep).
+//! * [`CleaningDensity`]: psi/c_h predicted to the evaluation into the
+//!   force pass's record (Tricco & Price 2012's psi, formed there as
+//!   (psi/c_h) c_h).
 
 use crate::passes::{
     DensityResult, EulerInputs, MagneticInputs, PassInputs, PassPhysics, split_by_lengths,
@@ -283,6 +286,47 @@ impl DensityTerms for MhdDensity<'_> {
         };
         particle.record.sound_speed = record.fast_speed(particle.record.sound_speed, rho);
         out[k] = record;
+    }
+
+    fn split<'o>(out: Self::Out<'o>, lengths: &[usize]) -> Vec<Self::Out<'o>> {
+        split_by_lengths(out, lengths.iter().copied())
+    }
+}
+
+/// Divergence cleaning's part of the density pass: psi/c_h predicted to
+/// the evaluation with the previous d(psi/c_h)/dt (a fixed particle keeps
+/// its own), into the record the force pass reads of every neighbour.
+pub(crate) struct CleaningDensity<'a> {
+    /// psi/c_h at the start of the step.
+    pub psi_over_ch: &'a [f64],
+    /// d(psi/c_h)/dt of the previous evaluation (read before the force
+    /// pass overwrites it).
+    pub previous_rates: &'a [f64],
+    pub predict_dt: f64,
+}
+
+impl DensityTerms for CleaningDensity<'_> {
+    type Sums = ();
+    /// psi/c_h at the evaluation.
+    type Out<'o> = &'o mut [f64];
+
+    #[inline]
+    fn pair(&self, _pair: &DensityNeighbour, _sums: &mut ()) {}
+
+    #[inline]
+    fn finish(
+        &self,
+        particle: &mut ConvergedParticle<'_>,
+        _sums: &(),
+        out: &mut &mut [f64],
+        k: usize,
+    ) {
+        let a = particle.a;
+        out[k] = if particle.fixed {
+            self.psi_over_ch[a]
+        } else {
+            self.psi_over_ch[a] + self.previous_rates[a] * self.predict_dt
+        };
     }
 
     fn split<'o>(out: Self::Out<'o>, lengths: &[usize]) -> Vec<Self::Out<'o>> {

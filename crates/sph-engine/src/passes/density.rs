@@ -3,11 +3,13 @@
 //! converged h, one loop over the particle's neighbours for the density
 //! modules' sums (`density_terms`: the velocity derivatives, the Euler
 //! potentials' gradients) and their finish (switch, thermodynamic state,
-//! the force records, the potentials' B, the MHD records and fast speed).
+//! the force records, the potentials' B, the MHD records and fast speed,
+//! the predicted psi/c_h).
 
 use super::*;
 use crate::density_terms::{
-    ConvergedParticle, DensityNeighbour, DensityTerms, HydroDensity, MhdDensity, PotentialField,
+    CleaningDensity, ConvergedParticle, DensityNeighbour, DensityTerms, HydroDensity, MhdDensity,
+    PotentialField,
 };
 use sph_mhd::MhdParticle;
 
@@ -176,8 +178,17 @@ pub(crate) struct DensityOutputs<'a> {
     pub particles: &'a mut [ForceParticle],
     /// With MHD, the force pass's MHD records.
     pub magnetic: Option<MhdRecordsOutput<'a>>,
+    /// With cleaning, psi/c_h as the force pass reads it.
+    pub cleaning: Option<CleaningRecordsOutput<'a>>,
     /// With Euler potentials, B = grad alpha_E x grad beta_E.
     pub potential_field: Option<&'a mut [Vec3]>,
+}
+
+/// psi/c_h predicted to the evaluation, and the previous d(psi/c_h)/dt
+/// that predicts it.
+pub(crate) struct CleaningRecordsOutput<'a> {
+    pub records: &'a mut [f64],
+    pub previous_rates: &'a [f64],
 }
 
 /// The MHD records the density pass makes, and the previous d(B/rho)/dt
@@ -203,11 +214,24 @@ pub(crate) fn density_pass<K: Kernel>(
         alpha,
         particles,
         magnetic,
+        cleaning,
         potential_field,
     } = out;
     let inputs = context.inputs;
     debug_assert_eq!(inputs.magnetic.is_some(), magnetic.is_some());
     debug_assert_eq!(inputs.euler.is_some(), potential_field.is_some());
+    let cleaning_inputs = inputs.magnetic.and_then(|m| m.cleaning);
+    debug_assert_eq!(cleaning_inputs.is_some(), cleaning.is_some());
+    let cleaning = cleaning_inputs.zip(inputs.magnetic).zip(cleaning).map(
+        |(((psi_over_ch, _), magnetic), out)| {
+            let terms = CleaningDensity {
+                psi_over_ch,
+                previous_rates: out.previous_rates,
+                predict_dt: magnetic.predict_dt,
+            };
+            (terms, out.records)
+        },
+    );
     let hydro = HydroDensity {
         inputs,
         physics: context.physics,
@@ -226,8 +250,10 @@ pub(crate) fn density_pass<K: Kernel>(
         )),
         _ => None,
     };
-    match (mhd, inputs.euler.zip(potential_field)) {
-        (Some((mhd, mhd_out)), Some((euler, field))) => {
+    // Euler potentials give a field without divergence: never with
+    // cleaning (Physics::validate).
+    match (mhd, inputs.euler.zip(potential_field), cleaning) {
+        (Some((mhd, mhd_out)), Some((euler, field)), _) => {
             let potentials = PotentialField {
                 kernel,
                 mass: inputs.mass,
@@ -242,7 +268,15 @@ pub(crate) fn density_pass<K: Kernel>(
                 (alpha, (field, mhd_out)),
             )
         }
-        (Some((mhd, mhd_out)), None) => density_pass_with(
+        (Some((mhd, mhd_out)), None, Some((cleaning, psi))) => density_pass_with(
+            kernel,
+            context,
+            cells,
+            &(hydro, (mhd, cleaning)),
+            pass,
+            (alpha, (mhd_out, psi)),
+        ),
+        (Some((mhd, mhd_out)), None, None) => density_pass_with(
             kernel,
             context,
             cells,
@@ -250,8 +284,9 @@ pub(crate) fn density_pass<K: Kernel>(
             pass,
             (alpha, mhd_out),
         ),
-        // Euler potentials define B: they come only with MHD (Physics::validate).
-        (None, _) => density_pass_with(kernel, context, cells, &hydro, pass, alpha),
+        // Euler potentials and cleaning define or clean B: they come only
+        // with MHD.
+        (None, _, _) => density_pass_with(kernel, context, cells, &hydro, pass, alpha),
     }
 }
 
@@ -376,6 +411,7 @@ mod tests {
             alpha: &mut alpha,
             particles: &mut particles,
             magnetic: None,
+            cleaning: None,
             potential_field: None,
         };
         density_pass(kernel, &context, &cells, out).unwrap();

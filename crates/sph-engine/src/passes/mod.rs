@@ -12,7 +12,7 @@ mod force;
 mod single_loop;
 
 use density::density_cell;
-pub(crate) use density::{DensityOutputs, MhdRecordsOutput, density_pass};
+pub(crate) use density::{CleaningRecordsOutput, DensityOutputs, MhdRecordsOutput, density_pass};
 pub(crate) use force::{ForceOutputs, force_pass};
 pub(crate) use single_loop::single_loop;
 
@@ -219,7 +219,9 @@ pub(crate) struct MagneticInputs<'a> {
     pub predict_dt: f64,
     pub alpha_b: &'a [f64],
     pub params: &'a MhdParams,
-    /// Predicted psi/c_h and the cleaning parameters, with cleaning.
+    /// psi/c_h at the start of the step (the cleaning's density module
+    /// predicts it into the force pass's records) and the cleaning
+    /// parameters, with cleaning.
     pub cleaning: Option<(&'a [f64], &'a CleaningParams)>,
 }
 

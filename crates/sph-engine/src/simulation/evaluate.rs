@@ -90,12 +90,6 @@ impl Simulation {
                     out,
                 );
             });
-            // (The rates were moved out above: the force pass writes the new
-            // ones in their place once this prediction has read them.)
-            let psi_over_ch = p.cleaning().zip(psi_rates.as_deref()).map(|(c, rates)| {
-                let out = &mut scratch.psi_over_ch;
-                predict_into(p, &c.psi_over_ch, rates, predict_dt, out);
-            });
             let potentials = p.euler_potentials().map(|e| {
                 scratch.potentials.clear();
                 scratch.potentials.extend((0..n).map(|i| {
@@ -112,7 +106,6 @@ impl Simulation {
             scratch.alpha.resize(n, 0.0);
             let EvaluationScratch {
                 internal_energy: predicted_u,
-                psi_over_ch: predicted_psi,
                 potentials: predicted_potentials,
                 alpha: new_alpha,
                 records,
@@ -123,8 +116,12 @@ impl Simulation {
                     predict_dt,
                     alpha_b: &m.alpha_b,
                     params,
-                    cleaning: psi_over_ch
-                        .map(|()| predicted_psi.as_slice())
+                    // Predicted by the cleaning's density module, from the
+                    // rates moved out above (read before the force pass
+                    // writes the new ones in their place).
+                    cleaning: p
+                        .cleaning()
+                        .map(|c| c.psi_over_ch.as_slice())
                         .zip(self.physics.cleaning.as_ref()),
                 }),
                 _ => None,
@@ -368,6 +365,7 @@ fn two_pass<K: Kernel>(
     let PassRecords {
         force: particles,
         mhd: magnetic_records,
+        psi_over_ch: psi_records,
         support,
     } = records;
     particles.clear();
@@ -383,6 +381,16 @@ fn two_pass<K: Kernel>(
         }
     });
     let has_magnetic = magnetic.is_some();
+    let cleaning_inputs = inputs.magnetic.and_then(|m| m.cleaning);
+    let cleaning = cleaning_inputs.map(|_| {
+        psi_records.clear();
+        psi_records.resize(density.len(), 0.0);
+        CleaningRecordsOutput {
+            records: psi_records.as_mut_slice(),
+            // The previous rates, read before the force pass overwrites them.
+            previous_rates: cleaning_out.as_deref().unwrap_or(&[]),
+        }
+    });
     density_pass(
         kernel,
         context,
@@ -392,6 +400,7 @@ fn two_pass<K: Kernel>(
             alpha,
             particles,
             magnetic,
+            cleaning,
             // With Euler potentials B = grad alpha_E x grad beta_E (Price
             // 2012 Eq. 21) replaces rho (B/rho).
             potential_field: euler_field,
@@ -403,8 +412,9 @@ fn two_pass<K: Kernel>(
     let physics = context.physics;
     let magnetic: Option<&[MhdParticle]> = has_magnetic.then_some(&magnetic_records[..]);
     // Cleaning: psi = (psi/c_h) c_h with c_h = overclean x the fast speed
-    // (now in `sound_speed`), formed by the force pass where it is read.
-    let cleaning_inputs = inputs.magnetic.and_then(|m| m.cleaning);
+    // (now in `sound_speed`), formed by the force pass where it is read from
+    // the predicted psi/c_h.
+    let cleaning_inputs = cleaning_inputs.map(|(_, params)| (&psi_records[..], params));
     support.clear();
     support.extend(density.iter().map(|d| kernel.support(d.h)));
     let particles = &*particles;

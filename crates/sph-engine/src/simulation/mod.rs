@@ -14,8 +14,8 @@ pub use state::{IntegratorState, ParticleRates};
 
 use crate::modules::body_forces;
 use crate::passes::{
-    AlphaSource, DensityContext, DensityOutputs, DensityResult, EulerInputs, ForceInputs,
-    ForceOutputs, ForceResult, HeatingResult, MagneticInputs, MhdInputs, MhdOutputs,
+    AlphaSource, CleaningRecordsOutput, DensityContext, DensityOutputs, DensityResult, EulerInputs,
+    ForceInputs, ForceOutputs, ForceResult, HeatingResult, MagneticInputs, MhdInputs, MhdOutputs,
     MhdRecordsOutput, PassFailure, PassInputs, PassOutputs, PassPhysics, PredictedVelocity,
     TRIAL_HEADROOM, density_pass, force_pass, single_loop,
 };
@@ -102,7 +102,6 @@ impl EvaluationResults {
 #[derive(Debug, Clone, Default)]
 struct EvaluationScratch {
     internal_energy: Vec<f64>,
-    psi_over_ch: Vec<f64>,
     potentials: Vec<[f64; 2]>,
     alpha: Vec<f64>,
     records: PassRecords,
@@ -119,6 +118,8 @@ struct PassRecords {
     force: Vec<ForceParticle>,
     /// With MHD.
     mhd: Vec<MhdParticle>,
+    /// psi/c_h predicted to the evaluation, with cleaning.
+    psi_over_ch: Vec<f64>,
     /// The kernel supports R h at the new h.
     support: Vec<f64>,
 }
