@@ -80,8 +80,10 @@ pub(crate) trait DensityTerms: Sync {
     #[inline]
     fn start(&self, _a: usize, _sums: &mut Self::Sums) {}
 
-    /// Add neighbour b's terms.
-    fn pair(&self, pair: &DensityNeighbour, sums: &mut Self::Sums);
+    /// Add neighbour b's terms (none by default: a module that only
+    /// completes the particle, from its own fields).
+    #[inline]
+    fn pair(&self, _pair: &DensityNeighbour, _sums: &mut Self::Sums) {}
 
     /// After every neighbour: complete particle a (its `k`-th slot in the
     /// cell's outputs).
@@ -260,9 +262,6 @@ impl DensityTerms for MhdDensity<'_> {
     type Out<'o> = &'o mut [MhdParticle];
 
     #[inline]
-    fn pair(&self, _pair: &DensityNeighbour, _sums: &mut ()) {}
-
-    #[inline]
     fn finish(
         &self,
         particle: &mut ConvergedParticle<'_>,
@@ -309,9 +308,6 @@ impl DensityTerms for CleaningDensity<'_> {
     type Sums = ();
     /// psi/c_h at the evaluation.
     type Out<'o> = &'o mut [f64];
-
-    #[inline]
-    fn pair(&self, _pair: &DensityNeighbour, _sums: &mut ()) {}
 
     #[inline]
     fn finish(
