@@ -22,6 +22,18 @@ pub struct FieldGroups {
     pub euler_potentials: bool,
 }
 
+impl FieldGroups {
+    /// Every group (tests of the arrays: snapshots, restarts, the registry).
+    pub const ALL: FieldGroups = FieldGroups {
+        thermal: true,
+        viscosity_switch: true,
+        magnetic: true,
+        cleaning: true,
+        boundary: true,
+        euler_potentials: true,
+    };
+}
+
 /// Specific internal energy `u` and `du/dt`.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct ThermalFields {

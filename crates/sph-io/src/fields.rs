@@ -532,14 +532,7 @@ mod tests {
 
     /// Particles with every group and distinct values in every array.
     fn every_group() -> Particles {
-        let groups = FieldGroups {
-            thermal: true,
-            viscosity_switch: true,
-            magnetic: true,
-            cleaning: true,
-            boundary: true,
-            euler_potentials: true,
-        };
+        let groups = FieldGroups::ALL;
         let n = 5;
         let mut p = Particles::new(n, groups);
         let value = |i: usize, k: f64| 1.0 + k + 0.1 * i as f64;

@@ -14,14 +14,7 @@ fn scratch(name: &str) -> std::path::PathBuf {
 }
 
 fn random_particles(n: usize) -> Particles {
-    let groups = FieldGroups {
-        thermal: true,
-        viscosity_switch: true,
-        magnetic: true,
-        cleaning: true,
-        boundary: true,
-        euler_potentials: true,
-    };
+    let groups = FieldGroups::ALL;
     let mut p = Particles::new(n, groups);
     let mut rng = Xoshiro256StarStar::seed_from_u64(5);
     let mut v3 = || Vec3::new(rng.normal(), rng.normal(), rng.normal());

@@ -74,7 +74,8 @@ pub(super) fn density_cell<K: Kernel, T: DensityTerms>(
             dw_dr,
             m_b: inputs.mass[n.index as usize],
         };
-        if inputs.fixed.is_some_and(|fixed| fixed[a]) {
+        let fixed = inputs.fixed.is_some_and(|fixed| fixed[a]);
+        let rho = if fixed {
             let h = inputs.h[a];
             collect_local(
                 &scratch.trial,
@@ -90,74 +91,64 @@ pub(super) fn density_cell<K: Kernel, T: DensityTerms>(
                 omega: 1.0,
                 ..DensityResult::default()
             };
-            let rho = out[k].density(m_a, hfact);
-            let mut particle = ConvergedParticle {
-                a,
-                result: &mut out[k],
-                rho,
-                fixed: true,
-                record: ForceParticle::default(),
-                field: None,
-            };
-            terms.finish(&mut particle, &sums, terms_out, k);
-            records[k] = particle.record;
-            visit(a, &out[k], &records[k], &scratch.local);
-            continue;
-        }
-        let (h, evaluations) = loop {
-            collect_local(&scratch.trial, positions[k], reach, &mut scratch.local);
-            let local = &scratch.local;
-            let sums = |h: f64| {
-                let support = kernel.support(h);
-                let mut s = DensitySums::default();
-                for n in local {
-                    if n.r < support {
-                        s.add(inputs.mass[n.index as usize], kernel.evaluate(n.r, h));
+            out[k].density(m_a, hfact)
+        } else {
+            let (h, evaluations) = loop {
+                collect_local(&scratch.trial, positions[k], reach, &mut scratch.local);
+                let local = &scratch.local;
+                let sums = |h: f64| {
+                    let support = kernel.support(h);
+                    let mut s = DensitySums::default();
+                    for n in local {
+                        if n.r < support {
+                            s.add(inputs.mass[n.index as usize], kernel.evaluate(n.r, h));
+                        }
+                    }
+                    s
+                };
+                match physics
+                    .solver
+                    .solve(m_a, inputs.h[a], reach / K::RADIUS, sums)
+                {
+                    HSolveOutcome::Converged { h, evaluations } => break (h, evaluations),
+                    HSolveOutcome::NeedsLargerRadius { .. } => {
+                        if reach >= grid.radius() {
+                            return Err(PassFailure::NeedsLargerGrid { index: a });
+                        }
+                        reach = (reach * 1.25).min(grid.radius());
+                        grid.trial_list(cell, reach, None, &mut scratch.trial)?;
+                    }
+                    HSolveOutcome::NotConverged { h } => {
+                        return Err(PassFailure::SmoothingLength { index: a, h });
                     }
                 }
-                s
             };
-            match physics
-                .solver
-                .solve(m_a, inputs.h[a], reach / K::RADIUS, sums)
-            {
-                HSolveOutcome::Converged { h, evaluations } => break (h, evaluations),
-                HSolveOutcome::NeedsLargerRadius { .. } => {
-                    if reach >= grid.radius() {
-                        return Err(PassFailure::NeedsLargerGrid { index: a });
-                    }
-                    reach = (reach * 1.25).min(grid.radius());
-                    grid.trial_list(cell, reach, None, &mut scratch.trial)?;
-                }
-                HSolveOutcome::NotConverged { h } => {
-                    return Err(PassFailure::SmoothingLength { index: a, h });
+            // Final sums at the converged h: Omega, and every module's terms.
+            let support = kernel.support(h);
+            let mut density_sums = DensitySums::default();
+            scratch.local.retain(|n| n.r < support);
+            for n in &scratch.local {
+                let kv = kernel.evaluate(n.r, h);
+                density_sums.add(inputs.mass[n.index as usize], kv);
+                if n.r > 0.0 {
+                    terms.pair(&neighbour(n, h, kv.dw_dr), &mut sums);
                 }
             }
-        };
-        // Final sums at the converged h: Omega, and every module's terms.
-        let support = kernel.support(h);
-        let mut density_sums = DensitySums::default();
-        scratch.local.retain(|n| n.r < support);
-        for n in &scratch.local {
-            let kv = kernel.evaluate(n.r, h);
-            density_sums.add(inputs.mass[n.index as usize], kv);
-            if n.r > 0.0 {
-                terms.pair(&neighbour(n, h, kv.dw_dr), &mut sums);
-            }
-        }
-        let rho = density_from_h(m_a, h, hfact);
-        out[k] = DensityResult {
-            h,
-            omega: omega(h, rho, density_sums.drho_dh),
-            div_v: 0.0,
-            evaluations: evaluations + 1,
-            neighbours: density_sums.neighbours,
+            let rho = density_from_h(m_a, h, hfact);
+            out[k] = DensityResult {
+                h,
+                omega: omega(h, rho, density_sums.drho_dh),
+                div_v: 0.0,
+                evaluations: evaluations + 1,
+                neighbours: density_sums.neighbours,
+            };
+            rho
         };
         let mut particle = ConvergedParticle {
             a,
             result: &mut out[k],
             rho,
-            fixed: false,
+            fixed,
             record: ForceParticle::default(),
             field: None,
         };
