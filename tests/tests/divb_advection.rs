@@ -45,7 +45,7 @@ fn run(
         (
             d.time,
             m.div_b_mean,
-            m.energy + m.psi_energy.unwrap_or(0.0),
+            m.energy + d.cleaning.map_or(0.0, |c| c.psi_energy),
             m.div_b_max,
         )
     };

@@ -174,6 +174,33 @@ pub fn psi_energy(mass: f64, psi_over_ch: f64, density: f64) -> f64 {
     0.5 * mass * psi_over_ch * psi_over_ch / density
 }
 
+/// The cleaning module's diagnostic: the psi energy
+/// sum m (psi/c_h)^2 / (2 rho), summed in particle order (the `.ev` column
+/// `epsi`; not part of the total energy, as in PHANTOM).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct CleaningDiagnostics {
+    /// sum m (psi/c_h)^2 / (2 rho) (mu0 = 1).
+    pub psi_energy: f64,
+}
+
+impl CleaningDiagnostics {
+    /// The diagnostic of particles with masses `mass`, densities `density`
+    /// and the evolved `psi_over_ch`.
+    pub fn measure(mass: &[f64], density: &[f64], psi_over_ch: &[f64]) -> Self {
+        Self {
+            psi_energy: (0..mass.len())
+                .map(|i| psi_energy(mass[i], psi_over_ch[i], density[i]))
+                .sum(),
+        }
+    }
+}
+
+impl sph_core::module::EvColumns for CleaningDiagnostics {
+    fn ev_columns(&self) -> Vec<(&'static str, f64)> {
+        vec![("epsi", self.psi_energy)]
+    }
+}
+
 /// The rate at which the parabolic term removes psi energy from a particle,
 /// -m (psi/c_h)^2 sigma c_h / (h rho) (<= 0).
 #[inline]

@@ -13,9 +13,14 @@
 //!   (PHANTOM's `externalforces`, called after `force`); the force timestep
 //!   `C_force sqrt(h/|a|)` then sees the total acceleration, as in PHANTOM.
 //! * a **pair module** (hydro, MHD, cleaning, Euler potentials) adds terms to
-//!   the neighbour sums; its interface is the engine's
-//!   (`sph_engine` pass records), being moved module by module behind one
-//!   trait (issue 19; the plan is in docs/architecture.md).
+//!   the neighbour sums: its formulas are pure functions in its crate, and
+//!   an adapter in the engine implements the passes' traits (sph-engine's
+//!   `DensityTerms` and `ForceTerms`; docs/architecture.md).
+//!
+//! A module's `.ev` columns come from its diagnostics type through
+//! [`EvColumns`]; a body force's potential energy through
+//! [`BodyForce::potential_energy`], and its own timestep criterion through
+//! [`BodyForce::timescale`].
 //!
 //! Every module owns its parameters: a typed struct that deserialises its
 //! scene section, with its defaults, the one-line doc of each key
@@ -157,6 +162,16 @@ pub trait SceneSection {
     fn validate(&self) -> Result<(), ParamError>;
 }
 
+/// A module's columns of the `.ev` time series (one row per output step,
+/// as PHANTOM's `.ev` file): each column's name and its value, in the
+/// order they are written. The engine appends each module's columns after
+/// the hydrodynamic ones, in composition order (external potential, MHD,
+/// cleaning), so a run's columns follow from its physics alone.
+pub trait EvColumns {
+    /// (name, value) of each column, in writing order.
+    fn ev_columns(&self) -> Vec<(&'static str, f64)>;
+}
+
 /// A force on each particle alone: from its position and mass at a time, no
 /// neighbour sum (turbulence driving, a fixed external potential).
 ///
@@ -180,6 +195,18 @@ pub trait BodyForce: Send + Sync + fmt::Debug {
     /// a force without one (driving).
     fn potential_energy(&self, _x: &[Vec3], _mass: &[f64]) -> Option<f64> {
         None
+    }
+
+    /// The force's own time scale at `x`, which the engine multiplies by
+    /// `C_force` and takes as a further limit on the particle's step; the
+    /// default, infinity, adds none beyond the force criterion
+    /// `C_force sqrt(h/|a|)` that the engine applies to the total
+    /// acceleration. PHANTOM's external forces (`externalforce`'s `dtf`)
+    /// add `sqrt(|Phi|)/|a|`, the orbital time scale of a point mass; a
+    /// force whose potential has no natural zero (a uniform field) must not
+    /// use that criterion.
+    fn timescale(&self, _x: Vec3) -> f64 {
+        f64::INFINITY
     }
 
     /// A boxed copy (a simulation is `Clone`).

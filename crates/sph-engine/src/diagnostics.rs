@@ -1,6 +1,9 @@
 //! Global diagnostics: energies, momenta, switch statistics.
 
+use sph_cleaning::CleaningDiagnostics;
 use sph_core::Vec3;
+use sph_core::module::EvColumns;
+use sph_mhd::diagnostics::MagneticDiagnostics;
 
 /// Conserved quantities and statistics after a step, summed serially in
 /// particle order so that they are identical for any thread count.
@@ -37,23 +40,12 @@ pub struct Diagnostics {
     pub neighbours_mean: f64,
     /// Largest density.
     pub density_max: f64,
-    /// The magnetic part, when the physics has MHD.
+    /// The MHD module's: magnetic energy (part of the total energy) and
+    /// the divergence error, when the physics has MHD.
     pub magnetic: Option<MagneticDiagnostics>,
-}
-
-/// Magnetic energy and the divergence error (PHANTOM's `.ev` measures;
-/// PHYSICS_REFERENCE §5).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct MagneticDiagnostics {
-    /// sum m B^2 / (2 rho) (mu0 = 1).
-    pub energy: f64,
-    /// Mean over particles with B != 0 of h |div B| / |B| (difference div B).
-    pub div_b_mean: f64,
-    /// Its maximum.
-    pub div_b_max: f64,
-    /// sum m (psi/c_h)^2 / (2 rho), with cleaning (not in the total energy,
-    /// as in PHANTOM).
-    pub psi_energy: Option<f64>,
+    /// The cleaning module's: the psi energy (not in the total energy, as
+    /// in PHANTOM), when the physics cleans.
+    pub cleaning: Option<CleaningDiagnostics>,
 }
 
 impl Diagnostics {
@@ -78,32 +70,36 @@ impl Diagnostics {
         "rhomax",
     ];
 
-    /// The magnetic columns, appended when the physics has MHD.
-    pub const MAGNETIC_COLUMN_NAMES: [&'static str; 3] = ["emag", "hdivB_mean", "hdivB_max"];
+    /// The modules' columns, after the hydrodynamic ones, in composition
+    /// order: the body forces' potential energy `epot`, then each pair
+    /// module's own ([`EvColumns`]).
+    fn module_columns(&self) -> Vec<(&'static str, f64)> {
+        let mut columns: Vec<(&'static str, f64)> = self
+            .potential_energy
+            .map(|w| ("epot", w))
+            .into_iter()
+            .collect();
+        let modules: [Option<&dyn EvColumns>; 2] = [
+            self.magnetic.as_ref().map(|m| m as &dyn EvColumns),
+            self.cleaning.as_ref().map(|c| c as &dyn EvColumns),
+        ];
+        for module in modules.into_iter().flatten() {
+            columns.extend(module.ev_columns());
+        }
+        columns
+    }
 
     /// The `.ev` column names of this run's physics.
     pub fn column_names(&self) -> Vec<&'static str> {
         let mut names = Self::COLUMN_NAMES.to_vec();
-        if self.potential_energy.is_some() {
-            names.push("epot");
-        }
-        if let Some(m) = &self.magnetic {
-            names.extend(Self::MAGNETIC_COLUMN_NAMES);
-            if m.psi_energy.is_some() {
-                names.push("epsi");
-            }
-        }
+        names.extend(self.module_columns().into_iter().map(|(name, _)| name));
         names
     }
 
     /// The values of one `.ev` row, in [`Diagnostics::column_names`] order.
     pub fn columns(&self) -> Vec<f64> {
         let mut values = self.hydro_columns().to_vec();
-        values.extend(self.potential_energy);
-        if let Some(m) = &self.magnetic {
-            values.extend([m.energy, m.div_b_mean, m.div_b_max]);
-            values.extend(m.psi_energy);
-        }
+        values.extend(self.module_columns().into_iter().map(|(_, value)| value));
         values
     }
 

@@ -46,7 +46,9 @@ mod passes;
 mod physics;
 mod simulation;
 
-pub use diagnostics::{Diagnostics, MagneticDiagnostics, StepTimings};
+pub use diagnostics::{Diagnostics, StepTimings};
 pub use error::EngineError;
 pub use physics::{LoopChoice, LoopForm, Physics};
 pub use simulation::{IntegratorState, MIN_SINGLE_LOOP_GROUPS, ParticleRates, Simulation};
+pub use sph_cleaning::CleaningDiagnostics;
+pub use sph_mhd::diagnostics::MagneticDiagnostics;

@@ -17,23 +17,18 @@ const STAR: ExternalPotential = ExternalPotential::PointMass {
     position: [0.0; 3],
 };
 
-/// A cloud of `side`^3 particles, `spacing` apart, centred on (1, 0, 0)
-/// and moving at the circular speed: with no pressure (c_s = 1e-6, so
-/// P/rho = 1e-12) and no viscosity each particle is a test particle, and
-/// the engine's kick-drift-kick must move it exactly as the leapfrog of
-/// the module alone does.
-#[test]
-fn a_cold_cloud_orbits_the_point_mass_and_keeps_its_energy() {
-    let (side, spacing) = (5usize, 0.004);
+/// A cube of `side`^3 particles of mass 1e-6, `spacing` apart, centred on
+/// `centre` and moving at `velocity`, in a pressureless (c_s = 1e-6, so
+/// P/rho = 1e-12), inviscid gas around [`STAR`].
+fn cold_cloud(side: usize, spacing: f64, centre: Vec3, velocity: Vec3) -> Simulation {
     let n = side.pow(3);
-    let v_c = STAR.circular_speed(1.0);
     let mut particles = Particles::new(n, FieldGroups::default());
     let half = 0.5 * (side as f64 - 1.0);
     for i in 0..n {
         let (a, b, c) = (i % side, (i / side) % side, i / (side * side));
         let offset = Vec3::new(a as f64 - half, b as f64 - half, c as f64 - half) * spacing;
-        particles.position[i] = Vec3::X + offset;
-        particles.velocity[i] = Vec3::Y * v_c;
+        particles.position[i] = centre + offset;
+        particles.velocity[i] = velocity;
         particles.id[i] = i as u64;
     }
     particles.mass.fill(1e-6);
@@ -46,16 +41,25 @@ fn a_cold_cloud_orbits_the_point_mass_and_keeps_its_energy() {
     physics.viscosity = ViscositySwitch::Constant { alpha: 0.0 };
     physics.force.beta = 0.0;
     physics.external = Some(STAR);
-    let initial: Vec<(u64, Vec3, Vec3)> = (0..n)
-        .map(|i| {
-            (
-                particles.id[i],
-                particles.position[i],
-                particles.velocity[i],
-            )
-        })
-        .collect();
-    let mut sim = Simulation::new(domain, particles, physics).unwrap();
+    Simulation::new(domain, particles, physics).unwrap()
+}
+
+/// A cloud of `side`^3 particles (`cold_cloud`) centred on (1, 0, 0)
+/// and moving at the circular speed: with no pressure (c_s = 1e-6, so
+/// P/rho = 1e-12) and no viscosity each particle is a test particle, and
+/// the engine's kick-drift-kick must move it exactly as the leapfrog of
+/// the module alone does.
+#[test]
+fn a_cold_cloud_orbits_the_point_mass_and_keeps_its_energy() {
+    let (side, spacing) = (5usize, 0.004);
+    let n = side.pow(3);
+    let mut sim = cold_cloud(side, spacing, Vec3::X, Vec3::Y * STAR.circular_speed(1.0));
+    // The initial state by particle id (the engine orders particles by cell).
+    let p = sim.particles();
+    let mut initial = vec![(Vec3::ZERO, Vec3::ZERO); n];
+    for i in 0..n {
+        initial[p.id[i] as usize] = (p.position[i], p.velocity[i]);
+    }
     let steps = 2000;
     let period = 2.0 * PI;
     let dt = period / steps as f64;
@@ -78,7 +82,7 @@ fn a_cold_cloud_orbits_the_point_mass_and_keeps_its_energy() {
     let p = sim.particles();
     let mut worst = 0.0f64;
     for k in 0..p.len() {
-        let (_, mut x, mut v) = initial[p.id[k] as usize];
+        let (mut x, mut v) = initial[p.id[k] as usize];
         for _ in 0..steps {
             v += 0.5 * dt * STAR.acceleration(x);
             x += dt * v;
@@ -93,6 +97,36 @@ fn a_cold_cloud_orbits_the_point_mass_and_keeps_its_energy() {
         worst < 1e-7,
         "a particle is {worst:e} from its test-particle orbit"
     );
+}
+
+/// The point mass limits a particle's step to C_force sqrt(|Phi|)/|a|
+/// (its orbital time scale, PHANTOM's external-force limit) where that is
+/// below the force criterion C_force sqrt(h/|a|), i.e. for r < h: a cold
+/// cloud around the star takes the orbital limit of its innermost particle.
+#[test]
+fn the_point_mass_limits_the_step_to_its_orbital_time() {
+    use sph_core::module::BodyForce;
+    let (side, spacing) = (5usize, 0.02);
+    let n = side.pow(3);
+    let sim = cold_cloud(side, spacing, Vec3::new(0.013, 0.007, 0.004), Vec3::ZERO);
+    let c_force = sim.physics().timestep.force;
+    let p = sim.particles();
+    let orbital = (0..n)
+        .map(|i| c_force * STAR.timescale(p.position[i]))
+        .fold(f64::INFINITY, f64::min);
+    let force = (0..n)
+        .map(|i| c_force * (p.smoothing_length[i] / p.acceleration[i].length()).sqrt())
+        .fold(f64::INFINITY, f64::min);
+    eprintln!(
+        "orbital limit {orbital:e}, force limit {force:e}, dt_next {:e}",
+        sim.dt_next()
+    );
+    // Not vacuous: the orbital limit is the one that binds here.
+    assert!(
+        orbital < 0.9 * force,
+        "orbital {orbital:e} vs force {force:e}"
+    );
+    assert_eq!(sim.dt_next(), orbital);
 }
 
 /// The isothermal atmosphere rho = rho_0 exp(-z/H), H = c_s^2/g (both 1

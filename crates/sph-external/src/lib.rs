@@ -17,8 +17,12 @@
 //! sum m Phi joins the total energy and the `.ev` column `epot`, so that
 //! E = K + U + W_ext is the conserved quantity a run reports. The force
 //! timestep `C_force sqrt(h/|a|)` of the engine sees the external
-//! acceleration with the hydrodynamic one, as in PHANTOM; the potential
-//! adds no limit of its own.
+//! acceleration with the hydrodynamic one, as in PHANTOM. The point mass
+//! adds PHANTOM's external-force limit `C_force sqrt(|Phi|)/|a|`, which is
+//! `C_force r^(3/2)/sqrt(G M)` = C_force P/(2 pi) for an orbit of period P
+//! unsoftened (`BodyForce::timescale`): a particle on an orbit takes
+//! 2 pi/C_force ~ 25 steps or more per orbit whatever its h. The uniform
+//! field adds none (its potential's zero is arbitrary).
 //!
 //! In a scene:
 //!
@@ -214,6 +218,23 @@ impl BodyForce for ExternalPotential {
         )
     }
 
+    /// `sqrt(|Phi|)/|a|` for the point mass (PHANTOM's `externalforce`,
+    /// `dtf2`): `s^(5/2) / (sqrt(G M) r)` with `s^2 = r^2 + eps^2`, infinite
+    /// at the centre, where the force vanishes.
+    fn timescale(&self, x: Vec3) -> f64 {
+        match self.softened_offset(x) {
+            Some((mass, r, s2)) => {
+                let r = r.length();
+                if r > 0.0 {
+                    s2 * s2.sqrt().sqrt() / (mass.sqrt() * r)
+                } else {
+                    f64::INFINITY
+                }
+            }
+            None => f64::INFINITY,
+        }
+    }
+
     fn boxed_clone(&self) -> Box<dyn BodyForce> {
         Box::new(*self)
     }
@@ -222,6 +243,36 @@ impl BodyForce for ExternalPotential {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The point mass's time scale is PHANTOM's sqrt(|Phi|)/|a| at every
+    /// point, r^(3/2)/sqrt(M) (an orbit's period over 2 pi) unsoftened; a
+    /// uniform field sets none.
+    #[test]
+    fn the_point_mass_time_scale_is_the_orbital_one() {
+        let star = ExternalPotential::PointMass {
+            mass: 2.0,
+            softening: 0.3,
+            position: [0.5, 0.0, 0.0],
+        };
+        for x in [Vec3::new(1.5, 0.2, -0.4), Vec3::new(-3.0, 2.0, 1.0)] {
+            let direct = star.potential(x).abs().sqrt() / star.acceleration(x).length();
+            let t = star.timescale(x);
+            assert!((t - direct).abs() < 1e-14 * direct, "{t} vs {direct}");
+        }
+        assert_eq!(star.timescale(Vec3::new(0.5, 0.0, 0.0)), f64::INFINITY);
+        let bare = ExternalPotential::PointMass {
+            mass: 4.0,
+            softening: 0.0,
+            position: [0.0; 3],
+        };
+        let r: f64 = 9.0;
+        let orbital = r.powf(1.5) / 2.0;
+        assert!((bare.timescale(Vec3::new(0.0, r, 0.0)) - orbital).abs() < 1e-13 * orbital);
+        let field = ExternalPotential::Uniform {
+            g: [0.0, 0.0, -1.0],
+        };
+        assert_eq!(field.timescale(Vec3::new(0.0, 0.0, 5.0)), f64::INFINITY);
+    }
 
     /// a = -grad Phi, by central differences at points off the axes (the
     /// pair an energy-conserving orbit needs).

@@ -42,6 +42,7 @@
 //! assert!(corrected.x > 0.0);
 //! ```
 
+pub mod diagnostics;
 pub mod pair;
 pub mod params;
 

@@ -2,6 +2,8 @@
 //! particle order.
 
 use super::*;
+use sph_cleaning::CleaningDiagnostics;
+use sph_mhd::diagnostics::{FieldState, MagneticDiagnostics};
 
 impl Simulation {
     /// Energies, momenta and statistics of the current state, summed in
@@ -42,31 +44,18 @@ impl Simulation {
         }
         d.total_energy += d.potential_energy.unwrap_or(0.0);
         if let Some(m) = p.magnetic() {
-            let mut magnetic = MagneticDiagnostics::default();
-            let mut counted = 0usize;
-            let field = |i: usize| (m.b_over_rho[i] * p.density[i]).length();
-            let largest = (0..p.len()).map(field).fold(0.0, f64::max);
-            for i in 0..p.len() {
-                let b = m.b_over_rho[i] * p.density[i];
-                magnetic.energy += 0.5 * p.mass[i] * b.length_squared() / p.density[i];
-                let error =
-                    divergence_error(p.smoothing_length[i], m.div_b[i], b.length(), largest);
-                if let Some(error) = error {
-                    magnetic.div_b_mean += error;
-                    magnetic.div_b_max = magnetic.div_b_max.max(error);
-                    counted += 1;
-                }
-            }
-            magnetic.div_b_mean /= counted.max(1) as f64;
-            if let Some(c) = p.cleaning() {
-                magnetic.psi_energy = Some(
-                    (0..p.len())
-                        .map(|i| psi_energy(p.mass[i], c.psi_over_ch[i], p.density[i]))
-                        .sum(),
-                );
-            }
+            let magnetic = MagneticDiagnostics::measure(&FieldState {
+                mass: &p.mass,
+                density: &p.density,
+                smoothing_length: &p.smoothing_length,
+                b_over_rho: &m.b_over_rho,
+                div_b: &m.div_b,
+            });
             d.total_energy += magnetic.energy;
             d.magnetic = Some(magnetic);
+            d.cleaning = p
+                .cleaning()
+                .map(|c| CleaningDiagnostics::measure(&p.mass, &p.density, &c.psi_over_ch));
         }
         let count = p.len().max(1) as f64;
         match p.viscosity_switch() {

@@ -273,6 +273,11 @@ impl Simulation {
                     .timestep
                     .limit(d.h, f.signal_speed, p.acceleration[i].length());
             dt_next = dt_next.min(limit);
+            // A body force's own time scale (a point mass's orbital one, as
+            // PHANTOM's external forces), times C_force.
+            for force in &self.body_forces {
+                dt_next = dt_next.min(self.physics.timestep.force * force.timescale(p.position[i]));
+            }
         }
         let heating = &self.results.heating;
         if let (Some(t), fixed) = p.thermal_mut_and_fixed() {

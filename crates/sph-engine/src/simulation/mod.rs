@@ -19,9 +19,7 @@ use crate::passes::{
     MhdRecordsOutput, PassFailure, PassInputs, PassOutputs, PassPhysics, PredictedVelocity,
     TRIAL_HEADROOM, density_pass, force_pass, single_loop,
 };
-use crate::{Diagnostics, EngineError, LoopForm, MagneticDiagnostics, Physics, StepTimings};
-use sph_cleaning::psi_energy;
-use sph_core::divergence::divergence_error;
+use crate::{Diagnostics, EngineError, LoopForm, Physics, StepTimings};
 use sph_core::module::BodyForce;
 use sph_core::{Domain, EvolvedField, FieldGroups, Particles, Vec3};
 use sph_hydro::density::SmoothingLengthSolver;
