@@ -7,11 +7,18 @@
 //! ```text
 //! macro-bench --state stirred|phantom --cells 32 --physics hydro|mhd|cleaning
 //!             --loop auto|two-pass|single-loop --threads 2 --steps 10 [--warmup 2]
+//!             [--timesteps global|individual] [--max-dt DT] [--advance T]
 //! ```
+//!
+//! With `--advance T` the timed part is the time to solution: advancing the
+//! state by T of simulation time (whatever the steps), as PHANTOM's
+//! "time to advance dt = 0.0025" in `../shared/PERFORMANCE_NOTES.md`; the
+//! rate is then particle updates per second (N per global step, the active
+//! particles per individual substep).
 
 use phantom_rs_benchmarks::{phantom_turb32_particles, physics_set, stirred_box_particles};
 use sph_core::{Domain, Particles};
-use sph_engine::{LoopForm, Simulation};
+use sph_engine::{LoopForm, Simulation, Timesteps};
 use std::process::ExitCode;
 use std::time::Instant;
 
@@ -23,6 +30,9 @@ struct Options {
     threads: usize,
     steps: u64,
     warmup: u64,
+    timesteps: Timesteps,
+    max_dt: Option<f64>,
+    advance: Option<f64>,
 }
 
 fn parse(args: &[String]) -> Result<Options, String> {
@@ -34,6 +44,9 @@ fn parse(args: &[String]) -> Result<Options, String> {
         threads: 2,
         steps: 10,
         warmup: 2,
+        timesteps: Timesteps::Global,
+        max_dt: None,
+        advance: None,
     };
     let mut i = 0;
     while i < args.len() {
@@ -44,6 +57,10 @@ fn parse(args: &[String]) -> Result<Options, String> {
             v.parse::<u64>()
                 .map_err(|_| format!("`{}`: `{v}` is not a whole number", args[i]))
         };
+        let time = |v: &str| match v.parse::<f64>() {
+            Ok(t) if t.is_finite() && t > 0.0 => Ok(t),
+            _ => Err(format!("`{}`: `{v}` is not a positive time", args[i])),
+        };
         match args[i].as_str() {
             "--state" => o.state = value.clone(),
             "--cells" => o.cells = number(value)? as usize,
@@ -52,6 +69,15 @@ fn parse(args: &[String]) -> Result<Options, String> {
             "--threads" => o.threads = number(value)? as usize,
             "--steps" => o.steps = number(value)?,
             "--warmup" => o.warmup = number(value)?,
+            "--timesteps" => {
+                o.timesteps = match value.as_str() {
+                    "global" => Timesteps::Global,
+                    "individual" => Timesteps::Individual,
+                    other => return Err(format!("`--timesteps {other}`: global or individual")),
+                }
+            }
+            "--max-dt" => o.max_dt = Some(time(value)?),
+            "--advance" => o.advance = Some(time(value)?),
             other => return Err(format!("unknown option `{other}`")),
         }
         i += 2;
@@ -136,6 +162,10 @@ fn run(o: &Options) -> Result<String, String> {
     let (physics_kernel_radius, hfact) = (physics.kernel.radius(), physics.hfact);
     let built = Instant::now();
     let mut sim = Simulation::new(domain, particles, physics).map_err(|e| e.to_string())?;
+    sim.set_timesteps(o.timesteps).map_err(|e| e.to_string())?;
+    if let Some(dt) = o.max_dt {
+        sim.set_max_dt(dt);
+    }
     let setup_seconds = built.elapsed().as_secs_f64();
     // The set-up (building or reading the state, the first evaluation) has
     // its own peak; the stepping's is what a long run holds.
@@ -144,15 +174,35 @@ fn run(o: &Options) -> Result<String, String> {
     for _ in 0..o.warmup {
         sim.step().map_err(|e| e.to_string())?;
     }
+    while !sim.synchronised() {
+        sim.step().map_err(|e| e.to_string())?;
+    }
     sim.reset_timings();
+    let (steps_before, updates_before, time_before) =
+        (sim.steps(), sim.particle_updates(), sim.time());
     let started = Instant::now();
     let mut neighbours = 0.0;
-    for _ in 0..o.steps {
-        neighbours = sim.step().map_err(|e| e.to_string())?.neighbours_mean;
+    match o.advance {
+        Some(span) => {
+            let t_end = time_before + span;
+            while !sim.reached(t_end) {
+                neighbours = sim
+                    .step_towards(t_end)
+                    .map_err(|e| e.to_string())?
+                    .neighbours_mean;
+            }
+        }
+        None => {
+            for _ in 0..o.steps {
+                neighbours = sim.step().map_err(|e| e.to_string())?.neighbours_mean;
+            }
+        }
     }
     let wall = started.elapsed().as_secs_f64();
+    let steps = sim.steps() - steps_before;
+    let updates = sim.particle_updates() - updates_before;
     let t = sim.timings();
-    let per_step = |d: std::time::Duration| d.as_secs_f64() / o.steps.max(1) as f64;
+    let per_step = |d: std::time::Duration| d.as_secs_f64() / steps.max(1) as f64;
     let step_peak = if step_peak_measured {
         peak_memory().unwrap_or(0)
     } else {
@@ -162,19 +212,21 @@ fn run(o: &Options) -> Result<String, String> {
     let checksum = state_checksum(sim.particles());
     let (io_seconds, snapshot_bytes) = time_snapshot(&sim, physics_kernel_radius, hfact)?;
     Ok(format!(
-        "particles={n} threads={} steps={} loop={} wall_s={wall:.6} particle_steps_per_s={:.6e} \
+        "particles={n} threads={} steps={steps} loop={} timesteps={:?} advanced={:.6e} \
+         updates={updates} wall_s={wall:.6} particle_steps_per_s={:.6e} \
          neighbours_s={:.6} density_s={:.6} force_s={:.6} single_loop_s={:.6} driving_s={:.6} \
          integration_s={:.6} neighbours_per_particle={neighbours:.2} peak_bytes={peak} \
          setup_peak_bytes={setup_peak} step_peak_bytes={step_peak} \
          particle_bytes={} setup_s={setup_seconds:.3} io_s={io_seconds:.6} \
          snapshot_bytes={snapshot_bytes} checksum={checksum:016x}",
         o.threads,
-        o.steps,
         match form {
             LoopForm::TwoPass => "two-pass",
             LoopForm::SingleLoop => "single-loop",
         },
-        (n as f64 * o.steps as f64) / wall,
+        o.timesteps,
+        sim.time() - time_before,
+        updates as f64 / wall,
         per_step(t.neighbours),
         per_step(t.density),
         per_step(t.force),

@@ -44,7 +44,7 @@ impl LogOptions {
 }
 
 /// One progress record: where the run is and how fast it goes.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Progress {
     /// Simulation time reached.
     pub time: f64,
@@ -60,6 +60,8 @@ pub struct Progress {
     pub elapsed_seconds: f64,
     /// Wall-clock seconds left at the mean rate in simulation time so far.
     pub eta_seconds: f64,
+    /// With individual timesteps: particles per bin (bin 0: the block).
+    pub bins: Option<Vec<u64>>,
 }
 
 impl Progress {
@@ -76,21 +78,29 @@ impl Progress {
             self.particle_steps_per_second,
             self.elapsed_seconds,
             self.eta_seconds
-        )
+        ) + &self
+            .bins
+            .as_ref()
+            .map(|b| format!("  bins {b:?}"))
+            .unwrap_or_default()
     }
 
     /// The record as one JSON object.
     pub fn json(&self) -> String {
         format!(
             "{{\"event\":\"progress\",\"time\":{},\"end_time\":{},\"step\":{},\"dt\":{},\
-             \"particle_steps_per_second\":{},\"elapsed_s\":{},\"eta_s\":{}}}",
+             \"particle_steps_per_second\":{},\"elapsed_s\":{},\"eta_s\":{}{}}}",
             json_number(self.time),
             json_number(self.end_time),
             self.step,
             json_number(self.dt),
             json_number(self.particle_steps_per_second),
             json_number(self.elapsed_seconds),
-            json_number(self.eta_seconds)
+            json_number(self.eta_seconds),
+            self.bins
+                .as_ref()
+                .map(|b| format!(",\"bins\":{b:?}"))
+                .unwrap_or_default()
         )
     }
 }
@@ -276,12 +286,27 @@ mod tests {
             particle_steps_per_second: 1.5e5,
             elapsed_seconds: 2.0,
             eta_seconds: f64::INFINITY,
+            bins: None,
         };
         let json = p.json();
         assert!(!json.contains('\n'));
         assert!(json.starts_with("{\"event\":\"progress\""), "{json}");
         assert!(json.contains("\"eta_s\":null"), "{json}");
         assert!(p.human().contains("(50.0%)"), "{}", p.human());
+        let binned = Progress {
+            bins: Some(vec![90, 8, 2]),
+            ..p.clone()
+        };
+        assert!(
+            binned.json().ends_with(",\"bins\":[90, 8, 2]}"),
+            "{}",
+            binned.json()
+        );
+        assert!(
+            binned.human().ends_with("bins [90, 8, 2]"),
+            "{}",
+            binned.human()
+        );
         let timing = PhaseTimes::default().json();
         assert!(timing.contains("\"phases_s\":{\"grid\":0e0"), "{timing}");
     }

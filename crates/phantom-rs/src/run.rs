@@ -368,6 +368,11 @@ fn drive(
             .map_or(0, |s| s.load(Ordering::SeqCst))
     };
     let mut end = RunEnd::Finished;
+    let updates_before = sim.particle_updates();
+    // With individual timesteps the state is consistent (every particle at
+    // the same time) only where the bins synchronise: the .ev rows, the
+    // restarts and a stop on a signal wait for those points.
+    let mut steps_since_row = 0u64;
     'outputs: for stop in output_times(scene, sim.time()) {
         while !sim.reached(stop) {
             last = sim.step_towards(stop).map_err(|e| {
@@ -380,20 +385,32 @@ fn drive(
                     ev_path.display()
                 ))
             })?;
-            if last.step.is_multiple_of(scene.run.ev_every) {
+            steps_since_row += 1;
+            let synchronised = sim.synchronised();
+            let row_due = match sim.timesteps() {
+                sph_engine::Timesteps::Global => last.step.is_multiple_of(scene.run.ev_every),
+                sph_engine::Timesteps::Individual => {
+                    synchronised && steps_since_row >= scene.run.ev_every
+                }
+            };
+            if row_due {
                 let started = Instant::now();
                 ev.write_row(&last.columns()).with_context(ev_context)?;
                 ev_time += started.elapsed();
+                steps_since_row = 0;
             }
             if sim.reached(stop) && snapshotting {
                 out.snapshot(&sim)?;
             }
             let signal = stop_requested();
-            if signal != 0 {
+            if signal != 0 && synchronised {
                 end = RunEnd::Stopped(signal);
                 break 'outputs;
             }
-            if last_restart.elapsed().as_secs_f64() >= restart_every && !sim.reached(t_end) {
+            if synchronised
+                && last_restart.elapsed().as_secs_f64() >= restart_every
+                && !sim.reached(t_end)
+            {
                 out.restart(&sim)?;
                 last_restart = Instant::now();
             }
@@ -405,9 +422,9 @@ fn drive(
                     end_time: t_end,
                     step: last.step,
                     dt: last.dt,
-                    particle_steps_per_second: (sim.steps() - steps_before) as f64
-                        * sim.particles().len() as f64
+                    particle_steps_per_second: (sim.particle_updates() - updates_before) as f64
                         / elapsed.max(1e-9),
+                    bins: sim.bin_occupancy().map(|(bins, _)| bins),
                     elapsed_seconds: elapsed,
                     eta_seconds: elapsed * (1.0 - done) / done.max(1e-300),
                 });
@@ -415,7 +432,7 @@ fn drive(
         }
     }
     log.finish();
-    if !last.step.is_multiple_of(scene.run.ev_every) {
+    if steps_since_row > 0 {
         ev.write_row(&last.columns()).with_context(ev_context)?;
     }
     // PHANTOM always dumps its last state; with a cadence the end time is

@@ -88,3 +88,37 @@ fn an_external_potential_section_reaches_the_run() {
     assert!((d.total_energy - (d.kinetic_energy + d.thermal_energy + w)).abs() < 1e-12);
     assert!(d.column_names().contains(&"epot"));
 }
+
+/// `[run] timesteps = "individual"` reaches the engine (auto picks the
+/// two-pass form it needs), the `.ev` file gains the bins' columns and has
+/// rows only where every particle is at the same time (one per block of
+/// max_dt here), and the single loop with it is refused at `physics.loop`.
+#[test]
+fn individual_timesteps_run_from_a_scene() {
+    let dir = std::env::temp_dir().join(format!("phantom-rs-individual-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut scene = Scene::preset("sedov", Some(12)).unwrap();
+    scene.run.end_time = 0.02;
+    scene.run.max_dt = Some(0.01);
+    scene.run.timesteps = sph_engine::Timesteps::Individual;
+    assert_eq!(scene.physics().loop_form, sph_engine::LoopForm::TwoPass);
+    let summary = phantom_rs::run_scene(&scene, &phantom_rs::RunOptions::quiet(&dir)).unwrap();
+    assert!((summary.time - 0.02).abs() < 1e-12);
+    let ev = std::fs::read_to_string(&summary.ev_path).unwrap();
+    let header = ev.lines().next().unwrap();
+    assert!(
+        header.contains("updates") && header.contains("bin_max"),
+        "{header}"
+    );
+    let rows: Vec<&str> = ev.lines().filter(|l| !l.starts_with('#')).collect();
+    // t = 0 and the two block ends, though the blast took more substeps.
+    assert_eq!(rows.len(), 3, "{ev}");
+    assert!(summary.steps > 2, "{}", summary.steps);
+    std::fs::remove_dir_all(&dir).unwrap();
+
+    let text = scene
+        .to_commented_toml()
+        .replace("loop = \"auto\"", "loop = \"single-loop\"");
+    let err = Scene::parse(&text).unwrap_err();
+    assert!(err.to_string().contains("physics.loop"), "{err}");
+}

@@ -27,7 +27,8 @@
 //!   (psi/c_h) c_h).
 
 use crate::passes::{
-    DensityResult, EulerInputs, MagneticInputs, PassInputs, PassPhysics, split_by_lengths,
+    DensityResult, EulerInputs, MagneticInputs, PassInputs, PassPhysics, TimeSpans,
+    split_by_lengths,
 };
 use sph_cleaning::euler::{PotentialGradientSums, field};
 use sph_core::Vec3;
@@ -67,6 +68,12 @@ pub(crate) struct ConvergedParticle<'r> {
     /// B, where a module derives it from its own fields (the Euler
     /// potentials) for the MHD module to read.
     pub field: Option<Vec3>,
+    /// Whether the pass solved the particle (its neighbour sums are in the
+    /// `sums` of `finish`). `false`: an inactive particle of a pass over a
+    /// subset, whose `result` is its last evaluation's, completed only into
+    /// the records its active neighbours read, from its fields predicted to
+    /// the evaluation; a module keeps its own outputs of it as they were.
+    pub evaluated: bool,
 }
 
 /// A physics module's terms in the density pass.
@@ -183,6 +190,15 @@ impl DensityTerms for HydroDensity<'_> {
         out: &mut &mut [f64],
         k: usize,
     ) {
+        if !particle.evaluated {
+            // Its alpha and div v stay those of its last evaluation.
+            let alpha = self.inputs.alpha.get(particle.a);
+            out[k] = alpha;
+            particle.record =
+                self.physics
+                    .predicted_record(self.inputs, particle.a, particle.result, alpha);
+            return;
+        }
         let derivatives = if particle.fixed {
             VelocityDerivatives::default()
         } else {
@@ -236,6 +252,11 @@ impl<K: Kernel> DensityTerms for PotentialField<'_, K> {
         out: &mut &mut [Vec3],
         k: usize,
     ) {
+        if !particle.evaluated {
+            // The field of its last evaluation.
+            particle.field = Some(out[k]);
+            return;
+        }
         let b = field(sums.finish(particle.result.omega, particle.rho));
         out[k] = b;
         particle.field = Some(b);
@@ -301,7 +322,7 @@ pub(crate) struct CleaningDensity<'a> {
     /// d(psi/c_h)/dt of the previous evaluation (read before the force
     /// pass overwrites it).
     pub previous_rates: &'a [f64],
-    pub predict_dt: f64,
+    pub predict_dt: TimeSpans<'a>,
 }
 
 impl DensityTerms for CleaningDensity<'_> {
@@ -321,7 +342,7 @@ impl DensityTerms for CleaningDensity<'_> {
         out[k] = if particle.fixed {
             self.psi_over_ch[a]
         } else {
-            self.psi_over_ch[a] + self.previous_rates[a] * self.predict_dt
+            self.psi_over_ch[a] + self.previous_rates[a] * self.predict_dt.at(a)
         };
     }
 

@@ -46,6 +46,27 @@ pub struct Diagnostics {
     /// The cleaning module's: the psi energy (not in the total energy, as
     /// in PHANTOM), when the physics cleans.
     pub cleaning: Option<CleaningDiagnostics>,
+    /// With individual timesteps: the last substep's particle updates and
+    /// the deepest occupied bin.
+    pub timesteps: Option<TimestepDiagnostics>,
+}
+
+/// The individual timesteps' `.ev` columns.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct TimestepDiagnostics {
+    /// Particles the last substep evaluated.
+    pub updates: u64,
+    /// The deepest occupied bin (steps of `block / 2^bin`).
+    pub deepest_bin: u8,
+}
+
+impl EvColumns for TimestepDiagnostics {
+    fn ev_columns(&self) -> Vec<(&'static str, f64)> {
+        vec![
+            ("updates", self.updates as f64),
+            ("bin_max", f64::from(self.deepest_bin)),
+        ]
+    }
 }
 
 impl Diagnostics {
@@ -79,9 +100,10 @@ impl Diagnostics {
             .map(|w| ("epot", w))
             .into_iter()
             .collect();
-        let modules: [Option<&dyn EvColumns>; 2] = [
+        let modules: [Option<&dyn EvColumns>; 3] = [
             self.magnetic.as_ref().map(|m| m as &dyn EvColumns),
             self.cleaning.as_ref().map(|c| c as &dyn EvColumns),
+            self.timesteps.as_ref().map(|t| t as &dyn EvColumns),
         ];
         for module in modules.into_iter().flatten() {
             columns.extend(module.ev_columns());

@@ -60,6 +60,22 @@ pub enum EngineError {
         /// The value found.
         value: f64,
     },
+    /// With individual timesteps, a particle's limit is below the deepest
+    /// bin's step.
+    #[error(
+        "step {step}: particle {id} needs a timestep of {limit:e}, below the shortest bin's \
+         {shortest:e} (max_dt / 2^40): the flow has collapsed or the state is broken"
+    )]
+    TimestepTooShort {
+        /// Step number.
+        step: u64,
+        /// Persistent particle id.
+        id: u64,
+        /// Its timestep limit.
+        limit: f64,
+        /// The shortest step the bins hold.
+        shortest: f64,
+    },
     /// The smoothing-length iteration failed.
     #[error("step {step}: particle {id}: smoothing length iteration {reason} (last h = {h})")]
     SmoothingLength {

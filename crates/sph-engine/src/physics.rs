@@ -63,6 +63,17 @@ impl LoopForm {
     }
 }
 
+/// How a simulation chooses its steps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Timesteps {
+    /// Every particle takes the smallest step of all.
+    #[default]
+    Global,
+    /// Each particle its own, in power-of-two bins below the block.
+    Individual,
+}
+
 /// Everything that decides the equations a simulation solves.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Physics {
@@ -82,6 +93,8 @@ pub struct Physics {
     pub timestep: TimestepFactors,
     /// Two-pass or single-loop.
     pub loop_form: LoopForm,
+    /// Global or individual timesteps (`[run] timesteps`).
+    pub timesteps: Timesteps,
     /// Magnetohydrodynamics; `None` for hydrodynamics (no B array exists).
     pub mhd: Option<MhdParams>,
     /// Divergence cleaning (needs `mhd`); `None`: no psi array exists.
@@ -113,6 +126,7 @@ impl Physics {
             },
             timestep: TimestepFactors::default(),
             loop_form: LoopForm::preferred(eos.evolves_energy()),
+            timesteps: Timesteps::Global,
             mhd: None,
             cleaning: None,
             driving: None,
@@ -125,9 +139,11 @@ impl Physics {
     /// this physics allows.
     pub fn loop_form_for(&self, choice: LoopChoice) -> LoopForm {
         match choice {
-            LoopChoice::Auto => {
-                LoopForm::preferred(self.force.conductivity.is_some() || self.mhd.is_some())
-            }
+            LoopChoice::Auto => LoopForm::preferred(
+                self.force.conductivity.is_some()
+                    || self.mhd.is_some()
+                    || self.timesteps == Timesteps::Individual,
+            ),
             LoopChoice::TwoPass => LoopForm::TwoPass,
             LoopChoice::SingleLoop => LoopForm::SingleLoop,
         }
@@ -182,6 +198,13 @@ impl Physics {
         self.timestep
             .validate()
             .map_err(section("physics.timestep"))?;
+        if self.timesteps == Timesteps::Individual && self.loop_form == LoopForm::SingleLoop {
+            return fail(
+                "physics.loop",
+                "individual timesteps (run.timesteps) evaluate the active particles only, \
+                 which the single loop cannot; use \"two-pass\" or \"auto\"",
+            );
+        }
         if let Some(mhd) = &self.mhd {
             mhd.resistivity
                 .validate()

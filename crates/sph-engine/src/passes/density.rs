@@ -29,7 +29,10 @@ pub(super) struct CellOutputs<'c, 'o, T: DensityTerms> {
 
 /// Solve h and rho for every active particle of one cell and complete each
 /// through `terms`; then `visit` sees the particle's index, result, force
-/// record and final neighbour list.
+/// record and final neighbour list. Over an active subset, each inactive
+/// particle is completed too, from its stored h and Omega and its fields
+/// predicted to the evaluation (no neighbour sums, no switch update): the
+/// records an active neighbour reads of it (individual timesteps).
 pub(super) fn density_cell<K: Kernel, T: DensityTerms>(
     kernel: K,
     context: &DensityContext<'_>,
@@ -50,21 +53,22 @@ pub(super) fn density_cell<K: Kernel, T: DensityTerms>(
         physics,
     } = *context;
     let range = grid.cell_range(cell);
-    if !range.clone().any(|a| is_active(inputs.active, a)) {
-        return Ok(());
-    }
     let hfact = physics.solver.hfact;
-    let positions = grid.cell_positions(cell);
+    let any_active = range.clone().any(|a| is_active(inputs.active, a));
     let mut reach =
         (kernel.support(cell_h_max(grid, cell, inputs.h)) * TRIAL_HEADROOM).min(grid.radius());
-    grid.trial_list(cell, reach, None, &mut scratch.trial)?;
+    if any_active {
+        grid.trial_list(cell, reach, None, &mut scratch.trial)?;
+    }
+    let positions = grid.cell_positions(cell);
     for (k, a) in range.enumerate() {
-        if !is_active(inputs.active, a) {
-            continue;
-        }
         let m_a = inputs.mass[a];
         let mut sums = T::Sums::default();
-        terms.start(a, &mut sums);
+        let fixed = inputs.fixed.is_some_and(|fixed| fixed[a]);
+        let evaluated = is_active(inputs.active, a);
+        if evaluated {
+            terms.start(a, &mut sums);
+        }
         let neighbour = |n: &Local, h: f64, dw_dr: f64| DensityNeighbour {
             a,
             b: n.index as usize,
@@ -74,8 +78,10 @@ pub(super) fn density_cell<K: Kernel, T: DensityTerms>(
             dw_dr,
             m_b: inputs.mass[n.index as usize],
         };
-        let fixed = inputs.fixed.is_some_and(|fixed| fixed[a]);
-        let rho = if fixed {
+        let rho = if !evaluated {
+            // Its stored h, completed without sums.
+            out[k].density(m_a, hfact)
+        } else if fixed {
             let h = inputs.h[a];
             collect_local(
                 &scratch.trial,
@@ -151,10 +157,13 @@ pub(super) fn density_cell<K: Kernel, T: DensityTerms>(
             fixed,
             record: ForceParticle::default(),
             field: None,
+            evaluated,
         };
         terms.finish(&mut particle, &sums, terms_out, k);
         records[k] = particle.record;
-        visit(a, &out[k], &records[k], &scratch.local);
+        if evaluated {
+            visit(a, &out[k], &records[k], &scratch.local);
+        }
     }
     Ok(())
 }
@@ -321,7 +330,11 @@ fn density_pass_with<'o, K: Kernel, T: DensityTerms>(
                     cell,
                     scratch,
                     outputs,
-                    |_, _, _, _| {},
+                    |a, _, _, local| {
+                        if let Some(bins) = &context.inputs.bins {
+                            bins.meet(a, local);
+                        }
+                    },
                 )
             },
         )
@@ -337,10 +350,24 @@ mod tests {
     use sph_hydro::switches::ViscositySwitch;
     use sph_kernels::CubicM4;
 
+    /// The velocity of particle `i` on the test lattice, its acceleration,
+    /// and the span they are predicted over.
+    fn motion(i: usize) -> (Vec3, Vec3) {
+        (
+            Vec3::new((i as f64 * 0.37).sin(), 0.2, 0.0),
+            Vec3::new(0.0, (i as f64 * 0.11).cos(), 1.0),
+        )
+    }
+    const PREDICT_DT: f64 = 0.05;
+
     /// The density pass over a jittered 10^3 lattice for the particles
     /// `active` marks (all when `None`): h, Omega and the force records;
-    /// inactive particles' outputs start at a sentinel.
-    fn solve(active: Option<&[bool]>) -> (Vec<DensityResult>, Vec<ForceParticle>) {
+    /// the results start as `stored` (an inactive particle's last
+    /// evaluation).
+    fn solve(
+        active: Option<&[bool]>,
+        stored: Option<Vec<DensityResult>>,
+    ) -> (Vec<DensityResult>, Vec<ForceParticle>) {
         let kernel = CubicM4;
         let side = 10;
         let h0 = 1.2 / side as f64;
@@ -348,17 +375,15 @@ mod tests {
         let n = grid.n_particles();
         let mass = vec![1.0 / n as f64; n];
         let h = vec![h0; n];
-        let velocity: Vec<Vec3> = (0..n)
-            .map(|i| Vec3::new((i as f64 * 0.37).sin(), 0.2, 0.0))
-            .collect();
-        let acceleration = vec![Vec3::ZERO; n];
+        let velocity: Vec<Vec3> = (0..n).map(|i| motion(i).0).collect();
+        let acceleration: Vec<Vec3> = (0..n).map(|i| motion(i).1).collect();
         let inputs = PassInputs {
             mass: &mass,
             h: &h,
             velocity: PredictedVelocity {
                 velocity: &velocity,
                 acceleration: &acceleration,
-                dt: 0.0,
+                dt: TimeSpans::Uniform(PREDICT_DT),
                 fixed: None,
             },
             internal_energy: None,
@@ -367,6 +392,7 @@ mod tests {
             magnetic: None,
             euler: None,
             active,
+            bins: None,
         };
         let (eos, viscosity, force) = (
             EquationOfState::Isothermal { sound_speed: 1.0 },
@@ -382,7 +408,7 @@ mod tests {
             eos: &eos,
             viscosity: &viscosity,
             force: &force,
-            switch_dt: 0.0,
+            switch_dt: TimeSpans::Uniform(0.0),
         };
         let context = DensityContext {
             grid: &grid,
@@ -393,7 +419,7 @@ mod tests {
             h: -1.0,
             ..DensityResult::default()
         };
-        let mut density = vec![sentinel; n];
+        let mut density = stored.unwrap_or_else(|| vec![sentinel; n]);
         let mut alpha = vec![-1.0; n];
         let mut particles = vec![ForceParticle::default(); n];
         let cells = grid.occupied_cells();
@@ -411,21 +437,39 @@ mod tests {
 
     /// Over an active subset (every fourth particle) each active particle
     /// gets the h, Omega and force record of the pass over all, bit for bit
-    /// (no cell's trial list grows on this lattice), and an inactive one's
-    /// outputs are untouched.
+    /// (no cell's trial list grows on this lattice). An inactive one keeps
+    /// its stored result (here a perturbed copy, so that it cannot pass by
+    /// coincidence) and gets the record of its stored h, Omega and alpha
+    /// and its predicted velocity.
     #[test]
     fn a_density_pass_over_an_active_subset_gives_the_active_particles_results() {
-        let (all, all_records) = solve(None);
+        let (all, all_records) = solve(None, None);
         let active: Vec<bool> = (0..all.len()).map(|i| i % 4 == 1).collect();
-        let (some, some_records) = solve(Some(&active));
+        let stored: Vec<DensityResult> = all
+            .iter()
+            .map(|d| DensityResult {
+                h: d.h * 1.01,
+                omega: d.omega * 0.99,
+                ..*d
+            })
+            .collect();
+        let (some, some_records) = solve(Some(&active), Some(stored.clone()));
+        let n = all.len() as f64;
         for i in 0..all.len() {
             if active[i] {
                 assert_eq!(some[i].h, all[i].h, "particle {i}");
                 assert_eq!(some[i].omega, all[i].omega, "particle {i}");
                 assert_eq!(some_records[i], all_records[i], "particle {i}");
             } else {
-                assert_eq!(some[i].h, -1.0, "particle {i}");
-                assert_eq!(some_records[i], ForceParticle::default(), "particle {i}");
+                assert_eq!(some[i], stored[i], "particle {i}");
+                let d = &stored[i];
+                let rho = d.density(1.0 / n, 1.2);
+                let thermo = EquationOfState::Isothermal { sound_speed: 1.0 }.state(rho, 0.0);
+                let (v, a) = motion(i);
+                let expected =
+                    ForceParticle::new(v + a * PREDICT_DT, d.h, rho, d.omega, thermo, 1.0, 0.0);
+                assert_eq!(some_records[i], expected, "particle {i}");
+                assert_ne!(some_records[i], all_records[i], "particle {i}");
             }
         }
     }

@@ -42,7 +42,7 @@ pub(crate) const TRIAL_HEADROOM: f64 = 1.05;
 /// and not kept). The density is not kept either: it is a function of h,
 /// rho = m (hfact/h)^3 ([`DensityResult::density`], the same expression the
 /// pass evaluated, so bit for bit the same value).
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub(crate) struct DensityResult {
     pub h: f64,
     pub omega: f64,
@@ -183,6 +183,55 @@ pub(crate) struct PassInputs<'a> {
     /// the pass over all unless its cell's trial list had to grow for a
     /// particle the subset skips: the h iteration's bracket is the reach.)
     pub active: Option<&'a [bool]>,
+    /// With individual timesteps: the bins, for the neighbour limiter.
+    pub bins: Option<BinNeighbours<'a>>,
+}
+
+/// The timestep bins of the particles and, filled by the density pass, the
+/// deepest bin among each particle's neighbours (Saitoh & Makino 2009's
+/// limiter; `time_bins`). For each active particle a and each neighbour b
+/// within its support, b's entry takes a's bin and a's takes b's; a maximum
+/// is the same in any order, so the result does not depend on the threads.
+#[derive(Clone, Copy)]
+pub(crate) struct BinNeighbours<'a> {
+    pub bins: &'a [u8],
+    pub deepest: &'a [std::sync::atomic::AtomicU8],
+}
+
+impl BinNeighbours<'_> {
+    /// Particle `a` (active) and its neighbours `local` see each other's bins.
+    fn meet(&self, a: usize, local: &[Local]) {
+        use std::sync::atomic::Ordering::Relaxed;
+        let bin_a = self.bins[a];
+        let mut deepest = 0u8;
+        for n in local {
+            let b = n.index as usize;
+            self.deepest[b].fetch_max(bin_a, Relaxed);
+            deepest = deepest.max(self.bins[b]);
+        }
+        self.deepest[a].fetch_max(deepest, Relaxed);
+    }
+}
+
+/// A time span of each particle: one for all (a global step) or each its
+/// own (individual timesteps: how far a particle's evolved fields are
+/// predicted from its half-kicked state to the evaluation, t - t_mid, and
+/// the step its switches evolve over).
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum TimeSpans<'a> {
+    Uniform(f64),
+    PerParticle(&'a [f64]),
+}
+
+impl TimeSpans<'_> {
+    /// Particle `i`'s span.
+    #[inline]
+    pub fn at(&self, i: usize) -> f64 {
+        match self {
+            TimeSpans::Uniform(dt) => *dt,
+            TimeSpans::PerParticle(dt) => dt[i],
+        }
+    }
 }
 
 /// v + a dt of each particle at the start of the step, formed where it is
@@ -193,7 +242,7 @@ pub(crate) struct PassInputs<'a> {
 pub(crate) struct PredictedVelocity<'a> {
     pub velocity: &'a [Vec3],
     pub acceleration: &'a [Vec3],
-    pub dt: f64,
+    pub dt: TimeSpans<'a>,
     pub fixed: Option<&'a [bool]>,
 }
 
@@ -204,7 +253,7 @@ impl PredictedVelocity<'_> {
         if self.fixed.is_some_and(|f| f[i]) {
             self.velocity[i]
         } else {
-            self.velocity[i] + self.acceleration[i] * self.dt
+            self.velocity[i] + self.acceleration[i] * self.dt.at(i)
         }
     }
 }
@@ -216,7 +265,7 @@ pub(crate) struct MagneticInputs<'a> {
     /// used (no predicted copy of the array), with the rates the force pass
     /// will overwrite ([`MhdOutputs::b_over_rho_rate`]).
     pub b_over_rho: &'a [Vec3],
-    pub predict_dt: f64,
+    pub predict_dt: TimeSpans<'a>,
     pub alpha_b: &'a [f64],
     pub params: &'a MhdParams,
     /// psi/c_h at the start of the step (the cleaning's density module
@@ -233,7 +282,7 @@ impl MagneticInputs<'_> {
         if fixed {
             self.b_over_rho[a]
         } else {
-            self.b_over_rho[a] + rate * self.predict_dt
+            self.b_over_rho[a] + rate * self.predict_dt.at(a)
         }
     }
 }
@@ -247,7 +296,7 @@ pub(crate) enum AlphaSource<'a> {
 
 impl AlphaSource<'_> {
     #[inline]
-    fn get(&self, i: usize) -> f64 {
+    pub fn get(&self, i: usize) -> f64 {
         match self {
             AlphaSource::Constant(alpha) => *alpha,
             AlphaSource::PerParticle(alpha) => alpha[i],
@@ -262,7 +311,7 @@ pub(crate) struct PassPhysics<'a> {
     pub viscosity: &'a ViscositySwitch,
     pub force: &'a ForceParams,
     /// The step over which the switch evolves alpha.
-    pub switch_dt: f64,
+    pub switch_dt: TimeSpans<'a>,
 }
 
 impl PassPhysics<'_> {
@@ -284,11 +333,28 @@ impl PassPhysics<'_> {
             derivatives,
             d.h,
             thermo.sound_speed,
-            self.switch_dt,
+            self.switch_dt.at(a),
         );
         let particle =
             ForceParticle::new(inputs.velocity.at(a), d.h, rho, d.omega, thermo, alpha, u);
         (alpha, particle)
+    }
+
+    /// The force record of a particle the pass does not solve (an inactive
+    /// one): its last evaluation's h and Omega (`d`), its `alpha`, and its
+    /// velocity and internal energy predicted to the evaluation.
+    #[inline]
+    pub fn predicted_record(
+        &self,
+        inputs: &PassInputs<'_>,
+        a: usize,
+        d: &DensityResult,
+        alpha: f64,
+    ) -> ForceParticle {
+        let u = inputs.internal_energy.map_or(0.0, |u| u[a]);
+        let rho = d.density(inputs.mass[a], self.solver.hfact);
+        let thermo = self.eos.state(rho, u);
+        ForceParticle::new(inputs.velocity.at(a), d.h, rho, d.omega, thermo, alpha, u)
     }
 }
 

@@ -70,6 +70,7 @@ impl Simulation {
         }
         d.h_evaluations_mean = evaluations as f64 / count;
         d.neighbours_mean = neighbours as f64 / count;
+        d.timesteps = self.schedule.as_ref().map(|s| s.diagnostics());
         d
     }
 }

@@ -29,9 +29,11 @@ impl Simulation {
 
     /// Rebuild the grid, renumber the particles into cell order, and compute
     /// density, h, Omega, switches, accelerations, du/dt and the next dt.
-    /// Velocities and energies are predicted `predict_dt` ahead; the switch
-    /// evolves alpha over `switch_dt`.
-    pub(super) fn evaluate(&mut self, predict_dt: f64, switch_dt: f64) -> Result<(), EngineError> {
+    /// Velocities and energies are predicted ahead and the switch evolves
+    /// alpha as `stepping` says: by one span for all particles (global
+    /// steps), or over the active particles with each particle's own spans
+    /// (individual steps).
+    pub(super) fn evaluate(&mut self, mut stepping: Stepping<'_>) -> Result<(), EngineError> {
         let kernel = self.physics.kernel;
         let n = self.particles.len();
         loop {
@@ -60,6 +62,29 @@ impl Simulation {
             )?;
             let order = grid.renumber_to_cell_order();
             self.particles.permute_except_positions(&order);
+            if let Stepping::Individual { schedule, next } = &mut stepping {
+                // The inactive particles' results and schedule are read
+                // again: they follow the particles.
+                let cycles = sph_core::permutation::Cycles::of(&order);
+                schedule.permute(&order, &cycles);
+                self.results.permute(&order, &cycles);
+                if !self.euler_field.is_empty() {
+                    cycles.apply(&mut self.euler_field, &order);
+                }
+                schedule.prepare(*next);
+            }
+            let (predict_dt, switch_dt, active, bins) = match &stepping {
+                Stepping::Global { predict, switch } => (
+                    TimeSpans::Uniform(*predict),
+                    TimeSpans::Uniform(*switch),
+                    None,
+                    None,
+                ),
+                Stepping::Individual { schedule, .. } => {
+                    let (predict, switch, active, bins) = schedule.spans();
+                    (predict, switch, Some(active), Some(bins))
+                }
+            };
             let cells = grid.occupied_cells();
             self.timings.neighbours += grid_started.elapsed();
 
@@ -96,9 +121,10 @@ impl Simulation {
                     if p.is_fixed(i) {
                         [e.alpha[i], e.beta[i]]
                     } else {
+                        let dt = predict_dt.at(i);
                         [
-                            e.alpha[i] + e.alpha_rate[i] * predict_dt,
-                            e.beta[i] + e.beta_rate[i] * predict_dt,
+                            e.alpha[i] + e.alpha_rate[i] * dt,
+                            e.beta[i] + e.beta_rate[i] * dt,
                         ]
                     }
                 }));
@@ -151,8 +177,8 @@ impl Simulation {
                 fixed: p.boundary().map(|b| b.fixed.as_slice()),
                 magnetic,
                 euler,
-                // Every particle is active (a global timestep).
-                active: None,
+                active,
+                bins,
             };
             let physics = PassPhysics {
                 solver: SmoothingLengthSolver {
@@ -221,7 +247,7 @@ impl Simulation {
             match outcome {
                 Ok(()) => {
                     self.grid_growth = (self.grid_growth * 0.99).max(GRID_MARGIN);
-                    self.store(switch_dt);
+                    self.store(active, switch_dt);
                     return Ok(());
                 }
                 Err(PassFailure::NeedsLargerGrid { .. }) => self.grid_growth *= GRID_GROWTH_STEP,
@@ -238,50 +264,84 @@ impl Simulation {
         }
     }
 
-    /// Copy the pass results into the particles and find the next timestep.
-    fn store(&mut self, switch_dt: f64) {
+    /// Copy the pass results of the particles `active` marks (all when
+    /// `None`) into the particles, and find each one's timestep limit and
+    /// the smallest of them. An inactive particle keeps the acceleration
+    /// and rates of its last evaluation (its step's opening kick used them).
+    fn store(&mut self, active: Option<&[bool]>, switch_dt: TimeSpans<'_>) {
         let p = &mut self.particles;
-        for (a, f) in p.acceleration.iter_mut().zip(&self.results.force) {
-            *a = f.acceleration;
+        let is_active = |i: usize| active.is_none_or(|active| active[i]);
+        for (i, (a, f)) in p
+            .acceleration
+            .iter_mut()
+            .zip(&self.results.force)
+            .enumerate()
+        {
+            if is_active(i) {
+                *a = f.acceleration;
+            }
         }
         // The body forces at the evaluation time join the acceleration (and
         // so the force timestep, as in PHANTOM), added in composition order.
         if !self.body_forces.is_empty() {
             let started = Instant::now();
-            for force in &mut self.body_forces {
-                force.add_accelerations(
-                    self.evaluation_time,
-                    &p.position,
-                    &p.mass,
-                    &mut p.acceleration,
-                );
+            match active {
+                None => {
+                    for force in &mut self.body_forces {
+                        force.add_accelerations(
+                            self.evaluation_time,
+                            &p.position,
+                            &p.mass,
+                            &mut p.acceleration,
+                        );
+                    }
+                }
+                Some(active) => {
+                    // The active particles alone, gathered in particle order.
+                    let members: Vec<usize> = (0..p.len()).filter(|&i| active[i]).collect();
+                    let x: Vec<Vec3> = members.iter().map(|&i| p.position[i]).collect();
+                    let m: Vec<f64> = members.iter().map(|&i| p.mass[i]).collect();
+                    let mut a: Vec<Vec3> = members.iter().map(|&i| p.acceleration[i]).collect();
+                    for force in &mut self.body_forces {
+                        force.add_accelerations(self.evaluation_time, &x, &m, &mut a);
+                    }
+                    for (k, &i) in members.iter().enumerate() {
+                        p.acceleration[i] = a[k];
+                    }
+                }
             }
             self.timings.body_forces += started.elapsed();
         }
-        let mut dt_next = f64::INFINITY;
-        for i in 0..p.len() {
+        let limits = &mut self.results.dt_limit;
+        limits.resize(p.len(), f64::INFINITY);
+        for i in (0..p.len()).filter(|&i| is_active(i)) {
             let d = &self.results.density[i];
             p.smoothing_length[i] = d.h;
             p.density[i] = d.density(p.mass[i], self.physics.hfact);
             if p.is_fixed(i) {
                 p.acceleration[i] = Vec3::ZERO;
+                limits[i] = f64::INFINITY;
                 continue;
             }
             let f = &self.results.force[i];
-            let limit =
+            let mut limit =
                 self.physics
                     .timestep
                     .limit(d.h, f.signal_speed, p.acceleration[i].length());
-            dt_next = dt_next.min(limit);
             // A body force's own time scale (a point mass's orbital one, as
             // PHANTOM's external forces), times C_force.
             for force in &self.body_forces {
-                dt_next = dt_next.min(self.physics.timestep.force * force.timescale(p.position[i]));
+                limit = limit.min(self.physics.timestep.force * force.timescale(p.position[i]));
             }
+            limits[i] = limit;
         }
+        let dt_next = limits.iter().copied().fold(f64::INFINITY, f64::min);
         let heating = &self.results.heating;
         if let (Some(t), fixed) = p.thermal_mut_and_fixed() {
             for (i, rate) in t.internal_energy_rate.iter_mut().enumerate() {
+                if !is_active(i) {
+                    continue;
+                }
                 *rate = if fixed.is_some_and(|f| f[i]) {
                     0.0
                 } else {
@@ -298,6 +358,9 @@ impl Simulation {
             let (eos, predicted_u) = (&self.physics.eos, &self.scratch.internal_energy);
             if let (Some(m), fixed, rho) = p.magnetic_mut_and_fixed() {
                 for (i, &norm) in self.results.grad_b_norm.iter().enumerate() {
+                    if !is_active(i) {
+                        continue;
+                    }
                     let d = &density[i];
                     let (div, curl) = (m.div_b[i], m.curl_b[i]);
                     let b = m.b_over_rho[i] * rho[i];
@@ -311,7 +374,7 @@ impl Simulation {
                         curl_b: curl.length(),
                         div_b: div.abs(),
                         signal_speed: (sound * sound + b.length_squared() / rho[i]).sqrt(),
-                        dt: switch_dt,
+                        dt: switch_dt.at(i),
                     });
                     if fixed.is_some_and(|f| f[i]) {
                         m.b_over_rho_rate[i] = Vec3::ZERO;
@@ -328,6 +391,9 @@ impl Simulation {
         }
         if let (Some(e), fixed) = p.euler_potentials_mut_and_fixed() {
             for (i, r) in self.results.potential_rates.iter().enumerate() {
+                if !is_active(i) {
+                    continue;
+                }
                 let moving = !fixed.is_some_and(|f| f[i]);
                 e.alpha_rate[i] = if moving { r[0] } else { 0.0 };
                 e.beta_rate[i] = if moving { r[1] } else { 0.0 };
@@ -427,8 +493,9 @@ fn two_pass<K: Kernel>(
         particles,
         mass: inputs.mass,
         support,
-        // Every particle is active (a global timestep).
-        active: None,
+        // The density pass's subset: an inactive particle is read as a
+        // neighbour, from the records made of its predicted state.
+        active: inputs.active,
         mhd: match (magnetic, inputs.magnetic) {
             (Some(particles), Some(m)) => Some(MhdInputs {
                 particles,

@@ -6,20 +6,23 @@
 mod checks;
 mod diagnostics;
 mod evaluate;
+mod individual;
 mod state;
 
 use checks::check_particles;
 pub use evaluate::MIN_SINGLE_LOOP_GROUPS;
+use individual::{Schedule, Stepping};
 pub use state::{IntegratorState, ParticleRates};
 
 use crate::modules::body_forces;
 use crate::passes::{
-    AlphaSource, CleaningRecordsOutput, DensityContext, DensityOutputs, DensityResult, EulerInputs,
-    ForceInputs, ForceOutputs, ForceResult, HeatingResult, MagneticInputs, MhdInputs, MhdOutputs,
-    MhdRecordsOutput, PassFailure, PassInputs, PassOutputs, PassPhysics, PredictedVelocity,
-    TRIAL_HEADROOM, density_pass, force_pass, single_loop,
+    AlphaSource, BinNeighbours, CleaningRecordsOutput, DensityContext, DensityOutputs,
+    DensityResult, EulerInputs, ForceInputs, ForceOutputs, ForceResult, HeatingResult,
+    MagneticInputs, MhdInputs, MhdOutputs, MhdRecordsOutput, PassFailure, PassInputs, PassOutputs,
+    PassPhysics, PredictedVelocity, TRIAL_HEADROOM, TimeSpans, density_pass, force_pass,
+    single_loop,
 };
-use crate::{Diagnostics, EngineError, LoopForm, Physics, StepTimings};
+use crate::{Diagnostics, EngineError, LoopForm, Physics, StepTimings, Timesteps};
 use sph_core::module::BodyForce;
 use sph_core::{Domain, EvolvedField, FieldGroups, Particles, Vec3};
 use sph_hydro::density::SmoothingLengthSolver;
@@ -63,6 +66,11 @@ pub struct Simulation {
     /// Per-evaluation buffers, kept between steps so a step allocates no
     /// particle-sized arrays (not part of the state).
     scratch: EvaluationScratch,
+    /// The individual timesteps' schedule (`None`: global steps).
+    schedule: Option<Schedule>,
+    /// Particles evaluated by the steps since the simulation was built or
+    /// resumed (N per global step; the active ones per individual substep).
+    particle_updates: u64,
 }
 
 /// The per-particle results of the last evaluation, in cell order; an array
@@ -78,9 +86,22 @@ struct EvaluationResults {
     grad_b_norm: Vec<f64>,
     /// The Euler potentials' dissipation rates (with them).
     potential_rates: Vec<[f64; 2]>,
+    /// Each particle's timestep limit (infinite for a fixed one).
+    dt_limit: Vec<f64>,
 }
 
 impl EvaluationResults {
+    /// Reorder every per-particle array as the particles were (`order`):
+    /// an inactive particle's results are read again (individual steps).
+    fn permute(&mut self, order: &[u32], cycles: &sph_core::permutation::Cycles) {
+        cycles.apply(&mut self.density, order);
+        cycles.apply(&mut self.force, order);
+        for_each_nonempty(&mut self.heating, |v| cycles.apply(v, order));
+        for_each_nonempty(&mut self.grad_b_norm, |v| cycles.apply(v, order));
+        for_each_nonempty(&mut self.potential_rates, |v| cycles.apply(v, order));
+        cycles.apply(&mut self.dt_limit, order);
+    }
+
     fn new(physics: &Physics, particles: &Particles) -> Self {
         let n = particles.len();
         let sized = |on: bool| if on { n } else { 0 };
@@ -90,6 +111,7 @@ impl EvaluationResults {
             heating: vec![HeatingResult::default(); sized(particles.thermal().is_some())],
             grad_b_norm: vec![0.0; sized(physics.mhd.is_some())],
             potential_rates: vec![[0.0; 2]; sized(physics.euler_potentials.is_some())],
+            dt_limit: vec![f64::INFINITY; n],
         }
     }
 }
@@ -193,7 +215,10 @@ impl Simulation {
             euler_field: Vec::new(),
             scratch: EvaluationScratch::default(),
             timings: StepTimings::default(),
+            schedule: None,
+            particle_updates: 0,
         };
+        sim.schedule = (sim.physics.timesteps == Timesteps::Individual).then(Schedule::default);
         // The field the initial conditions mean is B = (B/rho) x their
         // density (where they give one); once the SPH density is known, B/rho
         // is re-derived from it, so that B is exactly as set up (a uniform
@@ -208,7 +233,10 @@ impl Simulation {
                     .map(|i| (p.id[i], m.b_over_rho[i] * p.density[i]))
                     .collect()
             });
-        sim.evaluate(0.0, 0.0)?;
+        sim.evaluate(Stepping::Global {
+            predict: 0.0,
+            switch: 0.0,
+        })?;
         let mut again = matches!(resistivity, Some(Resistivity::TriccoPrice { .. }));
         if let Some(intended) = intended.filter(|v| !v.is_empty()) {
             let field: std::collections::HashMap<u64, Vec3> = intended.into_iter().collect();
@@ -226,7 +254,10 @@ impl Simulation {
         if again {
             // Evaluate with the re-derived B/rho (and, for the Tricco-Price
             // switch, with alpha_B from the initial field's grad B).
-            sim.evaluate(0.0, 0.0)?;
+            sim.evaluate(Stepping::Global {
+                predict: 0.0,
+                switch: 0.0,
+            })?;
         }
         Ok(sim)
     }
@@ -260,16 +291,24 @@ impl Simulation {
             });
         }
         let body_forces = body_forces(&physics, &domain, state.time)?;
+        // The per-particle limits are not stored: individual timesteps
+        // resumed from a restart start every particle at the global limit
+        // (the safe side; each then moves to its own bin at its step end).
+        let mut results = EvaluationResults::new(&physics, &particles);
+        results.dt_limit.fill(state.dt_next);
+        let physics_timesteps = physics.timesteps;
         Ok(Self {
             body_forces,
             evaluation_time: state.time,
-            results: EvaluationResults::new(&physics, &particles),
+            results,
             physics,
             domain,
             particles,
             euler_field: Vec::new(),
             scratch: EvaluationScratch::default(),
             timings: StepTimings::default(),
+            schedule: (physics_timesteps == Timesteps::Individual).then(Schedule::default),
+            particle_updates: 0,
             time: state.time,
             steps: state.steps,
             last_dt: state.last_dt,
@@ -322,9 +361,16 @@ impl Simulation {
         self.time
     }
 
-    /// Steps taken.
+    /// Steps taken (substeps, with individual timesteps).
     pub fn steps(&self) -> u64 {
         self.steps
+    }
+
+    /// Particles evaluated by the steps taken since the simulation was
+    /// built or resumed: N per global step, the active particles per
+    /// individual substep (the measure of work that compares the two).
+    pub fn particle_updates(&self) -> u64 {
+        self.particle_updates
     }
 
     /// The timestep the limits allow next (before `max_dt`).
@@ -376,6 +422,9 @@ impl Simulation {
 
     /// Take one step with the timestep the limits allow (capped by `max_dt`).
     pub fn step(&mut self) -> Result<Diagnostics, EngineError> {
+        if self.schedule.is_some() {
+            return self.step_individual(f64::INFINITY);
+        }
         self.step_with_dt(self.dt_next.min(self.max_dt))
     }
 
@@ -404,6 +453,9 @@ impl Simulation {
     /// pass `t_end`. A driver that must be able to stop between steps (on a
     /// signal, or to write a restart) loops over this until [`Self::reached`].
     pub fn step_towards(&mut self, t_end: f64) -> Result<Diagnostics, EngineError> {
+        if self.schedule.is_some() {
+            return self.step_individual(t_end);
+        }
         let dt = self.dt_next.min(self.max_dt).min(t_end - self.time);
         self.step_with_dt(dt)
     }
@@ -421,10 +473,52 @@ impl Simulation {
                 ),
             });
         }
+        if self.schedule.is_some() {
+            return Err(EngineError::InvalidParameter {
+                parameter: "dt",
+                reason: "a step of a given length needs global timesteps".into(),
+            });
+        }
         let started = Instant::now();
         let before = self.timings;
         let half = 0.5 * dt;
-        self.kick(half);
+        self.kick(TimeSpans::Uniform(half));
+        self.drift(dt);
+        self.steps += 1;
+        self.evaluation_time = self.time + dt;
+        self.evaluate(Stepping::Global {
+            predict: half,
+            switch: dt,
+        })?;
+        self.kick(TimeSpans::Uniform(half));
+        self.particle_updates += self.particles.len() as u64;
+        self.time += dt;
+        self.finish_step(dt, started, before)
+    }
+
+    /// The end of every step of length `dt`: the finiteness check, the
+    /// integration's share of the wall time (what the step took beyond the
+    /// timed passes since `before`), the diagnostics.
+    fn finish_step(
+        &mut self,
+        dt: f64,
+        started: Instant,
+        before: StepTimings,
+    ) -> Result<Diagnostics, EngineError> {
+        self.last_dt = dt;
+        self.check_finite()?;
+        let passes = self.timings.total() - before.total();
+        self.timings.integration += started.elapsed().saturating_sub(passes);
+        self.timings.steps += 1;
+        Ok(self.diagnostics())
+    }
+
+    /// Move every particle with its velocity over `dt` (fixed boundary
+    /// particles too, with the velocity they were given and keep: a wall of
+    /// a Riemann problem whose state moves travels with it, as PHANTOM
+    /// moves its boundary particles, instead of opening a gap the fluid's h
+    /// grows into).
+    fn drift(&mut self, dt: f64) {
         let domain = self.domain;
         let p = &mut self.particles;
         // A full Euler potential g.x + remainder is constant along the
@@ -447,34 +541,20 @@ impl Simulation {
                 }
             }
         }
-        // Fixed (boundary) particles drift too, with the velocity they were
-        // given and keep: a wall of a Riemann problem whose state moves
-        // travels with it, as PHANTOM moves its boundary particles, instead
-        // of opening a gap the fluid's h grows into.
         for i in 0..p.len() {
             p.position[i] = domain.wrap(p.position[i] + dt * p.velocity[i]);
         }
-        self.steps += 1;
-        self.evaluation_time = self.time + dt;
-        self.evaluate(half, dt)?;
-        self.kick(half);
-        self.time += dt;
-        self.last_dt = dt;
-        self.check_finite()?;
-        // Integration is what the step took beyond the timed passes.
-        let passes = self.timings.total() - before.total();
-        self.timings.integration += started.elapsed().saturating_sub(passes);
-        self.timings.steps += 1;
-        Ok(self.diagnostics())
     }
 
-    fn kick(&mut self, dt: f64) {
+    /// v += dt a and the same for every evolved field, with each
+    /// particle's span (fixed particles keep theirs).
+    fn kick(&mut self, dt: TimeSpans<'_>) {
         let p = &mut self.particles;
         for i in 0..p.len() {
             if p.is_fixed(i) {
                 continue;
             }
-            p.velocity[i] += dt * p.acceleration[i];
+            p.velocity[i] += dt.at(i) * p.acceleration[i];
         }
         // Every evolved field its group declares, kicked alike.
         let (fields, fixed) = p.evolved_fields_mut();
@@ -489,22 +569,34 @@ impl Simulation {
 
 /// values += dt rates for every particle but the fixed ones (the kicks of
 /// the kick-drift-kick for every evolved field).
-fn advance<T>(values: &mut [T], rates: &[T], fixed: Option<&[bool]>, dt: f64)
+fn advance<T>(values: &mut [T], rates: &[T], fixed: Option<&[bool]>, dt: TimeSpans<'_>)
 where
     T: Copy + std::ops::AddAssign + std::ops::Mul<f64, Output = T>,
 {
     for (i, (value, rate)) in values.iter_mut().zip(rates).enumerate() {
         if !fixed.is_some_and(|f| f[i]) {
-            *value += *rate * dt;
+            *value += *rate * dt.at(i);
         }
+    }
+}
+
+/// `f(v)` unless `v` is empty (a result array of physics that is off).
+fn for_each_nonempty<T>(v: &mut Vec<T>, f: impl FnOnce(&mut Vec<T>)) {
+    if !v.is_empty() {
+        f(v);
     }
 }
 
 /// `out = values + dt rates` for every particle but the fixed ones (the
 /// prediction of the kick-drift-kick's force evaluation), reusing `out`'s
 /// allocation.
-fn predict_into<T>(particles: &Particles, values: &[T], rates: &[T], dt: f64, out: &mut Vec<T>)
-where
+fn predict_into<T>(
+    particles: &Particles,
+    values: &[T],
+    rates: &[T],
+    dt: TimeSpans<'_>,
+    out: &mut Vec<T>,
+) where
     T: Copy + std::ops::Add<Output = T> + std::ops::Mul<f64, Output = T>,
 {
     out.clear();
@@ -512,7 +604,7 @@ where
         if particles.is_fixed(i) {
             values[i]
         } else {
-            values[i] + rates[i] * dt
+            values[i] + rates[i] * dt.at(i)
         }
     }));
 }

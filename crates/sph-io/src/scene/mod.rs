@@ -287,6 +287,7 @@ impl Scene {
         }
         physics.driving = self.driving;
         physics.external = self.external;
+        physics.timesteps = self.run.timesteps;
         physics.loop_form = physics.loop_form_for(p.loop_form);
         physics
     }

@@ -8,7 +8,7 @@
 use serde::{Deserialize, Serialize};
 use sph_cleaning::{CleaningParams, Conjugacy, EulerPotentialParams};
 use sph_core::module::{ParamError, require_positive};
-use sph_engine::LoopChoice;
+use sph_engine::{LoopChoice, Timesteps};
 use sph_hydro::eos::EquationOfState;
 use sph_hydro::force::ViscositySignalSpeed;
 use sph_hydro::switches::ViscositySwitch;
@@ -279,6 +279,10 @@ pub struct RunSection {
     /// Largest timestep allowed (PHANTOM's dtmax); none by default.
     #[serde(default)]
     pub max_dt: Option<f64>,
+    /// Global steps (every particle the smallest) or individual ones
+    /// (power-of-two bins below max_dt, PHANTOM's); global by default.
+    #[serde(default)]
+    pub timesteps: Timesteps,
     /// Write a row of the .ev file every this many steps.
     #[serde(default = "default_ev_every")]
     pub ev_every: u64,
@@ -315,6 +319,10 @@ impl RunSection {
         (
             "max_dt",
             "largest timestep (PHANTOM's dtmax); none by default",
+        ),
+        (
+            "timesteps",
+            "global (every particle the smallest step) | individual (power-of-two bins below max_dt; two-pass loop)",
         ),
         ("ev_every", "a row of <name>.ev every this many steps"),
         (

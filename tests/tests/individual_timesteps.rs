@@ -1,0 +1,176 @@
+//! Individual (hierarchical block) timesteps against global ones (issue
+//! 20; `sph_engine::time_bins`, `Simulation::set_timesteps`): the same
+//! problems and physics, each particle on its own power-of-two step.
+//!
+//! Measured on this machine kind (2 vCPU), release build, with
+//! `cargo test --release -p phantom-rs-validation --test individual_timesteps -- --nocapture`:
+//!
+//! | Sedov, PHANTOM's `test_sedov` set-up (C_cour 0.15, dtmax = t_end) | global | individual |
+//! |---|---|---|
+//! | 16^3: shock radius | 0.45253 | 0.45253 |
+//! | 16^3: abs(dE)/E | 3.79e-4 | 6.25e-4 |
+//! | 16^3: particle updates | 212 992 | 108 064 |
+//! | 32^3 (by hand, `CELLS=32` below): abs(dE)/E, updates | 4.64e-4, 4.65e6 | 1.31e-3, 1.48e6 |
+//!
+//! PHANTOM's own `test_sedov` (16^3) requires abs(dE)/E <= 4.7e-4: the
+//! individual form here is 1.3x over it at 16^3 (issue 20 stays open on
+//! it); the limiter off (the negative control) gives 0.26.
+
+use phantom_rs_validation::atlas;
+use sph_engine::{Physics, Simulation, Timesteps};
+use sph_hydro::eos::EquationOfState;
+use sph_kernels::KernelChoice;
+use sph_setup::{Sedov, ShockTube};
+
+/// What a run to its end time measured.
+#[derive(Debug)]
+struct Run {
+    energy_error: f64,
+    updates: u64,
+    deepest_bin: usize,
+}
+
+/// Advance `sim` to `t_end` counting the particle updates (every particle
+/// per step with global steps; the active ones with individual steps).
+fn run_to(sim: &mut Simulation, t_end: f64) -> Run {
+    let e0 = sim.diagnostics().total_energy;
+    let n = sim.particles().len() as u64;
+    let (mut updates, mut deepest_bin) = (0u64, 0usize);
+    let mut last = sim.diagnostics();
+    while !sim.reached(t_end) {
+        last = sim.step_towards(t_end).unwrap();
+        match sim.bin_occupancy() {
+            Some((bins, active)) => {
+                updates += active;
+                deepest_bin = deepest_bin.max(bins.len() - 1);
+            }
+            None => updates += n,
+        }
+    }
+    assert!(sim.synchronised(), "a run ends on a synchronisation point");
+    assert_eq!(sim.particle_updates(), updates);
+    eprintln!("{} steps", sim.steps());
+    Run {
+        energy_error: ((last.total_energy - e0) / e0).abs(),
+        updates,
+        deepest_bin,
+    }
+}
+
+/// PHANTOM's `test_sedov`: E = 1 in a uniform cold box, C_cour = 0.15,
+/// t_end = dtmax = 0.1; `cells`^3 particles.
+fn sedov(cells: usize, timesteps: Timesteps, limiter: bool) -> (Run, f64) {
+    let setup = Sedov::new(cells, KernelChoice::CubicM4);
+    let ic = setup.build().unwrap();
+    let mut physics = Physics::new(
+        KernelChoice::CubicM4,
+        EquationOfState::Adiabatic { gamma: 5.0 / 3.0 },
+    );
+    physics.timestep.courant = 0.15;
+    let mut sim = Simulation::new(ic.domain, ic.particles, physics).unwrap();
+    sim.set_timesteps(timesteps).unwrap();
+    sim.set_neighbour_limiter(limiter);
+    sim.set_max_dt(0.1);
+    let run = run_to(&mut sim, 0.1);
+    let (radius, _) = atlas::blast_radius(&sim, 100);
+    eprintln!(
+        "sedov {cells}^3 {timesteps:?} (limiter {limiter}): shock radius {radius:.5}, {run:?}"
+    );
+    (run, radius)
+}
+
+/// With every particle in bin 0 (max_dt below every limit) the individual
+/// form is the global leapfrog with dt = max_dt, bit for bit: the same
+/// predictions, kicks and evaluations.
+#[test]
+fn individual_steps_in_one_bin_are_the_global_leapfrog() {
+    let ic = Sedov::new(8, KernelChoice::CubicM4).build().unwrap();
+    let physics = Physics::new(
+        KernelChoice::CubicM4,
+        EquationOfState::Adiabatic { gamma: 5.0 / 3.0 },
+    );
+    let mut global = Simulation::new(ic.domain, ic.particles.clone(), physics.clone()).unwrap();
+    let mut individual = Simulation::new(ic.domain, ic.particles, physics).unwrap();
+    individual.set_timesteps(Timesteps::Individual).unwrap();
+    let dt = 1e-5;
+    individual.set_max_dt(dt);
+    for _ in 0..5 {
+        let a = global.step_with_dt(dt).unwrap();
+        let b = individual.step().unwrap();
+        assert_eq!(a.total_energy, b.total_energy);
+        assert_eq!(individual.bin_occupancy().unwrap().0, vec![512]);
+    }
+    let (p, q) = (global.particles(), individual.particles());
+    assert_eq!(p.position, q.position);
+    assert_eq!(p.velocity, q.velocity);
+    assert_eq!(
+        p.thermal().unwrap().internal_energy,
+        q.thermal().unwrap().internal_energy
+    );
+    assert_eq!(global.time(), individual.time());
+}
+
+/// Sedov at 16^3 in PHANTOM's configuration: the shock where the global
+/// form puts it (within 1%, the issue's bound; measured 0.0%), in about half
+/// the particle updates (measured 0.51), with the energy error of the
+/// table above (measured 6.25e-4; bound 8e-4, 1.3x; the global form's is
+/// 3.79e-4 and PHANTOM's bound 4.7e-4: the gap is the open part of issue
+/// 20). Without the neighbour limiter the blast runs into particles that
+/// sleep through its arrival: the shock lags by 14% and 26% of the energy
+/// is lost (the negative control: bounds 5% and 0.1).
+#[test]
+fn sedov_with_individual_steps_matches_the_global_run() {
+    let (global, r_global) = sedov(16, Timesteps::Global, true);
+    let (individual, r_individual) = sedov(16, Timesteps::Individual, true);
+    assert!((r_individual - r_global).abs() <= 0.01 * r_global);
+    assert!(individual.energy_error < 8e-4, "{individual:?}");
+    assert!(
+        individual.deepest_bin >= 5,
+        "the blast spans the bins: {individual:?}"
+    );
+    let share = individual.updates as f64 / global.updates as f64;
+    assert!(share < 0.6, "updates {share:.2} of the global form's");
+
+    let (unlimited, r_unlimited) = sedov(16, Timesteps::Individual, false);
+    assert!(
+        (r_unlimited - r_global).abs() > 0.05 * r_global,
+        "without the limiter the shock is at {r_unlimited} against {r_global}"
+    );
+    assert!(unlimited.energy_error > 0.1, "{unlimited:?}");
+}
+
+/// Sod (gamma 5/3, N_L = 32, `atlas::sod`'s set-up: PHANTOM's slab and
+/// walls, alpha = 1, alpha_u = 1), blocks of max_dt = 0.01: L1(rho) within
+/// 10% of the global form's (the issue's bound; measured 0.1%).
+#[test]
+fn sod_with_individual_steps_matches_the_global_run() {
+    let gamma = 5.0 / 3.0;
+    let kernel = KernelChoice::CubicM4;
+    let l1 = |timesteps: Timesteps| {
+        let ic = ShockTube::sod(32, gamma, kernel).build().unwrap();
+        let physics = Physics::new(kernel, EquationOfState::Adiabatic { gamma });
+        let mut sim = Simulation::new(ic.domain, ic.particles, physics).unwrap();
+        sim.set_timesteps(timesteps).unwrap();
+        sim.set_max_dt(0.01);
+        let run = run_to(&mut sim, 0.2);
+        let [rho, _, _] = atlas::sod_errors(&sim, gamma, 0.2);
+        eprintln!("sod N_L = 32 {timesteps:?}: L1(rho) {rho:.4e}, {run:?}");
+        (rho, run)
+    };
+    let (global, _) = l1(Timesteps::Global);
+    let (individual, run) = l1(Timesteps::Individual);
+    assert!(
+        (individual - global).abs() <= 0.1 * global,
+        "L1(rho) {individual:.3e} against the global form's {global:.3e}"
+    );
+    assert!(run.deepest_bin >= 1, "{run:?}");
+}
+
+/// By hand: Sedov at `CELLS`^3 (e.g. 32), both forms.
+#[test]
+#[ignore = "about 30 s at 32^3; run by hand for the table above"]
+fn sedov_at_chosen_resolution() {
+    let cells = std::env::var("CELLS").map_or(32, |c| c.parse().unwrap());
+    sedov(cells, Timesteps::Global, true);
+    sedov(cells, Timesteps::Individual, true);
+}
