@@ -5,10 +5,10 @@
 use sph_core::rng::Xoshiro256StarStar;
 use sph_core::units::CodeUnits;
 use sph_core::{FieldGroups, Vec3};
-use sph_engine::{IntegratorState, LoopForm, Physics, Simulation};
+use sph_engine::{IntegratorState, LoopForm, Physics, ScheduleState, Simulation, Timesteps};
 use sph_hydro::eos::EquationOfState;
 use sph_hydro::switches::ViscositySwitch;
-use sph_io::snapshot::{self, SnapshotMeta};
+use sph_io::snapshot::{self, RestartState, SnapshotMeta};
 use sph_kernels::KernelChoice;
 use sph_setup::{KelvinHelmholtz, LatticeKind, Uniform};
 
@@ -20,18 +20,55 @@ fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
         .install(f)
 }
 
-fn check_restart(
+/// Write `sim` as a restart at `path`: its particles, integrator values and
+/// (with individual timesteps) its schedule.
+fn write_restart(sim: &Simulation, path: &std::path::Path) {
+    let meta = SnapshotMeta {
+        time: sim.time(),
+        domain: *sim.domain(),
+        kernel_radius: sim.physics().kernel.radius(),
+        hfact: sim.physics().hfact,
+        units: CodeUnits::default(),
+        scene: String::new(),
+    };
+    let arrays = sim
+        .schedule_state()
+        .map(|s| s.to_arrays())
+        .unwrap_or_default();
+    let state = RestartState {
+        values: &sim.integrator_state().to_pairs(),
+        arrays: &arrays,
+    };
+    snapshot::write_restart(path, sim.particles(), &meta, &state).unwrap();
+}
+
+/// The simulation the restart at `path` continues, with `physics`.
+fn resume(path: &std::path::Path, physics: Physics) -> Simulation {
+    let restart = snapshot::read_restart(path).unwrap();
+    let state = IntegratorState::from_pairs(&restart.values).unwrap();
+    let n = restart.particles.len();
+    let schedule = ScheduleState::from_arrays(&restart.arrays, n).unwrap();
+    let mut sim =
+        Simulation::resume(restart.meta.domain, restart.particles, physics, state).unwrap();
+    if let Some(schedule) = schedule {
+        sim.restore_schedule(schedule).unwrap();
+    }
+    sim
+}
+
+/// `advance(sim, 0..total)` straight against `advance(0..split)`, a
+/// restart, and `advance(split..total)` on `threads_after` threads: the
+/// same particles and integrator state, bit for bit.
+fn check_restart_with(
     build: impl Fn() -> Simulation + Sync,
-    total: usize,
-    split: usize,
+    advance: impl Fn(&mut Simulation, usize, usize) + Sync,
+    (split, total): (usize, usize),
     threads_after: usize,
     label: &str,
 ) {
     let straight = in_pool(2, || {
         let mut sim = build();
-        for _ in 0..total {
-            sim.step().unwrap();
-        }
+        advance(&mut sim, 0, total);
         sim
     });
     let dir =
@@ -40,33 +77,13 @@ fn check_restart(
     let path = dir.join("run_restart.h5");
     let physics = in_pool(2, || {
         let mut sim = build();
-        for _ in 0..split {
-            sim.step().unwrap();
-        }
-        let meta = SnapshotMeta {
-            time: sim.time(),
-            domain: *sim.domain(),
-            kernel_radius: sim.physics().kernel.radius(),
-            hfact: sim.physics().hfact,
-            units: CodeUnits::default(),
-            scene: String::new(),
-        };
-        snapshot::write_restart(
-            &path,
-            sim.particles(),
-            &meta,
-            &sim.integrator_state().to_pairs(),
-        )
-        .unwrap();
+        advance(&mut sim, 0, split);
+        write_restart(&sim, &path);
         sim.physics().clone()
     });
     let resumed = in_pool(threads_after, || {
-        let (meta, particles, state) = snapshot::read_restart(&path).unwrap();
-        let state = IntegratorState::from_pairs(&state).unwrap();
-        let mut sim = Simulation::resume(meta.domain, particles, physics, state).unwrap();
-        for _ in split..total {
-            sim.step().unwrap();
-        }
+        let mut sim = resume(&path, physics);
+        advance(&mut sim, split, total);
         sim
     });
     assert_eq!(
@@ -77,6 +94,11 @@ fn check_restart(
     assert_eq!(
         resumed.integrator_state(),
         straight.integrator_state(),
+        "{label}"
+    );
+    assert_eq!(
+        resumed.schedule_state(),
+        straight.schedule_state(),
         "{label}"
     );
     // A plain snapshot is not a restart.
@@ -96,6 +118,54 @@ fn check_restart(
         "{err}"
     );
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Steps `total` straight against `split`, a restart, and the rest.
+fn check_restart(
+    build: impl Fn() -> Simulation + Sync,
+    total: usize,
+    split: usize,
+    threads_after: usize,
+    label: &str,
+) {
+    let steps = |sim: &mut Simulation, from: usize, to: usize| {
+        for _ in from..to {
+            sim.step().unwrap();
+        }
+    };
+    check_restart_with(build, steps, (split, total), threads_after, label);
+}
+
+/// With individual timesteps a restart is written where the bins
+/// synchronise (a block's end) and carries the schedule: a Sedov blast
+/// over four blocks of max_dt, restarted after two (on 1 thread), goes on
+/// bit for bit.
+#[test]
+fn individual_timestep_restart_is_bit_identical_with_other_threads() {
+    let build = || {
+        let ic = sph_setup::Sedov::new(10, KernelChoice::CubicM4)
+            .build()
+            .unwrap();
+        let mut physics = Physics::new(
+            KernelChoice::CubicM4,
+            EquationOfState::Adiabatic { gamma: 5.0 / 3.0 },
+        );
+        physics.timesteps = Timesteps::Individual;
+        let mut sim = Simulation::new(ic.domain, ic.particles, physics).unwrap();
+        sim.set_max_dt(0.01);
+        sim
+    };
+    let blocks = |sim: &mut Simulation, from: usize, to: usize| {
+        for block in from..to {
+            sim.advance_to(0.01 * (block + 1) as f64, |_| {}).unwrap();
+            assert!(sim.synchronised());
+        }
+        assert!(
+            sim.bin_occupancy().unwrap().0.len() > 1,
+            "more than one bin"
+        );
+    };
+    check_restart_with(build, blocks, (2, 4), 1, "individual");
 }
 
 #[test]

@@ -10,7 +10,7 @@
 use crate::initial_conditions;
 use crate::log::{LogOptions, PhaseTimes, Progress, ProgressLog};
 use anyhow::{Context, Result, anyhow, bail};
-use sph_engine::{IntegratorState, Simulation};
+use sph_engine::{IntegratorState, ScheduleState, Simulation, Timesteps};
 use sph_io::Scene;
 use sph_io::ev::EvWriter;
 use sph_io::scene::Problem;
@@ -151,7 +151,13 @@ pub fn resume_run(
     scene: Option<&Scene>,
     options: &RunOptions,
 ) -> Result<RunSummary> {
-    let (meta, particles, pairs) = snapshot::read_restart(restart)?;
+    let snapshot::RestartContents {
+        meta,
+        particles,
+        values: pairs,
+        arrays,
+    } = snapshot::read_restart(restart)?;
+    let n = particles.len();
     let stored = Scene::parse(&meta.scene).map_err(|e| {
         anyhow!(
             "{}: the scene stored in /Parameters/scene_toml does not parse: {e}",
@@ -178,6 +184,14 @@ pub fn resume_run(
     let (integrator, driver) = state.map_err(|e| anyhow!("{}: {e}", restart.display()))?;
     let mut sim = Simulation::resume(meta.domain, particles, scene.physics(), integrator)
         .with_context(|| format!("resuming from {}", restart.display()))?;
+    // The individual timesteps' state, when the restart has it and the run
+    // goes on with them (a switch to global steps needs none).
+    let schedule = ScheduleState::from_arrays(&arrays, n)
+        .map_err(|e| anyhow!("{}: {e}", restart.display()))?;
+    if let (Some(state), Timesteps::Individual) = (schedule, sim.timesteps()) {
+        sim.restore_schedule(state)
+            .with_context(|| format!("resuming from {}", restart.display()))?;
+    }
     if let Some(dt) = scene.run.max_dt {
         sim.set_max_dt(dt);
     }
@@ -298,7 +312,15 @@ impl Outputs<'_> {
         let mut pairs = sim.integrator_state().to_pairs();
         pairs.push((DriverState::SNAPSHOT, after.next_snapshot as f64));
         pairs.push((DriverState::RESTART, after.next_restart as f64));
-        snapshot::write_restart(&path, sim.particles(), &self.meta(sim), &pairs)
+        let arrays = sim
+            .schedule_state()
+            .map(|s| s.to_arrays())
+            .unwrap_or_default();
+        let state = snapshot::RestartState {
+            values: &pairs,
+            arrays: &arrays,
+        };
+        snapshot::write_restart(&path, sim.particles(), &self.meta(sim), &state)
             .with_context(|| format!("writing restart {}", path.display()))?;
         self.driver = after;
         if let Some(old) = index.checked_sub(2) {
@@ -388,10 +410,8 @@ fn drive(
             steps_since_row += 1;
             let synchronised = sim.synchronised();
             let row_due = match sim.timesteps() {
-                sph_engine::Timesteps::Global => last.step.is_multiple_of(scene.run.ev_every),
-                sph_engine::Timesteps::Individual => {
-                    synchronised && steps_since_row >= scene.run.ev_every
-                }
+                Timesteps::Global => last.step.is_multiple_of(scene.run.ev_every),
+                Timesteps::Individual => synchronised && steps_since_row >= scene.run.ev_every,
             };
             if row_due {
                 let started = Instant::now();

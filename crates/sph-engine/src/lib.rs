@@ -50,6 +50,8 @@ pub mod time_bins;
 pub use diagnostics::{Diagnostics, StepTimings, TimestepDiagnostics};
 pub use error::EngineError;
 pub use physics::{LoopChoice, LoopForm, Physics, Timesteps};
-pub use simulation::{IntegratorState, MIN_SINGLE_LOOP_GROUPS, ParticleRates, Simulation};
+pub use simulation::{
+    IntegratorState, MIN_SINGLE_LOOP_GROUPS, ParticleRates, ScheduleState, Simulation,
+};
 pub use sph_cleaning::CleaningDiagnostics;
 pub use sph_mhd::diagnostics::MagneticDiagnostics;

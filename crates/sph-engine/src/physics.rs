@@ -198,6 +198,13 @@ impl Physics {
         self.timestep
             .validate()
             .map_err(section("physics.timestep"))?;
+        if self.timesteps == Timesteps::Individual && self.euler_potentials.is_some() {
+            return fail(
+                "run.timesteps",
+                "individual timesteps do not yet carry the Euler potentials' B of an inactive \
+                 particle across a restart; use global timesteps with Euler potentials",
+            );
+        }
         if self.timesteps == Timesteps::Individual && self.loop_form == LoopForm::SingleLoop {
             return fail(
                 "physics.loop",

@@ -80,26 +80,48 @@ pub fn write(
     meta: &SnapshotMeta,
     gzip: bool,
 ) -> Result<(), SnapshotError> {
-    write_with_state(path, particles, meta, gzip, &[])
+    write_with_state(path, particles, meta, gzip, &RestartState::default())
+}
+
+/// What a restart stores beside the particles, in `/Restart`: named
+/// integrator values (attributes) and named per-particle arrays (datasets,
+/// in the particles' order; the individual timesteps' state).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct RestartState<'a> {
+    /// Named values.
+    pub values: &'a [(&'a str, f64)],
+    /// Named per-particle arrays.
+    pub arrays: &'a [(&'a str, Vec<f64>)],
 }
 
 /// Write a restart: a snapshot with every evolved field at full precision
-/// plus the named integrator values in `/Restart` (self-describing, so a
-/// restart continues with any thread count).
+/// plus the named integrator values and per-particle arrays in `/Restart`
+/// (self-describing, so a restart continues with any thread count).
 pub fn write_restart(
     path: &Path,
     particles: &Particles,
     meta: &SnapshotMeta,
-    state: &[(&str, f64)],
+    state: &RestartState<'_>,
 ) -> Result<(), SnapshotError> {
     write_with_state(path, particles, meta, false, state)
 }
 
-/// What a restart file holds: metadata, particles, and the named integrator
-/// values of `/Restart`.
-pub type RestartContents = (SnapshotMeta, Particles, Vec<(String, f64)>);
+/// What a restart file holds: metadata, particles, and the named values
+/// and per-particle arrays of `/Restart`.
+#[derive(Debug, Clone)]
+pub struct RestartContents {
+    /// The snapshot's metadata.
+    pub meta: SnapshotMeta,
+    /// The particles.
+    pub particles: Particles,
+    /// The named integrator values.
+    pub values: Vec<(String, f64)>,
+    /// The named per-particle arrays (none with global timesteps).
+    pub arrays: Vec<(String, Vec<f64>)>,
+}
 
-/// Read a restart: metadata, particles and the `/Restart` values.
+/// Read a restart: metadata, particles and the `/Restart` values and
+/// arrays.
 pub fn read_restart(path: &Path) -> Result<RestartContents, SnapshotError> {
     let (meta, particles) = read(path)?;
     let e = h5err(path);
@@ -116,7 +138,30 @@ pub fn read_restart(path: &Path) -> Result<RestartContents, SnapshotError> {
             .map_err(&e)?;
         state.push((name, value));
     }
-    Ok((meta, particles, state))
+    let mut arrays = Vec::new();
+    for name in group.member_names().map_err(&e)? {
+        let values = group
+            .dataset(&name)
+            .and_then(|d| d.read_raw::<f64>())
+            .map_err(&e)?;
+        if values.len() != particles.len() {
+            return Err(SnapshotError::Invalid {
+                path: path.display().to_string(),
+                message: format!(
+                    "/Restart/{name} has {} values for {} particles",
+                    values.len(),
+                    particles.len()
+                ),
+            });
+        }
+        arrays.push((name, values));
+    }
+    Ok(RestartContents {
+        meta,
+        particles,
+        values: state,
+        arrays,
+    })
 }
 
 fn write_with_state(
@@ -124,7 +169,7 @@ fn write_with_state(
     particles: &Particles,
     meta: &SnapshotMeta,
     gzip: bool,
-    state: &[(&str, f64)],
+    state: &RestartState<'_>,
 ) -> Result<(), SnapshotError> {
     crate::atomic::replace_with(
         path,
@@ -141,18 +186,26 @@ fn write_file(
     p: &Particles,
     meta: &SnapshotMeta,
     gzip: bool,
-    state: &[(&str, f64)],
+    state: &RestartState<'_>,
 ) -> Result<(), SnapshotError> {
     let e = h5err(path);
     let file = hdf5::File::create(path).map_err(&e)?;
-    if !state.is_empty() {
+    if !state.values.is_empty() {
         let restart = file.create_group("Restart").map_err(&e)?;
-        for (name, value) in state {
+        for (name, value) in state.values {
             restart
                 .new_attr::<f64>()
                 .create(*name)
                 .map_err(&e)?
                 .write_scalar(value)
+                .map_err(&e)?;
+        }
+        for (name, values) in state.arrays {
+            restart
+                .new_dataset_builder()
+                .fletcher32()
+                .with_data(values)
+                .create(*name)
                 .map_err(&e)?;
         }
     }

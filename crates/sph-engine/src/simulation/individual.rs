@@ -231,6 +231,71 @@ impl Simulation {
         self.schedule.as_ref().is_none_or(|s| s.tick == 0)
     }
 
+    /// With individual timesteps at a synchronisation point, what a restart
+    /// must carry to continue bit for bit.
+    pub fn schedule_state(&self) -> Option<ScheduleState> {
+        let s = self.schedule.as_ref().filter(|s| s.tick == 0)?;
+        let n = self.particles.len();
+        // Before the first block: bins 0 and no previous step, which start
+        // the first block as a fresh schedule does.
+        let started = s.bin.len() == n;
+        let density = &self.results.density;
+        Some(ScheduleState {
+            bin: if started { s.bin.clone() } else { vec![0; n] },
+            previous_dt: if started {
+                s.previous_dt.clone()
+            } else {
+                vec![0.0; n]
+            },
+            dt_limit: self.results.dt_limit.clone(),
+            neighbour_bin: (0..n)
+                .map(|i| s.deepest.0.get(i).map_or(0, |d| d.load(Ordering::Relaxed)))
+                .collect(),
+            omega: density.iter().map(|d| d.omega).collect(),
+            div_v: density.iter().map(|d| d.div_v).collect(),
+        })
+    }
+
+    /// Continue the individual timesteps from `state` (after
+    /// [`Simulation::resume`], with the restart's particles in the same
+    /// order), so that the run goes on bit for bit.
+    pub fn restore_schedule(&mut self, state: ScheduleState) -> Result<(), EngineError> {
+        let n = self.particles.len();
+        let schedule = self
+            .schedule
+            .as_mut()
+            .ok_or(EngineError::InvalidParameter {
+                parameter: "run.timesteps",
+                reason: "the restart carries individual timesteps but the scene's are global"
+                    .into(),
+            })?;
+        let lengths = [
+            state.bin.len(),
+            state.previous_dt.len(),
+            state.dt_limit.len(),
+            state.neighbour_bin.len(),
+            state.omega.len(),
+            state.div_v.len(),
+        ];
+        if lengths.iter().any(|&l| l != n) {
+            return Err(EngineError::InvalidParameter {
+                parameter: "restart",
+                reason: format!("the timestep state has {lengths:?} values for {n} particles"),
+            });
+        }
+        schedule.bin = state.bin;
+        schedule.previous_dt = state.previous_dt;
+        schedule.deepest =
+            DeepestBins(state.neighbour_bin.into_iter().map(AtomicU8::new).collect());
+        schedule.tick = 0;
+        self.results.dt_limit = state.dt_limit;
+        for (i, d) in self.results.density.iter_mut().enumerate() {
+            d.omega = state.omega[i];
+            d.div_v = state.div_v[i];
+        }
+        Ok(())
+    }
+
     /// With individual timesteps, particles per bin (bin 0: the block) and
     /// the particles the last substep updated.
     pub fn bin_occupancy(&self) -> Option<(Vec<u64>, u64)> {

@@ -12,7 +12,7 @@ mod state;
 use checks::check_particles;
 pub use evaluate::MIN_SINGLE_LOOP_GROUPS;
 use individual::{Schedule, Stepping};
-pub use state::{IntegratorState, ParticleRates};
+pub use state::{IntegratorState, ParticleRates, ScheduleState};
 
 use crate::modules::body_forces;
 use crate::passes::{
@@ -296,6 +296,12 @@ impl Simulation {
         // (the safe side; each then moves to its own bin at its step end).
         let mut results = EvaluationResults::new(&physics, &particles);
         results.dt_limit.fill(state.dt_next);
+        // An inactive particle is read with its stored h (and, unless the
+        // schedule is restored, Omega = 1 until its first evaluation).
+        for (d, &h) in results.density.iter_mut().zip(&particles.smoothing_length) {
+            d.h = h;
+            d.omega = 1.0;
+        }
         let physics_timesteps = physics.timesteps;
         Ok(Self {
             body_forces,

@@ -71,3 +71,94 @@ impl IntegratorState {
         })
     }
 }
+
+/// The individual timesteps' per-particle state at a synchronisation point
+/// (a block's end, where restarts are written), in the particles' order:
+/// what the next block's bins are chosen from, and what an inactive
+/// particle is read with until its first evaluation (its Omega and div v).
+/// A restart that carries it continues bit for bit.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ScheduleState {
+    /// Each particle's bin.
+    pub bin: Vec<u8>,
+    /// Its step in the block that ended.
+    pub previous_dt: Vec<f64>,
+    /// Its timestep limit from its last evaluation.
+    pub dt_limit: Vec<f64>,
+    /// The deepest bin among its neighbours at the last evaluation.
+    pub neighbour_bin: Vec<u8>,
+    /// Omega of its last evaluation.
+    pub omega: Vec<f64>,
+    /// div v of its last evaluation (which predicts its h while inactive).
+    pub div_v: Vec<f64>,
+}
+
+impl ScheduleState {
+    const NAMES: [&'static str; 6] = [
+        "bin",
+        "previous_dt",
+        "dt_limit",
+        "neighbour_bin",
+        "omega",
+        "div_v",
+    ];
+
+    /// Named per-particle arrays, for a self-describing restart file.
+    pub fn to_arrays(&self) -> Vec<(&'static str, Vec<f64>)> {
+        let small = |v: &[u8]| v.iter().map(|&b| f64::from(b)).collect();
+        Self::NAMES
+            .into_iter()
+            .zip([
+                small(&self.bin),
+                self.previous_dt.clone(),
+                self.dt_limit.clone(),
+                small(&self.neighbour_bin),
+                self.omega.clone(),
+                self.div_v.clone(),
+            ])
+            .collect()
+    }
+
+    /// From named arrays of `n` particles: `None` when there are none (a
+    /// run with global steps), an error naming a missing or malformed one.
+    pub fn from_arrays(arrays: &[(String, Vec<f64>)], n: usize) -> Result<Option<Self>, String> {
+        if arrays.is_empty() {
+            return Ok(None);
+        }
+        let get = |name: &str| {
+            let values = arrays
+                .iter()
+                .find(|(k, _)| k == name)
+                .map(|(_, v)| v.clone())
+                .ok_or_else(|| format!("the restart has no `{name}`"))?;
+            if values.len() != n {
+                return Err(format!(
+                    "the restart's `{name}` has {} values for {n} particles",
+                    values.len()
+                ));
+            }
+            Ok(values)
+        };
+        let small = |name: &str| -> Result<Vec<u8>, String> {
+            get(name)?
+                .into_iter()
+                .map(|v| {
+                    if (0.0..=f64::from(crate::time_bins::MAX_BIN)).contains(&v) && v.fract() == 0.0
+                    {
+                        Ok(v as u8)
+                    } else {
+                        Err(format!("the restart's `{name}` holds {v}, not a bin"))
+                    }
+                })
+                .collect()
+        };
+        Ok(Some(Self {
+            bin: small("bin")?,
+            previous_dt: get("previous_dt")?,
+            dt_limit: get("dt_limit")?,
+            neighbour_bin: small("neighbour_bin")?,
+            omega: get("omega")?,
+            div_v: get("div_v")?,
+        }))
+    }
+}
