@@ -34,6 +34,9 @@ pub enum Knob {
     HTolerance(f64),
     /// A divergence-control mode (Orszag-Tang only).
     Divergence(sph_io::scene::DivergenceControl),
+    /// Individual timesteps (power-of-two bins below the largest limit)
+    /// in place of global ones.
+    IndividualTimesteps,
 }
 
 impl Knob {
@@ -44,6 +47,7 @@ impl Knob {
             Knob::ViscositySwitch => "viscosity switch".into(),
             Knob::HTolerance(t) => format!("h tolerance {t:e}"),
             Knob::Divergence(d) => format!("{d:?}"),
+            Knob::IndividualTimesteps => "individual timesteps".into(),
         }
     }
 }
@@ -89,6 +93,7 @@ fn apply(physics: &mut Physics, knob: Knob) {
             }
         }
         Knob::HTolerance(t) => physics.h_tolerance = t,
+        Knob::IndividualTimesteps => physics.timesteps = sph_engine::Timesteps::Individual,
         Knob::Default | Knob::Divergence(_) => {}
     }
 }

@@ -6,12 +6,29 @@
 
 use phantom_rs::analyse::{PdfSource, Snapshot, density_pdfs};
 use sph_analysis::pdf::{Bins, Weighting};
-use sph_engine::Simulation;
+use sph_engine::{Simulation, Timesteps};
 use sph_io::Scene;
 
 #[test]
 fn a_small_driven_box_holds_mach_10_with_no_net_momentum() {
-    let scene = Scene::turbulence(16);
+    driven_box(Timesteps::Global, 1e-12);
+}
+
+/// The same box with individual timesteps (blocks of the half crossing
+/// time between outputs): the same statistics within the same bounds, in
+/// about half the particle updates (measured 0.56; Mach 9.81 against
+/// 9.80, sigma_s 0.937 against 0.943). The momentum at the synchronisation
+/// points is round-off again because the bulk motion is removed there
+/// (`remove_bulk_motion`, as PHANTOM's `correct_bulk_motion`; without it
+/// 3.3e-1 here, from the driving's impulses weighted by different steps).
+#[test]
+fn a_small_driven_box_with_individual_steps_holds_the_same_statistics() {
+    driven_box(Timesteps::Individual, 1e-12);
+}
+
+fn driven_box(timesteps: Timesteps, momentum_bound: f64) {
+    let mut scene = Scene::turbulence(16);
+    scene.run.timesteps = timesteps;
     let physics = scene.physics();
     let ic = phantom_rs::initial_conditions(&scene).unwrap();
     let mut sim = Simulation::new(ic.domain, ic.particles, physics).unwrap();
@@ -23,10 +40,15 @@ fn a_small_driven_box_holds_mach_10_with_no_net_momentum() {
     // the turb-mach10 report.
     for half_crossings in 1..=8 {
         sim.advance_to(half_crossings as f64 * 0.5 * crossing, |d| {
-            // Relative to the momentum scale sum m|v| ~ M (unit mass, c_s = 1).
-            worst_momentum = worst_momentum.max(d.linear_momentum.length());
+            // Relative to the momentum scale sum m|v| ~ M (unit mass, c_s =
+            // 1); every step with global steps (between the bins'
+            // synchronisation points the velocities are half-kicked).
+            if timesteps == Timesteps::Global {
+                worst_momentum = worst_momentum.max(d.linear_momentum.length());
+            }
         })
         .unwrap();
+        worst_momentum = worst_momentum.max(sim.diagnostics().linear_momentum.length());
         if half_crossings >= 4 {
             steady.push(Snapshot {
                 path: format!("t = {:.3} T", sim.time() / crossing).into(),
@@ -48,14 +70,15 @@ fn a_small_driven_box_holds_mach_10_with_no_net_momentum() {
     let sigma = report.pdf.sigma;
     let predicted = sph_analysis::pdf::predicted_sigma(1.0 / 3.0, report.mach);
     eprintln!(
-        "16^3 driven box, t = 2-4 T ({} snapshots): rms Mach {:.3}; sigma_s {sigma:.3} +- {:.3} \
-         (16^3 grid; b = 1/3 predicts {predicted:.3}), b = {:.3}; largest |sum m v| \
-         {worst_momentum:.2e}; {} steps",
+        "16^3 driven box, {timesteps:?} steps, t = 2-4 T ({} snapshots): rms Mach {:.3}; \
+         sigma_s {sigma:.3} +- {:.3} (16^3 grid; b = 1/3 predicts {predicted:.3}), b = {:.3}; \
+         largest |sum m v| {worst_momentum:.2e}; {} steps, {} particle updates",
         steady.len(),
         report.mach,
         report.pdf.sigma_spread,
         report.b,
-        sim.steps()
+        sim.steps(),
+        sim.particle_updates()
     );
     // The driving's energy is a calibration (docs/turbulence.md): energy 20
     // gives Mach 10 in the steady state. Within 15% of the target.
@@ -74,5 +97,8 @@ fn a_small_driven_box_holds_mach_10_with_no_net_momentum() {
         "sigma_s {sigma}, b {}",
         report.b
     );
-    assert!(worst_momentum < 1e-12 * target_mach, "{worst_momentum}");
+    assert!(
+        worst_momentum < momentum_bound * target_mach,
+        "{worst_momentum}"
+    );
 }

@@ -345,6 +345,9 @@ impl Simulation {
             }
             schedule.tick = 0;
             self.time = then;
+            if self.physics.driving.is_some() {
+                self.remove_bulk_motion();
+            }
         } else {
             let rebinned = self.rebin(&mut schedule, next);
             if let Err(e) = rebinned {
@@ -357,6 +360,31 @@ impl Simulation {
         }
         self.schedule = Some(schedule);
         self.finish_step(dt, started, before)
+    }
+
+    /// Subtract the mass-weighted mean velocity (PHANTOM's
+    /// `correct_bulk_motion`). The driving's force has no mean over the
+    /// particles it acts on at one time, but with individual steps its
+    /// impulses on them are weighted by their different step lengths, so
+    /// a net momentum builds up: 3% of sum m|v| over four crossing times of
+    /// the 16^3 Mach-10 box without this correction, where the hydro
+    /// forces alone leave 2e-5. Removed where the bins synchronise, in
+    /// particle order.
+    fn remove_bulk_motion(&mut self) {
+        let p = &mut self.particles;
+        let (mut momentum, mut mass) = (Vec3::ZERO, 0.0);
+        for i in (0..p.len()).filter(|&i| !p.is_fixed(i)) {
+            momentum += p.mass[i] * p.velocity[i];
+            mass += p.mass[i];
+        }
+        if mass > 0.0 {
+            let bulk = momentum / mass;
+            for i in 0..p.len() {
+                if !p.is_fixed(i) {
+                    p.velocity[i] -= bulk;
+                }
+            }
+        }
     }
 
     /// The block's length and every particle's bin at its start, where all
