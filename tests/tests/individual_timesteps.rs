@@ -8,19 +8,27 @@
 //! | Sedov, PHANTOM's `test_sedov` set-up (C_cour 0.15, dtmax = t_end) | global | individual |
 //! |---|---|---|
 //! | 16^3: shock radius | 0.45253 | 0.45253 |
-//! | 16^3: abs(dE)/E | 3.79e-4 | 6.25e-4 |
-//! | 16^3: particle updates | 212 992 | 108 064 |
-//! | 32^3 (by hand, `CELLS=32` below): abs(dE)/E, updates | 4.64e-4, 4.65e6 | 1.31e-3, 1.48e6 |
+//! | 16^3: abs(dE)/E | 3.79e-4 | 1.08e-4 |
+//! | 16^3: particle updates | 212 992 | 158 864 |
+//! | 32^3 (by hand, `CELLS=32` below): abs(dE)/E | 4.64e-4 | 3.09e-4 |
+//! | 32^3: particle updates | 4.65e6 | 1.93e6 |
 //!
-//! PHANTOM's own `test_sedov` (16^3) requires abs(dE)/E <= 4.7e-4: the
-//! individual form here is 1.3x over it at 16^3 (issue 20 stays open on
-//! it); the limiter off (the negative control) gives 0.26. Sod, the Alfven
-//! wave and Orszag-Tang agree with the global form to 1% or better (the
-//! tests below); the 16^3 driven box is in `crates/phantom-rs/tests/turbulence.rs`.
+//! The individual form takes the Courant signal speed from both particles
+//! of a pair (`CourantSignal::Pair`, PHANTOM's; `auto` picks it with
+//! individual steps). With each particle's own (`own`, the global default)
+//! its abs(dE)/E is 6.25e-4 at 16^3 and 1.31e-3 at 32^3: a cold particle
+//! beside the hot blast stepped longer than its neighbour's signal allows.
+//! PHANTOM's own `test_sedov` (16^3) requires abs(dE)/E <= 4.7e-4 (the
+//! issue asks 2e-4: met at 16^3, not at 32^3, where the global form is at
+//! 4.64e-4 itself); the limiter off (the negative control) gives 0.26.
+//! Sod, the Alfven wave and Orszag-Tang agree with the global form to 1%
+//! or better (the tests below); the 16^3 driven box is in
+//! `crates/phantom-rs/tests/turbulence.rs`.
 
 use phantom_rs_validation::atlas;
 use sph_engine::{Physics, Simulation, Timesteps};
 use sph_hydro::eos::EquationOfState;
+use sph_hydro::timestep::CourantSignal;
 use sph_kernels::KernelChoice;
 use sph_setup::{Sedov, ShockTube};
 
@@ -61,7 +69,7 @@ fn run_to(sim: &mut Simulation, t_end: f64) -> Run {
 
 /// PHANTOM's `test_sedov`: E = 1 in a uniform cold box, C_cour = 0.15,
 /// t_end = dtmax = 0.1; `cells`^3 particles.
-fn sedov(cells: usize, timesteps: Timesteps, limiter: bool) -> (Run, f64) {
+fn sedov(cells: usize, timesteps: Timesteps, limiter: bool, signal: CourantSignal) -> (Run, f64) {
     let setup = Sedov::new(cells, KernelChoice::CubicM4);
     let ic = setup.build().unwrap();
     let mut physics = Physics::new(
@@ -69,6 +77,7 @@ fn sedov(cells: usize, timesteps: Timesteps, limiter: bool) -> (Run, f64) {
         EquationOfState::Adiabatic { gamma: 5.0 / 3.0 },
     );
     physics.timestep.courant = 0.15;
+    physics.timestep.signal = signal;
     let mut sim = Simulation::new(ic.domain, ic.particles, physics).unwrap();
     sim.set_timesteps(timesteps).unwrap();
     sim.set_neighbour_limiter(limiter);
@@ -113,27 +122,32 @@ fn individual_steps_in_one_bin_are_the_global_leapfrog() {
 }
 
 /// Sedov at 16^3 in PHANTOM's configuration: the shock where the global
-/// form puts it (within 1%, the issue's bound; measured 0.0%), in about half
-/// the particle updates (measured 0.51), with the energy error of the
-/// table above (measured 6.25e-4; bound 8e-4, 1.3x; the global form's is
-/// 3.79e-4 and PHANTOM's bound 4.7e-4: the gap is the open part of issue
-/// 20). Without the neighbour limiter the blast runs into particles that
-/// sleep through its arrival: the shock lags by 14% and 26% of the energy
-/// is lost (the negative control: bounds 5% and 0.1).
+/// form puts it (within 1%, the issue's bound; measured 0.0%), in 0.75 of
+/// the particle updates, with abs(dE)/E within PHANTOM's `test_sedov` bound
+/// 4.7e-4 and the issue's 2e-4 (measured 1.08e-4; the global form's
+/// 3.79e-4). Two negative controls: with each particle's own sound speed
+/// in the Courant limit (`CourantSignal::Own`, the global form's default)
+/// a cold particle beside the hot blast takes steps its neighbour's signal
+/// outruns, and the energy error exceeds PHANTOM's bound (measured
+/// 6.25e-4); without the neighbour limiter the blast runs into particles
+/// that sleep through its arrival: the shock lags by 14% and 26% of the
+/// energy is lost (bounds 5% and 0.1).
 #[test]
 fn sedov_with_individual_steps_matches_the_global_run() {
-    let (global, r_global) = sedov(16, Timesteps::Global, true);
-    let (individual, r_individual) = sedov(16, Timesteps::Individual, true);
+    let (global, r_global) = sedov(16, Timesteps::Global, true, CourantSignal::Auto);
+    let (individual, r_individual) = sedov(16, Timesteps::Individual, true, CourantSignal::Auto);
     assert!((r_individual - r_global).abs() <= 0.01 * r_global);
-    assert!(individual.energy_error < 8e-4, "{individual:?}");
+    assert!(individual.energy_error <= 2e-4, "{individual:?}");
     assert!(
         individual.deepest_bin >= 5,
         "the blast spans the bins: {individual:?}"
     );
     let share = individual.updates as f64 / global.updates as f64;
-    assert!(share < 0.6, "updates {share:.2} of the global form's");
+    assert!(share < 0.8, "updates {share:.2} of the global form's");
 
-    let (unlimited, r_unlimited) = sedov(16, Timesteps::Individual, false);
+    let (own, _) = sedov(16, Timesteps::Individual, true, CourantSignal::Own);
+    assert!(own.energy_error > 4.7e-4, "{own:?}");
+    let (unlimited, r_unlimited) = sedov(16, Timesteps::Individual, false, CourantSignal::Auto);
     assert!(
         (r_unlimited - r_global).abs() > 0.05 * r_global,
         "without the limiter the shock is at {r_unlimited} against {r_global}"
@@ -143,7 +157,8 @@ fn sedov_with_individual_steps_matches_the_global_run() {
 
 /// Sod (gamma 5/3, N_L = 32, `atlas::sod`'s set-up: PHANTOM's slab and
 /// walls, alpha = 1, alpha_u = 1), blocks of max_dt = 0.01: L1(rho) within
-/// 10% of the global form's (the issue's bound; measured 0.1%).
+/// 10% of the global form's (the issue's bound; measured 1.4156e-2 against
+/// 1.4201e-2).
 #[test]
 fn sod_with_individual_steps_matches_the_global_run() {
     let gamma = 5.0 / 3.0;
@@ -173,8 +188,9 @@ fn sod_with_individual_steps_matches_the_global_run() {
 #[ignore = "about 30 s at 32^3; run by hand for the table above"]
 fn sedov_at_chosen_resolution() {
     let cells = std::env::var("CELLS").map_or(32, |c| c.parse().unwrap());
-    sedov(cells, Timesteps::Global, true);
-    sedov(cells, Timesteps::Individual, true);
+    sedov(cells, Timesteps::Global, true, CourantSignal::Auto);
+    sedov(cells, Timesteps::Global, true, CourantSignal::Pair);
+    sedov(cells, Timesteps::Individual, true, CourantSignal::Auto);
 }
 
 /// The circularly polarised Alfven wave (`atlas::alfven`, M6, ideal MHD,
@@ -222,8 +238,8 @@ fn alfven_wave_with_individual_steps_converges_at_second_order() {
 /// ..., 0.1 (blocks of max_dt = 0.01, so the individual form is
 /// synchronised there): the mean of the mean h|div B|/|B| over the samples
 /// and the final magnetic energy within 10% and 1% of the global form's
-/// (the issue's "div B statistics"; measured 2.5134e-3 against 2.5139e-3
-/// and 1.94324e-2 against 1.94340e-2, in 0.76 of the particle updates).
+/// (the issue's "div B statistics"; measured 2.5191e-3 against 2.5139e-3
+/// and 1.94328e-2 against 1.94340e-2, in 0.79 of the particle updates).
 #[test]
 fn orszag_tang_div_b_with_individual_steps_matches_the_global_run() {
     let run = |timesteps: Timesteps| {

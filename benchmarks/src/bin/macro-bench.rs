@@ -7,7 +7,8 @@
 //! ```text
 //! macro-bench --state stirred|phantom --cells 32 --physics hydro|mhd|cleaning
 //!             --loop auto|two-pass|single-loop --threads 2 --steps 10 [--warmup 2]
-//!             [--timesteps global|individual] [--max-dt DT] [--advance T]
+//!             [--timesteps global|individual] [--signal auto|own|pair]
+//!             [--max-dt DT] [--advance T]
 //! ```
 //!
 //! With `--advance T` the timed part is the time to solution: advancing the
@@ -19,6 +20,7 @@
 use phantom_rs_benchmarks::{phantom_turb32_particles, physics_set, stirred_box_particles};
 use sph_core::{Domain, Particles};
 use sph_engine::{LoopForm, Simulation, Timesteps};
+use sph_hydro::timestep::CourantSignal;
 use std::process::ExitCode;
 use std::time::Instant;
 
@@ -31,6 +33,7 @@ struct Options {
     steps: u64,
     warmup: u64,
     timesteps: Timesteps,
+    signal: CourantSignal,
     max_dt: Option<f64>,
     advance: Option<f64>,
 }
@@ -45,6 +48,7 @@ fn parse(args: &[String]) -> Result<Options, String> {
         steps: 10,
         warmup: 2,
         timesteps: Timesteps::Global,
+        signal: CourantSignal::Auto,
         max_dt: None,
         advance: None,
     };
@@ -74,6 +78,14 @@ fn parse(args: &[String]) -> Result<Options, String> {
                     "global" => Timesteps::Global,
                     "individual" => Timesteps::Individual,
                     other => return Err(format!("`--timesteps {other}`: global or individual")),
+                }
+            }
+            "--signal" => {
+                o.signal = match value.as_str() {
+                    "auto" => CourantSignal::Auto,
+                    "own" => CourantSignal::Own,
+                    "pair" => CourantSignal::Pair,
+                    other => return Err(format!("`--signal {other}`: auto, own or pair")),
                 }
             }
             "--max-dt" => o.max_dt = Some(time(value)?),
@@ -157,7 +169,8 @@ fn run(o: &Options) -> Result<String, String> {
         other => return Err(format!("unknown state `{other}` (stirred, phantom)")),
     };
     let n = particles.len();
-    let (physics, particles) = physics_set(&o.physics, &o.loop_form, particles)?;
+    let (mut physics, particles) = physics_set(&o.physics, &o.loop_form, particles)?;
+    physics.timestep.signal = o.signal;
     let form = physics.loop_form;
     let (physics_kernel_radius, hfact) = (physics.kernel.radius(), physics.hfact);
     let built = Instant::now();

@@ -16,8 +16,9 @@ fn a_small_driven_box_holds_mach_10_with_no_net_momentum() {
 
 /// The same box with individual timesteps (blocks of the half crossing
 /// time between outputs): the same statistics within the same bounds, in
-/// about half the particle updates (measured 0.56; Mach 9.81 against
-/// 9.80, sigma_s 0.937 against 0.943). The momentum at the synchronisation
+/// fewer particle updates (measured 0.70 of the global form's, with the
+/// `pair` Courant signal speed `auto` picks; Mach 9.78 against 9.80,
+/// sigma_s 0.931 against 0.943). The momentum at the synchronisation
 /// points is round-off again because the bulk motion is removed there
 /// (`remove_bulk_motion`, as PHANTOM's `correct_bulk_motion`; without it
 /// 3.3e-1 here, from the driving's impulses weighted by different steps).

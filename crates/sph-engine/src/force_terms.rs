@@ -136,6 +136,9 @@ fn units(lengths: &[usize]) -> Vec<()> {
 /// viscous signal speed (Price 2012 Eqs. 5 and 18-20).
 pub(crate) struct Hydro<'a> {
     pub params: &'a ForceParams,
+    /// The Courant signal speed from both particles of every pair
+    /// (`CourantSignal::Pair`), not only a's own over its support.
+    pub pair_signal: bool,
 }
 
 impl ForceTerms for Hydro<'_> {
@@ -155,7 +158,13 @@ impl ForceTerms for Hydro<'_> {
         shared.heating.du_pdv += m_b * terms.du_pdv;
         shared.heating.du_viscous += m_b * terms.du_viscous;
         shared.heating.du_conductive += m_b * terms.du_conductive;
-        if pair.inside_a {
+        if self.pair_signal {
+            // terms.signal_speed = c_a + beta |v.r| (approaching): swap c_a
+            // for the larger of the two sound speeds.
+            let (c_a, c_b) = (pair.hydro_a.sound_speed, pair.hydro_b.sound_speed);
+            let signal = terms.signal_speed - c_a + c_a.max(c_b);
+            shared.force.signal_speed = shared.force.signal_speed.max(signal);
+        } else if pair.inside_a {
             shared.force.signal_speed = shared.force.signal_speed.max(terms.signal_speed);
         }
     }
@@ -611,6 +620,7 @@ mod tests {
                 euler: None,
             }),
             active,
+            pair_signal: false,
         };
         let outputs = ForceOutputs {
             force: &mut force,

@@ -10,7 +10,7 @@ use sph_hydro::density::{H_TOLERANCE_RANGE, HFACT_RANGE};
 use sph_hydro::eos::EquationOfState;
 use sph_hydro::force::ForceParams;
 use sph_hydro::switches::ViscositySwitch;
-use sph_hydro::timestep::TimestepFactors;
+use sph_hydro::timestep::{CourantSignal, TimestepFactors};
 use sph_kernels::KernelChoice;
 use sph_mhd::MhdParams;
 
@@ -135,6 +135,18 @@ impl Physics {
         }
     }
 
+    /// The Courant signal speed, `auto` resolved: PHANTOM's pair form with
+    /// individual timesteps, a particle's own with global ones (the global
+    /// form's default is kept so that its results stay as they were
+    /// measured; `pair` matches PHANTOM's steps there too).
+    pub fn courant_signal(&self) -> CourantSignal {
+        match (self.timestep.signal, self.timesteps) {
+            (CourantSignal::Auto, Timesteps::Individual) => CourantSignal::Pair,
+            (CourantSignal::Auto, Timesteps::Global) => CourantSignal::Own,
+            (chosen, _) => chosen,
+        }
+    }
+
     /// The loop form `choice` asks for, `auto` resolved to the faster form
     /// this physics allows.
     pub fn loop_form_for(&self, choice: LoopChoice) -> LoopForm {
@@ -198,6 +210,13 @@ impl Physics {
         self.timestep
             .validate()
             .map_err(section("physics.timestep"))?;
+        if self.courant_signal() == CourantSignal::Pair && self.loop_form == LoopForm::SingleLoop {
+            return fail(
+                "physics.timestep.signal",
+                "\"pair\" needs the neighbour's sound speed before the single loop knows it; \
+                 use \"own\" or the two-pass form",
+            );
+        }
         if self.timesteps == Timesteps::Individual && self.euler_potentials.is_some() {
             return fail(
                 "run.timesteps",

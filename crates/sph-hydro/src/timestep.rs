@@ -3,7 +3,27 @@
 use serde::{Deserialize, Serialize};
 use sph_core::module::ParamError;
 
-/// The two timestep factors.
+/// Which neighbours' signals the Courant limit C_cour h / v_sig takes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CourantSignal {
+    /// `pair` with individual timesteps, `own` with global ones.
+    #[default]
+    Auto,
+    /// v_sig = c_a + beta |v_ab . r_hat| over the approaching neighbours
+    /// inside a's own support: a's own sound speed only.
+    Own,
+    /// v_sig = max(c_a, c_b) + beta |v_ab . r_hat| over every neighbour
+    /// within either support (PHANTOM's `vsigmax`, which takes both
+    /// particles' signal speeds): a cold particle beside a hot one steps
+    /// with the hot one's sound crossing. On PHANTOM's Mach-7 state it
+    /// gives PHANTOM's steps (17 against its 16 over dt = 0.0025; `own`:
+    /// 11); with individual timesteps it keeps the Sedov blast's energy
+    /// (abs(dE)/E 1.3e-6 against 6.2e-4 with `own`).
+    Pair,
+}
+
+/// The two timestep factors and the Courant signal speed.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TimestepFactors {
@@ -11,6 +31,8 @@ pub struct TimestepFactors {
     pub courant: f64,
     /// C_force in dt = C_force sqrt(h / |a|) (0.25).
     pub force: f64,
+    /// Which signal speeds v_sig takes.
+    pub signal: CourantSignal,
 }
 
 impl Default for TimestepFactors {
@@ -18,6 +40,7 @@ impl Default for TimestepFactors {
         Self {
             courant: 0.3,
             force: 0.25,
+            signal: CourantSignal::Auto,
         }
     }
 }
@@ -66,7 +89,7 @@ mod tests {
         assert!(
             TimestepFactors {
                 courant: 1.5,
-                force: 0.25
+                ..TimestepFactors::default()
             }
             .validate()
             .is_err_and(|e| e.key == "courant")

@@ -409,6 +409,7 @@ mod tests {
             viscosity: &viscosity,
             force: &force,
             switch_dt: TimeSpans::Uniform(0.0),
+            pair_signal: false,
         };
         let context = DensityContext {
             grid: &grid,

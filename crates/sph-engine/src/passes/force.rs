@@ -24,7 +24,10 @@ pub(crate) fn force_pass<K: Kernel>(
         potential_rates,
     } = out;
     let shared = SharedOutputs { force, heating };
-    let hydro = Hydro { params };
+    let hydro = Hydro {
+        params,
+        pair_signal: inputs.pair_signal,
+    };
     let (Some(m), Some(fields)) = (inputs.mhd.as_ref(), mhd_out) else {
         return force_pass_with(kernel, grid, cells, inputs, &hydro, shared, ());
     };
@@ -122,6 +125,8 @@ fn force_pass_with<K: Kernel, M: ForceTerms>(
         support,
         mhd: _,
         active,
+        // Read by the hydro module (`Hydro::pair_signal`).
+        pair_signal: _,
     } = *inputs;
     let lengths: Vec<usize> = cell_lengths(grid, cells).collect();
     let slices = split_by_lengths(out.force, lengths.iter().copied());

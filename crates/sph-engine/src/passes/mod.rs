@@ -312,6 +312,8 @@ pub(crate) struct PassPhysics<'a> {
     pub force: &'a ForceParams,
     /// The step over which the switch evolves alpha.
     pub switch_dt: TimeSpans<'a>,
+    /// The Courant signal speed from both particles of each pair.
+    pub pair_signal: bool,
 }
 
 impl PassPhysics<'_> {
@@ -465,6 +467,9 @@ pub(crate) struct ForceInputs<'a> {
     /// outputs are left as they were, and a cell without an active
     /// particle is skipped.
     pub active: Option<&'a [bool]>,
+    /// The Courant signal speed from both particles of each pair
+    /// (`CourantSignal::Pair`).
+    pub pair_signal: bool,
 }
 
 /// Per-particle outputs of an evaluation (either loop form), in cell order.

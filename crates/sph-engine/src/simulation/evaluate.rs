@@ -190,6 +190,7 @@ impl Simulation {
                 viscosity: &self.physics.viscosity,
                 force: &self.physics.force,
                 switch_dt,
+                pair_signal: self.physics.courant_signal() == CourantSignal::Pair,
             };
             if euler.is_some() {
                 self.euler_field.resize(n, Vec3::ZERO);
@@ -496,6 +497,7 @@ fn two_pass<K: Kernel>(
         // The density pass's subset: an inactive particle is read as a
         // neighbour, from the records made of its predicted state.
         active: inputs.active,
+        pair_signal: context.physics.pair_signal,
         mhd: match (magnetic, inputs.magnetic) {
             (Some(particles), Some(m)) => Some(MhdInputs {
                 particles,

@@ -28,6 +28,7 @@ use sph_core::{Domain, EvolvedField, FieldGroups, Particles, Vec3};
 use sph_hydro::density::SmoothingLengthSolver;
 use sph_hydro::eos::{EquationOfState, ThermoState};
 use sph_hydro::force::ForceParticle;
+use sph_hydro::timestep::CourantSignal;
 use sph_kernels::{Kernel, with_kernel};
 use sph_mhd::{AlphaBInputs, MhdParticle, Resistivity};
 use sph_neighbours::NeighbourGrid;

@@ -258,7 +258,10 @@ impl PhysicsSection {
             "conductivity",
             "alpha_u of the artificial conductivity; 0 = off (default 1 when adiabatic, 0 when isothermal)",
         ),
-        ("timestep", "dt = min(courant h / v_sig, force sqrt(h/|a|))"),
+        (
+            "timestep",
+            "dt = min(courant h / v_sig, force sqrt(h/|a|)); v_sig from signal = own (c_a) | pair (max(c_a, c_b), PHANTOM's) | auto (pair with individual timesteps)",
+        ),
         (
             "loop",
             "auto (the faster form the physics allows) | two-pass | single-loop",
