@@ -35,7 +35,19 @@ struct Case {
     threads: usize,
     steps: u64,
     warmup: u64,
+    /// Time to solution instead of a number of steps: advance the state by
+    /// [`ADVANCE`] with blocks of it, these timesteps and this Courant
+    /// signal speed (`macro-bench --advance`).
+    advance: Option<(&'static str, &'static str)>,
 }
+
+/// The span the time-to-solution cases advance PHANTOM's state by, as
+/// PHANTOM did side by side (`../shared/PERFORMANCE_NOTES.md`).
+const ADVANCE: f64 = 0.0025;
+
+/// PHANTOM's wall time to advance its state by [`ADVANCE`] on 2 threads of
+/// this machine kind (PERFORMANCE_NOTES): individual and global timesteps.
+const PHANTOM_ADVANCE_SECONDS: (f64, f64) = (2.5, 4.875);
 
 /// One case's results, as `macro-bench` printed them.
 struct Measured {
@@ -83,11 +95,25 @@ fn cases(large: bool, phantom: bool) -> Vec<Case> {
         threads,
         steps,
         warmup,
+        advance: None,
     };
     let mut out = Vec::new();
     if phantom {
         for threads in [2, 1] {
             out.push(case("phantom", 32, "hydro", "single-loop", threads, 10, 2));
+        }
+        // Time to solution with PHANTOM's timestep limits (the pair
+        // Courant signal speed): individual and global steps; and the
+        // global single loop with its own limits.
+        for (form, timesteps, signal) in [
+            ("two-pass", "individual", "auto"),
+            ("two-pass", "global", "pair"),
+            ("single-loop", "global", "own"),
+        ] {
+            out.push(Case {
+                advance: Some((timesteps, signal)),
+                ..case("phantom", 32, "hydro", form, 2, 0, 0)
+            });
         }
         out.push(case("phantom", 32, "hydro", "two-pass", 2, 10, 2));
         out.push(case("phantom", 32, "mhd", "two-pass", 2, 10, 2));
@@ -175,6 +201,21 @@ fn run_case(binary: &Path, case: &Case) -> Result<Measured> {
         .args(["--threads", &case.threads.to_string()])
         .args(["--steps", &case.steps.to_string()])
         .args(["--warmup", &case.warmup.to_string()])
+        .args(case.advance.map_or_else(Vec::new, |(timesteps, signal)| {
+            let span = ADVANCE.to_string();
+            [
+                "--timesteps",
+                timesteps,
+                "--signal",
+                signal,
+                "--max-dt",
+                &span,
+                "--advance",
+                &span,
+            ]
+            .map(String::from)
+            .to_vec()
+        }))
         .stderr(std::process::Stdio::inherit())
         .output()
         .with_context(|| format!("could not start {}", binary.display()))?;
@@ -203,7 +244,8 @@ fn find<'a>(
 ) -> Option<&'a Measured> {
     rows.iter().find(|m| {
         let c = &m.case;
-        c.state == state
+        c.advance.is_none()
+            && c.state == state
             && c.cells == cells
             && c.physics == physics
             && c.loop_form == loop_form
@@ -259,6 +301,26 @@ fn table(rows: &[Measured]) -> String {
 
 fn summary(rows: &[Measured], large: bool) -> String {
     let mut s = String::new();
+    for m in rows {
+        let (Some((timesteps, signal)), c) = (m.case.advance, &m.case) else {
+            continue;
+        };
+        let phantom = if timesteps == "individual" {
+            PHANTOM_ADVANCE_SECONDS.0
+        } else {
+            PHANTOM_ADVANCE_SECONDS.1
+        };
+        let _ = writeln!(
+            s,
+            "- **Time to solution**, PHANTOM's state advanced by {ADVANCE} (blocks of it), {} {timesteps} timesteps, Courant signal {signal}, {} threads: {:.3} s in {} steps, {:.3e} particle updates ({:.2}x PHANTOM's {phantom} s with {timesteps} timesteps).",
+            c.loop_form,
+            c.threads,
+            m.get("wall_s"),
+            m.get("steps"),
+            m.get("updates"),
+            phantom / m.get("wall_s"),
+        );
+    }
     if let Some(two) = find(rows, "phantom", 32, "hydro", "single-loop", 2) {
         let rate = two.get("particle_steps_per_s");
         let _ = writeln!(
@@ -498,6 +560,7 @@ pub fn native(root: &Path) -> Result<()> {
         threads: 2,
         steps: 10,
         warmup: 2,
+        advance: None,
     };
     let (mut plain, mut tuned) = (Vec::new(), Vec::new());
     for _ in 0..REPEATS {
