@@ -288,8 +288,9 @@ fn read_scene(path: &Path) -> Result<Scene> {
 /// code: 0 when finished, 128 + signal when stopped (the shell's convention).
 fn report(summary: &RunSummary, output_dir: &Path, format: LogFormat) -> ExitCode {
     let name = &summary.name;
-    let rate =
-        summary.steps_this_call as f64 * summary.particles as f64 / summary.wall_seconds.max(1e-9);
+    // Particle updates per second: N per global step, the active
+    // particles per individual substep.
+    let rate = summary.particle_updates as f64 / summary.wall_seconds.max(1e-9);
     match format {
         LogFormat::Quiet => {}
         LogFormat::Json => eprintln!("{}", summary.phases.json()),

@@ -65,6 +65,9 @@ pub struct RunSummary {
     pub steps: u64,
     /// Steps taken by this call.
     pub steps_this_call: u64,
+    /// Particles evaluated by this call's steps (N per global step, the
+    /// active ones per individual substep).
+    pub particle_updates: u64,
     /// Final time.
     pub time: f64,
     /// Wall-clock seconds of this call.
@@ -467,6 +470,7 @@ fn drive(
         end,
         steps: sim.steps(),
         steps_this_call: sim.steps() - steps_before,
+        particle_updates: sim.particle_updates() - updates_before,
         time: sim.time(),
         wall_seconds: start.elapsed().as_secs_f64(),
         particles: sim.particles().len(),
