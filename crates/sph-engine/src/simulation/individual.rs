@@ -64,8 +64,10 @@ pub(super) struct Schedule {
     deepest: DeepestBins,
     /// Particle updates (active particles evaluated) in the last substep.
     updates: u64,
-    /// The length of the substep being taken (the drift to the evaluation).
-    substep: f64,
+    /// The spans of the kicks of one substep (the opening, closing or
+    /// wake-up kick of each particle, 0 for the others), kept so that a
+    /// substep allocates no particle-sized array for them.
+    kick_spans: Vec<f64>,
     /// Whether the neighbour limiter is off (a negative control only).
     limiter_off: bool,
 }
@@ -152,19 +154,20 @@ impl Schedule {
         })
     }
 
-    /// Half of each marked particle's present step (0 for the others):
-    /// the spans of its opening or closing kick.
-    fn half_steps(&self, marked: &[bool]) -> Vec<f64> {
+    /// Half of each marked particle's present step (0 for the others),
+    /// into `kick_spans`: the spans of its opening or closing kick.
+    fn half_steps(&mut self, marked: impl Fn(&Self, usize) -> bool) {
         let q = self.quantum();
-        (0..marked.len())
-            .map(|i| {
-                if marked[i] {
-                    0.5 * (self.end[i] - self.start[i]) as f64 * q
-                } else {
-                    0.0
-                }
-            })
-            .collect()
+        let mut spans = std::mem::take(&mut self.kick_spans);
+        spans.clear();
+        spans.extend((0..self.start.len()).map(|i| {
+            if marked(self, i) {
+                0.5 * (self.end[i] - self.start[i]) as f64 * q
+            } else {
+                0.0
+            }
+        }));
+        self.kick_spans = spans;
     }
 
     /// The `.ev` columns of the schedule.
@@ -312,8 +315,8 @@ impl Simulation {
         }
         // Opening kicks of the steps that begin now.
         let q = schedule.quantum();
-        let opening = schedule.half_steps(&schedule.opening);
-        self.kick(TimeSpans::PerParticle(&opening));
+        schedule.half_steps(|s, i| s.opening[i]);
+        self.kick(TimeSpans::PerParticle(&schedule.kick_spans));
         schedule.opening.fill(false);
         let next = schedule.end.iter().copied().min().unwrap_or(BLOCK_TICKS);
         let now = schedule.time_of(schedule.tick);
@@ -323,7 +326,6 @@ impl Simulation {
             schedule.time_of(next)
         };
         let dt = then - now;
-        schedule.substep = dt;
         self.drift(dt);
         self.predict_inactive_h(&schedule, next, dt);
         self.steps += 1;
@@ -334,8 +336,8 @@ impl Simulation {
             return Err(e);
         }
         // Closing kicks of the steps that end now, and the next bins.
-        let closing = schedule.half_steps(&schedule.active);
-        self.kick(TimeSpans::PerParticle(&closing));
+        schedule.half_steps(|s, i| s.active[i]);
+        self.kick(TimeSpans::PerParticle(&schedule.kick_spans));
         schedule.updates = schedule.active.iter().filter(|&&a| a).count() as u64;
         self.particle_updates += schedule.updates;
         if next == BLOCK_TICKS {
@@ -482,8 +484,9 @@ impl Simulation {
     /// new, short step, not half the long one it was woken in.
     fn wake(&mut self, schedule: &mut Schedule, now: u64) {
         let q = schedule.quantum();
-        let mut cuts = vec![0.0; self.particles.len()];
-        let mut since_start = vec![0.0; self.particles.len()];
+        let mut cuts = std::mem::take(&mut schedule.kick_spans);
+        cuts.clear();
+        cuts.resize(self.particles.len(), 0.0);
         let mut any = false;
         for i in 0..self.particles.len() {
             let required = schedule.floor(i);
@@ -497,7 +500,6 @@ impl Simulation {
                 let old = 0.5 * (schedule.end[i] - schedule.start[i]) as f64;
                 let new = (start - schedule.start[i]) as f64 + 0.5 * (end - start) as f64;
                 cuts[i] = (new - old) * q;
-                since_start[i] = (now - start) as f64 * q;
                 schedule.start[i] = start;
                 schedule.end[i] = end;
                 schedule.bin[i] = required;
@@ -508,12 +510,14 @@ impl Simulation {
             let p = &mut self.particles;
             for i in 0..p.len() {
                 if cuts[i] != 0.0 && !p.is_fixed(i) {
-                    let x = p.position[i] + (cuts[i] * since_start[i]) * p.acceleration[i];
+                    let since_start = (now - schedule.start[i]) as f64 * q;
+                    let x = p.position[i] + (cuts[i] * since_start) * p.acceleration[i];
                     p.position[i] = self.domain.wrap(x);
                 }
             }
             self.kick(TimeSpans::PerParticle(&cuts));
         }
+        schedule.kick_spans = cuts;
     }
 
     /// h of each particle that stays inactive at `next`, predicted over the
