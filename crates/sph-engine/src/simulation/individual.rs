@@ -369,9 +369,9 @@ impl Simulation {
     /// particles it acts on at one time, but with individual steps its
     /// impulses on them are weighted by their different step lengths, so
     /// a net momentum builds up: 3% of sum m|v| over four crossing times of
-    /// the 16^3 Mach-10 box without this correction, where the hydro
-    /// forces alone leave 2e-5. Removed where the bins synchronise, in
-    /// particle order.
+    /// the 16^3 Mach-10 box without this correction (measured by hand with
+    /// it removed; the hydro forces alone leave far less). Removed where
+    /// the bins synchronise, in particle order.
     fn remove_bulk_motion(&mut self) {
         let p = &mut self.particles;
         let (mut momentum, mut mass) = (Vec3::ZERO, 0.0);
