@@ -82,7 +82,9 @@ fn sedov(cells: usize, timesteps: Timesteps, limiter: bool, signal: CourantSigna
     sim.set_timesteps(timesteps).unwrap();
     sim.set_neighbour_limiter(limiter);
     sim.set_max_dt(0.1);
+    let started = std::time::Instant::now();
     let run = run_to(&mut sim, 0.1);
+    eprintln!("wall {:.2} s", started.elapsed().as_secs_f64());
     let (radius, _) = atlas::blast_radius(&sim, 100);
     eprintln!(
         "sedov {cells}^3 {timesteps:?} (limiter {limiter}): shock radius {radius:.5}, {run:?}"

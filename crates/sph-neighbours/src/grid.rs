@@ -117,18 +117,43 @@ impl TrialList {
 pub struct ScatterRadii<'a> {
     radii: &'a [f64],
     max: f64,
+    /// The largest radius in each cell of a grid
+    /// ([`NeighbourGrid::cell_maxima`]), when given.
+    cell_max: Option<&'a [f64]>,
 }
 
 impl<'a> ScatterRadii<'a> {
     /// Check the radii (finite, non-negative) and find their maximum.
     pub fn new(radii: &'a [f64]) -> Result<Self, NeighbourError> {
         let max = check_radii(radii, radii.len())?;
-        Ok(Self { radii, max })
+        Ok(Self {
+            radii,
+            max,
+            cell_max: None,
+        })
+    }
+
+    /// With the largest radius of each cell of the grid the trial lists
+    /// come from (`grid.cell_maxima(radii)`): a trial list then skips a
+    /// whole cell that neither the gather radius nor any of its own
+    /// particles' radii can bridge, instead of testing each of its
+    /// particles. The list is the same, candidate for candidate.
+    pub fn with_cell_maxima(self, cell_max: &'a [f64]) -> Self {
+        Self {
+            cell_max: Some(cell_max),
+            ..self
+        }
     }
 
     /// The largest radius.
     pub fn max(&self) -> f64 {
         self.max
+    }
+
+    /// The largest radius in `cell` (the largest of all without the
+    /// per-cell maxima).
+    fn max_in(&self, cell: usize) -> f64 {
+        self.cell_max.map_or(self.max, |m| m[cell])
     }
 }
 
@@ -404,6 +429,25 @@ impl NeighbourGrid {
         &self.position[self.slots(cell)]
     }
 
+    /// The largest of `radii` (indexed by particle) in each cell, for
+    /// [`ScatterRadii::with_cell_maxima`]; 0 in an empty cell.
+    pub fn cell_maxima(&self, radii: &[f64]) -> Result<Vec<f64>, NeighbourError> {
+        if radii.len() != self.n_particles() {
+            return Err(NeighbourError::LengthMismatch {
+                what: "scatter radii",
+                expected: self.n_particles(),
+                found: radii.len(),
+            });
+        }
+        Ok((0..self.n_cells())
+            .map(|c| {
+                self.slots(c)
+                    .map(|slot| radii[self.order[slot] as usize])
+                    .fold(0.0, f64::max)
+            })
+            .collect())
+    }
+
     /// Fill `out` with the trial neighbours of `cell`: every particle image
     /// within `gather_radius` of the bounding box of the cell's particles,
     /// and, when `scatter` is given, every image within its own radius of that
@@ -446,6 +490,21 @@ impl NeighbourGrid {
         }
         let [lo, hi] = self.bounds[cell];
         self.scan_cells(cell, reach_max, |other, shift| {
+            // The whole cell first: no particle in it is nearer the box than
+            // its bounding box is (rounding is monotone, so this holds for
+            // the computed gaps too), nor has a larger radius than its
+            // largest. An empty cell's box is inverted: an infinite gap.
+            let reach = match scatter {
+                Some(s) => gather_radius.max(s.max_in(other)),
+                None => gather_radius,
+            };
+            let [other_lo, other_hi] = self.bounds[other];
+            let gap = (lo - (other_hi + shift))
+                .max((other_lo + shift) - hi)
+                .max(Vec3::ZERO);
+            if gap.length_squared() >= reach * reach {
+                return;
+            }
             for slot in self.slots(other) {
                 let y = self.position[slot] + shift;
                 let gap = (lo - y).max(y - hi).max(Vec3::ZERO);
@@ -655,9 +714,16 @@ impl NeighbourGrid {
                 grid_radius: self.radius,
             });
         }
+        // The per-cell maxima prune whole cells; the oracle tests compare
+        // these lists with the brute-force ones, so they check the pruning.
+        let cell_maxima = match criterion {
+            Criterion::Symmetric => self.cell_maxima(radii)?,
+            Criterion::Gather => Vec::new(),
+        };
         let scatter = (criterion == Criterion::Symmetric).then_some(ScatterRadii {
             radii,
             max: largest,
+            cell_max: Some(&cell_maxima),
         });
         self.occupied_cells()
             .into_par_iter()

@@ -132,7 +132,8 @@ fn force_pass_with<K: Kernel, M: ForceTerms>(
     let slices = split_by_lengths(out.force, lengths.iter().copied());
     let heating_slices = split_optional(out.heating, lengths.iter().copied());
     let term_slices = M::split(terms_out, &lengths);
-    let scatter = ScatterRadii::new(support)?;
+    let cell_maxima = grid.cell_maxima(support)?;
+    let scatter = ScatterRadii::new(support)?.with_cell_maxima(&cell_maxima);
     cells
         .par_iter()
         .zip(slices)
