@@ -688,6 +688,8 @@ struct TurbOutputs {
     run_seconds: f64,
     total_seconds: f64,
     steps: f64,
+    /// Particle updates per second (every particle per step with global
+    /// timesteps, the active ones with individual timesteps).
     rate: f64,
     mach: String,
     pdf: String,
@@ -787,7 +789,10 @@ fn turbulence_pipeline(
         .and_then(|v| v.parse().ok())
         .unwrap_or(f64::NAN);
     let n3 = (options.resolution as f64).powi(3);
-    let rate = steps * n3 / run_seconds;
+    // With individual timesteps a step updates only the active particles:
+    // the work is the .ev file's `updates` (cumulative) at its last row.
+    let updates = ev_last(&ev, "updates").unwrap_or(steps * n3);
+    let rate = updates / run_seconds;
     // Snapshots in order; the steady state from 2 T on.
     let mut snapshots: Vec<PathBuf> = std::fs::read_dir(dir)?
         .filter_map(|e| e.ok().map(|e| e.path()))
@@ -945,8 +950,9 @@ figures and the CSV tables beside it are written by that command).
   converged result.
 
 ## Cost
-- Wall time: run {run_seconds:.0} s, whole job {total_seconds:.0} s; {steps} steps;
-  {rate:.3e} particle-steps per second on this machine ({threads}).
+- Wall time: run {run_seconds:.0} s, whole job {total_seconds:.0} s; {steps} steps
+  (substeps with individual timesteps, which update only their active
+  particles); {rate:.3e} particle updates per second on this machine ({threads}).
 
 ## Results (steady state, t >= 2 T)
 
@@ -1002,15 +1008,33 @@ compressive parts), `turbulence.ev` (the run's time series), the scene
     Ok(())
 }
 
-/// The time-mean of an .ev column over rows with time >= `from`.
-fn ev_mean(ev: &str, column: &str, from: f64) -> Option<f64> {
-    let header = ev.lines().next()?;
+/// The names of an .ev file's columns, from its header.
+fn ev_columns(ev: &str) -> Vec<&str> {
     // Headers read "[01         time] [02         step] ...".
-    let names: Vec<&str> = header
+    ev.lines()
+        .next()
+        .unwrap_or("")
         .split('[')
         .filter_map(|c| c.split(']').next())
         .filter_map(|c| c.split_whitespace().nth(1))
-        .collect();
+        .collect()
+}
+
+/// An .ev column's value at the last row; `None` without the column.
+fn ev_last(ev: &str, column: &str) -> Option<f64> {
+    let index = ev_columns(ev).iter().position(|n| *n == column)?;
+    ev.lines()
+        .rev()
+        .find(|l| !l.starts_with('#') && !l.trim().is_empty())?
+        .split_whitespace()
+        .nth(index)?
+        .parse()
+        .ok()
+}
+
+/// The time-mean of an .ev column over rows with time >= `from`.
+fn ev_mean(ev: &str, column: &str, from: f64) -> Option<f64> {
+    let names = ev_columns(ev);
     let index = names.iter().position(|n| *n == column)?;
     let time = names.iter().position(|n| *n == "time")?;
     let values: Vec<f64> = ev
@@ -1061,7 +1085,7 @@ figures and the CSV tables beside it are written by that command).
 - Run to t = {t_end:.3} ({ct} T); snapshots every 0.1 T; steady state from 2 T ({ns} snapshots).
 
 ## Cost
-- Run {run:.0} s, whole job {total:.0} s; {steps} steps; {rate:.3e} particle-steps/s.
+- Run {run:.0} s, whole job {total:.0} s; {steps} steps; {rate:.3e} particle updates/s.
 
 ## Results (t >= 2 T)
 

@@ -54,7 +54,9 @@ pub struct Progress {
     pub step: u64,
     /// The last timestep.
     pub dt: f64,
-    /// Particle-steps per wall-clock second of this call so far.
+    /// Particle updates (every particle per global step, the active ones
+    /// per individual substep) per wall-clock second of this call so far
+    /// (the JSON record keeps the name `particle_steps_per_second`).
     pub particle_steps_per_second: f64,
     /// Wall-clock seconds of this call so far.
     pub elapsed_seconds: f64,
@@ -69,7 +71,7 @@ impl Progress {
     pub fn human(&self) -> String {
         let done = 100.0 * self.time / self.end_time;
         format!(
-            "t = {:.5e} / {:.3e} ({done:.1}%)  step {}  dt = {:.3e}  {:.3e} particle-steps/s  \
+            "t = {:.5e} / {:.3e} ({done:.1}%)  step {}  dt = {:.3e}  {:.3e} particle updates/s  \
              elapsed {:.0} s  ETA {:.0} s",
             self.time,
             self.end_time,

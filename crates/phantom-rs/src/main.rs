@@ -298,7 +298,7 @@ fn report(summary: &RunSummary, output_dir: &Path, format: LogFormat) -> ExitCod
     }
     if format == LogFormat::Human {
         eprintln!(
-            "{name}: t = {:.6} after {} steps of {} particles ({} in {:.1} s, {rate:.3e} particle-steps/s); wrote {}",
+            "{name}: t = {:.6} after {} steps of {} particles ({} in {:.1} s, {rate:.3e} particle updates/s); wrote {}",
             summary.time,
             summary.steps,
             summary.particles,

@@ -357,7 +357,7 @@ fn a_batch_job_logs_progress_lines_and_a_timing_summary() {
         .filter(|l| l.starts_with("progress: "))
         .collect();
     assert!(progress.len() >= 2, "{human}");
-    for key in ["t = ", "dt = ", "step ", "particle-steps/s", "ETA "] {
+    for key in ["t = ", "dt = ", "step ", "particle updates/s", "ETA "] {
         assert!(progress[0].contains(key), "{key}: {}", progress[0]);
     }
     assert!(!human.contains('\r'), "no in-place redraw in a file");
@@ -385,7 +385,9 @@ fn a_batch_job_logs_progress_lines_and_a_timing_summary() {
     assert_eq!(log(&["--quiet"], "quiet"), "");
 }
 
-fn sedov_scene(dir: &Path, end_time: f64, restart_minutes: f64) {
+/// PHANTOM's Sedov blast at 16^3 in `dir/s.toml`, with `timesteps` as
+/// `[run] timesteps` (the default, "auto", gives individual ones).
+fn sedov_scene(dir: &Path, end_time: f64, restart_minutes: f64, timesteps: &str) {
     let out = run(
         &["setup", "sedov", "--resolution", "16", "-o", "s.toml"],
         dir,
@@ -398,8 +400,16 @@ fn sedov_scene(dir: &Path, end_time: f64, restart_minutes: f64) {
         .replace(
             "restart_every_minutes = 30.0",
             &format!("restart_every_minutes = {restart_minutes:?}"),
+        )
+        .replace(
+            "timesteps = \"auto\"",
+            &format!("timesteps = \"{timesteps}\""),
         );
     assert!(text.contains("snapshot_every = 0.5"), "{text}");
+    assert!(
+        text.contains(&format!("timesteps = \"{timesteps}\"")),
+        "{text}"
+    );
     std::fs::write(dir.join("s.toml"), text).unwrap();
 }
 
@@ -413,10 +423,24 @@ fn snapshots_in(dir: &Path) -> Vec<String> {
     names
 }
 
+/// With global steps the run stops after the step it is in when the
+/// signal comes.
 #[test]
 fn sigterm_leaves_a_restart_that_continues_bit_for_bit() {
-    let dir = scratch("sigterm");
-    sedov_scene(&dir, 2.0, 30.0);
+    sigterm_and_continue("global");
+}
+
+/// With individual steps (the default) it stops where the bins next
+/// synchronise (here the next output time), and the restart carries the
+/// bins.
+#[test]
+fn sigterm_with_individual_steps_leaves_a_restart_that_continues_bit_for_bit() {
+    sigterm_and_continue("auto");
+}
+
+fn sigterm_and_continue(timesteps: &str) {
+    let dir = scratch(&format!("sigterm-{timesteps}"));
+    sedov_scene(&dir, 2.0, 30.0, timesteps);
     // The reference: straight through.
     let out = run(
         &[
@@ -441,9 +465,17 @@ fn sigterm_leaves_a_restart_that_continues_bit_for_bit() {
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
+    // Well under way: 30 rows of the .ev file (a row per step) with global
+    // steps; with individual ones (rows only where the bins synchronise)
+    // the first output after t = 0.
     let ev = dir.join("stopped/sedov.ev");
+    let first_output = dir.join("stopped/sedov_00001.h5");
+    let under_way = || match timesteps {
+        "global" => std::fs::read_to_string(&ev).map_or(0, |t| t.lines().count()) >= 30,
+        _ => first_output.exists(),
+    };
     let started = std::time::Instant::now();
-    while std::fs::read_to_string(&ev).map_or(0, |t| t.lines().count()) < 30 {
+    while !under_way() {
         assert!(started.elapsed().as_secs() < 60, "the run did not start");
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
@@ -498,8 +530,9 @@ fn sigterm_leaves_a_restart_that_continues_bit_for_bit() {
 #[test]
 fn the_last_two_restarts_are_kept() {
     let dir = scratch("keep-two");
-    // A restart after every step (1e-6 minutes of wall clock).
-    sedov_scene(&dir, 0.1, 1e-6);
+    // A restart after every step (1e-6 minutes of wall clock; global steps,
+    // as individual ones write restarts only where the bins synchronise).
+    sedov_scene(&dir, 0.1, 1e-6, "global");
     let out = run(&["run", "s.toml", "--output-dir", "out"], &dir);
     assert!(
         out.status.success(),
@@ -523,7 +556,7 @@ fn the_last_two_restarts_are_kept() {
 #[test]
 fn a_restart_from_another_scene_or_a_damaged_file_is_refused() {
     let dir = scratch("restart-refused");
-    sedov_scene(&dir, 0.05, 30.0);
+    sedov_scene(&dir, 0.05, 30.0, "auto");
     let out = run(&["run", "s.toml", "--output-dir", "out"], &dir);
     assert!(out.status.success());
     let restart = dir.join("out/sedov_restart_00000.h5");
@@ -606,7 +639,7 @@ fn a_restart_from_another_scene_or_a_damaged_file_is_refused() {
 fn sigkill_during_a_snapshot_write_leaves_every_final_file_readable() {
     let dir = scratch("sigkill");
     // A snapshot after every step (an output time every 1e-3).
-    sedov_scene(&dir, 1.0, 30.0);
+    sedov_scene(&dir, 1.0, 30.0, "auto");
     let text = std::fs::read_to_string(dir.join("s.toml"))
         .unwrap()
         .replace("snapshot_every = 0.5", "snapshot_every = 0.001");

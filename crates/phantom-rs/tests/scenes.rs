@@ -100,7 +100,7 @@ fn individual_timesteps_run_from_a_scene() {
     let mut scene = Scene::preset("sedov", Some(12)).unwrap();
     scene.run.end_time = 0.02;
     scene.run.max_dt = Some(0.01);
-    scene.run.timesteps = sph_engine::Timesteps::Individual;
+    scene.run.timesteps = sph_engine::TimestepChoice::Individual;
     assert_eq!(scene.physics().loop_form, sph_engine::LoopForm::TwoPass);
     let summary = phantom_rs::run_scene(&scene, &phantom_rs::RunOptions::quiet(&dir)).unwrap();
     assert!((summary.time - 0.02).abs() < 1e-12);
@@ -121,4 +121,55 @@ fn individual_timesteps_run_from_a_scene() {
         .replace("loop = \"auto\"", "loop = \"single-loop\"");
     let err = Scene::parse(&text).unwrap_err();
     assert!(err.to_string().contains("physics.loop"), "{err}");
+}
+
+/// `[run] timesteps` defaults to `auto`: individual steps (with the pair
+/// Courant signal speed, PHANTOM's limits) wherever every module supports
+/// them, global ones with Euler potentials or a single loop asked for by
+/// name; asked for by name there, individual steps are refused at the key
+/// at fault.
+#[test]
+fn timesteps_are_individual_by_default_where_the_physics_supports_them() {
+    use sph_engine::Timesteps;
+    use sph_hydro::timestep::CourantSignal;
+    for scene in [
+        Scene::preset("sedov", Some(8)).unwrap(),
+        Scene::preset("orszag-tang", Some(16)).unwrap(),
+        Scene::turbulence(16),
+    ] {
+        assert_eq!(scene.run.timesteps, sph_engine::TimestepChoice::Auto);
+        let physics = scene.physics();
+        assert_eq!(
+            physics.timesteps,
+            Timesteps::Individual,
+            "{:?}",
+            scene.problem
+        );
+        assert_eq!(physics.courant_signal(), CourantSignal::Pair);
+        assert_eq!(physics.loop_form, sph_engine::LoopForm::TwoPass);
+    }
+    let field_loop = Scene::preset("field-loop", Some(8))
+        .unwrap()
+        .to_commented_toml();
+    let euler = field_loop.replace(
+        "divergence = \"cleaning\"",
+        "divergence = \"euler-potentials\"",
+    );
+    assert_ne!(euler, field_loop, "the preset cleans its field");
+    let single = Scene::preset("sedov", Some(8))
+        .unwrap()
+        .to_commented_toml()
+        .replace("conductivity = 1.0", "conductivity = 0.0")
+        .replace("loop = \"auto\"", "loop = \"single-loop\"");
+    for text in [&euler, &single] {
+        let physics = Scene::parse(text).unwrap().physics();
+        assert_eq!(physics.timesteps, Timesteps::Global);
+        assert_eq!(physics.courant_signal(), CourantSignal::Own);
+    }
+    for (text, key) in [(&euler, "run.timesteps"), (&single, "physics.loop")] {
+        let asked = text.replace("timesteps = \"auto\"", "timesteps = \"individual\"");
+        assert_ne!(&asked, text);
+        let err = Scene::parse(&asked).unwrap_err();
+        assert!(err.to_string().contains(key), "{err}");
+    }
 }

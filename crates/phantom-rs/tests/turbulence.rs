@@ -6,7 +6,7 @@
 
 use phantom_rs::analyse::{PdfSource, Snapshot, density_pdfs};
 use sph_analysis::pdf::{Bins, Weighting};
-use sph_engine::{Simulation, Timesteps};
+use sph_engine::{Simulation, TimestepChoice, Timesteps};
 use sph_io::Scene;
 
 #[test]
@@ -29,8 +29,12 @@ fn a_small_driven_box_with_individual_steps_holds_the_same_statistics() {
 
 fn driven_box(timesteps: Timesteps, momentum_bound: f64) {
     let mut scene = Scene::turbulence(16);
-    scene.run.timesteps = timesteps;
+    scene.run.timesteps = match timesteps {
+        Timesteps::Global => TimestepChoice::Global,
+        Timesteps::Individual => TimestepChoice::Individual,
+    };
     let physics = scene.physics();
+    assert_eq!(physics.timesteps, timesteps);
     let ic = phantom_rs::initial_conditions(&scene).unwrap();
     let mut sim = Simulation::new(ic.domain, ic.particles, physics).unwrap();
     let target_mach = 10.0;

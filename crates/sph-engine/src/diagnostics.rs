@@ -54,7 +54,10 @@ pub struct Diagnostics {
 /// The individual timesteps' `.ev` columns.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct TimestepDiagnostics {
-    /// Particles the last substep evaluated.
+    /// Particle updates (the active particles of every substep) since the
+    /// simulation was created or resumed ([`crate::Simulation::particle_updates`]):
+    /// rows are written only where the bins synchronise, where the last
+    /// substep's count would always be every particle.
     pub updates: u64,
     /// The deepest occupied bin (steps of `block / 2^bin`).
     pub deepest_bin: u8,

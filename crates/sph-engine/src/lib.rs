@@ -49,7 +49,7 @@ pub mod time_bins;
 
 pub use diagnostics::{Diagnostics, StepTimings, TimestepDiagnostics};
 pub use error::EngineError;
-pub use physics::{LoopChoice, LoopForm, Physics, Timesteps};
+pub use physics::{LoopChoice, LoopForm, Physics, TimestepChoice, Timesteps};
 pub use simulation::{
     IntegratorState, MIN_SINGLE_LOOP_GROUPS, ParticleRates, ScheduleState, Simulation,
 };

@@ -64,13 +64,28 @@ impl LoopForm {
 }
 
 /// How a simulation chooses its steps.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Timesteps {
     /// Every particle takes the smallest step of all.
-    #[default]
     Global,
     /// Each particle its own, in power-of-two bins below the block.
+    Individual,
+}
+
+/// The timesteps a scene asks for (`[run] timesteps`), before
+/// [`Physics::timesteps_for`] resolves `auto`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TimestepChoice {
+    /// Individual timesteps where every module of the physics supports
+    /// them, global ones otherwise ([`Physics::individual_refusal`]: Euler
+    /// potentials, or the single loop asked for by name).
+    #[default]
+    Auto,
+    /// [`Timesteps::Global`].
+    Global,
+    /// [`Timesteps::Individual`].
     Individual,
 }
 
@@ -111,8 +126,11 @@ pub struct Physics {
 impl Physics {
     /// PHANTOM's defaults for the given kernel and equation of state:
     /// the kernel's hfact, tolh = 1e-4, alpha = 1, beta = 2, conductivity
-    /// alpha_u = 1 when adiabatic, C_cour = 0.3, C_force = 0.25; and the
-    /// faster loop form the physics allows ([`LoopForm::preferred`]).
+    /// alpha_u = 1 when adiabatic, C_cour = 0.3, C_force = 0.25; the
+    /// faster loop form the physics allows ([`LoopForm::preferred`]); and
+    /// global timesteps, the form a library caller (and every test built
+    /// on it) reproduces exactly. A scene's `auto` picks individual ones
+    /// where the modules allow ([`Physics::timesteps_for`]).
     pub fn new(kernel: KernelChoice, eos: EquationOfState) -> Self {
         Self {
             kernel,
@@ -145,6 +163,51 @@ impl Physics {
             (CourantSignal::Auto, Timesteps::Global) => CourantSignal::Own,
             (chosen, _) => chosen,
         }
+    }
+
+    /// The timesteps `choice` asks for, `auto` resolved: individual where
+    /// this physics, with the loop form `loop_choice` then resolves to,
+    /// supports them (no [`Physics::individual_refusal`]), global
+    /// otherwise.
+    pub fn timesteps_for(&self, choice: TimestepChoice, loop_choice: LoopChoice) -> Timesteps {
+        match choice {
+            TimestepChoice::Global => Timesteps::Global,
+            TimestepChoice::Individual => Timesteps::Individual,
+            TimestepChoice::Auto => {
+                let individual = Physics {
+                    timesteps: Timesteps::Individual,
+                    ..self.clone()
+                };
+                let loop_form = individual.loop_form_for(loop_choice);
+                match individual.individual_refusal(loop_form) {
+                    None => Timesteps::Individual,
+                    Some(_) => Timesteps::Global,
+                }
+            }
+        }
+    }
+
+    /// What keeps this physics from individual timesteps with `loop_form`,
+    /// as the error that names the key at fault; `None` where every module
+    /// supports them. The one place the rule is written: `validate`
+    /// refuses an explicit choice with it, and `auto` falls back to global
+    /// steps on it.
+    pub fn individual_refusal(&self, loop_form: LoopForm) -> Option<ParamError> {
+        if self.euler_potentials.is_some() {
+            return Some(ParamError::new(
+                "run.timesteps",
+                "individual timesteps do not yet carry the Euler potentials' B of an inactive \
+                 particle across a restart; use global timesteps with Euler potentials",
+            ));
+        }
+        if loop_form == LoopForm::SingleLoop {
+            return Some(ParamError::new(
+                "physics.loop",
+                "individual timesteps (run.timesteps) evaluate the active particles only, \
+                 which the single loop cannot; use \"two-pass\" or \"auto\"",
+            ));
+        }
+        None
     }
 
     /// The loop form `choice` asks for, `auto` resolved to the faster form
@@ -210,25 +273,19 @@ impl Physics {
         self.timestep
             .validate()
             .map_err(section("physics.timestep"))?;
+        // Before the signal speed: with individual steps `auto` picks
+        // `pair`, which the single loop would refuse, but the cause is the
+        // single loop with individual steps.
+        if self.timesteps == Timesteps::Individual
+            && let Some(refusal) = self.individual_refusal(self.loop_form)
+        {
+            return Err(refusal);
+        }
         if self.courant_signal() == CourantSignal::Pair && self.loop_form == LoopForm::SingleLoop {
             return fail(
                 "physics.timestep.signal",
                 "\"pair\" needs the neighbour's sound speed before the single loop knows it; \
                  use \"own\" or the two-pass form",
-            );
-        }
-        if self.timesteps == Timesteps::Individual && self.euler_potentials.is_some() {
-            return fail(
-                "run.timesteps",
-                "individual timesteps do not yet carry the Euler potentials' B of an inactive \
-                 particle across a restart; use global timesteps with Euler potentials",
-            );
-        }
-        if self.timesteps == Timesteps::Individual && self.loop_form == LoopForm::SingleLoop {
-            return fail(
-                "physics.loop",
-                "individual timesteps (run.timesteps) evaluate the active particles only, \
-                 which the single loop cannot; use \"two-pass\" or \"auto\"",
             );
         }
         if let Some(mhd) = &self.mhd {

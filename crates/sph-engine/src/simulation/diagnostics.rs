@@ -70,7 +70,10 @@ impl Simulation {
         }
         d.h_evaluations_mean = evaluations as f64 / count;
         d.neighbours_mean = neighbours as f64 / count;
-        d.timesteps = self.schedule.as_ref().map(|s| s.diagnostics());
+        d.timesteps = self
+            .schedule
+            .as_ref()
+            .map(|s| s.diagnostics(self.particle_updates));
         d
     }
 }

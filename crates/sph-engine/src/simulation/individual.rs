@@ -170,10 +170,11 @@ impl Schedule {
         self.kick_spans = spans;
     }
 
-    /// The `.ev` columns of the schedule.
-    pub(super) fn diagnostics(&self) -> TimestepDiagnostics {
+    /// The `.ev` columns of the schedule, with the simulation's particle
+    /// updates so far.
+    pub(super) fn diagnostics(&self, particle_updates: u64) -> TimestepDiagnostics {
         TimestepDiagnostics {
-            updates: self.updates,
+            updates: particle_updates,
             deepest_bin: self.bin.iter().copied().max().unwrap_or(0),
         }
     }

@@ -287,7 +287,7 @@ impl Scene {
         }
         physics.driving = self.driving;
         physics.external = self.external;
-        physics.timesteps = self.run.timesteps;
+        physics.timesteps = physics.timesteps_for(self.run.timesteps, p.loop_form);
         physics.loop_form = physics.loop_form_for(p.loop_form);
         physics
     }

@@ -3,7 +3,7 @@
 
 use super::sections::{default_progress_every, default_restart_minutes};
 use super::{MhdSection, PhysicsSection, Problem, RunSection, Scene, SideState, SnapshotFormat};
-use sph_engine::Timesteps;
+use sph_engine::TimestepChoice;
 use sph_hydro::eos::EquationOfState;
 use sph_hydro::switches::ViscositySwitch;
 use sph_kernels::KernelChoice;
@@ -191,7 +191,7 @@ impl Scene {
             run: RunSection {
                 end_time,
                 max_dt: None,
-                timesteps: Timesteps::default(),
+                timesteps: TimestepChoice::default(),
                 ev_every: 1,
                 snapshot_every: None,
                 final_snapshot: true,

@@ -8,7 +8,7 @@
 use serde::{Deserialize, Serialize};
 use sph_cleaning::{CleaningParams, Conjugacy, EulerPotentialParams};
 use sph_core::module::{ParamError, require_positive};
-use sph_engine::{LoopChoice, Timesteps};
+use sph_engine::{LoopChoice, TimestepChoice};
 use sph_hydro::eos::EquationOfState;
 use sph_hydro::force::ViscositySignalSpeed;
 use sph_hydro::switches::ViscositySwitch;
@@ -282,10 +282,11 @@ pub struct RunSection {
     /// Largest timestep allowed (PHANTOM's dtmax); none by default.
     #[serde(default)]
     pub max_dt: Option<f64>,
-    /// Global steps (every particle the smallest) or individual ones
-    /// (power-of-two bins below max_dt, PHANTOM's); global by default.
+    /// Individual steps (power-of-two bins below max_dt, PHANTOM's) or
+    /// global ones (every particle the smallest); by default individual
+    /// where the physics supports them (`TimestepChoice::Auto`).
     #[serde(default)]
-    pub timesteps: Timesteps,
+    pub timesteps: TimestepChoice,
     /// Write a row of the .ev file every this many steps.
     #[serde(default = "default_ev_every")]
     pub ev_every: u64,
@@ -325,7 +326,7 @@ impl RunSection {
         ),
         (
             "timesteps",
-            "global (every particle the smallest step) | individual (power-of-two bins below max_dt; two-pass loop)",
+            "auto (individual where the physics supports them: not with Euler potentials or loop = \"single-loop\") | individual (power-of-two bins below max_dt; two-pass loop) | global (every particle the smallest step)",
         ),
         ("ev_every", "a row of <name>.ev every this many steps"),
         (
