@@ -303,6 +303,36 @@ pub fn sedov(config: Config) -> Result<Outcome, String> {
     )
 }
 
+/// Orszag-Tang on `cells`^2 x `layers` with B = grad alpha_E x grad
+/// beta_E from the Euler potentials (Price 2012 Eqs. 21-22; no
+/// resistivity, no cleaning), M4, adiabatic gamma = 5/3, with `timesteps`.
+pub fn orszag_tang_on_euler_potentials(
+    cells: usize,
+    layers: usize,
+    timesteps: sph_engine::Timesteps,
+) -> Simulation {
+    let ic = OrszagTang {
+        cells,
+        layers,
+        gamma: 5.0 / 3.0,
+        hfact: 1.2,
+    }
+    .build()
+    .expect("a valid Orszag-Tang set-up");
+    let ic = sph_setup::with_planar_potentials(ic, OrszagTang::vector_potential);
+    let mut physics = Physics::new(
+        KernelChoice::CubicM4,
+        EquationOfState::Adiabatic { gamma: 5.0 / 3.0 },
+    );
+    physics.mhd = Some(sph_mhd::MhdParams {
+        resistivity: sph_mhd::Resistivity::None,
+        ..sph_mhd::MhdParams::default()
+    });
+    physics.euler_potentials = Some(sph_cleaning::EulerPotentialParams::planar(1.0));
+    physics.timesteps = timesteps;
+    Simulation::new(ic.domain, ic.particles, physics).expect("a valid simulation")
+}
+
 /// Orszag-Tang in a slab of 16 layers to t = `t_end`; the error is the
 /// time-mean of the mean h|div B|/|B| over the steps. `Knob::Divergence`
 /// chooses the mode (cleaning by default).

@@ -21,8 +21,9 @@
 //! PHANTOM's own `test_sedov` (16^3) requires abs(dE)/E <= 4.7e-4 (the
 //! issue asks 2e-4: met at 16^3, not at 32^3, where the global form is at
 //! 4.64e-4 itself); the limiter off (the negative control) gives 0.26.
-//! Sod, the Alfven wave and Orszag-Tang agree with the global form to 1%
-//! or better (the tests below); the 16^3 driven box is in
+//! Sod, the Alfven wave and Orszag-Tang (with cleaning, and on Euler
+//! potentials) agree with the global form to 1% or better (the tests
+//! below); the 16^3 driven box is in
 //! `crates/phantom-rs/tests/turbulence.rs`.
 
 use phantom_rs_validation::atlas;
@@ -285,4 +286,43 @@ fn orszag_tang_div_b_with_individual_steps_matches_the_global_run() {
         "{div_individual:e} vs {div_global:e}"
     );
     assert!((energy_individual - energy_global).abs() <= 0.01 * energy_global);
+}
+
+/// Orszag-Tang with B = grad alpha_E x grad beta_E from the Euler
+/// potentials (Price 2012 Eqs. 21-22; no cleaning, no resistivity) and
+/// individual timesteps: an inactive neighbour's B is its last
+/// evaluation's, its potentials are predicted like every evolved field.
+/// Against the global form at t = 0.1 (32^2 x 8, blocks of 0.01) the
+/// magnetic energy agrees to 9e-6 and the kinetic to 1.0e-4 (9.113278e-3
+/// against 9.113193e-3, 2.430476e-2 against 2.430726e-2), in 0.78 of the
+/// updates with three bins; asserted within 1e-3, ten times the larger.
+#[test]
+fn orszag_tang_on_euler_potentials_with_individual_steps_matches_the_global_run() {
+    let run = |timesteps: Timesteps| {
+        let mut sim = atlas::orszag_tang_on_euler_potentials(32, 8, timesteps);
+        sim.set_max_dt(0.01);
+        let mut deepest = 0;
+        for k in 1..=10 {
+            sim.advance_to(0.01 * k as f64, |_| {}).unwrap();
+            if let Some((bins, _)) = sim.bin_occupancy() {
+                deepest = deepest.max(bins.len() - 1);
+            }
+        }
+        let d = sim.diagnostics();
+        let (magnetic, kinetic) = (d.magnetic.unwrap().energy, d.kinetic_energy);
+        eprintln!(
+            "Orszag-Tang on Euler potentials {timesteps:?}: E_mag {magnetic:.6e}, E_kin \
+             {kinetic:.6e}, {} steps, {} particle updates, deepest bin {deepest}",
+            sim.steps(),
+            sim.particle_updates()
+        );
+        (magnetic, kinetic, sim.particle_updates(), deepest)
+    };
+    let global = run(Timesteps::Global);
+    let individual = run(Timesteps::Individual);
+    assert!(individual.3 >= 1, "more than one bin: {individual:?}");
+    assert!(individual.2 < global.2, "{individual:?} vs {global:?}");
+    for (a, b) in [(individual.0, global.0), (individual.1, global.1)] {
+        assert!((a - b).abs() <= 1e-3 * b, "{individual:?} vs {global:?}");
+    }
 }

@@ -155,17 +155,46 @@ fn individual_timestep_restart_is_bit_identical_with_other_threads() {
         sim.set_max_dt(0.01);
         sim
     };
-    let blocks = |sim: &mut Simulation, from: usize, to: usize| {
-        for block in from..to {
-            sim.advance_to(0.01 * (block + 1) as f64, |_| {}).unwrap();
+    check_restart_with(build, in_blocks(0.01), (2, 4), 1, "individual");
+}
+
+/// Advance from block `from` to block `to` of length `block`, each ending
+/// where the bins synchronise, with more than one bin in use.
+fn in_blocks(block: f64) -> impl Fn(&mut Simulation, usize, usize) + Sync {
+    move |sim: &mut Simulation, from: usize, to: usize| {
+        for k in from..to {
+            sim.advance_to(block * (k + 1) as f64, |_| {}).unwrap();
             assert!(sim.synchronised());
         }
         assert!(
             sim.bin_occupancy().unwrap().0.len() > 1,
             "more than one bin"
         );
+    }
+}
+
+/// With Euler potentials the schedule also carries each particle's B from
+/// the potentials (what an inactive particle is read with): Orszag-Tang on
+/// the potentials, restarted after two of four blocks, goes on bit for bit.
+/// (Without the field in the restart the particles differ: checked by
+/// hand.)
+#[test]
+fn individual_timestep_restart_with_euler_potentials_is_bit_identical() {
+    let build = || {
+        let mut sim = phantom_rs_validation::atlas::orszag_tang_on_euler_potentials(
+            16,
+            8,
+            Timesteps::Individual,
+        );
+        sim.set_max_dt(0.02);
+        sim
     };
-    check_restart_with(build, blocks, (2, 4), 1, "individual");
+    let state = build().schedule_state().expect("individual steps");
+    assert!(
+        state.potential_field.is_some(),
+        "the restart carries the field"
+    );
+    check_restart_with(build, in_blocks(0.02), (2, 4), 1, "individual-euler");
 }
 
 #[test]

@@ -124,10 +124,10 @@ fn individual_timesteps_run_from_a_scene() {
 }
 
 /// `[run] timesteps` defaults to `auto`: individual steps (with the pair
-/// Courant signal speed, PHANTOM's limits) wherever every module supports
-/// them, global ones with Euler potentials or a single loop asked for by
-/// name; asked for by name there, individual steps are refused at the key
-/// at fault.
+/// Courant signal speed, PHANTOM's limits) wherever the physics supports
+/// them (Euler potentials too), global ones with a single loop asked for
+/// by name; asked for by name there, individual steps are refused at the
+/// key at fault.
 #[test]
 fn timesteps_are_individual_by_default_where_the_physics_supports_them() {
     use sph_engine::Timesteps;
@@ -161,15 +161,14 @@ fn timesteps_are_individual_by_default_where_the_physics_supports_them() {
         .to_commented_toml()
         .replace("conductivity = 1.0", "conductivity = 0.0")
         .replace("loop = \"auto\"", "loop = \"single-loop\"");
-    for text in [&euler, &single] {
-        let physics = Scene::parse(text).unwrap().physics();
-        assert_eq!(physics.timesteps, Timesteps::Global);
-        assert_eq!(physics.courant_signal(), CourantSignal::Own);
-    }
-    for (text, key) in [(&euler, "run.timesteps"), (&single, "physics.loop")] {
-        let asked = text.replace("timesteps = \"auto\"", "timesteps = \"individual\"");
-        assert_ne!(&asked, text);
-        let err = Scene::parse(&asked).unwrap_err();
-        assert!(err.to_string().contains(key), "{err}");
-    }
+    let physics = Scene::parse(&euler).unwrap().physics();
+    assert!(physics.euler_potentials.is_some());
+    assert_eq!(physics.timesteps, Timesteps::Individual);
+    let physics = Scene::parse(&single).unwrap().physics();
+    assert_eq!(physics.timesteps, Timesteps::Global);
+    assert_eq!(physics.courant_signal(), CourantSignal::Own);
+    let asked = single.replace("timesteps = \"auto\"", "timesteps = \"individual\"");
+    assert_ne!(asked, single);
+    let err = Scene::parse(&asked).unwrap_err();
+    assert!(err.to_string().contains("physics.loop"), "{err}");
 }

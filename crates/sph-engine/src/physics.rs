@@ -78,9 +78,9 @@ pub enum Timesteps {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum TimestepChoice {
-    /// Individual timesteps where every module of the physics supports
-    /// them, global ones otherwise ([`Physics::individual_refusal`]: Euler
-    /// potentials, or the single loop asked for by name).
+    /// Individual timesteps where the physics supports them, global ones
+    /// otherwise ([`Physics::individual_refusal`]: the single loop asked
+    /// for by name).
     #[default]
     Auto,
     /// [`Timesteps::Global`].
@@ -193,13 +193,6 @@ impl Physics {
     /// refuses an explicit choice with it, and `auto` falls back to global
     /// steps on it.
     pub fn individual_refusal(&self, loop_form: LoopForm) -> Option<ParamError> {
-        if self.euler_potentials.is_some() {
-            return Some(ParamError::new(
-                "run.timesteps",
-                "individual timesteps do not yet carry the Euler potentials' B of an inactive \
-                 particle across a restart; use global timesteps with Euler potentials",
-            ));
-        }
         if loop_form == LoopForm::SingleLoop {
             return Some(ParamError::new(
                 "physics.loop",

@@ -257,6 +257,8 @@ impl Simulation {
                 .collect(),
             omega: density.iter().map(|d| d.omega).collect(),
             div_v: density.iter().map(|d| d.div_v).collect(),
+            potential_field: (self.physics.euler_potentials.is_some())
+                .then(|| self.euler_field.clone()),
         })
     }
 
@@ -287,12 +289,33 @@ impl Simulation {
                 reason: format!("the timestep state has {lengths:?} values for {n} particles"),
             });
         }
+        match (
+            &state.potential_field,
+            self.physics.euler_potentials.is_some(),
+        ) {
+            (Some(field), true) if field.len() == n => {}
+            (None, false) => {}
+            (field, euler) => {
+                return Err(EngineError::InvalidParameter {
+                    parameter: "restart",
+                    reason: format!(
+                        "the timestep state has {} values of the Euler potentials' field for \
+                         {n} particles, {} Euler potentials",
+                        field.as_ref().map_or(0, Vec::len),
+                        if euler { "with" } else { "without" }
+                    ),
+                });
+            }
+        }
         schedule.bin = state.bin;
         schedule.previous_dt = state.previous_dt;
         schedule.deepest =
             DeepestBins(state.neighbour_bin.into_iter().map(AtomicU8::new).collect());
         schedule.tick = 0;
         self.results.dt_limit = state.dt_limit;
+        if let Some(field) = state.potential_field {
+            self.euler_field = field;
+        }
         for (i, d) in self.results.density.iter_mut().enumerate() {
             d.omega = state.omega[i];
             d.div_v = state.div_v[i];

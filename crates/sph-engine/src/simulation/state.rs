@@ -1,6 +1,8 @@
 //! What a run reports of its particles and what a restart stores of its
 //! integrator.
 
+use sph_core::Vec3;
+
 /// The parts of du/dt of one particle from the last force evaluation.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ParticleRates {
@@ -91,6 +93,10 @@ pub struct ScheduleState {
     pub omega: Vec<f64>,
     /// div v of its last evaluation (which predicts its h while inactive).
     pub div_v: Vec<f64>,
+    /// With Euler potentials, B = grad alpha_E x grad beta_E of its last
+    /// evaluation: what an active neighbour reads of it while it is
+    /// inactive (B/rho alone would round it differently).
+    pub potential_field: Option<Vec<Vec3>>,
 }
 
 impl ScheduleState {
@@ -103,10 +109,17 @@ impl ScheduleState {
         "div_v",
     ];
 
+    /// The arrays of [`ScheduleState::potential_field`], one per component.
+    const FIELD_NAMES: [&'static str; 3] = [
+        "potential_field_x",
+        "potential_field_y",
+        "potential_field_z",
+    ];
+
     /// Named per-particle arrays, for a self-describing restart file.
     pub fn to_arrays(&self) -> Vec<(&'static str, Vec<f64>)> {
         let small = |v: &[u8]| v.iter().map(|&b| f64::from(b)).collect();
-        Self::NAMES
+        let mut arrays: Vec<(&'static str, Vec<f64>)> = Self::NAMES
             .into_iter()
             .zip([
                 small(&self.bin),
@@ -116,7 +129,13 @@ impl ScheduleState {
                 self.omega.clone(),
                 self.div_v.clone(),
             ])
-            .collect()
+            .collect();
+        if let Some(field) = &self.potential_field {
+            for (axis, name) in Self::FIELD_NAMES.into_iter().enumerate() {
+                arrays.push((name, field.iter().map(|b| b[axis]).collect()));
+            }
+        }
+        arrays
     }
 
     /// From named arrays of `n` particles: `None` when there are none (a
@@ -159,6 +178,16 @@ impl ScheduleState {
             neighbour_bin: small("neighbour_bin")?,
             omega: get("omega")?,
             div_v: get("div_v")?,
+            potential_field: if arrays
+                .iter()
+                .any(|(k, _)| Self::FIELD_NAMES.contains(&k.as_str()))
+            {
+                let [x, y, z] = Self::FIELD_NAMES.map(get);
+                let (x, y, z) = (x?, y?, z?);
+                Some((0..n).map(|i| Vec3::new(x[i], y[i], z[i])).collect())
+            } else {
+                None
+            },
         }))
     }
 }

@@ -326,7 +326,7 @@ impl RunSection {
         ),
         (
             "timesteps",
-            "auto (individual where the physics supports them: not with Euler potentials or loop = \"single-loop\") | individual (power-of-two bins below max_dt; two-pass loop) | global (every particle the smallest step)",
+            "auto (individual where the physics supports them: not with loop = \"single-loop\") | individual (power-of-two bins below max_dt; two-pass loop) | global (every particle the smallest step)",
         ),
         ("ev_every", "a row of <name>.ev every this many steps"),
         (
