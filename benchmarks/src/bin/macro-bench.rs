@@ -171,11 +171,17 @@ fn run(o: &Options) -> Result<String, String> {
     let n = particles.len();
     let (mut physics, particles) = physics_set(&o.physics, &o.loop_form, particles)?;
     physics.timestep.signal = o.signal;
+    // Before the simulation is built, so that its first evaluation (the
+    // first block's limits) already uses the signal speed `auto` picks
+    // for these timesteps.
+    physics.timesteps = o.timesteps;
+    if physics.timesteps == Timesteps::Individual && o.loop_form == "auto" {
+        physics.loop_form = LoopForm::TwoPass;
+    }
     let form = physics.loop_form;
     let (physics_kernel_radius, hfact) = (physics.kernel.radius(), physics.hfact);
     let built = Instant::now();
     let mut sim = Simulation::new(domain, particles, physics).map_err(|e| e.to_string())?;
-    sim.set_timesteps(o.timesteps).map_err(|e| e.to_string())?;
     if let Some(dt) = o.max_dt {
         sim.set_max_dt(dt);
     }

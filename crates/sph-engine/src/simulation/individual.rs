@@ -193,7 +193,13 @@ impl Schedule {
 impl Simulation {
     /// Choose how the steps are taken. Switching is allowed whenever the
     /// particles are synchronised (always, with global steps; at the end
-    /// of a block with individual ones).
+    /// of a block with individual ones). The next steps are chosen from
+    /// the last evaluation's limits, made with the Courant signal speed
+    /// of the form then in force: with `signal = auto` (own with global
+    /// steps, pair with individual ones) the first block after a switch
+    /// still uses the old one. Set `Physics::timesteps` before
+    /// [`Simulation::new`] to start with the right limits, as a scene
+    /// does.
     pub fn set_timesteps(&mut self, timesteps: Timesteps) -> Result<(), EngineError> {
         if !self.synchronised() {
             return Err(EngineError::InvalidParameter {
