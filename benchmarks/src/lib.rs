@@ -63,6 +63,21 @@ pub fn phantom_turb32(loop_form: LoopForm) -> Option<Simulation> {
     )
 }
 
+/// PHANTOM's `test_sedov` set-up at `cells`^3 (issue 20's time-to-solution
+/// case): E = 1 in a uniform cold box, adiabatic gamma = 5/3, M4, the
+/// conductivity on (so the two-pass form), C_cour = 0.15.
+pub fn sedov_blast(cells: usize) -> Result<(Domain, Particles, Physics), String> {
+    let ic = sph_setup::Sedov::new(cells, KernelChoice::CubicM4)
+        .build()
+        .map_err(|e| e.to_string())?;
+    let mut physics = Physics::new(
+        KernelChoice::CubicM4,
+        EquationOfState::Adiabatic { gamma: 5.0 / 3.0 },
+    );
+    physics.timestep.courant = 0.15;
+    Ok((ic.domain, ic.particles, physics))
+}
+
 /// The particles of [`phantom_turb32`] as read from the dump.
 pub fn phantom_turb32_particles() -> Option<(Domain, Particles)> {
     let path = phantom_rs_validation::shared_fixture("phantom/turb32_developed.dump")?;

@@ -45,6 +45,15 @@ struct Case {
 /// PHANTOM did side by side (`../shared/PERFORMANCE_NOTES.md`).
 const ADVANCE: f64 = 0.0025;
 
+/// The Sedov blast's end time and block (PHANTOM's `test_sedov`: dtmax =
+/// t_end = 0.1), for its time-to-solution cases.
+const SEDOV_END: f64 = 0.1;
+
+/// The span (and block) a time-to-solution case of `state` advances by.
+fn span_of(state: &str) -> f64 {
+    if state == "sedov" { SEDOV_END } else { ADVANCE }
+}
+
 /// PHANTOM's wall time to advance its state by [`ADVANCE`] on 2 threads of
 /// this machine kind (PERFORMANCE_NOTES): individual and global timesteps.
 const PHANTOM_ADVANCE_SECONDS: (f64, f64) = (2.5, 4.875);
@@ -113,6 +122,19 @@ fn cases(large: bool, phantom: bool) -> Vec<Case> {
             out.push(Case {
                 advance: Some((timesteps, signal)),
                 ..case("phantom", 32, "hydro", form, 2, 0, 0)
+            });
+        }
+        // Sedov at 32^3 to t = 0.1 (issue 20 asks 5x in wall time from
+        // individual steps): global steps with each signal speed, and
+        // individual ones.
+        for (timesteps, signal) in [
+            ("global", "own"),
+            ("global", "pair"),
+            ("individual", "auto"),
+        ] {
+            out.push(Case {
+                advance: Some((timesteps, signal)),
+                ..case("sedov", 32, "hydro", "two-pass", 2, 0, 0)
             });
         }
         out.push(case("phantom", 32, "hydro", "two-pass", 2, 10, 2));
@@ -202,7 +224,7 @@ fn run_case(binary: &Path, case: &Case) -> Result<Measured> {
         .args(["--steps", &case.steps.to_string()])
         .args(["--warmup", &case.warmup.to_string()])
         .args(case.advance.map_or_else(Vec::new, |(timesteps, signal)| {
-            let span = ADVANCE.to_string();
+            let span = span_of(case.state).to_string();
             [
                 "--timesteps",
                 timesteps,
@@ -305,6 +327,19 @@ fn summary(rows: &[Measured], large: bool) -> String {
         let (Some((timesteps, signal)), c) = (m.case.advance, &m.case) else {
             continue;
         };
+        if c.state == "sedov" {
+            let _ = writeln!(
+                s,
+                "- **Sedov {}^3 to t = {SEDOV_END}** (PHANTOM's `test_sedov` set-up, blocks of {SEDOV_END}), {} {timesteps} timesteps, Courant signal {signal}, {} threads: {:.3} s in {} steps, {:.3e} particle updates.",
+                c.cells,
+                c.loop_form,
+                c.threads,
+                m.get("wall_s"),
+                m.get("steps"),
+                m.get("updates"),
+            );
+            continue;
+        }
         let phantom = if timesteps == "individual" {
             PHANTOM_ADVANCE_SECONDS.0
         } else {
@@ -319,6 +354,23 @@ fn summary(rows: &[Measured], large: bool) -> String {
             m.get("steps"),
             m.get("updates"),
             phantom / m.get("wall_s"),
+        );
+    }
+    let sedov_wall = |form: &str, signal: &str| {
+        rows.iter()
+            .find(|m| m.case.state == "sedov" && m.case.advance == Some((form, signal)))
+            .map(|m| m.get("wall_s"))
+    };
+    if let (Some(individual), Some(own), Some(pair)) = (
+        sedov_wall("individual", "auto"),
+        sedov_wall("global", "own"),
+        sedov_wall("global", "pair"),
+    ) {
+        let _ = writeln!(
+            s,
+            "- Sedov with individual timesteps: {:.2}x faster than global steps with the own signal speed, {:.2}x than with pair (issue 20 asks 5x; docs/performance.md says why the limiter bounds it).",
+            own / individual,
+            pair / individual,
         );
     }
     if let Some(two) = find(rows, "phantom", 32, "hydro", "single-loop", 2) {
@@ -612,4 +664,54 @@ pub fn run(root: &Path, large: bool) -> Result<()> {
     println!("{out}");
     eprintln!("xtask: wrote {}", path.display());
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The Sedov rows' summary states each run and the speed-up of the
+    /// individual form over both global ones.
+    #[test]
+    fn the_sedov_rows_report_the_individual_speed_up() {
+        let row = |timesteps, signal, wall: &str| Measured {
+            case: Case {
+                advance: Some((timesteps, signal)),
+                ..Case {
+                    state: "sedov",
+                    cells: 32,
+                    physics: "hydro",
+                    loop_form: "two-pass",
+                    threads: 2,
+                    steps: 0,
+                    warmup: 0,
+                    advance: None,
+                }
+            },
+            values: [("wall_s", wall), ("steps", "10"), ("updates", "1e6")]
+                .map(|(k, v)| (k.to_string(), v.to_string()))
+                .into_iter()
+                .collect(),
+        };
+        let rows = [
+            row("global", "own", "10.0"),
+            row("global", "pair", "12.0"),
+            row("individual", "auto", "4.0"),
+        ];
+        let text = summary(&rows, false);
+        assert_eq!(
+            text.matches("**Sedov 32^3 to t = 0.1**").count(),
+            3,
+            "{text}"
+        );
+        assert!(
+            text.contains(
+                "2.50x faster than global steps with the own signal speed, 3.00x than with pair"
+            ),
+            "{text}"
+        );
+        // Without the individual row there is no ratio to state.
+        let text = summary(&rows[..2], false);
+        assert!(!text.contains("faster than global"), "{text}");
+    }
 }

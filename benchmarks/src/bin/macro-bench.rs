@@ -17,7 +17,9 @@
 //! rate is then particle updates per second (N per global step, the active
 //! particles per individual substep).
 
-use phantom_rs_benchmarks::{phantom_turb32_particles, physics_set, stirred_box_particles};
+use phantom_rs_benchmarks::{
+    phantom_turb32_particles, physics_set, sedov_blast, stirred_box_particles,
+};
 use sph_core::{Domain, Particles};
 use sph_engine::{LoopForm, Simulation, Timesteps};
 use sph_hydro::timestep::CourantSignal;
@@ -162,14 +164,33 @@ fn run(o: &Options) -> Result<String, String> {
         .num_threads(o.threads)
         .build_global()
         .map_err(|e| e.to_string())?;
-    let (domain, particles): (Domain, Particles) = match o.state.as_str() {
-        "stirred" => stirred_box_particles(o.cells, 3.0),
-        "phantom" => phantom_turb32_particles()
-            .ok_or("the PHANTOM fixture ../shared/fixtures/phantom/turb32_developed.dump is not beside the checkout")?,
-        other => return Err(format!("unknown state `{other}` (stirred, phantom)")),
+    // The Sedov blast brings its own physics (adiabatic, conductivity on:
+    // the two-pass form); the turbulence states take `--physics`.
+    let (domain, particles, sedov_physics): (Domain, Particles, Option<_>) = match o.state.as_str()
+    {
+        "stirred" => {
+            let (d, p) = stirred_box_particles(o.cells, 3.0);
+            (d, p, None)
+        }
+        "phantom" => {
+            let (d, p) = phantom_turb32_particles()
+                    .ok_or("the PHANTOM fixture ../shared/fixtures/phantom/turb32_developed.dump is not beside the checkout")?;
+            (d, p, None)
+        }
+        "sedov" => {
+            if o.physics != "hydro" || o.loop_form == "single-loop" {
+                return Err("the sedov state is hydro with the two-pass form".into());
+            }
+            let (d, p, physics) = sedov_blast(o.cells)?;
+            (d, p, Some(physics))
+        }
+        other => return Err(format!("unknown state `{other}` (stirred, phantom, sedov)")),
     };
     let n = particles.len();
-    let (mut physics, particles) = physics_set(&o.physics, &o.loop_form, particles)?;
+    let (mut physics, particles) = match sedov_physics {
+        Some(physics) => (physics, particles),
+        None => physics_set(&o.physics, &o.loop_form, particles)?,
+    };
     physics.timestep.signal = o.signal;
     // Before the simulation is built, so that its first evaluation (the
     // first block's limits) already uses the signal speed `auto` picks
