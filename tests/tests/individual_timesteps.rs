@@ -8,19 +8,23 @@
 //! | Sedov, PHANTOM's `test_sedov` set-up (C_cour 0.15, dtmax = t_end) | global | individual |
 //! |---|---|---|
 //! | 16^3: shock radius | 0.45253 | 0.45253 |
-//! | 16^3: abs(dE)/E | 3.79e-4 | 1.08e-4 |
-//! | 16^3: particle updates | 212 992 | 158 864 |
-//! | 32^3 (by hand, `CELLS=32` below): abs(dE)/E | 4.64e-4 | 3.09e-4 |
-//! | 32^3: particle updates | 4.65e6 | 1.93e6 |
+//! | 16^3: abs(dE)/E | 3.79e-4 | 1.26e-6 |
+//! | 16^3: particle updates | 212 992 | 162 136 |
+//! | 32^3 (by hand, `CELLS=32` below): abs(dE)/E | 4.64e-4 | 1.46e-4 |
+//! | 32^3: particle updates | 4.65e6 | 1.94e6 |
 //!
 //! The individual form takes the Courant signal speed from both particles
 //! of a pair (`CourantSignal::Pair`, PHANTOM's; `auto` picks it with
 //! individual steps). With each particle's own (`own`, the global default)
-//! its abs(dE)/E is 6.25e-4 at 16^3 and 1.31e-3 at 32^3: a cold particle
-//! beside the hot blast stepped longer than its neighbour's signal allows.
-//! PHANTOM's own `test_sedov` (16^3) requires abs(dE)/E <= 4.7e-4 (the
-//! issue asks 2e-4: met at 16^3, not at 32^3, where the global form is at
-//! 4.64e-4 itself); the limiter off (the negative control) gives 0.26.
+//! its abs(dE)/E is 6.25e-4 at 16^3: a cold particle beside the hot blast
+//! stepped longer than its neighbour's signal allows. PHANTOM's own
+//! `test_sedov` (16^3) requires abs(dE)/E <= 4.7e-4, the issue 2e-4: met
+//! at 16^3 and 32^3, where the global form is at 4.64e-4 itself; the
+//! limiter off (the negative control) gives 0.15. The timesteps are set
+//! before each simulation is built, so its first evaluation already takes
+//! the signal speed `auto` picks for them (until 2026-12-20 they were
+//! switched after it, and the first block's limits came from the global
+//! form's `own`: 1.08e-4 at 16^3 and 3.09e-4 at 32^3 then).
 //! Sod, the Alfven wave and Orszag-Tang (with cleaning, and on Euler
 //! potentials) agree with the global form to 1% or better (the tests
 //! below); the 16^3 driven box is in
@@ -79,8 +83,11 @@ fn sedov(cells: usize, timesteps: Timesteps, limiter: bool, signal: CourantSigna
     );
     physics.timestep.courant = 0.15;
     physics.timestep.signal = signal;
+    // Before the simulation is built, so that its first evaluation (the
+    // first block's limits) takes the signal speed `auto` picks for these
+    // timesteps, as a scene's run does (`Simulation::set_timesteps`).
+    physics.timesteps = timesteps;
     let mut sim = Simulation::new(ic.domain, ic.particles, physics).unwrap();
-    sim.set_timesteps(timesteps).unwrap();
     sim.set_neighbour_limiter(limiter);
     sim.set_max_dt(0.1);
     let started = std::time::Instant::now();
@@ -125,16 +132,17 @@ fn individual_steps_in_one_bin_are_the_global_leapfrog() {
 }
 
 /// Sedov at 16^3 in PHANTOM's configuration: the shock where the global
-/// form puts it (within 1%, the issue's bound; measured 0.0%), in 0.75 of
+/// form puts it (within 1%, the issue's bound; measured 0.0%), in 0.76 of
 /// the particle updates, with abs(dE)/E within PHANTOM's `test_sedov` bound
-/// 4.7e-4 and the issue's 2e-4 (measured 1.08e-4; the global form's
+/// 4.7e-4 and the issue's 2e-4 (measured 1.26e-6; the global form's
 /// 3.79e-4). Two negative controls: with each particle's own sound speed
 /// in the Courant limit (`CourantSignal::Own`, the global form's default)
 /// a cold particle beside the hot blast takes steps its neighbour's signal
 /// outruns, and the energy error exceeds PHANTOM's bound (measured
 /// 6.25e-4); without the neighbour limiter the blast runs into particles
-/// that sleep through its arrival: the shock lags by 14% and 26% of the
-/// energy is lost (bounds 5% and 0.1).
+/// that sleep through its arrival: the shock lags by 4.2% and 15% of the
+/// energy is lost (bounds 2% and 0.1; with the first block's limits from
+/// the `own` signal, before 2026-12-20, it lagged 14% and lost 26%).
 #[test]
 fn sedov_with_individual_steps_matches_the_global_run() {
     let (global, r_global) = sedov(16, Timesteps::Global, true, CourantSignal::Auto);
@@ -152,7 +160,7 @@ fn sedov_with_individual_steps_matches_the_global_run() {
     assert!(own.energy_error > 4.7e-4, "{own:?}");
     let (unlimited, r_unlimited) = sedov(16, Timesteps::Individual, false, CourantSignal::Auto);
     assert!(
-        (r_unlimited - r_global).abs() > 0.05 * r_global,
+        (r_unlimited - r_global).abs() > 0.02 * r_global,
         "without the limiter the shock is at {r_unlimited} against {r_global}"
     );
     assert!(unlimited.energy_error > 0.1, "{unlimited:?}");
@@ -168,9 +176,9 @@ fn sod_with_individual_steps_matches_the_global_run() {
     let kernel = KernelChoice::CubicM4;
     let l1 = |timesteps: Timesteps| {
         let ic = ShockTube::sod(32, gamma, kernel).build().unwrap();
-        let physics = Physics::new(kernel, EquationOfState::Adiabatic { gamma });
+        let mut physics = Physics::new(kernel, EquationOfState::Adiabatic { gamma });
+        physics.timesteps = timesteps;
         let mut sim = Simulation::new(ic.domain, ic.particles, physics).unwrap();
-        sim.set_timesteps(timesteps).unwrap();
         sim.set_max_dt(0.01);
         let run = run_to(&mut sim, 0.2);
         let [rho, _, _] = atlas::sod_errors(&sim, gamma, 0.2);
