@@ -779,15 +779,9 @@ fn turbulence_pipeline(
         std::fs::write(&wall_path, format!("{run_seconds}\n"))?;
         run_seconds
     };
-    // Steps from the last row of the .ev file (column 2).
+    // Steps from the last row of the .ev file.
     let ev = std::fs::read_to_string(dir.join(format!("{}.ev", job.preset)))?;
-    let steps: f64 = ev
-        .lines()
-        .rev()
-        .find(|l| !l.starts_with('#') && !l.trim().is_empty())
-        .and_then(|l| l.split_whitespace().nth(1))
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(f64::NAN);
+    let steps = ev_last(&ev, "step").unwrap_or(f64::NAN);
     let n3 = (options.resolution as f64).powi(3);
     // With individual timesteps a step updates only the active particles:
     // the work is the .ev file's `updates` (cumulative) at its last row.
@@ -1151,6 +1145,18 @@ mod tests {
             panic!("did not parse");
         };
         assert_eq!(cargo_test_args, ["-p", "sph-core", "--", "--nocapture"]);
+    }
+
+    /// The .ev readers find columns by the header's names, at the last row.
+    #[test]
+    fn ev_columns_are_read_by_name() {
+        let ev = "#[01         time] [02         step] [03      updates]\n\
+                  0.0E0 0.0E0 0.0E0\n\
+                  1.5E-2 1.6E1 3.2768E4\n";
+        assert_eq!(ev_last(ev, "step"), Some(16.0));
+        assert_eq!(ev_last(ev, "updates"), Some(32768.0));
+        assert_eq!(ev_last(ev, "bin_max"), None);
+        assert_eq!(ev_mean(ev, "step", 0.01), Some(16.0));
     }
 
     /// `--help` of every task is help, not a run; bad values are refused.

@@ -21,7 +21,7 @@ use phantom_rs_benchmarks::{
     phantom_turb32_particles, physics_set, sedov_blast, stirred_box_particles,
 };
 use sph_core::{Domain, Particles};
-use sph_engine::{LoopForm, Simulation, Timesteps};
+use sph_engine::{LoopChoice, LoopForm, Simulation, Timesteps};
 use sph_hydro::timestep::CourantSignal;
 use std::process::ExitCode;
 use std::time::Instant;
@@ -196,8 +196,10 @@ fn run(o: &Options) -> Result<String, String> {
     // first block's limits) already uses the signal speed `auto` picks
     // for these timesteps.
     physics.timesteps = o.timesteps;
-    if physics.timesteps == Timesteps::Individual && o.loop_form == "auto" {
-        physics.loop_form = LoopForm::TwoPass;
+    // `auto` resolved again by the engine's own rule, now that it knows
+    // the timesteps (individual ones need the two-pass form).
+    if o.loop_form == "auto" {
+        physics.loop_form = physics.loop_form_for(LoopChoice::Auto);
     }
     let form = physics.loop_form;
     let (physics_kernel_radius, hfact) = (physics.kernel.radius(), physics.hfact);
