@@ -559,7 +559,10 @@ impl NeighbourGrid {
         let lo = (k_first + nz - span) % nz;
         let hi = (k_last + span) % nz;
         let (start, end) = (layer_start(lo), layer_start(hi + 1));
-        let len = if end >= start {
+        // Whether the run wraps is a question about layers, not slots: a
+        // wrapped run whose excluded layers are all empty has end == start
+        // and holds every particle, not none.
+        let len = if lo <= hi {
             end - start
         } else {
             n - start + end

@@ -397,6 +397,37 @@ fn taking_build_matches_the_copying_build() {
     );
 }
 
+/// A run on a periodic z axis that wraps past the box edge while every
+/// layer it leaves out is empty holds every particle: `reachable_slots`
+/// must say `None` (all of them), not an empty run. Both particles sit in
+/// the top layer of ten, so the run from that layer wraps to layer 0 and
+/// the layers it skips hold nothing. (Found by CI's draw of the property
+/// below: n = 2, z periodic, reach 0.1 of the radius.)
+#[test]
+fn wrapped_run_over_empty_layers_is_every_particle() {
+    let domain = Domain::new(
+        Vec3::ZERO,
+        Vec3::ONE,
+        [Boundary::Open, Boundary::Open, Boundary::Periodic],
+    )
+    .unwrap();
+    let positions = vec![Vec3::new(0.5, 0.5, 0.95), Vec3::new(0.5, 0.5, 0.96)];
+    let mut grid = NeighbourGrid::build_with_cell_size(&domain, &positions, 0.1, 0.1).unwrap();
+    grid.renumber_to_cell_order();
+    let cells = grid.occupied_cells();
+    let (first, last) = (cells[0], cells[cells.len() - 1]);
+    assert_eq!(grid.reachable_slots(first, last, 0.01), None);
+    // Control: a run that does exclude a particle stays a proper run.
+    let positions = vec![Vec3::new(0.5, 0.5, 0.95), Vec3::new(0.5, 0.5, 0.45)];
+    let mut grid = NeighbourGrid::build_with_cell_size(&domain, &positions, 0.1, 0.1).unwrap();
+    let order = grid.renumber_to_cell_order();
+    let cells = grid.occupied_cells();
+    let top = cells[cells.len() - 1];
+    let (start, len) = grid.reachable_slots(top, top, 0.01).unwrap();
+    assert_eq!(len, 1);
+    assert_eq!(order[start], 0, "the run holds the particle at z = 0.95");
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { cases: 24, failure_persistence: regressions(), ..ProptestConfig::default() })]
 
