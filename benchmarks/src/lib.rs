@@ -142,7 +142,7 @@ pub fn physics_set(
         particles = particles.with_groups(groups);
         let density = particles.density.clone();
         if let Some(m) = particles.magnetic_mut() {
-            for (b, rho) in m.b_over_rho.iter_mut().zip(density) {
+            for (b, rho) in m.evolved.iter_mut().zip(density) {
                 // B = (1, 0, 0) where the state has a density (the engine
                 // re-derives B/rho from the SPH density), B/rho = x_hat where not.
                 *b = if rho > 0.0 { Vec3::X / rho } else { Vec3::X };

@@ -196,7 +196,7 @@ pub fn alfven_errors(wave: &AlfvenWave, sim: &Simulation, t: f64) -> (f64, f64) 
     let m = p.magnetic().expect("the wave is magnetised");
     let (mut error, mut power) = (0.0, 0.0);
     for i in 0..p.len() {
-        let b = m.b_over_rho[i] * p.density[i];
+        let b = m.field(i, p.density[i]);
         let (by, bz) = wave.exact_b_perp(p.position[i].x, t);
         error += (b.y - by).powi(2) + (b.z - bz).powi(2);
         power += b.y * b.y + b.z * b.z;

@@ -10,7 +10,7 @@ use sph_engine::{Physics, Simulation};
 use sph_hydro::eos::EquationOfState;
 use sph_hydro::switches::ViscositySwitch;
 use sph_kernels::KernelChoice;
-use sph_mhd::{MhdParams, TensileCorrection};
+use sph_mhd::{MagneticVariable, MhdParams, TensileCorrection};
 use sph_setup::{LatticeKind, ShockTube};
 
 /// Largest deviation allowed from the exact states, per plateau. The two
@@ -36,6 +36,8 @@ struct Config {
     switch: bool,
     tensile: TensileCorrection,
     lattice: LatticeKind,
+    /// The evolved magnetic variable.
+    variable: MagneticVariable,
 }
 
 impl Config {
@@ -50,6 +52,7 @@ impl Config {
             switch: false,
             tensile: TensileCorrection::Phantom,
             lattice: LatticeKind::ClosePacked,
+            variable: MagneticVariable::BOverRho,
         }
     }
 
@@ -92,6 +95,7 @@ fn run(config: Config) -> Result<Particles, sph_engine::EngineError> {
     }
     physics.mhd = Some(MhdParams {
         tensile: config.tensile,
+        variable: config.variable,
         ..MhdParams::default()
     });
     // PHANTOM's default divergence control: the source term, resistivity
@@ -135,7 +139,7 @@ fn plateau_medians(p: &Particles) -> Vec<(&'static str, State, State)> {
 /// rho, v_x, v_y, B_y, P of a particle (the order of the exact states).
 fn state(p: &Particles, i: usize) -> State {
     let rho = p.density[i];
-    let b = p.magnetic().unwrap().b_over_rho[i] * rho;
+    let b = p.magnetic().unwrap().field(i, rho);
     let u = p.thermal().unwrap().internal_energy[i];
     [
         rho,
@@ -297,7 +301,25 @@ fn brio_wu_without_the_tensile_correction_clumps() {
 /// plateau within 5% (PHYSICS_REFERENCE §3's criterion).
 #[test]
 fn brio_wu_in_phantoms_configuration_matches_phantom() {
-    let p = run(Config::phantom_at(128)).unwrap();
+    phantoms_configuration_matches_phantom(MagneticVariable::BOverRho);
+}
+
+/// The same run evolving B (Price 2012 Eq. 4) instead of PHANTOM's B/rho:
+/// the same semi-discrete equations, so the same criteria hold through the
+/// shocks, where d rho/dt is largest and the two time integrations differ
+/// most.
+#[test]
+fn brio_wu_evolving_b_matches_phantom_too() {
+    phantoms_configuration_matches_phantom(MagneticVariable::Field);
+}
+
+fn phantoms_configuration_matches_phantom(variable: MagneticVariable) {
+    let p = run(Config {
+        variable,
+        ..Config::phantom_at(128)
+    })
+    .unwrap();
+    let name = variable.name();
     let plateaus = plateau_medians(&p);
     let find = |name: &str| {
         plateaus
@@ -311,7 +333,7 @@ fn brio_wu_in_phantoms_configuration_matches_phantom() {
             .map(|k| (median[k] - exact[k]).abs() / exact[k].abs().max(0.1))
             .fold(0.0, f64::max);
         eprintln!(
-            "Brio-Wu (PHANTOM's configuration) {label}: {median:.4?} (exact {exact:.4?}), worst {deviation:.3}"
+            "Brio-Wu (PHANTOM's configuration, evolving {name}) {label}: {median:.4?} (exact {exact:.4?}), worst {deviation:.3}"
         );
         assert!(deviation < 0.05, "{label}: deviation {deviation}");
     }
@@ -323,7 +345,7 @@ fn brio_wu_in_phantoms_configuration_matches_phantom() {
     let total = |s: &State| s[4] + 0.5 * (s[3] * s[3] + 0.75 * 0.75);
     let jump = total(&between) / total(&left) - 1.0;
     eprintln!(
-        "Brio-Wu (PHANTOM's configuration): density between contact and slow shock {:+.2}% \
+        "Brio-Wu (PHANTOM's configuration, evolving {name}): density between contact and slow shock {:+.2}% \
          (PHANTOM -5.8%), v_x after the slow shock {:+.2}% (PHANTOM within 1.8%), \
          total-pressure jump at the contact {:+.2}% (PHANTOM +1.8%)",
         100.0 * deficit,

@@ -45,8 +45,7 @@ fn random_set(seed: u64, jump: f64, hfact: f64) -> (Domain, Particles) {
         p.mass[i] = if heavy { jump } else { 1.0 } / n as f64;
         p.smoothing_length[i] = hfact * grid.spacing;
         p.thermal_mut().unwrap().internal_energy[i] = rng.uniform(0.2, 3.0);
-        p.magnetic_mut().unwrap().b_over_rho[i] =
-            Vec3::new(rng.normal(), rng.normal(), rng.normal());
+        p.magnetic_mut().unwrap().evolved[i] = Vec3::new(rng.normal(), rng.normal(), rng.normal());
         p.cleaning_mut().unwrap().psi_over_ch[i] = rng.normal();
     }
     p.position = grid.positions;
@@ -79,8 +78,8 @@ fn energy_rate(seed: u64, jump: f64, hfact: f64, cleaning: CleaningParams) -> (f
     let (mut rate, mut scale, mut loss) = (0.0, 0.0, 0.0);
     for i in 0..p.len() {
         let rho = p.density[i];
-        let b = m.b_over_rho[i] * rho;
-        let magnetic = p.mass[i] * b.dot(m.b_over_rho_rate[i]);
+        let b = m.field(i, rho);
+        let magnetic = p.mass[i] * b.dot(m.evolved_rate[i]);
         let psi = p.mass[i] * c.psi_over_ch[i] * c.psi_over_ch_rate[i] / rho;
         rate += magnetic + psi;
         scale += magnetic.abs() + psi.abs();
@@ -164,11 +163,11 @@ struct Static {
 }
 
 impl Static {
-    fn rates(&self, b_over_rho: &[Vec3], psi_over_ch: &[f64]) -> (Vec<Vec3>, Vec<f64>) {
+    fn rates(&self, evolved: &[Vec3], psi_over_ch: &[f64]) -> (Vec<Vec3>, Vec<f64>) {
         let n = self.mass.len();
         let mhd_params = MhdParams::default();
         let mhd: Vec<MhdParticle> = (0..n)
-            .map(|i| MhdParticle::new(b_over_rho[i] * self.density[i], &mhd_params))
+            .map(|i| MhdParticle::new(evolved[i] * self.density[i], &mhd_params))
             .collect();
         let clean: Vec<CleaningParticle> = (0..n)
             .map(|i| {
@@ -205,11 +204,11 @@ impl Static {
         (db, dpsi)
     }
 
-    fn energy(&self, b_over_rho: &[Vec3], psi_over_ch: &[f64]) -> f64 {
+    fn energy(&self, evolved: &[Vec3], psi_over_ch: &[f64]) -> f64 {
         (0..self.mass.len())
             .map(|i| {
                 let rho = self.density[i];
-                0.5 * self.mass[i] * rho * b_over_rho[i].length_squared()
+                0.5 * self.mass[i] * rho * evolved[i].length_squared()
                     + sph_cleaning::psi_energy(self.mass[i], psi_over_ch[i], rho)
             })
             .sum()
@@ -260,7 +259,7 @@ fn the_cleaning_subsystem_alone_never_increases_the_energy() {
     let thermo = sim.thermo();
     let speed: Vec<f64> = (0..n)
         .map(|i| {
-            let b = m.b_over_rho[i] * p.density[i];
+            let b = m.field(i, p.density[i]);
             params.cleaning_speed(
                 (thermo[i].sound_speed.powi(2) + b.length_squared() / p.density[i]).sqrt(),
             )
@@ -279,7 +278,7 @@ fn the_cleaning_subsystem_alone_never_increases_the_energy() {
         * (0..n)
             .map(|i| system.h[i] / system.speed[i])
             .fold(f64::INFINITY, f64::min);
-    let mut b = m.b_over_rho.clone();
+    let mut b = m.evolved.clone();
     let mut psi = p.cleaning().unwrap().psi_over_ch.clone();
     let start = system.energy(&b, &psi);
     let mut previous = start;

@@ -63,7 +63,7 @@ fn orszag_tang_field_from_the_potentials_is_second_order() {
                     (4.0 * std::f64::consts::PI * x.x).sin(),
                     0.0,
                 );
-            let b = m.b_over_rho[i] * p.density[i];
+            let b = m.field(i, p.density[i]);
             worst = worst.max((b - exact).length() / b0);
             div_b = div_b.max(p.smoothing_length[i] * m.div_b[i].abs() / b0);
         }

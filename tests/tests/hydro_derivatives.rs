@@ -203,7 +203,7 @@ fn a_full_mhd_step_conserves_momentum_without_the_borve_term() {
             p.velocity[i] = (Vec3::new(rng.next_f64(), rng.next_f64(), rng.next_f64()) - 0.5) * 0.3;
         }
         p.thermal_mut().unwrap().internal_energy = (0..n).map(|_| 0.5 + rng.next_f64()).collect();
-        p.magnetic_mut().unwrap().b_over_rho = (0..n)
+        p.magnetic_mut().unwrap().evolved = (0..n)
             .map(|_| Vec3::new(rng.next_f64(), rng.next_f64(), rng.next_f64()) - 0.5)
             .collect();
         p.position = grid.positions;

@@ -9,7 +9,7 @@ use sph_engine::{Physics, Simulation};
 use sph_hydro::eos::EquationOfState;
 use sph_hydro::switches::ViscositySwitch;
 use sph_kernels::KernelChoice;
-use sph_mhd::{MhdParams, Resistivity, TensileCorrection};
+use sph_mhd::{MagneticVariable, MhdParams, Resistivity, TensileCorrection};
 use sph_setup::{LatticeKind, lattice, perturb};
 use std::f64::consts::PI;
 
@@ -57,8 +57,8 @@ fn lattice_with_field(cells: usize) -> (Domain, Particles) {
     p.mass.fill(rho0 / n as f64);
     p.smoothing_length.fill(1.2 * grid.spacing);
     p.thermal_mut().unwrap().internal_energy.fill(1.0);
-    let b_over_rho: Vec<Vec3> = grid.positions.iter().map(|&x| field(x) / rho0).collect();
-    p.magnetic_mut().unwrap().b_over_rho = b_over_rho;
+    let evolved: Vec<Vec3> = grid.positions.iter().map(|&x| field(x) / rho0).collect();
+    p.magnetic_mut().unwrap().evolved = evolved;
     p.position = grid.positions;
     (domain, p)
 }
@@ -108,8 +108,8 @@ fn the_induction_equation_matches_the_analytic_rate() {
         let q = sim.particles();
         let m = q.magnetic().unwrap();
         let error = relative_error((0..q.len()).map(|i| {
-            let (b, g) = (m.b_over_rho[i], velocity_gradient(q.position[i]));
-            (m.b_over_rho_rate[i], g[0] * b.x + g[1] * b.y + g[2] * b.z)
+            let (b, g) = (m.evolved[i], velocity_gradient(q.position[i]));
+            (m.evolved_rate[i], g[0] * b.x + g[1] * b.y + g[2] * b.z)
         }));
         eprintln!("{cells}^3 cubic lattice, M4: d(B/rho)/dt {error:.2e} (max error / max value)");
         if let Some(coarse) = previous {
@@ -152,7 +152,7 @@ fn the_cleaning_term_is_minus_grad_psi() {
         });
         let rho0 = 5.0;
         let guess = (1.0 + b0.length_squared() / rho0).sqrt();
-        p.magnetic_mut().unwrap().b_over_rho.fill(b0 / rho0);
+        p.magnetic_mut().unwrap().evolved.fill(b0 / rho0);
         let psi_over_ch: Vec<f64> = p.position.iter().map(|&x| psi(x) / guess).collect();
         p.cleaning_mut().unwrap().psi_over_ch = psi_over_ch;
         let mut physics = Physics::new(
@@ -175,7 +175,7 @@ fn the_cleaning_term_is_minus_grad_psi() {
             let c_h = (1.0 + b0.length_squared() / rho).sqrt();
             // psi = (psi/c_h) c_h: the set psi scaled by c_h / guess.
             let exact = -grad_psi(q.position[i]) * (c_h / guess) / rho;
-            (m.b_over_rho_rate[i], exact)
+            (m.evolved_rate[i], exact)
         }));
         eprintln!(
             "{cells}^3 cubic lattice, M4: cleaning d(B/rho)/dt vs -grad psi/rho {error:.2e} (max error / max value)"
@@ -280,7 +280,7 @@ fn random_magnetised_state(seed: u64) -> (Domain, Particles) {
     let mut random = || Vec3::new(rng.normal(), rng.normal(), rng.normal());
     for i in 0..n {
         p.velocity[i] = 0.5 * random();
-        p.magnetic_mut().unwrap().b_over_rho[i] = random();
+        p.magnetic_mut().unwrap().evolved[i] = random();
     }
     let mut rng = Xoshiro256StarStar::seed_from_u64(seed + 8);
     for u in &mut p.thermal_mut().unwrap().internal_energy {
@@ -305,37 +305,58 @@ fn ideal_and_resistive_mhd_conserve_energy_semi_discretely() {
             },
         ),
     ] {
-        let (domain, p) = random_magnetised_state(seed);
-        let mut physics = mhd_physics(TensileCorrection::Never, resistivity);
-        physics.viscosity = ViscositySwitch::Constant { alpha: 1.0 };
-        let sim = Simulation::new(domain, p, physics).unwrap();
-        let p = sim.particles();
-        let t = p.thermal().unwrap();
-        let m = p.magnetic().unwrap();
-        let rates = sim.rates();
-        let (mut rate, mut scale) = (0.0, 0.0);
-        for i in 0..p.len() {
-            let rho = p.density[i];
-            let b = m.b_over_rho[i] * rho;
-            let drho_dt = -rho * rates[i].div_v;
-            let terms = [
-                p.mass[i] * p.velocity[i].dot(p.acceleration[i]),
-                p.mass[i] * t.internal_energy_rate[i],
-                p.mass[i] * b.length_squared() / (2.0 * rho * rho) * drho_dt,
-                p.mass[i] * b.dot(m.b_over_rho_rate[i]),
-            ];
-            rate += terms.iter().sum::<f64>();
-            scale += terms.iter().map(|t| t.abs()).sum::<f64>();
-        }
-        eprintln!("seed {seed}, {resistivity:?}: dE/dt = {rate:.3e} of {scale:.3e}");
-        assert!(rate.abs() < 1e-12 * scale, "dE/dt = {rate} of {scale}");
-        let resistive: Vec<f64> = rates.iter().map(|r| r.du_resistive).collect();
-        assert!(
-            resistive.iter().all(|&q| q >= 0.0),
-            "negative resistive heating"
-        );
-        if resistivity != Resistivity::None {
-            assert!(resistive.iter().any(|&q| q > 0.0));
+        for variable in [MagneticVariable::BOverRho, MagneticVariable::Field] {
+            let (domain, mut p) = random_magnetised_state(seed);
+            // The random values are the variable itself (the state has no
+            // density yet to convert with).
+            p.magnetic_mut().unwrap().variable = variable;
+            let mut physics = mhd_physics(TensileCorrection::Never, resistivity);
+            physics.viscosity = ViscositySwitch::Constant { alpha: 1.0 };
+            physics.mhd = physics.mhd.map(|m| MhdParams { variable, ..m });
+            let sim = Simulation::new(domain, p, physics).unwrap();
+            let p = sim.particles();
+            let t = p.thermal().unwrap();
+            let m = p.magnetic().unwrap();
+            assert_eq!(m.variable, variable);
+            let rates = sim.rates();
+            let (mut rate, mut scale) = (0.0, 0.0);
+            for i in 0..p.len() {
+                let rho = p.density[i];
+                let b = m.field(i, rho);
+                let drho_dt = -rho * rates[i].div_v;
+                // E_mag = sum m B^2/(2 rho) = sum m rho (B/rho)^2 / 2.
+                let magnetic = match variable {
+                    MagneticVariable::BOverRho => [
+                        p.mass[i] * b.length_squared() / (2.0 * rho * rho) * drho_dt,
+                        p.mass[i] * b.dot(m.evolved_rate[i]),
+                    ],
+                    MagneticVariable::Field => [
+                        -p.mass[i] * b.length_squared() / (2.0 * rho * rho) * drho_dt,
+                        p.mass[i] * b.dot(m.evolved_rate[i]) / rho,
+                    ],
+                };
+                let terms = [
+                    p.mass[i] * p.velocity[i].dot(p.acceleration[i]),
+                    p.mass[i] * t.internal_energy_rate[i],
+                    magnetic[0],
+                    magnetic[1],
+                ];
+                rate += terms.iter().sum::<f64>();
+                scale += terms.iter().map(|t| t.abs()).sum::<f64>();
+            }
+            eprintln!(
+                "seed {seed}, {resistivity:?}, evolving {}: dE/dt = {rate:.3e} of {scale:.3e}",
+                variable.name()
+            );
+            assert!(rate.abs() < 1e-12 * scale, "dE/dt = {rate} of {scale}");
+            let resistive: Vec<f64> = rates.iter().map(|r| r.du_resistive).collect();
+            assert!(
+                resistive.iter().all(|&q| q >= 0.0),
+                "negative resistive heating"
+            );
+            if resistivity != Resistivity::None {
+                assert!(resistive.iter().any(|&q| q > 0.0));
+            }
         }
     }
 }

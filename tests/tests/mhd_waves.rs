@@ -9,7 +9,7 @@ use sph_engine::{Physics, Simulation};
 use sph_hydro::eos::EquationOfState;
 use sph_hydro::switches::ViscositySwitch;
 use sph_kernels::KernelChoice;
-use sph_mhd::{MhdParams, Resistivity, TensileCorrection};
+use sph_mhd::{MagneticVariable, MhdParams, Resistivity, TensileCorrection};
 use sph_setup::TensileTest;
 
 fn physics(kernel: KernelChoice, mhd: MhdParams, viscosity: ViscositySwitch) -> Physics {
@@ -36,31 +36,41 @@ fn run_wave(cells: usize, kernel: KernelChoice, mhd: MhdParams, periods: f64) ->
     (o.error, amplitude, o.steps)
 }
 
+/// Second order in space and time for either evolved variable: B/rho
+/// (PHANTOM's) and B (Price 2012 Eq. 4), whose semi-discrete equations are
+/// the same (`sph_core::MagneticVariable`), so their errors differ only by
+/// the time integration's.
 #[test]
 fn alfven_wave_converges_at_second_order() {
-    let ideal = MhdParams {
-        resistivity: Resistivity::None,
-        ..MhdParams::default()
-    };
-    let runs: Vec<(usize, f64)> = [16, 32, 64]
-        .into_iter()
-        .map(|cells| {
-            let (error, amplitude, steps) = run_wave(cells, KernelChoice::QuinticM6, ideal, 1.0);
-            eprintln!(
-                "Alfven wave, M6, {cells} per wavelength, one period: L2(B_perp) = {error:.3e}, amplitude {amplitude:.4}, {steps} steps"
+    for variable in [MagneticVariable::BOverRho, MagneticVariable::Field] {
+        let ideal = MhdParams {
+            variable,
+            resistivity: Resistivity::None,
+            ..MhdParams::default()
+        };
+        let runs: Vec<(usize, f64)> = [16, 32, 64]
+            .into_iter()
+            .map(|cells| {
+                let (error, amplitude, steps) =
+                    run_wave(cells, KernelChoice::QuinticM6, ideal, 1.0);
+                eprintln!(
+                    "Alfven wave evolving {}, M6, {cells} per wavelength, one period: L2(B_perp) = {error:.3e}, amplitude {amplitude:.4}, {steps} steps",
+                    variable.name()
+                );
+                (cells, error)
+            })
+            .collect();
+        for pair in runs.windows(2) {
+            let order = (pair[0].1 / pair[1].1).log2();
+            eprintln!("  order {} -> {}: {order:.2}", pair[0].0, pair[1].0);
+            assert!(
+                order >= 1.8,
+                "evolving {}: observed order {order} between {} and {}",
+                variable.name(),
+                pair[0].0,
+                pair[1].0
             );
-            (cells, error)
-        })
-        .collect();
-    for pair in runs.windows(2) {
-        let order = (pair[0].1 / pair[1].1).log2();
-        eprintln!("  order {} -> {}: {order:.2}", pair[0].0, pair[1].0);
-        assert!(
-            order >= 1.8,
-            "observed order {order} between {} and {}",
-            pair[0].0,
-            pair[1].0
-        );
+        }
     }
 }
 

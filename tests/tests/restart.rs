@@ -4,7 +4,7 @@
 
 use sph_core::rng::Xoshiro256StarStar;
 use sph_core::units::CodeUnits;
-use sph_core::{FieldGroups, Vec3};
+use sph_core::{Domain, FieldGroups, Particles, Vec3};
 use sph_engine::{IntegratorState, LoopForm, Physics, ScheduleState, Simulation, Timesteps};
 use sph_hydro::eos::EquationOfState;
 use sph_hydro::switches::ViscositySwitch;
@@ -255,30 +255,96 @@ fn single_loop_restart_is_bit_identical_with_other_threads() {
     check_restart(build, 8, 5, 1, "box");
 }
 
+/// The Orszag-Tang vortex of the MHD restarts (16 x 16 x 8, M4, hfact 1.2)
+/// with the Tricco-Price resistivity switch, whose alpha_B lags one
+/// evaluation and so must travel in the restart; PHANTOM's B/rho, two
+/// passes.
+fn orszag_tang() -> (Domain, Particles, Physics) {
+    let ic = sph_setup::OrszagTang {
+        cells: 16,
+        layers: 8,
+        gamma: 5.0 / 3.0,
+        hfact: 1.2,
+    }
+    .build()
+    .unwrap();
+    let mut physics = Physics::new(
+        KernelChoice::CubicM4,
+        EquationOfState::Adiabatic { gamma: 5.0 / 3.0 },
+    );
+    physics.mhd = Some(sph_mhd::MhdParams {
+        resistivity: sph_mhd::Resistivity::TriccoPrice { alpha_max: 1.0 },
+        ..sph_mhd::MhdParams::default()
+    });
+    (ic.domain, ic.particles, physics)
+}
+
 #[test]
 fn mhd_restart_is_bit_identical_with_other_threads() {
-    // The Orszag-Tang vortex with the Tricco-Price resistivity switch, whose
-    // alpha_B lags one evaluation and so must travel in the restart.
     let build = || {
-        let ic = sph_setup::OrszagTang {
-            cells: 16,
-            layers: 8,
-            gamma: 5.0 / 3.0,
-            hfact: 1.2,
-        }
-        .build()
-        .unwrap();
-        let mut physics = Physics::new(
-            KernelChoice::CubicM4,
-            EquationOfState::Adiabatic { gamma: 5.0 / 3.0 },
-        );
-        physics.mhd = Some(sph_mhd::MhdParams {
-            resistivity: sph_mhd::Resistivity::TriccoPrice { alpha_max: 1.0 },
-            ..sph_mhd::MhdParams::default()
-        });
-        Simulation::new(ic.domain, ic.particles, physics).unwrap()
+        let (domain, particles, physics) = orszag_tang();
+        Simulation::new(domain, particles, physics).unwrap()
     };
     check_restart(build, 8, 3, 1, "mhd");
+}
+
+/// The same vortex evolving B (not B/rho) on the single loop, with
+/// cleaning: B and dB/dt travel in the restart exactly, and so does psi/c_h.
+fn evolving_b_orszag_tang() -> (Domain, Particles, Physics) {
+    let (domain, particles, mut physics) = orszag_tang();
+    physics.force.conductivity = None;
+    physics.mhd = physics.mhd.map(|m| sph_mhd::MhdParams {
+        variable: sph_core::MagneticVariable::Field,
+        ..m
+    });
+    physics.cleaning = Some(sph_cleaning::CleaningParams::default());
+    physics.loop_form = LoopForm::SingleLoop;
+    let groups = FieldGroups {
+        cleaning: true,
+        ..particles.groups()
+    };
+    (domain, particles.with_groups(groups), physics)
+}
+
+#[test]
+fn single_loop_mhd_restart_evolving_b_is_bit_identical_with_other_threads() {
+    let build = || {
+        let (domain, particles, physics) = evolving_b_orszag_tang();
+        Simulation::new(domain, particles, physics).unwrap()
+    };
+    check_restart(build, 8, 3, 1, "mhd-b");
+}
+
+/// A restart continues only with the variable it evolved: B/rho physics
+/// is refused on a restart that holds B, naming the key.
+#[test]
+fn a_restart_evolving_b_refuses_b_over_rho_physics() {
+    let (domain, particles, physics) = evolving_b_orszag_tang();
+    let sim = Simulation::new(domain, particles, physics.clone()).unwrap();
+    let dir = std::env::temp_dir().join(format!(
+        "phantom-rs-restart-variable-{}",
+        std::process::id()
+    ));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("b.h5");
+    write_restart(&sim, &path);
+    let restart = snapshot::read_restart(&path).unwrap();
+    let state = IntegratorState::from_pairs(&restart.values).unwrap();
+    let mut other = physics;
+    other.loop_form = LoopForm::TwoPass;
+    other.mhd = other.mhd.map(|m| sph_mhd::MhdParams {
+        variable: sph_core::MagneticVariable::BOverRho,
+        ..m
+    });
+    let err = match Simulation::resume(restart.meta.domain, restart.particles, other, state) {
+        Ok(_) => panic!("a B restart resumed with B/rho physics"),
+        Err(e) => e.to_string(),
+    };
+    assert!(
+        err.contains("mhd.variable") && err.contains("B/rho"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]

@@ -179,7 +179,7 @@ fn a_magnetised_tube_with_moving_states_runs_with_quiet_walls() {
     // The left state was laid out 1.2 t further back, so at t = 0.2 its
     // wall is back at x = -0.5; the left fast shock has moved left to about
     // -0.37, the right one to x = 0.445 (its width reaches 0.47).
-    let field = |i: usize| p.magnetic().unwrap().b_over_rho[i] * p.density[i];
+    let field = |i: usize| p.magnetic().unwrap().field(i, p.density[i]);
     for (label, window, state) in [
         ("left", (-0.49, -0.42), left),
         ("right", (0.48, 0.495), right),

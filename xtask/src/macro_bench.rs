@@ -23,6 +23,10 @@ const PHANTOM_ONE_THREAD: (f64, f64) = (5.0e4, 5.8e4);
 /// the AMD machine; memory does not depend on the CPU).
 const PHANTOM_BYTES_HYDRO: f64 = 360.0;
 const PHANTOM_BYTES_MHD: f64 = 500.0;
+/// PHANTOM's MHD build with cleaning on the same state, 2 threads, global
+/// steps (issue 24; the field is zero in its state, and PHANTOM pays ~7%
+/// for MHD over hydro).
+const PHANTOM_MHD_TWO_THREADS: (f64, f64) = (0.93e5, 0.97e5);
 
 /// One case: the state, its size, the physics set, the loop form and
 /// threads, and the steps timed.
@@ -138,20 +142,17 @@ fn cases(large: bool, phantom: bool) -> Vec<Case> {
             });
         }
         out.push(case("phantom", 32, "hydro", "two-pass", 2, 10, 2));
-        out.push(case("phantom", 32, "mhd", "two-pass", 2, 10, 2));
-        out.push(case("phantom", 32, "cleaning", "two-pass", 2, 10, 2));
+        for form in ["single-loop", "two-pass"] {
+            out.push(case("phantom", 32, "mhd", form, 2, 10, 2));
+            out.push(case("phantom", 32, "cleaning", form, 2, 10, 2));
+        }
     }
     let mut sizes = vec![(32, 10, 2), (64, 4, 1)];
     if large {
         sizes.push((128, 2, 1));
     }
     for (cells, steps, warmup) in sizes {
-        for (physics, form) in [
-            ("hydro", "single-loop"),
-            ("hydro", "two-pass"),
-            ("mhd", "two-pass"),
-            ("cleaning", "two-pass"),
-        ] {
+        for (physics, form) in PHYSICS_AND_FORMS {
             out.push(case("stirred", cells, physics, form, 2, steps, warmup));
             // One thread too at 32^3, for the parallel efficiency (not for the
             // two-pass hydro row, which the single loop represents).
@@ -161,6 +162,27 @@ fn cases(large: bool, phantom: bool) -> Vec<Case> {
         }
     }
     out
+}
+
+/// Every physics set with every loop form it runs in: MHD on the single
+/// loop evolves B (`macro-bench --variable b`), on two passes B/rho.
+const PHYSICS_AND_FORMS: [(&str, &str); 6] = [
+    ("hydro", "single-loop"),
+    ("hydro", "two-pass"),
+    ("mhd", "single-loop"),
+    ("mhd", "two-pass"),
+    ("cleaning", "single-loop"),
+    ("cleaning", "two-pass"),
+];
+
+/// The magnetic variable a case evolves: B on the single loop (the only
+/// one it can), B/rho (PHANTOM's) on two passes.
+fn variable_of(case: &Case) -> &'static str {
+    if case.physics != "hydro" && case.loop_form == "single-loop" {
+        "b"
+    } else {
+        "b-over-rho"
+    }
 }
 
 /// Each case runs this many times, in its own process each time; the table
@@ -223,6 +245,7 @@ fn run_case(binary: &Path, case: &Case) -> Result<Measured> {
         .args(["--threads", &case.threads.to_string()])
         .args(["--steps", &case.steps.to_string()])
         .args(["--warmup", &case.warmup.to_string()])
+        .args(["--variable", variable_of(case)])
         .args(case.advance.map_or_else(Vec::new, |(timesteps, signal)| {
             let span = span_of(case.state).to_string();
             [
@@ -402,25 +425,48 @@ fn summary(rows: &[Measured], large: bool) -> String {
             );
         }
     }
+    if let Some(hydro) = find(rows, "phantom", 32, "hydro", "single-loop", 2) {
+        for physics in ["mhd", "cleaning"] {
+            for form in ["single-loop", "two-pass"] {
+                let Some(m) = find(rows, "phantom", 32, physics, form, 2) else {
+                    continue;
+                };
+                let rate = m.get("particle_steps_per_s");
+                let _ = writeln!(
+                    s,
+                    "- **MHD anchor**, {physics} {form} (evolving {}; uniform B_x, beta 2) on PHANTOM's state, 2 threads: {rate:.3e} particle-steps/s = **{:.2}-{:.2}x** PHANTOM's MHD build ({:.2e}-{:.2e}); {:.2}x hydro single-loop's time per particle-step (issue 24: at least 3x, at most 1.3x).",
+                    if form == "single-loop" { "B" } else { "B/rho" },
+                    rate / PHANTOM_MHD_TWO_THREADS.1,
+                    rate / PHANTOM_MHD_TWO_THREADS.0,
+                    PHANTOM_MHD_TWO_THREADS.0,
+                    PHANTOM_MHD_TWO_THREADS.1,
+                    hydro.get("particle_steps_per_s") / rate,
+                );
+            }
+        }
+    }
     // PHANTOM's memory figures are for 64^3, where the process's fixed few
     // MiB are a small part.
-    let memory: Vec<String> = [
-        ("hydro", "single-loop", PHANTOM_BYTES_HYDRO),
-        ("hydro", "two-pass", PHANTOM_BYTES_HYDRO),
-        ("mhd", "two-pass", PHANTOM_BYTES_MHD),
-        ("cleaning", "two-pass", PHANTOM_BYTES_MHD),
-    ]
-    .iter()
-    .filter_map(|&(physics, form, phantom)| {
-        let m = find(rows, "stirred", 64, physics, form, 2)?;
-        let n = m.get("particles");
-        Some(format!(
-            "{physics} {form} {} while stepping, {:.0} with the set-up (PHANTOM ~{phantom:.0})",
-            m.step_peak_range(),
-            m.get("peak_bytes") / n,
-        ))
-    })
-    .collect();
+    let memory: Vec<String> = PHYSICS_AND_FORMS
+        .iter()
+        .map(|&(physics, form)| {
+            let phantom = if physics == "hydro" {
+                PHANTOM_BYTES_HYDRO
+            } else {
+                PHANTOM_BYTES_MHD
+            };
+            (physics, form, phantom)
+        })
+        .filter_map(|(physics, form, phantom)| {
+            let m = find(rows, "stirred", 64, physics, form, 2)?;
+            let n = m.get("particles");
+            Some(format!(
+                "{physics} {form} {} while stepping, {:.0} with the set-up (PHANTOM ~{phantom:.0})",
+                m.step_peak_range(),
+                m.get("peak_bytes") / n,
+            ))
+        })
+        .collect();
     if !memory.is_empty() {
         let _ = writeln!(
             s,
@@ -470,11 +516,11 @@ fn summary(rows: &[Measured], large: bool) -> String {
             hydro.seconds_per_step(),
             hydro2.seconds_per_step()
         );
-        for physics in ["mhd", "cleaning"] {
-            if let Some(m) = find(rows, "stirred", cells, physics, "two-pass", 2) {
+        for (physics, form) in PHYSICS_AND_FORMS.into_iter().filter(|(p, _)| *p != "hydro") {
+            if let Some(m) = find(rows, "stirred", cells, physics, form, 2) {
                 let _ = write!(
                     line,
-                    "; {physics} {:.3} ({:.2}x hydro single-loop, {:.2}x hydro two-pass; {:.0} B/particle arrays, stepping peak {})",
+                    "; {physics} {form} {:.3} ({:.2}x hydro single-loop, {:.2}x hydro two-pass; {:.0} B/particle arrays, stepping peak {})",
                     m.seconds_per_step(),
                     m.seconds_per_step() / hydro.seconds_per_step(),
                     m.seconds_per_step() / hydro2.seconds_per_step(),
@@ -490,12 +536,14 @@ fn summary(rows: &[Measured], large: bool) -> String {
         let mut parts = Vec::new();
         for (physics, form) in [
             ("hydro", "single-loop"),
+            ("mhd", "single-loop"),
+            ("cleaning", "single-loop"),
             ("mhd", "two-pass"),
             ("cleaning", "two-pass"),
         ] {
             if let Some(m) = find(rows, "stirred", cells, physics, form, 2) {
                 parts.push(format!(
-                    "{physics} {:.3} s for {:.0} MiB ({:.0} bytes per particle, {:.2} steps' time)",
+                    "{physics} {form} {:.3} s for {:.0} MiB ({:.0} bytes per particle, {:.2} steps' time)",
                     m.get("io_s"),
                     m.get("snapshot_bytes") / (1024.0 * 1024.0),
                     m.get("snapshot_bytes") / m.get("particles"),
@@ -511,11 +559,7 @@ fn summary(rows: &[Measured], large: bool) -> String {
             );
         }
     }
-    for (physics, form) in [
-        ("hydro", "single-loop"),
-        ("mhd", "two-pass"),
-        ("cleaning", "two-pass"),
-    ] {
+    for (physics, form) in PHYSICS_AND_FORMS {
         if let (Some(two), Some(one)) = (
             find(rows, "stirred", 32, physics, form, 2),
             find(rows, "stirred", 32, physics, form, 1),
@@ -528,12 +572,7 @@ fn summary(rows: &[Measured], large: bool) -> String {
         }
     }
     let largest = if large { 128 } else { 64 };
-    for (physics, form) in [
-        ("hydro", "single-loop"),
-        ("hydro", "two-pass"),
-        ("mhd", "two-pass"),
-        ("cleaning", "two-pass"),
-    ] {
+    for (physics, form) in PHYSICS_AND_FORMS {
         if let (Some(small), Some(big)) = (
             find(rows, "stirred", 32, physics, form, 2),
             find(rows, "stirred", largest, physics, form, 2),

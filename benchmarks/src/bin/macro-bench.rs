@@ -8,8 +8,11 @@
 //! macro-bench --state stirred|phantom --cells 32 --physics hydro|mhd|cleaning
 //!             --loop auto|two-pass|single-loop --threads 2 --steps 10 [--warmup 2]
 //!             [--timesteps global|individual] [--signal auto|own|pair]
-//!             [--max-dt DT] [--advance T]
+//!             [--max-dt DT] [--advance T] [--variable b-over-rho|b|auto]
 //! ```
+//!
+//! `--variable` is the magnetic variable MHD evolves (B/rho by default,
+//! PHANTOM's; `b` lets `--loop auto` pick the single loop on global steps).
 //!
 //! With `--advance T` the timed part is the time to solution: advancing the
 //! state by T of simulation time (whatever the steps), as PHANTOM's
@@ -21,8 +24,9 @@ use phantom_rs_benchmarks::{
     phantom_turb32_particles, physics_set, sedov_blast, stirred_box_particles,
 };
 use sph_core::{Domain, Particles};
-use sph_engine::{LoopChoice, LoopForm, Simulation, Timesteps};
+use sph_engine::{LoopChoice, LoopForm, MagneticVariableChoice, Simulation, Timesteps};
 use sph_hydro::timestep::CourantSignal;
+use sph_mhd::MhdParams;
 use std::process::ExitCode;
 use std::time::Instant;
 
@@ -38,6 +42,7 @@ struct Options {
     signal: CourantSignal,
     max_dt: Option<f64>,
     advance: Option<f64>,
+    variable: MagneticVariableChoice,
 }
 
 fn parse(args: &[String]) -> Result<Options, String> {
@@ -53,6 +58,7 @@ fn parse(args: &[String]) -> Result<Options, String> {
         signal: CourantSignal::Auto,
         max_dt: None,
         advance: None,
+        variable: MagneticVariableChoice::BOverRho,
     };
     let mut i = 0;
     while i < args.len() {
@@ -92,6 +98,14 @@ fn parse(args: &[String]) -> Result<Options, String> {
             }
             "--max-dt" => o.max_dt = Some(time(value)?),
             "--advance" => o.advance = Some(time(value)?),
+            "--variable" => {
+                o.variable = match value.as_str() {
+                    "auto" => MagneticVariableChoice::Auto,
+                    "b-over-rho" => MagneticVariableChoice::BOverRho,
+                    "b" => MagneticVariableChoice::B,
+                    other => return Err(format!("`--variable {other}`: b-over-rho, b or auto")),
+                }
+            }
             other => return Err(format!("unknown option `{other}`")),
         }
         i += 2;
@@ -196,12 +210,23 @@ fn run(o: &Options) -> Result<String, String> {
     // first block's limits) already uses the signal speed `auto` picks
     // for these timesteps.
     physics.timesteps = o.timesteps;
+    let loop_choice = match o.loop_form.as_str() {
+        "two-pass" => LoopChoice::TwoPass,
+        "single-loop" => LoopChoice::SingleLoop,
+        _ => LoopChoice::Auto,
+    };
+    if let Some(mhd) = physics.mhd {
+        let variable = physics.magnetic_variable_for(o.variable, loop_choice);
+        physics.mhd = Some(MhdParams { variable, ..mhd });
+    }
     // `auto` resolved again by the engine's own rule, now that it knows
-    // the timesteps (individual ones need the two-pass form).
+    // the timesteps (individual ones need the two-pass form) and the
+    // magnetic variable.
     if o.loop_form == "auto" {
         physics.loop_form = physics.loop_form_for(LoopChoice::Auto);
     }
     let form = physics.loop_form;
+    let variable = physics.mhd.map_or("none", |m| m.variable.name());
     let (physics_kernel_radius, hfact) = (physics.kernel.radius(), physics.hfact);
     let built = Instant::now();
     let mut sim = Simulation::new(domain, particles, physics).map_err(|e| e.to_string())?;
@@ -254,7 +279,7 @@ fn run(o: &Options) -> Result<String, String> {
     let checksum = state_checksum(sim.particles());
     let (io_seconds, snapshot_bytes) = time_snapshot(&sim, physics_kernel_radius, hfact)?;
     Ok(format!(
-        "particles={n} threads={} steps={steps} loop={} timesteps={:?} advanced={:.6e} \
+        "particles={n} threads={} steps={steps} loop={} variable={} timesteps={:?} advanced={:.6e} \
          updates={updates} wall_s={wall:.6} particle_steps_per_s={:.6e} \
          neighbours_s={:.6} density_s={:.6} force_s={:.6} single_loop_s={:.6} driving_s={:.6} \
          integration_s={:.6} neighbours_per_particle={neighbours:.2} peak_bytes={peak} \
@@ -266,6 +291,7 @@ fn run(o: &Options) -> Result<String, String> {
             LoopForm::TwoPass => "two-pass",
             LoopForm::SingleLoop => "single-loop",
         },
+        variable,
         o.timesteps,
         sim.time() - time_before,
         updates as f64 / wall,

@@ -584,11 +584,9 @@ pub fn divergence(
                 .particles
                 .magnetic()
                 .ok_or_else(|| anyhow!("{}: no magnetic field", s.path.display()))?;
-            let b: Vec<Vec3> = magnetic
-                .b_over_rho
-                .iter()
-                .zip(&s.particles.density)
-                .map(|(b, rho)| *b * *rho)
+            let density = &s.particles.density;
+            let b: Vec<Vec3> = (0..density.len())
+                .map(|i| magnetic.field(i, density[i]))
                 .collect();
             let stats = sph_analysis::divergence::divergence_statistics(
                 &s.particles.smoothing_length,
@@ -657,10 +655,8 @@ pub fn render(
                 .magnetic()
                 .ok_or_else(|| anyhow!("{}: no magnetic field", snapshot.path.display()))?;
             Some(
-                m.b_over_rho
-                    .iter()
-                    .zip(&p.density)
-                    .map(|(b, r)| (*b * *r).length())
+                (0..p.len())
+                    .map(|i| m.field(i, p.density[i]).length())
                     .collect(),
             )
         }

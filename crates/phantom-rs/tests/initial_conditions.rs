@@ -83,7 +83,7 @@ fn a_phantom_mhd_dump_brings_its_field() {
     let p = &ic.particles;
     let m = p.magnetic().unwrap();
     for i in 0..p.len() {
-        let b = m.b_over_rho[i] * p.density[i];
+        let b = m.field(i, p.density[i]);
         assert!(
             b.x == 0.0 && b.y == 0.0 && (b.z / 1.4142e-5 - 1.0).abs() < 1e-4,
             "particle {i}: B = {b}"
@@ -162,7 +162,7 @@ fn the_blast_preset_is_phantoms_mhd_blast() {
     let mut inside = 0;
     for i in 0..p.len() {
         let pressure = 0.4 * p.density[i] * u[i];
-        let b = m.b_over_rho[i] * p.density[i];
+        let b = m.field(i, p.density[i]);
         let expected = if p.position[i].length() < 0.125 {
             inside += 1;
             100.0
@@ -208,9 +208,8 @@ fn uniform_and_sedov_take_a_magnetic_field() {
         let p = &ic.particles;
         let m = p.magnetic().unwrap();
         assert!(
-            (0..p.len()).all(
-                |i| (m.b_over_rho[i] * p.density[i] - sph_core::Vec3::Z * 2.0).length() < 1e-12
-            ),
+            (0..p.len())
+                .all(|i| (m.field(i, p.density[i]) - sph_core::Vec3::Z * 2.0).length() < 1e-12),
             "{problem}"
         );
         let plain = phantom_rs::initial_conditions(&Scene::preset(problem, Some(8)).unwrap());
@@ -305,7 +304,7 @@ fn a_swift_style_initial_condition_file_runs() {
     let q = sim.particles();
     let m = q.magnetic().unwrap();
     for i in 0..q.len() {
-        let b = m.b_over_rho[i] * q.density[i];
+        let b = m.field(i, q.density[i]);
         assert!(
             (b - sph_core::Vec3::new(0.0, 0.0, 0.5)).length() < 1e-12,
             "B = {b}"

@@ -28,7 +28,7 @@ fn a_field_loop_scene_runs_on_euler_potentials() {
         // Where the loop is now (it moves at (2, 1, 0)): well inside or out.
         let centre = sph_core::Vec3::new(0.4, 0.2, p.position[i].z);
         let r = sim.domain().separation(p.position[i], centre).length();
-        let b = (m.b_over_rho[i] * p.density[i]).length();
+        let b = (m.field(i, p.density[i])).length();
         if r > 0.1 && r < 0.2 {
             inside.push(b);
         } else if r > 0.45 {

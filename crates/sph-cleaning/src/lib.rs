@@ -151,6 +151,16 @@ pub fn gradient_pair(
     }
 }
 
+/// a's half of the symmetric [`gradient_pair`] (the term that carries a's
+/// kernel gradient `f_a` over Omega_a rho_a^2): -psi_a f_a r_hat /
+/// (Omega_a rho_a^2) for a's d(B_a/rho_a)/dt per unit m_b; b's reaction, per
+/// unit m_a, is its negative. For the single loop, which forms it before
+/// b's density (and so b's cleaning speed) is known.
+#[inline]
+pub fn gradient_half(a: &CleaningParticle, f_a: f64, r_hat: Vec3) -> Vec3 {
+    -(a.psi * a.inv_omega_rho2 * f_a) * r_hat
+}
+
 /// d(psi/c_h)/dt of a particle (Tricco, Price & Bate 2016):
 /// -c_h div B - (psi/c_h) sigma c_h/h - 1/2 (psi/c_h) div v, with `div_b`
 /// the difference divergence.
@@ -235,6 +245,10 @@ mod tests {
             let ab = gradient_pair(&a, &b, &PairGeometry::new(sep, fa, fb), Conjugacy::Symmetric);
             let ba = gradient_pair(&b, &a, &PairGeometry::new(-sep, fb, fa), Conjugacy::Symmetric);
             prop_assert!((ab + ba).length() <= 1e-12 * (1.0 + ab.length()));
+            // a's half of (a, b) and the reaction of b's half of (b, a).
+            let geometry = PairGeometry::new(sep, fa, fb);
+            let halves = gradient_half(&a, fa, geometry.r_hat) - gradient_half(&b, fb, -geometry.r_hat);
+            prop_assert!((halves - ab).length() <= 1e-12 * (1.0 + ab.length()));
         }
     }
 

@@ -45,7 +45,7 @@ pub use domain::{Axis, Boundary, Domain};
 pub use error::CoreError;
 pub use particles::{
     BoundaryFields, CleaningFields, EulerPotentialFields, EvolvedField, FieldGroups,
-    MagneticFields, Particles, ThermalFields, ViscositySwitchFields,
+    MagneticFields, MagneticVariable, Particles, ThermalFields, ViscositySwitchFields,
 };
 
 /// The vector type of phantom-rs: three `f64` components.

@@ -11,7 +11,8 @@ pub struct FieldGroups {
     pub thermal: bool,
     /// Per-particle artificial-viscosity parameter (a viscosity switch).
     pub viscosity_switch: bool,
-    /// Magnetic field, evolved as B/rho (Price 2012 Eq. 4).
+    /// Magnetic field, evolved as B/rho or as B ([`MagneticVariable`];
+    /// Price 2012 Eq. 4).
     pub magnetic: bool,
     /// Divergence-cleaning scalar psi/c_h (Tricco, Price & Bate 2016); needs `magnetic`.
     pub cleaning: bool,
@@ -50,13 +51,74 @@ pub struct ViscositySwitchFields {
     pub alpha: Vec<f64>,
 }
 
-/// Magnetic field per unit density, B/rho, and its rate of change.
+/// The variable the induction equation evolves for the magnetic field.
+///
+/// The two are the same semi-discrete equations: with the summation density
+/// and its grad-h term, the SPH continuity equation
+/// d rho_a/dt = -rho_a (div v)_a is an identity of the discretisation, so
+/// d(B/rho)_a/dt = (dB_a/dt)/rho_a - (B_a/rho_a^2) d rho_a/dt holds term by
+/// term between Price (2012) Eq. 4 in B and its B/rho form. Only the time
+/// integration, which advances one or the other, tells them apart (at its
+/// truncation error).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum MagneticVariable {
+    /// B/rho (PHANTOM's `Bevol`): d(B/rho)/dt = ((B/rho) . grad) v. A
+    /// neighbour's B needs its density, so MHD runs in the two-pass form.
+    #[default]
+    BOverRho,
+    /// B itself (Price 2012 Eq. 4): dB/dt = (B . grad) v - B div v. A
+    /// neighbour's B is known before its density, which lets the single loop
+    /// evaluate MHD.
+    Field,
+}
+
+impl MagneticVariable {
+    /// B from the evolved value and the density.
+    #[inline]
+    pub fn field(self, evolved: Vec3, density: f64) -> Vec3 {
+        match self {
+            MagneticVariable::BOverRho => evolved * density,
+            MagneticVariable::Field => evolved,
+        }
+    }
+
+    /// The evolved value for the field `b` at `density`.
+    #[inline]
+    pub fn evolved(self, b: Vec3, density: f64) -> Vec3 {
+        match self {
+            MagneticVariable::BOverRho => b / density,
+            MagneticVariable::Field => b,
+        }
+    }
+
+    /// The variable as the field tables and messages name it.
+    pub fn name(self) -> &'static str {
+        match self {
+            MagneticVariable::BOverRho => "B/rho",
+            MagneticVariable::Field => "B",
+        }
+    }
+
+    /// Its rate's name.
+    pub fn rate_name(self) -> &'static str {
+        match self {
+            MagneticVariable::BOverRho => "d(B/rho)/dt",
+            MagneticVariable::Field => "dB/dt",
+        }
+    }
+}
+
+/// The magnetic field as the variable the induction equation evolves (B/rho
+/// or B, as `variable` says), its rate of change and the field's derived
+/// quantities.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct MagneticFields {
-    /// B/rho (the evolved variable).
-    pub b_over_rho: Vec<Vec3>,
-    /// d(B/rho)/dt from the last force evaluation.
-    pub b_over_rho_rate: Vec<Vec3>,
+    /// Which variable `evolved` holds.
+    pub variable: MagneticVariable,
+    /// B/rho or B (the evolved variable).
+    pub evolved: Vec<Vec3>,
+    /// Its rate of change from the last force evaluation.
+    pub evolved_rate: Vec<Vec3>,
     /// div B (difference operator) from the last force evaluation.
     pub div_b: Vec<f64>,
     /// curl B (difference operator) from the last force evaluation.
@@ -64,6 +126,36 @@ pub struct MagneticFields {
     /// alpha_B of the artificial resistivity for the next evaluation (a
     /// switch sets it from the last one).
     pub alpha_b: Vec<f64>,
+}
+
+impl MagneticFields {
+    /// B of particle `i` at `density`.
+    #[inline]
+    pub fn field(&self, i: usize, density: f64) -> Vec3 {
+        self.variable.field(self.evolved[i], density)
+    }
+
+    /// Hold B/rho (as initial conditions give it: B over their density),
+    /// with zero rates.
+    pub fn set_b_over_rho(&mut self, b_over_rho: Vec<Vec3>) {
+        self.variable = MagneticVariable::BOverRho;
+        self.evolved_rate = vec![Vec3::ZERO; b_over_rho.len()];
+        self.evolved = b_over_rho;
+    }
+
+    /// Evolve `variable` from now on: the field at each particle's
+    /// `density` is kept and the rates are zeroed (the next evaluation
+    /// makes them).
+    pub fn convert_to(&mut self, variable: MagneticVariable, density: &[f64]) {
+        if variable == self.variable {
+            return;
+        }
+        for (value, &rho) in self.evolved.iter_mut().zip(density) {
+            *value = variable.evolved(self.variable.field(*value, rho), rho);
+        }
+        self.evolved_rate.fill(Vec3::ZERO);
+        self.variable = variable;
+    }
 }
 
 /// Divergence-cleaning scalar psi/c_h and its rate of change.
@@ -204,8 +296,9 @@ impl Particles {
                 alpha: vec![0.0; n],
             }),
             magnetic: groups.magnetic.then(|| MagneticFields {
-                b_over_rho: vec![Vec3::ZERO; n],
-                b_over_rho_rate: vec![Vec3::ZERO; n],
+                variable: MagneticVariable::default(),
+                evolved: vec![Vec3::ZERO; n],
+                evolved_rate: vec![Vec3::ZERO; n],
                 div_b: vec![0.0; n],
                 curl_b: vec![Vec3::ZERO; n],
                 alpha_b: vec![0.0; n],
@@ -378,7 +471,7 @@ impl Particles {
         )
     }
 
-    /// Every evolved field of the groups present (internal energy, B/rho,
+    /// Every evolved field of the groups present (internal energy, B/rho or B,
     /// psi/c_h, the Euler potentials), with the boundary flags; each group
     /// declares its own here, once.
     pub fn evolved_fields_mut(&mut self) -> (Vec<EvolvedField<'_>>, Option<&[bool]>) {
@@ -393,10 +486,10 @@ impl Particles {
         }
         if let Some(m) = self.magnetic.as_mut() {
             fields.push(EvolvedField::Vector {
-                name: "B/rho",
-                rate_name: "d(B/rho)/dt",
-                value: &mut m.b_over_rho,
-                rate: &m.b_over_rho_rate,
+                name: m.variable.name(),
+                rate_name: m.variable.rate_name(),
+                value: &mut m.evolved,
+                rate: &m.evolved_rate,
             });
         }
         if let Some(c) = self.cleaning.as_mut() {
@@ -465,8 +558,8 @@ impl Particles {
             cycles.apply(&mut v.alpha, order);
         }
         if let Some(m) = &mut self.magnetic {
-            cycles.apply(&mut m.b_over_rho, order);
-            cycles.apply(&mut m.b_over_rho_rate, order);
+            cycles.apply(&mut m.evolved, order);
+            cycles.apply(&mut m.evolved_rate, order);
             cycles.apply(&mut m.div_b, order);
             cycles.apply(&mut m.curl_b, order);
             cycles.apply(&mut m.alpha_b, order);
@@ -515,8 +608,8 @@ impl Particles {
             check("alpha", v.alpha.len())?;
         }
         if let Some(m) = &self.magnetic {
-            check("b_over_rho", m.b_over_rho.len())?;
-            check("b_over_rho_rate", m.b_over_rho_rate.len())?;
+            check("evolved", m.evolved.len())?;
+            check("evolved_rate", m.evolved_rate.len())?;
             check("div_b", m.div_b.len())?;
             check("curl_b", m.curl_b.len())?;
             check("alpha_b", m.alpha_b.len())?;
@@ -563,7 +656,7 @@ impl Particles {
             total += b(&v.alpha);
         }
         if let Some(m) = &self.magnetic {
-            total += b(&m.b_over_rho) + b(&m.b_over_rho_rate) + b(&m.curl_b);
+            total += b(&m.evolved) + b(&m.evolved_rate) + b(&m.curl_b);
             total += b(&m.div_b) + b(&m.alpha_b);
         }
         if let Some(c) = &self.cleaning {
@@ -627,7 +720,7 @@ mod tests {
         );
         assert_eq!(hydro.groups(), FieldGroups::default());
         assert!(hydro.magnetic().is_none() && hydro.cleaning().is_none());
-        assert_eq!(mhd.magnetic().unwrap().b_over_rho.len(), 100);
+        assert_eq!(mhd.magnetic().unwrap().evolved.len(), 100);
         // 7 always-present arrays: 3 Vec3 + 3 f64 + a u64 id = 104 bytes per particle.
         assert_eq!(hydro.heap_bytes(), 100 * 104);
         assert!(mhd.heap_bytes() > hydro.heap_bytes());

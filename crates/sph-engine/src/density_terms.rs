@@ -298,7 +298,8 @@ impl DensityTerms for MhdDensity<'_> {
         );
         let b = particle.field.unwrap_or_else(|| {
             let rate = self.previous_rates[a];
-            self.magnetic.predicted_b_over_rho(a, rate, particle.fixed) * rho
+            let evolved = self.magnetic.predicted_evolved(a, rate, particle.fixed);
+            self.magnetic.params.variable.field(evolved, rho)
         });
         let record = MhdParticle {
             b,

@@ -29,7 +29,7 @@ use sph_cleaning::{
 };
 use sph_core::{Mat3, Vec3};
 use sph_hydro::force::{ForceParams, ForceParticle, PairGeometry, pair_force};
-use sph_mhd::{MhdParams, MhdParticle, MhdSide, field_derivatives, mhd_pair};
+use sph_mhd::{MagneticVariable, MhdParams, MhdParticle, MhdSide, field_derivatives, mhd_pair};
 
 /// One pair (a, b) as the force pass sees it, from a's side.
 pub(crate) struct PairContext<'p> {
@@ -280,22 +280,26 @@ impl<F: FieldTerms> ForceTerms for Mhd<'_, F> {
         out: &mut Self::Out<'_>,
         k: usize,
     ) {
-        // The Borve correction, Price 2012 Eq. 10.
-        let own = &self.particles[a];
-        let f = own.tensile_factor(hydro_a.pressure, self.params);
-        shared.force.acceleration -= f * sums.div_b_symmetric * own.b;
-        let (div_b, curl_b, grad_b_norm) =
-            field_derivatives(&sums.grad_b, self.density[a].omega, hydro_a.density);
+        let done = mhd_completion(
+            &self.particles[a],
+            hydro_a,
+            &self.density[a],
+            self.params,
+            sums.d_b_over_rho,
+            sums.div_b_symmetric,
+            &sums.grad_b,
+        );
+        shared.force.acceleration -= done.correction;
         let (fields, sub) = out;
-        fields.b_over_rho_rate[k] = sums.d_b_over_rho;
-        fields.grad_b_norm[k] = grad_b_norm;
-        fields.div_b[k] = div_b;
-        fields.curl_b[k] = curl_b;
+        fields.evolved_rate[k] = done.rate;
+        fields.grad_b_norm[k] = done.grad_b_norm;
+        fields.div_b[k] = done.div_b;
+        fields.curl_b[k] = done.curl_b;
         let particle = FieldParticle {
             a,
             hydro_a,
             density: &self.density[a],
-            div_b,
+            div_b: done.div_b,
         };
         self.field.finish(&particle, &sums.field, shared, sub, k);
     }
@@ -303,14 +307,14 @@ impl<F: FieldTerms> ForceTerms for Mhd<'_, F> {
     fn split<'o>(out: Self::Out<'o>, lengths: &[usize]) -> Vec<Self::Out<'o>> {
         let (fields, sub) = out;
         let lengths_iter = || lengths.iter().copied();
-        split_by_lengths(fields.b_over_rho_rate, lengths_iter())
+        split_by_lengths(fields.evolved_rate, lengths_iter())
             .into_iter()
             .zip(split_by_lengths(fields.grad_b_norm, lengths_iter()))
             .zip(split_by_lengths(fields.div_b, lengths_iter()))
             .zip(split_by_lengths(fields.curl_b, lengths_iter()))
             .map(
-                |(((b_over_rho_rate, grad_b_norm), div_b), curl_b)| MhdOutputs {
-                    b_over_rho_rate,
+                |(((evolved_rate, grad_b_norm), div_b), curl_b)| MhdOutputs {
+                    evolved_rate,
                     grad_b_norm,
                     div_b,
                     curl_b,
@@ -319,6 +323,75 @@ impl<F: FieldTerms> ForceTerms for Mhd<'_, F> {
             .zip(F::split(sub, lengths))
             .collect()
     }
+}
+
+/// What completing a particle's MHD sums gives (both loop forms).
+pub(crate) struct MhdCompletion {
+    /// f(beta) B, and the Borve correction (Price 2012 Eq. 10) it makes of
+    /// the summed (div B)_sym / rho, to subtract from the acceleration.
+    pub tensile: Vec3,
+    pub correction: Vec3,
+    /// The rate of the evolved variable.
+    pub rate: Vec3,
+    pub div_b: f64,
+    pub curl_b: Vec3,
+    pub grad_b_norm: f64,
+}
+
+/// Complete particle a's MHD sums (times m_b): `d_b_over_rho` summed
+/// d(B/rho)/dt, `div_b_symmetric` (div B)_sym / rho, `grad_b` the
+/// difference-gradient sum.
+#[inline]
+pub(crate) fn mhd_completion(
+    own: &MhdParticle,
+    hydro_a: &ForceParticle,
+    density_a: &DensityResult,
+    params: &MhdParams,
+    d_b_over_rho: Vec3,
+    div_b_symmetric: f64,
+    grad_b: &Mat3,
+) -> MhdCompletion {
+    let f = own.tensile_factor(hydro_a.pressure, params);
+    let correction = f * div_b_symmetric * own.b;
+    let (div_b, curl_b, grad_b_norm) = field_derivatives(grad_b, density_a.omega, hydro_a.density);
+    let rate = match params.variable {
+        MagneticVariable::BOverRho => d_b_over_rho,
+        // dB/dt = rho d(B/rho)/dt + (B/rho) d rho/dt with the SPH
+        // continuity equation d rho/dt = -rho div v, div v the density
+        // pass's (the same estimator; `MagneticVariable`).
+        MagneticVariable::Field => hydro_a.density * d_b_over_rho - own.b * density_a.div_v,
+    };
+    MhdCompletion {
+        tensile: f * own.b,
+        correction,
+        rate,
+        div_b,
+        curl_b,
+        grad_b_norm,
+    }
+}
+
+/// The cleaning's completion of a particle once its div B is known:
+/// d(psi/c_h)/dt (`sph_cleaning::psi_rate`) and the cleaning speed c_h from
+/// the fast speed in its record (its timestep limit).
+#[inline]
+pub(crate) fn cleaning_completion(
+    psi_over_ch: f64,
+    div_b: f64,
+    density_a: &DensityResult,
+    fast_speed: f64,
+    params: &CleaningParams,
+) -> (f64, f64) {
+    let speed = params.cleaning_speed(fast_speed);
+    let rate = psi_rate(
+        psi_over_ch,
+        div_b,
+        density_a.div_v,
+        speed,
+        density_a.h,
+        params,
+    );
+    (rate, speed)
 }
 
 /// Particle a as [`Mhd`] completes it, for its field sub-terms' finish.
@@ -467,17 +540,15 @@ impl FieldTerms for Cleaning<'_> {
         out: &mut &mut [f64],
         k: usize,
     ) {
-        let d = particle.density;
-        let speed = self.params.cleaning_speed(particle.hydro_a.sound_speed);
-        shared.force.signal_speed = shared.force.signal_speed.max(speed);
-        out[k] = psi_rate(
+        let (rate, speed) = cleaning_completion(
             self.psi_over_ch[particle.a],
             particle.div_b,
-            d.div_v,
-            speed,
-            d.h,
+            particle.density,
+            particle.hydro_a.sound_speed,
             self.params,
         );
+        shared.force.signal_speed = shared.force.signal_speed.max(speed);
+        out[k] = rate;
     }
 
     fn split<'o>(out: Self::Out<'o>, lengths: &[usize]) -> Vec<Self::Out<'o>> {
@@ -626,7 +697,7 @@ mod tests {
             force: &mut force,
             heating: None,
             mhd: b.map(|_| MhdOutputs {
-                b_over_rho_rate: &mut rate,
+                evolved_rate: &mut rate,
                 grad_b_norm: &mut norm,
                 div_b: &mut div,
                 curl_b: &mut curl,

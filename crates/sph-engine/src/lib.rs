@@ -41,6 +41,7 @@ mod density_terms;
 mod diagnostics;
 mod error;
 mod force_terms;
+mod half_terms;
 mod modules;
 mod passes;
 mod physics;
@@ -49,7 +50,9 @@ pub mod time_bins;
 
 pub use diagnostics::{Diagnostics, StepTimings, TimestepDiagnostics};
 pub use error::EngineError;
-pub use physics::{LoopChoice, LoopForm, Physics, TimestepChoice, Timesteps};
+pub use physics::{
+    LoopChoice, LoopForm, MagneticVariableChoice, Physics, TimestepChoice, Timesteps,
+};
 pub use simulation::{
     IntegratorState, MIN_SINGLE_LOOP_GROUPS, ParticleRates, ScheduleState, Simulation,
 };

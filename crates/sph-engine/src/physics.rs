@@ -3,6 +3,7 @@
 use crate::EngineError;
 use serde::{Deserialize, Serialize};
 use sph_cleaning::{CleaningParams, EulerPotentialParams};
+use sph_core::MagneticVariable;
 use sph_core::module::{ParamError, SceneSection, require_non_negative};
 use sph_driving::DrivingParams;
 use sph_external::ExternalPotential;
@@ -29,9 +30,10 @@ pub enum LoopForm {
     /// evaluation per pair per step (about 1.5x faster than the two-pass
     /// form; `cargo xtask bench`). The reactions are summed in a fixed number
     /// of cell groups (4 up to 4 threads), so results are bit-identical for
-    /// any thread count up to 4 and differ at round-off level beyond. Needs
+    /// any thread count up to 4 and differ at round-off level beyond. Reads
     /// nothing of a neighbour's density, so artificial conductivity (whose
-    /// signal speed uses P_b) is not available.
+    /// signal speed uses P_b) is not available, and MHD only evolving B
+    /// ([`Physics::single_loop_refusal`]).
     SingleLoop,
 }
 
@@ -41,7 +43,8 @@ pub enum LoopForm {
 #[serde(rename_all = "kebab-case")]
 pub enum LoopChoice {
     /// The faster form the physics allows: the single loop, unless
-    /// conductivity or MHD needs the two passes.
+    /// [`Physics::single_loop_refusal`] or individual timesteps need the two
+    /// passes.
     #[default]
     Auto,
     /// [`LoopForm::TwoPass`].
@@ -52,8 +55,8 @@ pub enum LoopChoice {
 
 impl LoopForm {
     /// The faster form that the physics allows: the single loop, unless
-    /// artificial conductivity or MHD is on (`needs_two_pass`: both use
-    /// the neighbour's density or pressure, known only after a density pass).
+    /// `needs_two_pass` (a term that reads the neighbour's density or
+    /// pressure, known only after a density pass).
     pub fn preferred(needs_two_pass: bool) -> Self {
         if needs_two_pass {
             LoopForm::TwoPass
@@ -89,6 +92,22 @@ pub enum TimestepChoice {
     Individual,
 }
 
+/// The magnetic variable a scene asks for (`[mhd] variable`), before
+/// [`Physics::magnetic_variable_for`] resolves `auto`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MagneticVariableChoice {
+    /// B where that lets the single loop evaluate the step (global
+    /// timesteps and MHD terms it can split), B/rho otherwise, so a
+    /// two-pass run keeps PHANTOM's variable.
+    #[default]
+    Auto,
+    /// [`MagneticVariable::BOverRho`].
+    BOverRho,
+    /// [`MagneticVariable::Field`].
+    B,
+}
+
 /// Everything that decides the equations a simulation solves.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Physics {
@@ -117,7 +136,7 @@ pub struct Physics {
     /// Turbulence driving (needs a periodic box); `None`: no driving force.
     pub driving: Option<DrivingParams>,
     /// B from Euler potentials (needs `mhd`, excludes `cleaning`); `None`:
-    /// B/rho is evolved by the induction equation.
+    /// B/rho or B is evolved by the induction equation.
     pub euler_potentials: Option<EulerPotentialParams>,
     /// A fixed external gravitational potential; `None`: none.
     pub external: Option<ExternalPotential>,
@@ -208,13 +227,105 @@ impl Physics {
     pub fn loop_form_for(&self, choice: LoopChoice) -> LoopForm {
         match choice {
             LoopChoice::Auto => LoopForm::preferred(
-                self.force.conductivity.is_some()
-                    || self.mhd.is_some()
-                    || self.timesteps == Timesteps::Individual,
+                self.single_loop_refusal().is_some() || self.timesteps == Timesteps::Individual,
             ),
             LoopChoice::TwoPass => LoopForm::TwoPass,
             LoopChoice::SingleLoop => LoopForm::SingleLoop,
         }
+    }
+
+    /// The magnetic variable `choice` asks for, `auto` resolved: B where
+    /// the loop form `loop_choice` then resolves to the single loop, B/rho
+    /// otherwise (the timesteps must be resolved first).
+    pub fn magnetic_variable_for(
+        &self,
+        choice: MagneticVariableChoice,
+        loop_choice: LoopChoice,
+    ) -> MagneticVariable {
+        match choice {
+            MagneticVariableChoice::BOverRho => MagneticVariable::BOverRho,
+            MagneticVariableChoice::B => MagneticVariable::Field,
+            MagneticVariableChoice::Auto => {
+                let with_field = Physics {
+                    mhd: self.mhd.map(|m| MhdParams {
+                        variable: MagneticVariable::Field,
+                        ..m
+                    }),
+                    ..self.clone()
+                };
+                match with_field.loop_form_for(loop_choice) {
+                    LoopForm::SingleLoop => MagneticVariable::Field,
+                    LoopForm::TwoPass => MagneticVariable::BOverRho,
+                }
+            }
+        }
+    }
+
+    /// What keeps the single loop from evaluating these terms, as the
+    /// error that names the key at fault; `None` where it can. The single
+    /// loop gives each pair term that carries a's kernel gradient over
+    /// Omega_a rho_a^2 to a, and its reaction to b, before b's density is
+    /// known: every such term may read of b only what is known at the
+    /// start of the step. The one place the rule is written: `validate`
+    /// refuses an explicit single loop with it, `auto` picks two passes on
+    /// it. (Individual timesteps and the pair Courant signal are refused
+    /// on their own keys.)
+    pub fn single_loop_refusal(&self) -> Option<ParamError> {
+        let refuse = |key: &str, reason: &str| Some(ParamError::new(key, reason));
+        if self.force.conductivity.is_some() {
+            return refuse(
+                "physics.loop",
+                "\"single-loop\" cannot evaluate artificial conductivity (its signal speed \
+                 needs the neighbour's pressure before that is known); use \"two-pass\" or \
+                 \"auto\", or set physics.conductivity = 0",
+            );
+        }
+        let Some(mhd) = &self.mhd else {
+            return None;
+        };
+        if mhd.variable == MagneticVariable::BOverRho {
+            return refuse(
+                "mhd.variable",
+                "evolving B/rho, the single loop would need the neighbour's B = rho B/rho \
+                 before its density is known; evolve B (\"b\" or \"auto\") or use \
+                 physics.loop = \"two-pass\"",
+            );
+        }
+        if mhd.tensile == sph_mhd::TensileCorrection::Morris {
+            return refuse(
+                "mhd.tensile",
+                "the single loop does not split Morris's force; use \"phantom\", \"always\" or \
+                 \"never\", or physics.loop = \"two-pass\"",
+            );
+        }
+        if mhd.resistivity != sph_mhd::Resistivity::None
+            && mhd.resistive_signal_speed == sph_mhd::ResistiveSignalSpeed::Alfven
+        {
+            return refuse(
+                "mhd.resistive_signal_speed",
+                "the Alfven signal speed needs the neighbour's density before the single loop \
+                 knows it; use \"v-cross-r\" or physics.loop = \"two-pass\"",
+            );
+        }
+        if self
+            .cleaning
+            .is_some_and(|c| c.conjugacy == sph_cleaning::Conjugacy::Difference)
+        {
+            return refuse(
+                "mhd.divergence",
+                "the difference gradient of psi needs the neighbour's cleaning speed (its \
+                 density) before the single loop knows it; use \"cleaning\" or \
+                 physics.loop = \"two-pass\"",
+            );
+        }
+        if self.euler_potentials.is_some() {
+            return refuse(
+                "mhd.divergence",
+                "Euler potentials derive B from their gradients, which need every neighbour's \
+                 density; use physics.loop = \"two-pass\" or \"auto\"",
+            );
+        }
+        None
     }
 
     /// Check every parameter and every combination; the error names the
@@ -254,14 +365,6 @@ impl Physics {
                     "an isothermal gas has no energy equation to conduct; set it to 0",
                 );
             }
-            if self.loop_form == LoopForm::SingleLoop {
-                return fail(
-                    "physics.loop",
-                    "\"single-loop\" cannot evaluate artificial conductivity (its signal speed \
-                     needs the neighbour's pressure before that is known); use \"two-pass\" or \
-                     \"auto\", or set physics.conductivity = 0",
-                );
-            }
         }
         self.timestep
             .validate()
@@ -285,14 +388,11 @@ impl Physics {
             mhd.resistivity
                 .validate()
                 .map_err(section("mhd.resistivity"))?;
-            if self.loop_form == LoopForm::SingleLoop {
-                return fail(
-                    "physics.loop",
-                    "MHD needs the two-pass form (the resistivity and the difference div B use \
-                     the neighbour's B = rho B/rho, known only after the density pass); use \
-                     \"two-pass\" or \"auto\"",
-                );
-            }
+        }
+        if self.loop_form == LoopForm::SingleLoop
+            && let Some(refusal) = self.single_loop_refusal()
+        {
+            return Err(refusal);
         }
         if let Some(cleaning) = &self.cleaning {
             if self.mhd.is_none() {

@@ -2,7 +2,7 @@
 //! carries, with its name, components, units and owning physics. Writers and
 //! readers iterate over [`FIELDS`], so the formats cannot drift apart.
 
-use sph_core::{Particles, Vec3};
+use sph_core::{MagneticVariable, Particles, Vec3};
 
 /// Which part of the physics owns a field (and so whether a run has it).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -13,8 +13,10 @@ pub enum Owner {
     Thermal,
     /// A viscosity switch: per-particle alpha.
     ViscositySwitch,
-    /// MHD: B/rho.
+    /// MHD: the field, whichever variable is evolved.
     Magnetic,
+    /// MHD evolving this variable: its value and rate.
+    MagneticVariable(MagneticVariable),
     /// Divergence cleaning: psi/c_h.
     Cleaning,
     /// Fixed boundary particles.
@@ -64,9 +66,10 @@ pub struct FieldSpec {
     pub description: &'static str,
     /// Storage type.
     pub kind: Kind,
-    /// Computed from other fields when written (as `SmoothingLength` = R h);
+    /// Whether, for these particles, it is computed from other fields when
+    /// written (as `SmoothingLength` = R h, or B from an evolved B/rho) and
     /// never read back from a phantom-rs file, which holds its sources.
-    pub derived: bool,
+    pub derived: fn(&Particles) -> bool,
     /// How PHANTOM's native dump stores it, if it does.
     pub phantom: Option<PhantomArray>,
     /// Its values as f64, `components` per particle, when the particles
@@ -112,7 +115,7 @@ pub const FIELDS: &[FieldSpec] = &[
         owner: Owner::Core,
         description: "particle positions",
         kind: Kind::Real,
-        derived: false,
+        derived: never,
         phantom: phantom(&["x", "y", "z"], PhantomType::Real),
         get: |p, _| Some(flatten(&p.position)),
         set: |p, v| p.position = unflatten(v),
@@ -124,7 +127,7 @@ pub const FIELDS: &[FieldSpec] = &[
         owner: Owner::Core,
         description: "particle velocities",
         kind: Kind::Real,
-        derived: false,
+        derived: never,
         phantom: phantom(&["vx", "vy", "vz"], PhantomType::Real),
         get: |p, _| Some(flatten(&p.velocity)),
         set: |p, v| p.velocity = unflatten(v),
@@ -136,7 +139,7 @@ pub const FIELDS: &[FieldSpec] = &[
         owner: Owner::Core,
         description: "particle masses",
         kind: Kind::Real,
-        derived: false,
+        derived: never,
         phantom: None,
         get: |p, _| Some(p.mass.clone()),
         set: |p, v| p.mass = v.to_vec(),
@@ -148,7 +151,7 @@ pub const FIELDS: &[FieldSpec] = &[
         owner: Owner::Core,
         description: "persistent particle identifiers",
         kind: Kind::Id,
-        derived: false,
+        derived: never,
         phantom: phantom(&["iorig"], PhantomType::Int8),
         get: |p, _| Some(p.id.iter().map(|&i| i as f64).collect()),
         set: |p, v| p.id = v.iter().map(|&i| i as u64).collect(),
@@ -160,7 +163,7 @@ pub const FIELDS: &[FieldSpec] = &[
         owner: Owner::Core,
         description: "SPH density, rho = m (hfact/h)^3",
         kind: Kind::Real,
-        derived: false,
+        derived: never,
         phantom: None,
         get: |p, _| Some(p.density.clone()),
         set: |p, v| p.density = v.to_vec(),
@@ -172,7 +175,7 @@ pub const FIELDS: &[FieldSpec] = &[
         owner: Owner::Core,
         description: "kernel support radius R h (GADGET/yt convention: W vanishes beyond it)",
         kind: Kind::Real,
-        derived: true,
+        derived: always,
         phantom: None,
         get: |p, radius| Some(p.smoothing_length.iter().map(|h| radius * h).collect()),
         set: |_, _| {},
@@ -184,7 +187,7 @@ pub const FIELDS: &[FieldSpec] = &[
         owner: Owner::Core,
         description: "the smoothing length h of h = hfact (m/rho)^(1/3) (PHANTOM's h)",
         kind: Kind::Real,
-        derived: false,
+        derived: never,
         phantom: phantom(&["h"], PhantomType::Real4),
         get: |p, _| Some(p.smoothing_length.clone()),
         set: |p, v| p.smoothing_length = v.to_vec(),
@@ -196,7 +199,7 @@ pub const FIELDS: &[FieldSpec] = &[
         owner: Owner::Core,
         description: "accelerations from the last force evaluation",
         kind: Kind::Real,
-        derived: false,
+        derived: never,
         phantom: None,
         get: |p, _| Some(flatten(&p.acceleration)),
         set: |p, v| p.acceleration = unflatten(v),
@@ -208,7 +211,7 @@ pub const FIELDS: &[FieldSpec] = &[
         owner: Owner::Thermal,
         description: "specific internal energy u",
         kind: Kind::Real,
-        derived: false,
+        derived: never,
         phantom: phantom(&["u"], PhantomType::Real),
         get: |p, _| p.thermal().map(|g| g.internal_energy.clone()),
         set: |p, v| {
@@ -224,7 +227,7 @@ pub const FIELDS: &[FieldSpec] = &[
         owner: Owner::Thermal,
         description: "du/dt from the last force evaluation",
         kind: Kind::Real,
-        derived: false,
+        derived: never,
         phantom: None,
         get: |p, _| p.thermal().map(|g| g.internal_energy_rate.clone()),
         set: |p, v| {
@@ -240,7 +243,7 @@ pub const FIELDS: &[FieldSpec] = &[
         owner: Owner::ViscositySwitch,
         description: "artificial viscosity alpha",
         kind: Kind::Real,
-        derived: false,
+        derived: never,
         phantom: phantom(&["alpha"], PhantomType::Real4),
         get: |p, _| p.viscosity_switch().map(|g| g.alpha.clone()),
         set: |p, v| {
@@ -253,15 +256,15 @@ pub const FIELDS: &[FieldSpec] = &[
         name: "MagneticFieldOverDensity",
         components: 3,
         dimensions: dims(2, -1, -1),
-        owner: Owner::Magnetic,
+        owner: Owner::MagneticVariable(MagneticVariable::BOverRho),
         description: "B/rho in code units (mu0 = 1)",
         kind: Kind::Real,
-        derived: false,
+        derived: never,
         phantom: None,
-        get: |p, _| p.magnetic().map(|g| flatten(&g.b_over_rho)),
+        get: |p, _| p.magnetic().map(|g| flatten(&g.evolved)),
         set: |p, v| {
             if let Some(g) = p.magnetic_mut() {
-                g.b_over_rho = unflatten(v);
+                g.evolved = unflatten(v);
             }
         },
     },
@@ -269,15 +272,31 @@ pub const FIELDS: &[FieldSpec] = &[
         name: "MagneticFieldOverDensityRate",
         components: 3,
         dimensions: dims(2, -1, -2),
-        owner: Owner::Magnetic,
+        owner: Owner::MagneticVariable(MagneticVariable::BOverRho),
         description: "d(B/rho)/dt",
         kind: Kind::Real,
-        derived: false,
+        derived: never,
         phantom: None,
-        get: |p, _| p.magnetic().map(|g| flatten(&g.b_over_rho_rate)),
+        get: |p, _| p.magnetic().map(|g| flatten(&g.evolved_rate)),
         set: |p, v| {
             if let Some(g) = p.magnetic_mut() {
-                g.b_over_rho_rate = unflatten(v);
+                g.evolved_rate = unflatten(v);
+            }
+        },
+    },
+    FieldSpec {
+        name: "MagneticFieldRate",
+        components: 3,
+        dimensions: dims(-1, 1, -2),
+        owner: Owner::MagneticVariable(MagneticVariable::Field),
+        description: "dB/dt",
+        kind: Kind::Real,
+        derived: never,
+        phantom: None,
+        get: |p, _| p.magnetic().map(|g| flatten(&g.evolved_rate)),
+        set: |p, v| {
+            if let Some(g) = p.magnetic_mut() {
+                g.evolved_rate = unflatten(v);
             }
         },
     },
@@ -286,9 +305,9 @@ pub const FIELDS: &[FieldSpec] = &[
         components: 3,
         dimensions: dims(-1, 1, -1),
         owner: Owner::Magnetic,
-        description: "magnetic field B = rho (B/rho), code units with mu0 = 1",
+        description: "magnetic field B (evolved, or rho (B/rho)), code units with mu0 = 1",
         kind: Kind::Real,
-        derived: true,
+        derived: unless_b_is_evolved,
         phantom: phantom(&["Bx", "By", "Bz"], PhantomType::Real),
         get: magnetic_field,
         set: set_magnetic_field,
@@ -300,7 +319,7 @@ pub const FIELDS: &[FieldSpec] = &[
         owner: Owner::Magnetic,
         description: "div B (difference operator) from the last force evaluation",
         kind: Kind::Real,
-        derived: false,
+        derived: never,
         phantom: phantom(&["divB"], PhantomType::Real4),
         get: |p, _| p.magnetic().map(|g| g.div_b.clone()),
         set: |p, v| {
@@ -316,7 +335,7 @@ pub const FIELDS: &[FieldSpec] = &[
         owner: Owner::Magnetic,
         description: "curl B (difference operator) from the last force evaluation",
         kind: Kind::Real,
-        derived: false,
+        derived: never,
         phantom: phantom(&["curlBx", "curlBy", "curlBz"], PhantomType::Real4),
         get: |p, _| p.magnetic().map(|g| flatten(&g.curl_b)),
         set: |p, v| {
@@ -332,7 +351,7 @@ pub const FIELDS: &[FieldSpec] = &[
         owner: Owner::Magnetic,
         description: "artificial resistivity alpha_B for the next evaluation",
         kind: Kind::Real,
-        derived: false,
+        derived: never,
         phantom: None,
         get: |p, _| p.magnetic().map(|g| g.alpha_b.clone()),
         set: |p, v| {
@@ -348,7 +367,7 @@ pub const FIELDS: &[FieldSpec] = &[
         owner: Owner::Cleaning,
         description: "psi/c_h (Tricco, Price & Bate 2016)",
         kind: Kind::Real,
-        derived: false,
+        derived: never,
         phantom: phantom(&["psi"], PhantomType::Real),
         get: |p, _| p.cleaning().map(|g| g.psi_over_ch.clone()),
         set: |p, v| {
@@ -364,7 +383,7 @@ pub const FIELDS: &[FieldSpec] = &[
         owner: Owner::Cleaning,
         description: "d(psi/c_h)/dt",
         kind: Kind::Real,
-        derived: false,
+        derived: never,
         phantom: None,
         get: |p, _| p.cleaning().map(|g| g.psi_over_ch_rate.clone()),
         set: |p, v| {
@@ -380,7 +399,7 @@ pub const FIELDS: &[FieldSpec] = &[
         owner: Owner::EulerPotentials,
         description: "alpha_E less its background gradient (B = grad alpha_E x grad beta_E)",
         kind: Kind::Real,
-        derived: false,
+        derived: never,
         phantom: None,
         get: |p, _| p.euler_potentials().map(|g| g.alpha.clone()),
         set: |p, v| {
@@ -396,7 +415,7 @@ pub const FIELDS: &[FieldSpec] = &[
         owner: Owner::EulerPotentials,
         description: "beta_E less its background gradient",
         kind: Kind::Real,
-        derived: false,
+        derived: never,
         phantom: None,
         get: |p, _| p.euler_potentials().map(|g| g.beta.clone()),
         set: |p, v| {
@@ -412,7 +431,7 @@ pub const FIELDS: &[FieldSpec] = &[
         owner: Owner::EulerPotentials,
         description: "d alpha_E/dt (dissipation and background advection)",
         kind: Kind::Real,
-        derived: false,
+        derived: never,
         phantom: None,
         get: |p, _| p.euler_potentials().map(|g| g.alpha_rate.clone()),
         set: |p, v| {
@@ -428,7 +447,7 @@ pub const FIELDS: &[FieldSpec] = &[
         owner: Owner::EulerPotentials,
         description: "d beta_E/dt",
         kind: Kind::Real,
-        derived: false,
+        derived: never,
         phantom: None,
         get: |p, _| p.euler_potentials().map(|g| g.beta_rate.clone()),
         set: |p, v| {
@@ -444,7 +463,7 @@ pub const FIELDS: &[FieldSpec] = &[
         owner: Owner::Boundary,
         description: "1 for a fixed boundary particle",
         kind: Kind::Flag,
-        derived: false,
+        derived: never,
         phantom: None,
         get: |p, _| {
             p.boundary()
@@ -466,6 +485,7 @@ pub fn present(particles: &Particles, owner: Owner) -> bool {
         Owner::Thermal => g.thermal,
         Owner::ViscositySwitch => g.viscosity_switch,
         Owner::Magnetic => g.magnetic,
+        Owner::MagneticVariable(v) => particles.magnetic().is_some_and(|m| m.variable == v),
         Owner::Cleaning => g.cleaning,
         Owner::Boundary => g.boundary,
         Owner::EulerPotentials => g.euler_potentials,
@@ -482,26 +502,40 @@ fn unflatten(v: &[f64]) -> Vec<Vec3> {
         .collect()
 }
 
-/// B = rho (B/rho), as PHANTOM stores it.
+/// Never derived: always read back.
+fn never(_: &Particles) -> bool {
+    false
+}
+
+/// Always derived: never read back.
+fn always(_: &Particles) -> bool {
+    true
+}
+
+/// B is read back where it is the evolved variable, and derived from B/rho
+/// otherwise.
+fn unless_b_is_evolved(p: &Particles) -> bool {
+    p.magnetic()
+        .is_none_or(|m| m.variable != MagneticVariable::Field)
+}
+
+/// B, as PHANTOM stores it: the evolved B, or rho (B/rho).
 fn magnetic_field(p: &Particles, _radius: f64) -> Option<Vec<f64>> {
     let m = p.magnetic()?;
-    let field: Vec<Vec3> = m
-        .b_over_rho
-        .iter()
-        .zip(&p.density)
-        .map(|(b, rho)| *b * *rho)
-        .collect();
+    let field: Vec<Vec3> = (0..p.len()).map(|i| m.field(i, p.density[i])).collect();
     Some(flatten(&field))
 }
 
-/// B (PHANTOM's Bx, By, Bz) into B/rho: needs the density set first.
+/// B (PHANTOM's Bx, By, Bz) into the evolved variable: B/rho needs the
+/// density set first.
 fn set_magnetic_field(p: &mut Particles, values: &[f64]) {
     let density = p.density.clone();
     if let Some(m) = p.magnetic_mut() {
-        m.b_over_rho = unflatten(values)
+        let variable = m.variable;
+        m.evolved = unflatten(values)
             .into_iter()
             .zip(density)
-            .map(|(b, rho)| b / rho)
+            .map(|(b, rho)| variable.evolved(b, rho))
             .collect();
     }
 }
@@ -519,8 +553,8 @@ pub fn extract(spec: &FieldSpec, p: &Particles, radius: f64) -> Option<Vec<f64>>
 /// Store a field read back from a file into `p` (whose groups must already
 /// include the field's owner), by the field's own accessor.
 /// `SmoothingLength` (R h) is not read back: `SmoothingLengthH` is the
-/// evolved quantity. `MagneticField` (B, as PHANTOM stores it) becomes B/rho
-/// with the density already in `p`.
+/// evolved quantity. `MagneticField` (B, as PHANTOM stores it) becomes the
+/// evolved variable (B/rho with the density already in `p`).
 pub fn inject(spec: &FieldSpec, p: &mut Particles, values: &[f64]) {
     (spec.set)(p, values);
 }
@@ -551,8 +585,8 @@ mod tests {
         t.internal_energy_rate = (0..n).map(|i| value(i, 7.0)).collect();
         p.viscosity_switch_mut().unwrap().alpha = (0..n).map(|i| value(i, 8.0)).collect();
         let m = p.magnetic_mut().unwrap();
-        m.b_over_rho = (0..n).map(|i| vector(i, 9.0)).collect();
-        m.b_over_rho_rate = (0..n).map(|i| vector(i, 10.0)).collect();
+        m.evolved = (0..n).map(|i| vector(i, 9.0)).collect();
+        m.evolved_rate = (0..n).map(|i| vector(i, 10.0)).collect();
         m.div_b = (0..n).map(|i| value(i, 11.0)).collect();
         m.curl_b = (0..n).map(|i| vector(i, 12.0)).collect();
         m.alpha_b = (0..n).map(|i| value(i, 13.0)).collect();
@@ -574,10 +608,28 @@ mod tests {
     /// is read with `components` values per particle; names are unique.
     #[test]
     fn every_field_reads_and_stores_its_own_array() {
-        let source = every_group();
-        let blank = Particles::new(source.len(), source.groups());
-        for spec in FIELDS {
-            let values = extract(spec, &source, 2.0).unwrap_or_else(|| panic!("{}", spec.name));
+        let mut exercised = std::collections::BTreeSet::new();
+        for variable in [MagneticVariable::BOverRho, MagneticVariable::Field] {
+            let mut source = every_group();
+            source.magnetic_mut().unwrap().variable = variable;
+            let mut blank = Particles::new(source.len(), source.groups());
+            blank.magnetic_mut().unwrap().variable = variable;
+            exercised.extend(fields_read_and_store_their_own_arrays(&source, &blank));
+        }
+        assert_eq!(exercised.len(), FIELDS.len(), "a field no particles carry");
+    }
+
+    /// Every field of `source`'s groups (its magnetic variable's among them)
+    /// through `get` and `set` into a copy of `blank`; the names of those
+    /// exercised.
+    fn fields_read_and_store_their_own_arrays(
+        source: &Particles,
+        blank: &Particles,
+    ) -> Vec<&'static str> {
+        let mut names = Vec::new();
+        for spec in FIELDS.iter().filter(|s| present(source, s.owner)) {
+            names.push(spec.name);
+            let values = extract(spec, source, 2.0).unwrap_or_else(|| panic!("{}", spec.name));
             assert_eq!(
                 values.len(),
                 spec.components * source.len(),
@@ -590,11 +642,12 @@ mod tests {
                 "{} is declared twice",
                 spec.name
             );
-            if spec.derived {
+            if (spec.derived)(source) {
                 continue;
             }
             let mut target = blank.clone();
-            // B is stored as B/rho: the density must be in place first.
+            // B evolving B/rho is stored as B/rho: the density must be in
+            // place first.
             target.density = source.density.clone();
             inject(spec, &mut target, &values);
             assert_eq!(
@@ -604,11 +657,12 @@ mod tests {
                 spec.name
             );
             assert_ne!(
-                extract(spec, &blank, 2.0).unwrap(),
+                extract(spec, blank, 2.0).unwrap(),
                 values,
                 "{}: the blank particles already held these values",
                 spec.name
             );
         }
+        names
     }
 }

@@ -152,7 +152,7 @@ pub fn read(path: &Path) -> Result<(Domain, Particles), SnapshotError> {
     }
     let densities = particles.density.clone();
     if let (Some(m), Some(b)) = (particles.magnetic_mut(), field) {
-        m.b_over_rho = (0..n).map(|i| vec3(&b, i) / densities[i]).collect();
+        m.set_b_over_rho((0..n).map(|i| vec3(&b, i) / densities[i]).collect());
     }
     particles
         .validate()

@@ -490,18 +490,25 @@ pub fn read(path: &Path) -> Result<(SnapshotMeta, Particles), SnapshotError> {
     let groups = FieldGroups {
         thermal: has("InternalEnergy"),
         viscosity_switch: has("ViscosityAlpha"),
-        magnetic: has("MagneticFieldOverDensity"),
+        magnetic: has("MagneticFieldOverDensity") || has("MagneticFieldRate"),
         cleaning: has("DivergenceCleaningPsiOverCh"),
         boundary: has("Fixed"),
         euler_potentials: has("EulerPotentialAlpha"),
     };
     let mut particles = Particles::new(n, groups);
+    // The file holds the variable its run evolved (and that variable's
+    // datasets): B with its rate, or B/rho with its own.
+    if let Some(m) = particles.magnetic_mut()
+        && has("MagneticFieldRate")
+    {
+        m.variable = sph_core::MagneticVariable::Field;
+    }
     let wanted: Vec<_> = FIELDS
         .iter()
         .filter(|s| present(&particles, s.owner))
         .collect();
     for spec in wanted {
-        if spec.derived {
+        if (spec.derived)(&particles) {
             continue;
         }
         let dataset = group

@@ -3,7 +3,7 @@
 
 use sph_core::rng::Xoshiro256StarStar;
 use sph_core::units::CodeUnits;
-use sph_core::{Domain, FieldGroups, Particles, Vec3};
+use sph_core::{Domain, FieldGroups, MagneticVariable, Particles, Vec3};
 use sph_io::snapshot::{self, SnapshotMeta, snapshot_path};
 
 fn scratch(name: &str) -> std::path::PathBuf {
@@ -31,10 +31,8 @@ fn random_particles(n: usize) -> Particles {
     p.thermal_mut().unwrap().internal_energy = values.clone();
     p.thermal_mut().unwrap().internal_energy_rate = values.iter().map(|v| v * 3.0).collect();
     p.viscosity_switch_mut().unwrap().alpha = values.iter().map(|v| v.abs()).collect();
-    p.magnetic_mut().unwrap().b_over_rho =
-        values.iter().map(|&v| Vec3::new(v, -v, 2.0 * v)).collect();
-    p.magnetic_mut().unwrap().b_over_rho_rate =
-        values.iter().map(|&v| Vec3::splat(v / 3.0)).collect();
+    p.magnetic_mut().unwrap().evolved = values.iter().map(|&v| Vec3::new(v, -v, 2.0 * v)).collect();
+    p.magnetic_mut().unwrap().evolved_rate = values.iter().map(|&v| Vec3::splat(v / 3.0)).collect();
     p.cleaning_mut().unwrap().psi_over_ch = values.iter().map(|v| v * v).collect();
     p.cleaning_mut().unwrap().psi_over_ch_rate = values.iter().map(|v| -v).collect();
     p.boundary_mut().unwrap().fixed = (0..n).map(|i| i % 3 == 0).collect();
@@ -75,6 +73,28 @@ fn round_trip_is_bit_identical() {
             .collect();
         assert!(leftovers.is_empty());
     }
+    // Evolving B itself, the file holds B (`MagneticField`, read back
+    // exactly) and dB/dt, and no B/rho.
+    let mut evolving_b = particles.clone();
+    evolving_b.magnetic_mut().unwrap().variable = MagneticVariable::Field;
+    let path = dir.join("evolving-b.h5");
+    snapshot::write(&path, &evolving_b, &meta(), false).unwrap();
+    let (_, read) = snapshot::read(&path).unwrap();
+    assert_eq!(read, evolving_b);
+    let file = hdf5::File::open(&path).unwrap();
+    let group = file.group("PartType0").unwrap();
+    assert!(group.dataset("MagneticFieldRate").is_ok());
+    assert!(group.dataset("MagneticFieldOverDensity").is_err());
+    // Evolving B/rho, no dB/dt is written.
+    let path = dir.join("evolving-b-over-rho.h5");
+    snapshot::write(&path, &particles, &meta(), false).unwrap();
+    let file = hdf5::File::open(&path).unwrap();
+    assert!(
+        file.group("PartType0")
+            .unwrap()
+            .dataset("MagneticFieldRate")
+            .is_err()
+    );
     assert!(snapshot_path(&dir, "run", 7).ends_with("run_00007.h5"));
     // Only the groups a run has are written.
     let hydro = Particles::new(10, FieldGroups::default());
@@ -191,8 +211,8 @@ fn phantom_dump_round_trip_keeps_every_field_it_stores() {
         assert!((back.viscosity_switch().unwrap().alpha[i] - alpha).abs() <= 6e-8 * alpha);
         assert!(rel(back.density[i], p.density[i]) < 2e-7);
         let (a, b) = (
-            back.magnetic().unwrap().b_over_rho[i],
-            p.magnetic().unwrap().b_over_rho[i],
+            back.magnetic().unwrap().evolved[i],
+            p.magnetic().unwrap().evolved[i],
         );
         assert!((a - b).length() <= 2e-7 * b.length(), "{a} vs {b}");
     }

@@ -4,7 +4,7 @@
 //! they are the same for any thread count.
 //!
 //! ```
-//! use sph_core::Vec3;
+//! use sph_core::{MagneticVariable, Vec3};
 //! use sph_core::module::EvColumns;
 //! use sph_mhd::diagnostics::{FieldState, MagneticDiagnostics};
 //!
@@ -12,7 +12,8 @@
 //!     mass: &[1.0, 1.0],
 //!     density: &[2.0, 2.0],
 //!     smoothing_length: &[0.1, 0.1],
-//!     b_over_rho: &[Vec3::X, Vec3::X],
+//!     variable: MagneticVariable::BOverRho,
+//!     evolved: &[Vec3::X, Vec3::X],
 //!     div_b: &[0.2, -0.4],
 //! };
 //! let d = MagneticDiagnostics::measure(&state);
@@ -21,9 +22,9 @@
 //! assert_eq!(d.ev_columns()[0].0, "emag");
 //! ```
 
-use sph_core::Vec3;
 use sph_core::divergence::divergence_error;
 use sph_core::module::EvColumns;
+use sph_core::{MagneticVariable, Vec3};
 
 /// What the magnetic diagnostics read of the particles (slices in particle
 /// order).
@@ -35,8 +36,10 @@ pub struct FieldState<'a> {
     pub density: &'a [f64],
     /// Smoothing lengths.
     pub smoothing_length: &'a [f64],
-    /// The evolved B/rho.
-    pub b_over_rho: &'a [Vec3],
+    /// Which variable `evolved` holds.
+    pub variable: MagneticVariable,
+    /// The evolved B/rho or B.
+    pub evolved: &'a [Vec3],
     /// div B (difference form) of the last evaluation.
     pub div_b: &'a [f64],
 }
@@ -59,13 +62,14 @@ impl MagneticDiagnostics {
 
     /// The diagnostics of `state`, summed in particle order.
     pub fn measure(state: &FieldState<'_>) -> Self {
-        let field = |i: usize| (state.b_over_rho[i] * state.density[i]).length();
+        let b = |i: usize| state.variable.field(state.evolved[i], state.density[i]);
+        let field = |i: usize| b(i).length();
         let count = state.mass.len();
         let largest = (0..count).map(field).fold(0.0, f64::max);
         let mut d = Self::default();
         let mut counted = 0usize;
         for i in 0..count {
-            let b = state.b_over_rho[i] * state.density[i];
+            let b = b(i);
             d.energy += 0.5 * state.mass[i] * b.length_squared() / state.density[i];
             let error = divergence_error(
                 state.smoothing_length[i],

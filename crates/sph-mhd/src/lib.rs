@@ -9,14 +9,17 @@
 //!   grad-h terms; the tensile instability is removed by subtracting
 //!   f(beta) B (div B)_sym / rho (Borve et al.; Eqs. 10-11), with PHANTOM's
 //!   beta-dependent f by default, or by Morris's anisotropic force (Eq. 12).
-//! * B is evolved as B/rho (Eq. 4): d(B/rho)/dt = (B/rho . grad) v.
+//! * B is evolved as B/rho, d(B/rho)/dt = (B/rho . grad) v (PHANTOM's), or
+//!   as B itself (Eq. 4), [`MagneticVariable`]: the same semi-discrete
+//!   equations.
 //! * Artificial resistivity (Eq. 13) with its heating, so the total energy
 //!   is conserved exactly; alpha_B constant or switched.
 //! * div B (difference form, as PHANTOM reports it), curl B and the full
 //!   gradient of B, from the same pair sums.
 //!
 //! Nothing here loops over particles: [`pair::mhd_pair`] is the contribution
-//! of one neighbour, and `sph-engine` owns the loop, as for the hydro terms
+//! of one neighbour ([`pair::mhd_half_pair`] its half that carries the
+//! particle's own kernel gradient, for the single loop), and `sph-engine` owns the loop, as for the hydro terms
 //! of `sph-hydro`. Notation as there: `f_a = dW/dr(r_ab, h_a) <= 0`, r_hat
 //! points from b to a, and `inv_omega_rho2 = 1/(Omega rho^2)`.
 //!
@@ -46,5 +49,8 @@ pub mod diagnostics;
 pub mod pair;
 pub mod params;
 
-pub use pair::{MhdPairTerms, MhdParticle, MhdSide, field_derivatives, mhd_pair};
+pub use pair::{
+    MhdHalfTerms, MhdPairTerms, MhdParticle, MhdSide, field_derivatives, mhd_half_pair, mhd_pair,
+};
 pub use params::{AlphaBInputs, MhdParams, ResistiveSignalSpeed, Resistivity, TensileCorrection};
+pub use sph_core::MagneticVariable;

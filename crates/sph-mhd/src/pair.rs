@@ -165,6 +165,79 @@ pub fn mhd_pair(
     }
 }
 
+/// What particle a's own kernel gradient gives to the pair (a, b): every
+/// term of [`mhd_pair`] that carries grad_a W_ab(h_a)/(Omega_a rho_a^2),
+/// from a's side and as the reaction on b. Per unit m_b for a; b receives,
+/// per unit m_a, `-acceleration`, `-div_b_symmetric`, `du_resistive` and
+/// `reaction_d_b_over_rho`.
+///
+/// The single loop (Price 2012 §III.B) sums these as each particle's
+/// density converges: the terms that carry b's own kernel gradient come from
+/// b's half, so a half reads of b only what is known at the start of the
+/// step (B, alpha_B, v), never its density. [`mhd_pair`] of (a, b) is
+/// a's half of (a, b) plus the reaction of b's half of (b, a) (the test
+/// below). Needs a resistive signal speed that reads no density
+/// ([`ResistiveSignalSpeed::VCrossR`]) and a tensile correction other than
+/// Morris's, whose force is all b's half.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MhdHalfTerms {
+    /// a's Maxwell stress over Omega_a rho_a^2 (Eqs. 6, 8).
+    pub acceleration: Vec3,
+    /// a's part of (div B)_sym / rho_a (Eq. 11).
+    pub div_b_symmetric: f64,
+    /// grad_a W_ab(h_a) (outer) (B_a - B_b), as in [`MhdPairTerms::grad_b`].
+    pub grad_b: Mat3,
+    /// a's d(B_a/rho_a)/dt: induction (Eq. 4) and a's half of the
+    /// resistivity (Eq. 13).
+    pub d_b_over_rho: Vec3,
+    /// a's half of its resistive heating (>= 0).
+    pub du_resistive: f64,
+    /// The resistivity's half for b's d(B_b/rho_b)/dt, per unit m_a.
+    pub reaction_d_b_over_rho: Vec3,
+}
+
+/// a's half of the MHD terms of pair (a, b) ([`MhdHalfTerms`]): `side_a`
+/// is a's record, `b` the neighbour's (its density is not needed),
+/// `v_ab = v_a - v_b`, `r_hat` the unit vector from b to a and
+/// `f_a = dW/dr(r_ab, h_a)`.
+#[inline]
+pub fn mhd_half_pair(
+    side_a: &MhdSide<'_>,
+    b: &MhdParticle,
+    v_ab: Vec3,
+    r_hat: Vec3,
+    f_a: f64,
+    params: &MhdParams,
+) -> MhdHalfTerms {
+    debug_assert!(params.tensile != TensileCorrection::Morris);
+    let a = side_a.mhd;
+    let wa = f_a * side_a.inv_omega_rho2;
+    let ba_r = a.b.dot(r_hat);
+    let acceleration = -(a.magnetic_pressure() * wa) * r_hat + a.b * (ba_r * wa);
+    let delta_b = a.b - b.b;
+    let grad_w = r_hat * f_a;
+    let mut d_b_over_rho = -v_ab * (ba_r * wa);
+    let mut du_resistive = 0.0;
+    let mut reaction_d_b_over_rho = Vec3::ZERO;
+    let alpha = 0.5 * (a.alpha_b + b.alpha_b);
+    if alpha > 0.0 {
+        debug_assert!(params.resistive_signal_speed == ResistiveSignalSpeed::VCrossR);
+        let v_sig = v_ab.cross(r_hat).length();
+        let k = 0.5 * alpha * v_sig * wa;
+        d_b_over_rho += k * delta_b;
+        reaction_d_b_over_rho = -k * delta_b;
+        du_resistive = -0.5 * k * delta_b.length_squared();
+    }
+    MhdHalfTerms {
+        acceleration,
+        div_b_symmetric: ba_r * wa,
+        grad_b: Mat3::from_cols(grad_w * delta_b.x, grad_w * delta_b.y, grad_w * delta_b.z),
+        d_b_over_rho,
+        du_resistive,
+        reaction_d_b_over_rho,
+    }
+}
+
 /// div B, curl B and |grad B| (Frobenius) of a particle from the summed
 /// [`MhdPairTerms::grad_b`] (times m_b) and its Omega and rho: the
 /// difference operators PHANTOM reports (PHYSICS_REFERENCE §5).
@@ -216,6 +289,62 @@ mod tests {
             prop_assert!((ab.div_b_symmetric + ba.div_b_symmetric).abs()
                 <= 1e-12 * (1.0 + ab.div_b_symmetric.abs()));
         }
+    }
+
+    proptest! {
+        /// The halves are the pair: mhd_pair(a, b) is a's half of (a, b)
+        /// plus the reaction of b's half of (b, a), term by term (what the
+        /// single loop sums against what the two-pass form sums).
+        #[test]
+        fn the_halves_add_up_to_the_pair(a in particle(), b in particle(), v in vec3(),
+                                         sep in vec3(), fa in -3.0..0.0f64, fb in -3.0..0.0f64,
+                                         tensile in 0u8..3) {
+            prop_assume!(sep.length() > 1e-3);
+            let params = MhdParams {
+                tensile: [TensileCorrection::Phantom, TensileCorrection::Always,
+                          TensileCorrection::Never][tensile as usize],
+                ..MhdParams::default()
+            };
+            let (ra, rb) = (a.0, b.0);
+            let (a, b) = (MhdSide::new(&a.0, a.1, a.2), MhdSide::new(&b.0, b.1, b.2));
+            let geometry = PairGeometry::new(sep, fa, fb);
+            let pair = mhd_pair(&a, &b, v, &geometry, &params);
+            let r_hat = geometry.r_hat;
+            let own = mhd_half_pair(&a, &rb, v, r_hat, fa, &params);
+            let theirs = mhd_half_pair(&b, &ra, -v, -r_hat, fb, &params);
+            let close = |x: f64, y: f64, scale: f64| (x - y).abs() <= 1e-12 * (1.0 + scale);
+            let close3 = |x: Vec3, y: Vec3| (x - y).length() <= 1e-12 * (1.0 + y.length());
+            prop_assert!(close3(own.acceleration - theirs.acceleration, pair.acceleration));
+            prop_assert!(close(own.div_b_symmetric - theirs.div_b_symmetric,
+                               pair.div_b_symmetric, pair.div_b_symmetric.abs()));
+            prop_assert!(close3(own.d_b_over_rho + theirs.reaction_d_b_over_rho,
+                                pair.d_b_over_rho));
+            prop_assert!(close(own.du_resistive + theirs.du_resistive, pair.du_resistive,
+                               pair.du_resistive.abs()));
+            prop_assert_eq!(own.grad_b, pair.grad_b);
+        }
+    }
+
+    /// Negative control for the test above: without the reaction of b's
+    /// half, a's half alone is not the pair.
+    #[test]
+    fn a_half_alone_is_not_the_pair() {
+        let params = MhdParams {
+            resistivity: crate::Resistivity::Constant { alpha: 1.0 },
+            ..MhdParams::default()
+        };
+        let (ra, rb) = (
+            MhdParticle::new(Vec3::new(1.0, 0.5, 0.0), &params),
+            MhdParticle::new(Vec3::new(-0.3, 0.2, 0.7), &params),
+        );
+        let (a, b) = (MhdSide::new(&ra, 1.0, 1.0), MhdSide::new(&rb, 2.0, 1.1));
+        let v = Vec3::new(0.1, 0.4, -0.2);
+        let geometry = PairGeometry::new(Vec3::new(0.1, 0.05, 0.02), -1.5, -0.7);
+        let pair = mhd_pair(&a, &b, v, &geometry, &params);
+        let own = mhd_half_pair(&a, &rb, v, geometry.r_hat, -1.5, &params);
+        let missing = |x: Vec3, y: Vec3| (x - y).length() / y.length();
+        assert!(missing(own.acceleration, pair.acceleration) > 0.05);
+        assert!(missing(own.d_b_over_rho, pair.d_b_over_rho) > 0.05);
     }
 
     #[test]

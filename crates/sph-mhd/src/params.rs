@@ -1,6 +1,7 @@
 //! The runtime choices of the MHD terms, with PHANTOM's defaults.
 
 use serde::{Deserialize, Serialize};
+use sph_core::MagneticVariable;
 use sph_core::module::{ParamError, require_non_negative, require_ordered};
 
 /// How the tensile instability of the conservative MHD force is removed
@@ -173,6 +174,9 @@ impl Resistivity {
 /// Everything that decides the MHD terms.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct MhdParams {
+    /// The variable the induction equation evolves (B/rho by default,
+    /// PHANTOM's).
+    pub variable: MagneticVariable,
     /// Tensile-instability correction.
     pub tensile: TensileCorrection,
     /// Artificial resistivity.

@@ -48,7 +48,7 @@ impl Magnetised<'_> {
             t.internal_energy = u;
         }
         if let Some(m) = p.magnetic_mut() {
-            m.b_over_rho = b_over_rho;
+            m.set_b_over_rho(b_over_rho);
         }
         p
     }
@@ -627,7 +627,7 @@ mod tests {
         let total: f64 = wave.particles.mass.iter().sum();
         assert!((total - wave.domain.lengths().element_product()).abs() < 1e-12);
         let m = wave.particles.magnetic().unwrap();
-        assert!(m.b_over_rho.iter().all(|b| b.x == 1.0));
+        assert!(m.evolved.iter().all(|b| b.x == 1.0));
         let rotor = MhdRotor {
             cells: 32,
             layers: 2,

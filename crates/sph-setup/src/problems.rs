@@ -419,7 +419,7 @@ impl ShockTube {
             t.internal_energy = energies;
         }
         if let Some(m) = particles.magnetic_mut() {
-            m.b_over_rho = b_over_rho;
+            m.set_b_over_rho(b_over_rho);
         }
         if let Some(b) = particles.boundary_mut() {
             b.fixed = fixed;
@@ -616,7 +616,7 @@ pub fn with_uniform_field(
     particles = particles.with_groups(groups);
     let b_over_rho: Vec<Vec3> = particles.density.iter().map(|&rho| field / rho).collect();
     if let Some(m) = particles.magnetic_mut() {
-        m.b_over_rho = b_over_rho;
+        m.set_b_over_rho(b_over_rho);
     }
     Ok(InitialConditions { domain, particles })
 }

@@ -92,7 +92,7 @@ pub(crate) struct MhdOutputs<'a> {
     /// d(B/rho)/dt: on entry the previous evaluation's rates, which the
     /// prediction of B reads before the force pass starts; the force pass
     /// overwrites them with the new ones.
-    pub b_over_rho_rate: &'a mut [Vec3],
+    pub evolved_rate: &'a mut [Vec3],
     /// |grad B| (Frobenius), for the resistivity switch.
     pub grad_b_norm: &'a mut [f64],
     /// div B (difference form).
@@ -105,7 +105,7 @@ impl<'a> MhdOutputs<'a> {
     /// The same outputs, borrowed for a shorter time.
     pub fn reborrow(&mut self) -> MhdOutputs<'_> {
         MhdOutputs {
-            b_over_rho_rate: self.b_over_rho_rate,
+            evolved_rate: self.evolved_rate,
             grad_b_norm: self.grad_b_norm,
             div_b: self.div_b,
             curl_b: self.curl_b,
@@ -261,10 +261,11 @@ impl PredictedVelocity<'_> {
 /// The magnetic inputs of a pass, in cell order.
 #[derive(Clone, Copy)]
 pub(crate) struct MagneticInputs<'a> {
-    /// B/rho at the start of the step: the prediction is made where it is
-    /// used (no predicted copy of the array), with the rates the force pass
-    /// will overwrite ([`MhdOutputs::b_over_rho_rate`]).
-    pub b_over_rho: &'a [Vec3],
+    /// B/rho or B (`params.variable`) at the start of the step: the
+    /// prediction is made where it is used (no predicted copy of the
+    /// array), with the rates the force pass will overwrite
+    /// ([`MhdOutputs::evolved_rate`]).
+    pub evolved: &'a [Vec3],
     pub predict_dt: TimeSpans<'a>,
     pub alpha_b: &'a [f64],
     pub params: &'a MhdParams,
@@ -275,14 +276,14 @@ pub(crate) struct MagneticInputs<'a> {
 }
 
 impl MagneticInputs<'_> {
-    /// B/rho of particle `a` predicted to the evaluation with its previous
-    /// `rate` (a fixed particle keeps its own).
+    /// The evolved variable of particle `a` predicted to the evaluation
+    /// with its previous `rate` (a fixed particle keeps its own).
     #[inline]
-    pub fn predicted_b_over_rho(&self, a: usize, rate: Vec3, fixed: bool) -> Vec3 {
+    pub fn predicted_evolved(&self, a: usize, rate: Vec3, fixed: bool) -> Vec3 {
         if fixed {
-            self.b_over_rho[a]
+            self.evolved[a]
         } else {
-            self.b_over_rho[a] + rate * self.predict_dt.at(a)
+            self.evolved[a] + rate * self.predict_dt.at(a)
         }
     }
 }

@@ -3,6 +3,7 @@
 use super::density::CellOutputs;
 use super::*;
 use crate::density_terms::HydroDensity;
+use crate::half_terms::{Accumulate, Half, HalfShares, HalfTerms, HydroOnly, MhdHalves, MhdWhole};
 
 /// The particles one group of the single loop can give reactions to: a
 /// circular run of `len` indices from `start` (particles are in cell order,
@@ -47,19 +48,25 @@ impl ReactionWindow {
 }
 
 /// One group's share of the single loop's outputs.
-struct GroupOutputs<'a> {
+struct GroupOutputs<'a, 'o, T: HalfTerms> {
     density: &'a mut [DensityResult],
     force: &'a mut [ForceResult],
     heating: Option<&'a mut [HeatingResult]>,
     alpha: &'a mut [f64],
+    /// The further modules' outputs.
+    terms: T::Out<'o>,
+    /// What each particle of the group needs to complete what it receives.
+    scales: &'a mut [T::Scale],
     /// Reactions given to the particles of `window`.
     received: &'a mut [Vec3],
+    received_terms: &'a mut [T::Reaction],
     window: ReactionWindow,
 }
 
 /// The seed's single global loop (Price 2012, §III.B): per cell, the density
 /// of each particle on the cached trial list, then its half of every pair
-/// force, kept for itself and given (as a reaction) to its neighbour.
+/// force, kept for itself and given (as a reaction) to its neighbour; with
+/// MHD (evolving B), the MHD halves too ([`MhdHalves`]).
 ///
 /// Cells are split into `groups` of consecutive cells, one per thread, each
 /// with its own buffers for the reactions it gives; the buffers are then
@@ -71,6 +78,71 @@ pub(crate) fn single_loop<K: Kernel>(
     groups: &[Vec<usize>],
     outputs: PassOutputs<'_>,
 ) -> Result<(), PassFailure> {
+    let PassOutputs {
+        density,
+        force,
+        heating,
+        alpha,
+        mhd,
+        cleaning,
+        potential_rates: _,
+        euler_field: _,
+    } = outputs;
+    let common = CommonOutputs {
+        density,
+        force,
+        heating,
+        alpha,
+    };
+    let inputs = context.inputs;
+    let (Some(magnetic), Some(fields)) = (inputs.magnetic, mhd) else {
+        return loop_with(kernel, context, groups, common, &HydroOnly, ());
+    };
+    // B of every particle at the evaluation, from the rates the loop is
+    // about to overwrite.
+    debug_assert_eq!(
+        magnetic.params.variable,
+        sph_core::MagneticVariable::Field,
+        "Physics::single_loop_refusal: a half reads the neighbour's B before its density"
+    );
+    let fixed = inputs.fixed;
+    let field: Vec<Vec3> = (0..inputs.mass.len())
+        .into_par_iter()
+        .map(|a| {
+            let rate = fields.evolved_rate[a];
+            magnetic.predicted_evolved(a, rate, fixed.is_some_and(|f| f[a]))
+        })
+        .collect();
+    let terms = MhdHalves {
+        magnetic,
+        field: &field,
+        cleaning: magnetic.cleaning.map(|(_, params)| params),
+        fixed,
+    };
+    let whole = MhdWhole {
+        fields,
+        psi_rates: cleaning,
+    };
+    loop_with(kernel, context, groups, common, &terms, whole)
+}
+
+/// The outputs every form of the loop writes.
+struct CommonOutputs<'a> {
+    density: &'a mut [DensityResult],
+    force: &'a mut [ForceResult],
+    heating: Option<&'a mut [HeatingResult]>,
+    alpha: &'a mut [f64],
+}
+
+/// The single loop, once for any further modules `T`.
+fn loop_with<K: Kernel, T: HalfTerms>(
+    kernel: K,
+    context: &DensityContext<'_>,
+    groups: &[Vec<usize>],
+    common: CommonOutputs<'_>,
+    terms: &T,
+    mut whole: T::Whole<'_>,
+) -> Result<(), PassFailure> {
     let DensityContext {
         grid,
         inputs,
@@ -79,20 +151,20 @@ pub(crate) fn single_loop<K: Kernel>(
     // Every particle gives and takes reactions: no active subset (yet).
     debug_assert!(inputs.active.is_none(), "the single loop evaluates all");
     let n = inputs.mass.len();
-    let PassOutputs {
+    let CommonOutputs {
         density,
         force: force_out,
-        heating,
+        mut heating,
         alpha,
-        mhd: _,
-        cleaning: _,
-        potential_rates: _,
-        euler_field: _,
-    } = outputs;
-    let density = split_by_lengths(density, group_lengths(grid, groups));
-    let force = split_by_lengths(&mut *force_out, group_lengths(grid, groups));
-    let alpha = split_by_lengths(alpha, group_lengths(grid, groups));
-    let heating = split_optional(heating, group_lengths(grid, groups));
+    } = common;
+    let lengths: Vec<usize> = group_lengths(grid, groups).collect();
+    let density = split_by_lengths(density, lengths.iter().copied());
+    let force = split_by_lengths(&mut *force_out, lengths.iter().copied());
+    let alpha = split_by_lengths(alpha, lengths.iter().copied());
+    let heating_parts = split_optional(heating.as_deref_mut(), lengths.iter().copied());
+    let mut scales = vec![T::Scale::default(); n];
+    let scale_parts = split_by_lengths(&mut scales, lengths.iter().copied());
+    let term_parts = T::split(&mut whole, &lengths);
     let windows: Vec<ReactionWindow> = groups
         .par_iter()
         .map(|cells| ReactionWindow::of_group(grid, cells))
@@ -101,17 +173,36 @@ pub(crate) fn single_loop<K: Kernel>(
     // and dropped on worker threads would be kept by their allocator arenas
     // (resident memory that no step reuses).
     let mut reactions: Vec<Vec<Vec3>> = windows.iter().map(|w| vec![Vec3::ZERO; w.len]).collect();
-    let mut work: Vec<GroupOutputs<'_>> = Vec::with_capacity(groups.len());
-    let slices = density.into_iter().zip(force).zip(alpha);
-    for (((((density, force), alpha), heating), received), window) in
-        slices.zip(heating).zip(reactions.iter_mut()).zip(&windows)
+    let mut reaction_terms: Vec<Vec<T::Reaction>> = windows
+        .iter()
+        .map(|w| vec![T::Reaction::default(); w.len])
+        .collect();
+    let mut work: Vec<GroupOutputs<'_, '_, T>> = Vec::with_capacity(groups.len());
+    let parts = density
+        .into_iter()
+        .zip(force)
+        .zip(alpha)
+        .zip(heating_parts)
+        .zip(term_parts)
+        .zip(scale_parts);
+    let buffers = reactions
+        .iter_mut()
+        .zip(reaction_terms.iter_mut())
+        .zip(&windows);
+    for (
+        (((((density, force), alpha), heating), terms_out), scales),
+        ((received, received_terms), window),
+    ) in parts.zip(buffers)
     {
         work.push(GroupOutputs {
             density,
             force,
             heating,
             alpha,
+            terms: terms_out,
+            scales,
             received,
+            received_terms,
             window: *window,
         });
     }
@@ -124,7 +215,10 @@ pub(crate) fn single_loop<K: Kernel>(
                 force,
                 mut heating,
                 alpha,
+                terms: mut terms_out,
+                scales,
                 received,
+                received_terms,
                 window,
             } = out;
             let mut scratch = Scratch::default();
@@ -153,27 +247,51 @@ pub(crate) fn single_loop<K: Kernel>(
                     |a, d, p_a, local| {
                         let slot = a - first;
                         let m_a = inputs.mass[a];
+                        let mut p_a = *p_a;
+                        let own = terms.own(a, &mut p_a, &terms_out, slot);
                         let mut result = ForceResult {
                             signal_speed: p_a.sound_speed,
                             ..ForceResult::default()
                         };
                         let mut heat = HeatingResult::default();
+                        let mut sums = T::Sums::default();
                         for nb in local {
                             if nb.r == 0.0 {
                                 continue;
                             }
                             let b = nb.index as usize;
                             let r_hat = nb.separation / nb.r;
-                            let v_dot_r = (p_a.velocity - inputs.velocity.at(b)).dot(r_hat);
-                            let half =
-                                half_pair(p_a, v_dot_r, kernel.dw_dr(nb.r, d.h), physics.force);
+                            let v_ab = p_a.velocity - inputs.velocity.at(b);
+                            let v_dot_r = v_ab.dot(r_hat);
+                            let f_a = kernel.dw_dr(nb.r, d.h);
+                            let half = half_pair(&p_a, v_dot_r, f_a, physics.force);
                             let m_b = inputs.mass[b];
+                            let k = window.offset_of(b, n);
                             result.acceleration -= (m_b * half.momentum) * r_hat;
-                            received[window.offset_of(b, n)] += (m_a * half.momentum) * r_hat;
+                            received[k] += (m_a * half.momentum) * r_hat;
                             heat.du_pdv += m_b * half.du_pdv;
                             heat.du_viscous += m_b * half.du_viscous;
                             result.signal_speed = result.signal_speed.max(half.signal_speed);
+                            let pair = Half {
+                                b,
+                                v_ab,
+                                r_hat,
+                                f_a,
+                                m_a,
+                                m_b,
+                                hydro_a: &p_a,
+                            };
+                            let shares = HalfShares {
+                                acceleration: &mut result.acceleration,
+                                heating: &mut heat,
+                                sums: &mut sums,
+                                reaction_acceleration: &mut received[k],
+                                reaction: &mut received_terms[k],
+                            };
+                            terms.half(&own, &pair, shares);
                         }
+                        scales[slot] =
+                            terms.finish(&own, &p_a, d, &sums, &mut result, &mut terms_out, slot);
                         force[slot] = result;
                         if let Some(h) = heating.as_deref_mut() {
                             h[slot] = heat;
@@ -186,16 +304,24 @@ pub(crate) fn single_loop<K: Kernel>(
         })
         .collect::<Result<(), PassFailure>>()?;
     // Reactions, added in group order for every particle.
+    let mut received_terms = vec![T::Reaction::default(); n];
     force_out
         .par_iter_mut()
+        .zip(received_terms.par_iter_mut())
         .enumerate()
-        .for_each(|(i, result)| {
-            for (window, received) in windows.iter().zip(reactions.iter()) {
+        .for_each(|(i, (result, total))| {
+            for ((window, received), received_terms) in windows
+                .iter()
+                .zip(reactions.iter())
+                .zip(reaction_terms.iter())
+            {
                 if let Some(k) = window.slot(i, n) {
                     result.acceleration += received[k];
+                    total.accumulate(&received_terms[k]);
                 }
             }
         });
+    terms.receive(&received_terms, &scales, force_out, heating, whole);
     Ok(())
 }
 

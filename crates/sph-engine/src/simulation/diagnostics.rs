@@ -48,7 +48,8 @@ impl Simulation {
                 mass: &p.mass,
                 density: &p.density,
                 smoothing_length: &p.smoothing_length,
-                b_over_rho: &m.b_over_rho,
+                variable: m.variable,
+                evolved: &m.evolved,
                 div_b: &m.div_b,
             });
             d.total_energy += magnetic.energy;

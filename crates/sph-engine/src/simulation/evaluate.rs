@@ -93,7 +93,7 @@ impl Simulation {
             // read the rest; the prediction of B reads the rates first).
             let mut field_derivatives = self.particles.magnetic_mut().map(|m| {
                 (
-                    std::mem::take(&mut m.b_over_rho_rate),
+                    std::mem::take(&mut m.evolved_rate),
                     std::mem::take(&mut m.div_b),
                     std::mem::take(&mut m.curl_b),
                 )
@@ -138,7 +138,7 @@ impl Simulation {
             } = scratch;
             let magnetic = match (p.magnetic(), &self.physics.mhd) {
                 (Some(m), Some(params)) => Some(MagneticInputs {
-                    b_over_rho: &m.b_over_rho,
+                    evolved: &m.evolved,
                     predict_dt,
                     alpha_b: &m.alpha_b,
                     params,
@@ -209,8 +209,8 @@ impl Simulation {
                 mhd: field_derivatives
                     .as_mut()
                     .filter(|_| !self.results.grad_b_norm.is_empty())
-                    .map(|(b_over_rho_rate, div_b, curl_b)| MhdOutputs {
-                        b_over_rho_rate,
+                    .map(|(evolved_rate, div_b, curl_b)| MhdOutputs {
+                        evolved_rate,
                         grad_b_norm: self.results.grad_b_norm.as_mut_slice(),
                         div_b,
                         curl_b,
@@ -240,7 +240,7 @@ impl Simulation {
             if let (Some(m), Some((rates, div_b, curl_b))) =
                 (self.particles.magnetic_mut(), field_derivatives)
             {
-                (m.b_over_rho_rate, m.div_b, m.curl_b) = (rates, div_b, curl_b);
+                (m.evolved_rate, m.div_b, m.curl_b) = (rates, div_b, curl_b);
             }
             if let (Some(c), Some(rates)) = (self.particles.cleaning_mut(), psi_rates) {
                 c.psi_over_ch_rate = rates;
@@ -364,7 +364,7 @@ impl Simulation {
                     }
                     let d = &density[i];
                     let (div, curl) = (m.div_b[i], m.curl_b[i]);
-                    let b = m.b_over_rho[i] * rho[i];
+                    let b = m.field(i, rho[i]);
                     let sound = evaluated_thermo(eos, predicted_u, i, rho[i]).sound_speed;
                     m.alpha_b[i] = params.resistivity.next_alpha(&AlphaBInputs {
                         alpha: m.alpha_b[i],
@@ -378,14 +378,14 @@ impl Simulation {
                         dt: switch_dt.at(i),
                     });
                     if fixed.is_some_and(|f| f[i]) {
-                        m.b_over_rho_rate[i] = Vec3::ZERO;
+                        m.evolved_rate[i] = Vec3::ZERO;
                     }
                 }
-                // With Euler potentials B/rho is derived, not evolved.
+                // With Euler potentials B is derived, not evolved.
                 if !self.euler_field.is_empty() {
-                    for i in 0..m.b_over_rho.len() {
-                        m.b_over_rho[i] = self.euler_field[i] / rho[i];
-                        m.b_over_rho_rate[i] = Vec3::ZERO;
+                    for i in 0..m.evolved.len() {
+                        m.evolved[i] = m.variable.evolved(self.euler_field[i], rho[i]);
+                        m.evolved_rate[i] = Vec3::ZERO;
                     }
                 }
             }
@@ -449,7 +449,7 @@ fn two_pass<K: Kernel>(
         MhdRecordsOutput {
             records: magnetic_records.as_mut_slice(),
             // The previous rates, read before the force pass overwrites them.
-            previous_rates: mhd_out.as_ref().map_or(&[][..], |o| &*o.b_over_rho_rate),
+            previous_rates: mhd_out.as_ref().map_or(&[][..], |o| &*o.evolved_rate),
         }
     });
     let has_magnetic = magnetic.is_some();

@@ -24,7 +24,7 @@ use crate::passes::{
 };
 use crate::{Diagnostics, EngineError, LoopForm, Physics, StepTimings, Timesteps};
 use sph_core::module::BodyForce;
-use sph_core::{Domain, EvolvedField, FieldGroups, Particles, Vec3};
+use sph_core::{Domain, EvolvedField, FieldGroups, MagneticVariable, Particles, Vec3};
 use sph_hydro::density::SmoothingLengthSolver;
 use sph_hydro::eos::{EquationOfState, ThermoState};
 use sph_hydro::force::ForceParticle;
@@ -199,6 +199,32 @@ impl Simulation {
         if let (Some(m), Some(r)) = (particles.magnetic_mut(), resistivity) {
             m.alpha_b.fill(r.initial_alpha());
         }
+        // Initial conditions give B/rho over their own density (or B); the
+        // physics evolves its variable, holding the same B there.
+        if let Some(variable) = physics.mhd.map(|m| m.variable) {
+            let (density, ids) = (particles.density.clone(), particles.id.clone());
+            if let Some(m) = particles.magnetic_mut()
+                && m.variable != variable
+            {
+                if let Some(i) = density
+                    .iter()
+                    .position(|rho| !rho.is_finite() || *rho <= 0.0)
+                {
+                    return Err(EngineError::InvalidParameter {
+                        parameter: "mhd.variable",
+                        reason: format!(
+                            "particle {} (id {}) has density {}: its {} cannot become {}",
+                            i,
+                            ids[i],
+                            density[i],
+                            m.variable.name(),
+                            variable.name()
+                        ),
+                    });
+                }
+                m.convert_to(variable, &density);
+            }
+        }
         let body_forces = body_forces(&physics, &domain, 0.0)?;
         let mut sim = Self {
             results: EvaluationResults::new(&physics, &particles),
@@ -224,14 +250,16 @@ impl Simulation {
         // density (where they give one); once the SPH density is known, B/rho
         // is re-derived from it, so that B is exactly as set up (a uniform
         // field across a density jump stays uniform, div B = 0).
-        // With Euler potentials B is derived from them at every evaluation.
-        let derives_b = sim.physics.euler_potentials.is_none();
+        // With Euler potentials B is derived from them at every evaluation;
+        // an evolved B is exactly as set up already.
+        let derives_b = sim.physics.euler_potentials.is_none()
+            && sim.physics.mhd.map(|m| m.variable) == Some(MagneticVariable::BOverRho);
         let intended: Option<Vec<(u64, Vec3)>> =
             sim.particles.magnetic().filter(|_| derives_b).map(|m| {
                 let p = &sim.particles;
                 (0..p.len())
                     .filter(|&i| p.density[i] > 0.0)
-                    .map(|i| (p.id[i], m.b_over_rho[i] * p.density[i]))
+                    .map(|i| (p.id[i], m.field(i, p.density[i])))
                     .collect()
             });
         sim.evaluate(Stepping::Global {
@@ -246,7 +274,7 @@ impl Simulation {
             if let Some(m) = p.magnetic_mut() {
                 for i in 0..ids.len() {
                     if let Some(b) = field.get(&ids[i]) {
-                        m.b_over_rho[i] = *b / density[i];
+                        m.evolved[i] = m.variable.evolved(*b, density[i]);
                     }
                 }
             }
@@ -277,6 +305,23 @@ impl Simulation {
         particles.validate()?;
         check_particles(&particles)?;
         let groups = particles.groups();
+        let variables = (
+            particles.magnetic().map(|m| m.variable),
+            physics.mhd.map(|m| m.variable),
+        );
+        if let (Some(stored), Some(wanted)) = variables
+            && stored != wanted
+        {
+            return Err(EngineError::InvalidParameter {
+                parameter: "mhd.variable",
+                reason: format!(
+                    "the restart evolves {}, the scene {}: a restart continues only with its \
+                     own variable (set mhd.variable, or start from a snapshot)",
+                    stored.name(),
+                    wanted.name()
+                ),
+            });
+        }
         if groups.thermal != physics.eos.evolves_energy()
             || groups.viscosity_switch != physics.viscosity.per_particle()
             || groups.magnetic != physics.mhd.is_some()

@@ -36,7 +36,7 @@ pub use sph_setup::{Problem, SideState};
 use serde::{Deserialize, Serialize};
 use sph_engine::{EngineError, Physics};
 use sph_hydro::eos::EquationOfState;
-use sph_mhd::Resistivity;
+use sph_mhd::{MhdParams, Resistivity};
 use sph_setup::{SetupError, SetupPhysics};
 use std::fmt;
 
@@ -288,6 +288,10 @@ impl Scene {
         physics.driving = self.driving;
         physics.external = self.external;
         physics.timesteps = physics.timesteps_for(self.run.timesteps, p.loop_form);
+        if let (Some(mhd), Some(section)) = (physics.mhd, &self.mhd) {
+            let variable = physics.magnetic_variable_for(section.variable, p.loop_form);
+            physics.mhd = Some(MhdParams { variable, ..mhd });
+        }
         physics.loop_form = physics.loop_form_for(p.loop_form);
         physics
     }

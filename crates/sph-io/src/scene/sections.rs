@@ -8,13 +8,13 @@
 use serde::{Deserialize, Serialize};
 use sph_cleaning::{CleaningParams, Conjugacy, EulerPotentialParams};
 use sph_core::module::{ParamError, require_positive};
-use sph_engine::{LoopChoice, TimestepChoice};
+use sph_engine::{LoopChoice, MagneticVariableChoice, TimestepChoice};
 use sph_hydro::eos::EquationOfState;
 use sph_hydro::force::ViscositySignalSpeed;
 use sph_hydro::switches::ViscositySwitch;
 use sph_hydro::timestep::TimestepFactors;
 use sph_kernels::KernelChoice;
-use sph_mhd::{MhdParams, ResistiveSignalSpeed, Resistivity, TensileCorrection};
+use sph_mhd::{MagneticVariable, MhdParams, ResistiveSignalSpeed, Resistivity, TensileCorrection};
 
 /// The `[mhd]` section: the MHD terms' options (sph-mhd), PHANTOM's defaults.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
@@ -36,6 +36,9 @@ pub struct MhdSection {
     /// sigma and the overclean factor of the cleaning.
     #[serde(default)]
     pub cleaning: CleaningParams,
+    /// The evolved variable: auto | b-over-rho | b.
+    #[serde(default)]
+    pub variable: MagneticVariableChoice,
 }
 
 /// Which divergence-control mechanisms run (Price 2012 §II.E). `tensile`
@@ -100,6 +103,10 @@ impl MhdSection {
             "cleaning",
             "decay tau = h/(sigma c_h); c_h = overclean x fast speed",
         ),
+        (
+            "variable",
+            "auto (B where the single loop then runs, else B/rho) | b-over-rho (PHANTOM's) | b (Price 2012 Eq. 4)",
+        ),
     ];
 
     /// The parameters of the MHD terms and of the cleaning, as the
@@ -125,7 +132,10 @@ impl MhdSection {
             }),
             _ => None,
         };
+        // The variable is resolved against the whole physics
+        // (`Physics::magnetic_variable_for`); B/rho until then.
         let mhd = MhdParams {
+            variable: MagneticVariable::BOverRho,
             tensile,
             resistivity,
             resistive_signal_speed: self.resistive_signal_speed,

@@ -203,3 +203,51 @@ fn every_key_is_checked_whether_or_not_the_physics_uses_it() {
     assert_eq!(e.key, "run.end_time", "{e}");
     assert!(e.message.contains("finite and positive"), "{e}");
 }
+
+/// `[mhd] variable = "auto"` evolves B exactly where the single loop then
+/// runs (an isothermal box on global steps), and B/rho where two passes run
+/// anyway (individual steps, the scenes' default; or B/rho asked for); an
+/// explicit single loop with B/rho is refused at the variable's key.
+#[test]
+fn the_magnetic_variable_follows_the_loop_form() {
+    use sph_core::MagneticVariable;
+    use sph_engine::{LoopForm, MagneticVariableChoice, TimestepChoice};
+    let mut scene = Scene::preset("turbulence", Some(8)).unwrap();
+    scene.mhd = Some(MhdSection::default());
+    let resolved = |scene: &Scene| {
+        let physics = scene.physics();
+        (physics.mhd.unwrap().variable, physics.loop_form)
+    };
+    assert_eq!(
+        resolved(&scene),
+        (MagneticVariable::BOverRho, LoopForm::TwoPass),
+        "individual steps (auto) run two passes"
+    );
+    scene.run.timesteps = TimestepChoice::Global;
+    assert_eq!(
+        resolved(&scene),
+        (MagneticVariable::Field, LoopForm::SingleLoop)
+    );
+    scene.mhd.as_mut().unwrap().variable = MagneticVariableChoice::BOverRho;
+    assert_eq!(
+        resolved(&scene),
+        (MagneticVariable::BOverRho, LoopForm::TwoPass)
+    );
+    // B asked for with two passes is B with two passes.
+    scene.mhd.as_mut().unwrap().variable = MagneticVariableChoice::B;
+    scene.physics.loop_form = sph_engine::LoopChoice::TwoPass;
+    assert_eq!(
+        resolved(&scene),
+        (MagneticVariable::Field, LoopForm::TwoPass)
+    );
+    // The single loop with B/rho, named: refused at mhd.variable's line.
+    scene.mhd.as_mut().unwrap().variable = MagneticVariableChoice::BOverRho;
+    scene.physics.loop_form = sph_engine::LoopChoice::SingleLoop;
+    let text = scene.to_commented_toml();
+    let e = Scene::parse(&text).unwrap_err();
+    let line = text
+        .lines()
+        .position(|l| l.starts_with("variable = \"b-over-rho\""))
+        .map(|i| i + 1);
+    assert_eq!((e.key.as_str(), e.line), ("mhd.variable", line), "{e}");
+}
