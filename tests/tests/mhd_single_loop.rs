@@ -241,3 +241,50 @@ fn single_loop_with_mhd_is_bit_identical_up_to_four_threads() {
     assert_eq!(one, run_with_threads(2));
     assert_eq!(one, run_with_threads(4));
 }
+
+/// Initial conditions that give B/rho without a density (a state read
+/// from elsewhere, the benchmarks' stirred box) mean B = (B/rho) x the SPH
+/// density: evolving B starts from the same B as evolving B/rho does, and a
+/// field given with its density is B exactly either way.
+#[test]
+fn initial_b_over_rho_means_the_same_field_in_either_variable() {
+    let eos = EquationOfState::Isothermal { sound_speed: 1.0 };
+    for with_density in [false, true] {
+        let (domain, mut p) = random_state(9, eos);
+        let m = p.magnetic_mut().unwrap();
+        m.variable = MagneticVariable::BOverRho;
+        if with_density {
+            p.density.fill(2.0);
+        }
+        let given: Vec<Vec3> = p.magnetic().unwrap().evolved.clone();
+        let fields: Vec<Vec<Vec3>> = [MagneticVariable::BOverRho, MagneticVariable::Field]
+            .into_iter()
+            .map(|variable| {
+                let mut physics = physics(eos, LoopForm::TwoPass, Resistivity::None);
+                physics.mhd = physics.mhd.map(|m| MhdParams { variable, ..m });
+                let sim = Simulation::new(domain, p.clone(), physics).unwrap();
+                let q = sim.particles();
+                let m = q.magnetic().unwrap();
+                assert_eq!(m.variable, variable);
+                let b: Vec<Vec3> = (0..q.len()).map(|i| m.field(i, q.density[i])).collect();
+                by_id(q, &b)
+            })
+            .collect();
+        let w = worst_vec(&fields[0], &fields[1]);
+        eprintln!("initial B, density given {with_density}: the variables differ by {w:.1e}");
+        if with_density {
+            // Evolving B: B/rho x the given density, exactly as set up.
+            // Evolving B/rho: re-derived from the first evaluation's SPH
+            // density, then read with the second's, which the h iteration
+            // places within its tolerance (1e-4 in h, 3e-4 in rho; measured
+            // 3.7e-8).
+            for (b, q) in fields[1].iter().zip(&given) {
+                assert!((*b - *q * 2.0).length() <= 1e-15 * b.length());
+            }
+            assert!(w <= 3e-4, "{w}");
+        } else {
+            // Both B = (B/rho) x the same SPH density.
+            assert!(w <= ROUND_OFF, "{w}");
+        }
+    }
+}

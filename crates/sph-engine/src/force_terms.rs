@@ -327,9 +327,10 @@ impl<F: FieldTerms> ForceTerms for Mhd<'_, F> {
 
 /// What completing a particle's MHD sums gives (both loop forms).
 pub(crate) struct MhdCompletion {
-    /// f(beta) B, and the Borve correction (Price 2012 Eq. 10) it makes of
-    /// the summed (div B)_sym / rho, to subtract from the acceleration.
-    pub tensile: Vec3,
+    /// f(beta), and the Borve correction (Price 2012 Eq. 10) f(beta) B
+    /// (div B)_sym / rho it makes of the summed term, to subtract from the
+    /// acceleration.
+    pub tensile_factor: f64,
     pub correction: Vec3,
     /// The rate of the evolved variable.
     pub rate: Vec3,
@@ -362,7 +363,7 @@ pub(crate) fn mhd_completion(
         MagneticVariable::Field => hydro_a.density * d_b_over_rho - own.b * density_a.div_v,
     };
     MhdCompletion {
-        tensile: f * own.b,
+        tensile_factor: f,
         correction,
         rate,
         div_b,

@@ -81,15 +81,18 @@ pub(crate) trait HalfTerms: Sync {
     /// The outputs split into groups of `lengths` particles.
     fn split<'s>(whole: &'s mut Self::Whole<'_>, lengths: &[usize]) -> Vec<Self::Out<'s>>;
 
-    /// Add to every particle `i` what it received, `received[i]` (summed
-    /// in group order), with its `scales[i]`.
+    /// Complete particle `a` (slot `slot` of `out`) with what it received
+    /// (summed in group order), scaled by its own `scale`.
+    #[allow(clippy::too_many_arguments)]
     fn receive(
         &self,
-        received: &[Self::Reaction],
-        scales: &[Self::Scale],
-        force: &mut [ForceResult],
-        heating: Option<&mut [HeatingResult]>,
-        whole: Self::Whole<'_>,
+        a: usize,
+        received: &Self::Reaction,
+        scale: &Self::Scale,
+        force: &mut ForceResult,
+        heating: Option<&mut HeatingResult>,
+        out: &mut Self::Out<'_>,
+        slot: usize,
     );
 }
 
@@ -147,13 +150,16 @@ impl HalfTerms for HydroOnly {
         vec![(); lengths.len()]
     }
 
+    #[inline]
     fn receive(
         &self,
-        _: &[()],
-        _: &[()],
-        _: &mut [ForceResult],
-        _: Option<&mut [HeatingResult]>,
-        _: (),
+        _: usize,
+        _: &(),
+        _: &(),
+        _: &mut ForceResult,
+        _: Option<&mut HeatingResult>,
+        _: &mut (),
+        _: usize,
     ) {
     }
 }
@@ -218,11 +224,11 @@ impl Accumulate for MhdReaction {
     }
 }
 
-/// What the received terms need of a particle: f(beta) B for the Borve
-/// correction and rho, which turns d(B/rho)/dt into dB/dt.
+/// What the received terms need of a particle besides its B: f(beta) of
+/// the Borve correction and rho, which turns d(B/rho)/dt into dB/dt.
 #[derive(Debug, Clone, Copy, Default)]
 pub(crate) struct MhdScale {
-    tensile: Vec3,
+    tensile_factor: f64,
     density: f64,
 }
 
@@ -355,7 +361,7 @@ impl HalfTerms for MhdHalves<'_> {
             rates[slot] = rate;
         }
         MhdScale {
-            tensile: done.tensile,
+            tensile_factor: done.tensile_factor,
             density: hydro_a.density,
         }
     }
@@ -394,29 +400,21 @@ impl HalfTerms for MhdHalves<'_> {
             .collect()
     }
 
+    #[inline]
     fn receive(
         &self,
-        received: &[MhdReaction],
-        scales: &[MhdScale],
-        force: &mut [ForceResult],
-        heating: Option<&mut [HeatingResult]>,
-        whole: MhdWhole<'_>,
+        a: usize,
+        received: &MhdReaction,
+        scale: &MhdScale,
+        force: &mut ForceResult,
+        heating: Option<&mut HeatingResult>,
+        out: &mut MhdWhole<'_>,
+        slot: usize,
     ) {
-        use rayon::prelude::*;
-        let rates = whole.fields.evolved_rate;
-        force
-            .par_iter_mut()
-            .zip(rates.par_iter_mut())
-            .zip(received.par_iter().zip(scales))
-            .for_each(|((f, rate), (r, s))| {
-                f.acceleration -= r.div_b_symmetric * s.tensile;
-                *rate += s.density * r.d_b_over_rho;
-            });
-        if let Some(heating) = heating {
-            heating
-                .par_iter_mut()
-                .zip(received)
-                .for_each(|(h, r)| h.du_resistive += r.du_resistive);
+        force.acceleration -= scale.tensile_factor * received.div_b_symmetric * self.field[a];
+        out.fields.evolved_rate[slot] += scale.density * received.d_b_over_rho;
+        if let Some(h) = heating {
+            h.du_resistive += received.du_resistive;
         }
     }
 }

@@ -47,6 +47,9 @@ impl ReactionWindow {
     }
 }
 
+/// Particles per task of the pass that adds the reactions.
+const RECEIVE_CHUNK: usize = 4096;
+
 /// One group's share of the single loop's outputs.
 struct GroupOutputs<'a, 'o, T: HalfTerms> {
     density: &'a mut [DensityResult],
@@ -303,25 +306,39 @@ fn loop_with<K: Kernel, T: HalfTerms>(
             Ok(())
         })
         .collect::<Result<(), PassFailure>>()?;
-    // Reactions, added in group order for every particle.
-    let mut received_terms = vec![T::Reaction::default(); n];
-    force_out
-        .par_iter_mut()
-        .zip(received_terms.par_iter_mut())
+    // Reactions, added in group order for every particle, in chunks of
+    // consecutive particles (each completes its own with its scale).
+    let chunks: Vec<usize> = (0..n)
+        .step_by(RECEIVE_CHUNK)
+        .map(|start| RECEIVE_CHUNK.min(n - start))
+        .collect();
+    let force_chunks = split_by_lengths(force_out, chunks.iter().copied());
+    let heating_chunks = split_optional(heating, chunks.iter().copied());
+    let term_chunks = T::split(&mut whole, &chunks);
+    force_chunks
+        .into_par_iter()
+        .zip(heating_chunks)
+        .zip(term_chunks)
+        .zip(scales.par_chunks(RECEIVE_CHUNK))
         .enumerate()
-        .for_each(|(i, (result, total))| {
-            for ((window, received), received_terms) in windows
-                .iter()
-                .zip(reactions.iter())
-                .zip(reaction_terms.iter())
-            {
-                if let Some(k) = window.slot(i, n) {
-                    result.acceleration += received[k];
-                    total.accumulate(&received_terms[k]);
+        .for_each(|(c, (((force, mut heating), mut out), scales))| {
+            for (k, result) in force.iter_mut().enumerate() {
+                let i = c * RECEIVE_CHUNK + k;
+                let mut total = T::Reaction::default();
+                for ((window, received), received_terms) in windows
+                    .iter()
+                    .zip(reactions.iter())
+                    .zip(reaction_terms.iter())
+                {
+                    if let Some(s) = window.slot(i, n) {
+                        result.acceleration += received[s];
+                        total.accumulate(&received_terms[s]);
+                    }
                 }
+                let heat = heating.as_deref_mut().map(|h| &mut h[k]);
+                terms.receive(i, &total, &scales[k], result, heat, &mut out, k);
             }
         });
-    terms.receive(&received_terms, &scales, force_out, heating, whole);
     Ok(())
 }
 

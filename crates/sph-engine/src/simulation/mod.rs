@@ -24,7 +24,9 @@ use crate::passes::{
 };
 use crate::{Diagnostics, EngineError, LoopForm, Physics, StepTimings, Timesteps};
 use sph_core::module::BodyForce;
-use sph_core::{Domain, EvolvedField, FieldGroups, MagneticVariable, Particles, Vec3};
+use sph_core::{
+    Domain, EvolvedField, FieldGroups, MagneticFields, MagneticVariable, Particles, Vec3,
+};
 use sph_hydro::density::SmoothingLengthSolver;
 use sph_hydro::eos::{EquationOfState, ThermoState};
 use sph_hydro::force::ForceParticle;
@@ -32,6 +34,7 @@ use sph_hydro::timestep::CourantSignal;
 use sph_kernels::{Kernel, with_kernel};
 use sph_mhd::{AlphaBInputs, MhdParticle, Resistivity};
 use sph_neighbours::NeighbourGrid;
+use std::collections::HashMap;
 use std::time::Instant;
 
 /// The grid is built for this much more than the largest trial reach; a
@@ -152,6 +155,64 @@ fn evaluated_thermo(eos: &EquationOfState, predicted_u: &[f64], i: usize, rho: f
     eos.state(rho, predicted_u.get(i).copied().unwrap_or(0.0))
 }
 
+/// The magnetic field initial conditions mean, by particle id: B itself
+/// where they give B, or B/rho with a density (B = (B/rho) x that density:
+/// a uniform field across a density jump stays uniform, div B = 0); and,
+/// where they give B/rho without a density, B/rho, which the SPH density
+/// turns into B.
+struct InitialField {
+    field: Vec<(u64, Vec3)>,
+    b_over_rho: Vec<(u64, Vec3)>,
+}
+
+/// A density initial conditions give (positive and finite), if they do.
+fn given_density(rho: f64) -> Option<f64> {
+    (rho.is_finite() && rho > 0.0).then_some(rho)
+}
+
+impl InitialField {
+    fn of(p: &Particles, m: &MagneticFields) -> Self {
+        let (mut field, mut b_over_rho) = (Vec::new(), Vec::new());
+        for i in 0..p.len() {
+            let rho = p.density[i];
+            match m.variable {
+                MagneticVariable::BOverRho if given_density(rho).is_none() => {
+                    b_over_rho.push((p.id[i], m.evolved[i]))
+                }
+                _ => field.push((p.id[i], m.field(i, rho))),
+            }
+        }
+        Self { field, b_over_rho }
+    }
+
+    /// Once the SPH density is known: the evolved variable of every particle
+    /// from the field it was meant to have. Whether the state changed (then
+    /// the evaluation is repeated): evolving B/rho, wherever a field was
+    /// given (re-derived from the SPH density); evolving B, where only B/rho
+    /// was.
+    fn restore(self, p: &mut Particles) -> bool {
+        let field: HashMap<u64, Vec3> = self.field.into_iter().collect();
+        let b_over_rho: HashMap<u64, Vec3> = self.b_over_rho.into_iter().collect();
+        let (ids, density) = (p.id.clone(), p.density.clone());
+        let Some(m) = p.magnetic_mut() else {
+            return false;
+        };
+        for i in 0..ids.len() {
+            let b = match (field.get(&ids[i]), b_over_rho.get(&ids[i]), m.variable) {
+                (Some(b), _, _) => *b,
+                // Evolving B/rho it is the given B/rho already.
+                (None, Some(q), MagneticVariable::Field) => *q * density[i],
+                _ => continue,
+            };
+            m.evolved[i] = m.variable.evolved(b, density[i]);
+        }
+        match m.variable {
+            MagneticVariable::BOverRho => !field.is_empty(),
+            MagneticVariable::Field => !b_over_rho.is_empty(),
+        }
+    }
+}
+
 impl Simulation {
     /// Build a simulation and evaluate the initial derivatives. The particle
     /// groups are made to match the physics exactly (internal energy only
@@ -199,29 +260,25 @@ impl Simulation {
         if let (Some(m), Some(r)) = (particles.magnetic_mut(), resistivity) {
             m.alpha_b.fill(r.initial_alpha());
         }
-        // Initial conditions give B/rho over their own density (or B); the
-        // physics evolves its variable, holding the same B there.
+        // The field the initial conditions mean, kept by id until the SPH
+        // density is known (with Euler potentials B is derived from them at
+        // every evaluation instead).
+        let initial_field = match (&physics.mhd, particles.magnetic()) {
+            (Some(_), Some(m)) if physics.euler_potentials.is_none() => {
+                Some(InitialField::of(&particles, m))
+            }
+            _ => None,
+        };
+        // The physics evolves its own variable: converted where the
+        // particles' density says what B is, a placeholder where it does not
+        // (replaced once the SPH density is known).
         if let Some(variable) = physics.mhd.map(|m| m.variable) {
-            let (density, ids) = (particles.density.clone(), particles.id.clone());
-            if let Some(m) = particles.magnetic_mut()
-                && m.variable != variable
-            {
-                if let Some(i) = density
-                    .iter()
-                    .position(|rho| !rho.is_finite() || *rho <= 0.0)
-                {
-                    return Err(EngineError::InvalidParameter {
-                        parameter: "mhd.variable",
-                        reason: format!(
-                            "particle {} (id {}) has density {}: its {} cannot become {}",
-                            i,
-                            ids[i],
-                            density[i],
-                            m.variable.name(),
-                            variable.name()
-                        ),
-                    });
-                }
+            let density: Vec<f64> = particles
+                .density
+                .iter()
+                .map(|&rho| given_density(rho).unwrap_or(1.0))
+                .collect();
+            if let Some(m) = particles.magnetic_mut() {
                 m.convert_to(variable, &density);
             }
         }
@@ -246,39 +303,13 @@ impl Simulation {
             particle_updates: 0,
         };
         sim.schedule = (sim.physics.timesteps == Timesteps::Individual).then(Schedule::default);
-        // The field the initial conditions mean is B = (B/rho) x their
-        // density (where they give one); once the SPH density is known, B/rho
-        // is re-derived from it, so that B is exactly as set up (a uniform
-        // field across a density jump stays uniform, div B = 0).
-        // With Euler potentials B is derived from them at every evaluation;
-        // an evolved B is exactly as set up already.
-        let derives_b = sim.physics.euler_potentials.is_none()
-            && sim.physics.mhd.map(|m| m.variable) == Some(MagneticVariable::BOverRho);
-        let intended: Option<Vec<(u64, Vec3)>> =
-            sim.particles.magnetic().filter(|_| derives_b).map(|m| {
-                let p = &sim.particles;
-                (0..p.len())
-                    .filter(|&i| p.density[i] > 0.0)
-                    .map(|i| (p.id[i], m.field(i, p.density[i])))
-                    .collect()
-            });
         sim.evaluate(Stepping::Global {
             predict: 0.0,
             switch: 0.0,
         })?;
         let mut again = matches!(resistivity, Some(Resistivity::TriccoPrice { .. }));
-        if let Some(intended) = intended.filter(|v| !v.is_empty()) {
-            let field: std::collections::HashMap<u64, Vec3> = intended.into_iter().collect();
-            let p = &mut sim.particles;
-            let (ids, density) = (p.id.clone(), p.density.clone());
-            if let Some(m) = p.magnetic_mut() {
-                for i in 0..ids.len() {
-                    if let Some(b) = field.get(&ids[i]) {
-                        m.evolved[i] = m.variable.evolved(*b, density[i]);
-                    }
-                }
-            }
-            again = true;
+        if let Some(initial) = initial_field {
+            again |= initial.restore(&mut sim.particles);
         }
         if again {
             // Evaluate with the re-derived B/rho (and, for the Tricco-Price
