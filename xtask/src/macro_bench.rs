@@ -566,7 +566,7 @@ fn summary(rows: &[Measured], large: bool) -> String {
         ) {
             let _ = writeln!(
                 s,
-                "- Parallel efficiency, stirred 32^3 {physics}: {:.0}% on 2 threads.",
+                "- Parallel efficiency, stirred 32^3 {physics} {form}: {:.0}% on 2 threads.",
                 100.0 * two.get("particle_steps_per_s") / (2.0 * one.get("particle_steps_per_s"))
             );
         }
