@@ -65,7 +65,9 @@ pub(crate) trait HalfTerms: Sync {
     /// reaction (acceleration, the rest) for b.
     fn half(&self, own: &Self::Own, pair: &Half<'_>, shares: HalfShares<'_, Self>);
 
-    /// After every neighbour: complete a's own share into its outputs.
+    /// After every neighbour: complete a's own share into its outputs,
+    /// with what it gathered (the loop has added the acceleration and the
+    /// heating).
     #[allow(clippy::too_many_arguments)]
     fn finish(
         &self,
@@ -77,6 +79,20 @@ pub(crate) trait HalfTerms: Sync {
         out: &mut Self::Out<'_>,
         slot: usize,
     ) -> Self::Scale;
+
+    /// Before the loop: zero the output slots in which a particle gathers
+    /// what its own group gives it before it finishes ([`HalfTerms::gather`]).
+    fn clear(whole: &mut Self::Whole<'_>);
+
+    /// Gather `received` for particle `slot` of `out`, which has not
+    /// finished (its `finish` completes it).
+    fn gather(
+        &self,
+        received: &Self::Reaction,
+        heating: Option<&mut HeatingResult>,
+        out: &mut Self::Out<'_>,
+        slot: usize,
+    );
 
     /// The outputs split into groups of `lengths` particles.
     fn split<'s>(whole: &'s mut Self::Whole<'_>, lengths: &[usize]) -> Vec<Self::Out<'s>>;
@@ -145,6 +161,11 @@ impl HalfTerms for HydroOnly {
         _: usize,
     ) {
     }
+
+    fn clear(_: &mut ()) {}
+
+    #[inline]
+    fn gather(&self, _: &(), _: Option<&mut HeatingResult>, _: &mut (), _: usize) {}
 
     fn split(_: &mut (), lengths: &[usize]) -> Vec<()> {
         vec![(); lengths.len()]
@@ -344,8 +365,12 @@ impl HalfTerms for MhdHalves<'_> {
             sums.div_b_symmetric,
             &sums.grad_b,
         );
+        // What the group gave a before it finished, completed with a's own
+        // rho and f(beta) as `receive` does.
+        let (gathered_rate, gathered_div) = (out.fields.evolved_rate[slot], out.fields.div_b[slot]);
         result.acceleration -= done.correction;
-        out.fields.evolved_rate[slot] = done.rate;
+        result.acceleration -= done.tensile_factor * gathered_div * own.record.b;
+        out.fields.evolved_rate[slot] = done.rate + hydro_a.density * gathered_rate;
         out.fields.grad_b_norm[slot] = done.grad_b_norm;
         out.fields.div_b[slot] = done.div_b;
         out.fields.curl_b[slot] = done.curl_b;
@@ -363,6 +388,29 @@ impl HalfTerms for MhdHalves<'_> {
         MhdScale {
             tensile_factor: done.tensile_factor,
             density: hydro_a.density,
+        }
+    }
+
+    /// Before it finishes, a particle's dB/dt slot gathers d(B/rho)/dt and
+    /// its div B slot (div B)_sym / rho, as received (the heating slot the
+    /// resistive heating; the loop clears that).
+    fn clear(whole: &mut MhdWhole<'_>) {
+        whole.fields.evolved_rate.fill(Vec3::ZERO);
+        whole.fields.div_b.fill(0.0);
+    }
+
+    #[inline]
+    fn gather(
+        &self,
+        received: &MhdReaction,
+        heating: Option<&mut HeatingResult>,
+        out: &mut MhdWhole<'_>,
+        slot: usize,
+    ) {
+        out.fields.evolved_rate[slot] += received.d_b_over_rho;
+        out.fields.div_b[slot] += received.div_b_symmetric;
+        if let Some(h) = heating {
+            h.du_resistive += received.du_resistive;
         }
     }
 

@@ -47,6 +47,66 @@ impl ReactionWindow {
     }
 }
 
+/// A group's reaction buffer: its window without the group's own
+/// particles (`own_start..own_start + own_len`, a contiguous part of the
+/// window), which take their reactions straight into their outputs.
+#[derive(Debug, Clone, Copy)]
+struct Halo {
+    window: ReactionWindow,
+    own_start: usize,
+    own_len: usize,
+    /// The own particles' offset in the window.
+    own_offset: usize,
+}
+
+impl Halo {
+    fn new(window: ReactionWindow, own_start: usize, own_len: usize, n: usize) -> Self {
+        let own_offset = if own_len == 0 {
+            0
+        } else {
+            window.offset_of(own_start, n)
+        };
+        Self {
+            window,
+            own_start,
+            own_len,
+            own_offset,
+        }
+    }
+
+    /// Buffer length: the window's particles not in the group.
+    fn len(&self) -> usize {
+        self.window.len - self.own_len
+    }
+
+    /// The group's own slot of particle `b`, if it is one of them.
+    #[inline]
+    fn own_slot(&self, b: usize) -> Option<usize> {
+        b.checked_sub(self.own_start).filter(|&s| s < self.own_len)
+    }
+
+    /// Index in the buffer of `b`, not one of the group's own (past its end,
+    /// an index panic, when the window does not hold it).
+    #[inline]
+    fn index_of(&self, b: usize, n: usize) -> usize {
+        let k = self.window.offset_of(b, n);
+        if k < self.own_offset {
+            k
+        } else {
+            k - self.own_len
+        }
+    }
+
+    /// Index in the buffer of particle `i`, if the buffer holds it.
+    #[inline]
+    fn slot(&self, i: usize, n: usize) -> Option<usize> {
+        if self.own_slot(i).is_some() {
+            return None;
+        }
+        self.window.slot(i, n).map(|_| self.index_of(i, n))
+    }
+}
+
 /// Particles per task of the pass that adds the reactions.
 const RECEIVE_CHUNK: usize = 4096;
 
@@ -60,10 +120,10 @@ struct GroupOutputs<'a, 'o, T: HalfTerms> {
     terms: T::Out<'o>,
     /// What each particle of the group needs to complete what it receives.
     scales: &'a mut [T::Scale],
-    /// Reactions given to the particles of `window`.
+    /// Reactions given to the particles of `halo`.
     received: &'a mut [Vec3],
     received_terms: &'a mut [T::Reaction],
-    window: ReactionWindow,
+    halo: Halo,
 }
 
 /// The seed's single global loop (Price 2012, §III.B): per cell, the density
@@ -161,6 +221,13 @@ fn loop_with<K: Kernel, T: HalfTerms>(
         alpha,
     } = common;
     let lengths: Vec<usize> = group_lengths(grid, groups).collect();
+    // A particle's output slots gather what its own group gives it before
+    // it finishes: they start at zero.
+    force_out.fill(ForceResult::default());
+    if let Some(h) = heating.as_deref_mut() {
+        h.fill(HeatingResult::default());
+    }
+    T::clear(&mut whole);
     let density = split_by_lengths(density, lengths.iter().copied());
     let force = split_by_lengths(&mut *force_out, lengths.iter().copied());
     let alpha = split_by_lengths(alpha, lengths.iter().copied());
@@ -168,17 +235,23 @@ fn loop_with<K: Kernel, T: HalfTerms>(
     let mut scales = vec![T::Scale::default(); n];
     let scale_parts = split_by_lengths(&mut scales, lengths.iter().copied());
     let term_parts = T::split(&mut whole, &lengths);
-    let windows: Vec<ReactionWindow> = groups
-        .par_iter()
-        .map(|cells| ReactionWindow::of_group(grid, cells))
+    let mut own_start = 0;
+    let halos: Vec<Halo> = groups
+        .iter()
+        .zip(&lengths)
+        .map(|(cells, &len)| {
+            let halo = Halo::new(ReactionWindow::of_group(grid, cells), own_start, len, n);
+            own_start += len;
+            halo
+        })
         .collect();
     // Allocated here, on the calling thread, and freed here: buffers made
     // and dropped on worker threads would be kept by their allocator arenas
     // (resident memory that no step reuses).
-    let mut reactions: Vec<Vec<Vec3>> = windows.iter().map(|w| vec![Vec3::ZERO; w.len]).collect();
-    let mut reaction_terms: Vec<Vec<T::Reaction>> = windows
+    let mut reactions: Vec<Vec<Vec3>> = halos.iter().map(|h| vec![Vec3::ZERO; h.len()]).collect();
+    let mut reaction_terms: Vec<Vec<T::Reaction>> = halos
         .iter()
-        .map(|w| vec![T::Reaction::default(); w.len])
+        .map(|h| vec![T::Reaction::default(); h.len()])
         .collect();
     let mut work: Vec<GroupOutputs<'_, '_, T>> = Vec::with_capacity(groups.len());
     let parts = density
@@ -191,10 +264,10 @@ fn loop_with<K: Kernel, T: HalfTerms>(
     let buffers = reactions
         .iter_mut()
         .zip(reaction_terms.iter_mut())
-        .zip(&windows);
+        .zip(&halos);
     for (
         (((((density, force), alpha), heating), terms_out), scales),
-        ((received, received_terms), window),
+        ((received, received_terms), halo),
     ) in parts.zip(buffers)
     {
         work.push(GroupOutputs {
@@ -206,7 +279,7 @@ fn loop_with<K: Kernel, T: HalfTerms>(
             scales,
             received,
             received_terms,
-            window: *window,
+            halo: *halo,
         });
     }
     groups
@@ -222,7 +295,7 @@ fn loop_with<K: Kernel, T: HalfTerms>(
                 scales,
                 received,
                 received_terms,
-                window,
+                halo,
             } = out;
             let mut scratch = Scratch::default();
             let hydro = HydroDensity { inputs, physics };
@@ -269,9 +342,9 @@ fn loop_with<K: Kernel, T: HalfTerms>(
                             let f_a = kernel.dw_dr(nb.r, d.h);
                             let half = half_pair(&p_a, v_dot_r, f_a, physics.force);
                             let m_b = inputs.mass[b];
-                            let k = window.offset_of(b, n);
                             result.acceleration -= (m_b * half.momentum) * r_hat;
-                            received[k] += (m_a * half.momentum) * r_hat;
+                            let mut reaction_acceleration = (m_a * half.momentum) * r_hat;
+                            let mut reaction = T::Reaction::default();
                             heat.du_pdv += m_b * half.du_pdv;
                             heat.du_viscous += m_b * half.du_viscous;
                             result.signal_speed = result.signal_speed.max(half.signal_speed);
@@ -288,10 +361,45 @@ fn loop_with<K: Kernel, T: HalfTerms>(
                                 acceleration: &mut result.acceleration,
                                 heating: &mut heat,
                                 sums: &mut sums,
-                                reaction_acceleration: &mut received[k],
-                                reaction: &mut received_terms[k],
+                                reaction_acceleration: &mut reaction_acceleration,
+                                reaction: &mut reaction,
                             };
                             terms.half(&own, &pair, shares);
+                            match halo.own_slot(b) {
+                                // A particle of the group: into its outputs,
+                                // completed at once if it has finished (it
+                                // comes earlier in cell order), else
+                                // gathered there until it does.
+                                Some(s) => {
+                                    force[s].acceleration += reaction_acceleration;
+                                    let heat_b = heating.as_deref_mut().map(|h| &mut h[s]);
+                                    if b < a {
+                                        let scale = &scales[s];
+                                        let result_b = &mut force[s];
+                                        terms.receive(
+                                            b,
+                                            &reaction,
+                                            scale,
+                                            result_b,
+                                            heat_b,
+                                            &mut terms_out,
+                                            s,
+                                        );
+                                    } else {
+                                        terms.gather(&reaction, heat_b, &mut terms_out, s);
+                                    }
+                                }
+                                None => {
+                                    let k = halo.index_of(b, n);
+                                    received[k] += reaction_acceleration;
+                                    received_terms[k].accumulate(&reaction);
+                                }
+                            }
+                        }
+                        // What the group gave a before it finished.
+                        result.acceleration += force[slot].acceleration;
+                        if let Some(h) = heating.as_deref_mut() {
+                            heat.du_resistive += h[slot].du_resistive;
                         }
                         scales[slot] =
                             terms.finish(&own, &p_a, d, &sums, &mut result, &mut terms_out, slot);
@@ -325,12 +433,12 @@ fn loop_with<K: Kernel, T: HalfTerms>(
             for (k, result) in force.iter_mut().enumerate() {
                 let i = c * RECEIVE_CHUNK + k;
                 let mut total = T::Reaction::default();
-                for ((window, received), received_terms) in windows
+                for ((halo, received), received_terms) in halos
                     .iter()
                     .zip(reactions.iter())
                     .zip(reaction_terms.iter())
                 {
-                    if let Some(s) = window.slot(i, n) {
+                    if let Some(s) = halo.slot(i, n) {
                         result.acceleration += received[s];
                         total.accumulate(&received_terms[s]);
                     }

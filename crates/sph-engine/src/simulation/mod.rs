@@ -171,7 +171,10 @@ fn given_density(rho: f64) -> Option<f64> {
 }
 
 impl InitialField {
-    fn of(p: &Particles, m: &MagneticFields) -> Self {
+    /// What `p` (holding `m`) means, for physics that evolves `evolved`.
+    /// Evolving B, a given B is the state already (the conversion kept it):
+    /// only the B/rho without a density is kept.
+    fn of(p: &Particles, m: &MagneticFields, evolved: MagneticVariable) -> Self {
         let (mut field, mut b_over_rho) = (Vec::new(), Vec::new());
         for i in 0..p.len() {
             let rho = p.density[i];
@@ -179,6 +182,7 @@ impl InitialField {
                 MagneticVariable::BOverRho if given_density(rho).is_none() => {
                     b_over_rho.push((p.id[i], m.evolved[i]))
                 }
+                _ if evolved == MagneticVariable::Field => {}
                 _ => field.push((p.id[i], m.field(i, rho))),
             }
         }
@@ -264,8 +268,8 @@ impl Simulation {
         // density is known (with Euler potentials B is derived from them at
         // every evaluation instead).
         let initial_field = match (&physics.mhd, particles.magnetic()) {
-            (Some(_), Some(m)) if physics.euler_potentials.is_none() => {
-                Some(InitialField::of(&particles, m))
+            (Some(mhd), Some(m)) if physics.euler_potentials.is_none() => {
+                Some(InitialField::of(&particles, m, mhd.variable))
             }
             _ => None,
         };
