@@ -48,6 +48,14 @@ pub(crate) trait HalfTerms: Sync {
     type Scale: Copy + Default + Send + Sync;
     /// Every particle's outputs (cell order).
     type Whole<'o>: Send;
+    /// Whether reactions on particles of the giver's own cell group go
+    /// straight into their outputs ([`HalfTerms::gather`], `receive`)
+    /// instead of through the group's buffer: less memory (the buffer then
+    /// holds only other groups' particles), some 5-8% more time (measured
+    /// on PHANTOM's state). Hydro alone keeps the buffer, whose memory is
+    /// below PHANTOM's already; MHD, whose buffer slots are 64 bytes, does
+    /// not.
+    const DIRECT_OWN_REACTIONS: bool;
     /// One group's outputs.
     type Out<'o>: Send;
 
@@ -142,6 +150,7 @@ impl HalfTerms for HydroOnly {
     type Scale = ();
     type Whole<'o> = ();
     type Out<'o> = ();
+    const DIRECT_OWN_REACTIONS: bool = false;
 
     #[inline]
     fn own(&self, _: usize, _: &mut ForceParticle, _: &(), _: usize) {}
@@ -268,6 +277,7 @@ impl HalfTerms for MhdHalves<'_> {
     type Scale = MhdScale;
     type Whole<'o> = MhdWhole<'o>;
     type Out<'o> = MhdWhole<'o>;
+    const DIRECT_OWN_REACTIONS: bool = true;
 
     #[inline]
     fn own(

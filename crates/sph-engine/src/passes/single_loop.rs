@@ -8,8 +8,9 @@ use crate::half_terms::{Accumulate, Half, HalfShares, HalfTerms, HydroOnly, MhdH
 /// The particles one group of the single loop can give reactions to: a
 /// circular run of `len` indices from `start` (particles are in cell order,
 /// so a group of consecutive cells reaches only the cells around it, not the
-/// whole box). Each group's reaction buffer holds only this run: 24 bytes
-/// per particle in reach instead of per particle.
+/// whole box). Each group's reaction buffer holds only this run less the
+/// group's own particles ([`Halo`]): 24 bytes (64 with MHD) per particle in
+/// reach instead of per particle.
 #[derive(Debug, Clone, Copy)]
 struct ReactionWindow {
     start: usize,
@@ -221,13 +222,16 @@ fn loop_with<K: Kernel, T: HalfTerms>(
         alpha,
     } = common;
     let lengths: Vec<usize> = group_lengths(grid, groups).collect();
-    // A particle's output slots gather what its own group gives it before
-    // it finishes: they start at zero.
-    force_out.fill(ForceResult::default());
-    if let Some(h) = heating.as_deref_mut() {
-        h.fill(HeatingResult::default());
+    // With direct reactions, a particle's output slots gather what its own
+    // group gives it before it finishes: they start at zero.
+    let direct = T::DIRECT_OWN_REACTIONS;
+    if direct {
+        force_out.fill(ForceResult::default());
+        if let Some(h) = heating.as_deref_mut() {
+            h.fill(HeatingResult::default());
+        }
+        T::clear(&mut whole);
     }
-    T::clear(&mut whole);
     let density = split_by_lengths(density, lengths.iter().copied());
     let force = split_by_lengths(&mut *force_out, lengths.iter().copied());
     let alpha = split_by_lengths(alpha, lengths.iter().copied());
@@ -240,7 +244,10 @@ fn loop_with<K: Kernel, T: HalfTerms>(
         .iter()
         .zip(&lengths)
         .map(|(cells, &len)| {
-            let halo = Halo::new(ReactionWindow::of_group(grid, cells), own_start, len, n);
+            // Without direct reactions the group's own particles stay in
+            // its buffer: a halo with no own part.
+            let own_len = if direct { len } else { 0 };
+            let halo = Halo::new(ReactionWindow::of_group(grid, cells), own_start, own_len, n);
             own_start += len;
             halo
         })
@@ -365,7 +372,14 @@ fn loop_with<K: Kernel, T: HalfTerms>(
                                 reaction: &mut reaction,
                             };
                             terms.half(&own, &pair, shares);
-                            match halo.own_slot(b) {
+                            // (A constant per `T`: the hydro loop has no
+                            // branch here.)
+                            let own_target = if T::DIRECT_OWN_REACTIONS {
+                                halo.own_slot(b)
+                            } else {
+                                None
+                            };
+                            match own_target {
                                 // A particle of the group: into its outputs,
                                 // completed at once if it has finished (it
                                 // comes earlier in cell order), else
@@ -390,16 +404,22 @@ fn loop_with<K: Kernel, T: HalfTerms>(
                                     }
                                 }
                                 None => {
-                                    let k = halo.index_of(b, n);
+                                    let k = if T::DIRECT_OWN_REACTIONS {
+                                        halo.index_of(b, n)
+                                    } else {
+                                        halo.window.offset_of(b, n)
+                                    };
                                     received[k] += reaction_acceleration;
                                     received_terms[k].accumulate(&reaction);
                                 }
                             }
                         }
                         // What the group gave a before it finished.
-                        result.acceleration += force[slot].acceleration;
-                        if let Some(h) = heating.as_deref_mut() {
-                            heat.du_resistive += h[slot].du_resistive;
+                        if direct {
+                            result.acceleration += force[slot].acceleration;
+                            if let Some(h) = heating.as_deref_mut() {
+                                heat.du_resistive += h[slot].du_resistive;
+                            }
                         }
                         scales[slot] =
                             terms.finish(&own, &p_a, d, &sums, &mut result, &mut terms_out, slot);

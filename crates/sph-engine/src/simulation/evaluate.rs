@@ -544,8 +544,9 @@ fn single_loop_groups() -> usize {
 /// The fewest cell groups the single loop sums its reactions in (more, a
 /// power of two, only with more threads): the result depends on the number
 /// of groups, so any thread count up to this one gives bit-identical
-/// results. Each group holds a reaction buffer of 24 bytes per particle its
-/// cells can reach (its own and the cells around them) while the loop runs.
+/// results. Each group holds a reaction buffer of 24 bytes (64 with MHD)
+/// per particle of the cells around its own that its cells can reach, while
+/// the loop runs.
 pub const MIN_SINGLE_LOOP_GROUPS: usize = 4;
 
 /// Occupied cells split into `count` runs of consecutive cells with about
