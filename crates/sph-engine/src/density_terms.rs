@@ -340,11 +340,12 @@ impl DensityTerms for CleaningDensity<'_> {
         k: usize,
     ) {
         let a = particle.a;
-        out[k] = if particle.fixed {
-            self.psi_over_ch[a]
-        } else {
-            self.psi_over_ch[a] + self.previous_rates[a] * self.predict_dt.at(a)
-        };
+        out[k] = self.predict_dt.predict(
+            a,
+            self.psi_over_ch[a],
+            self.previous_rates[a],
+            particle.fixed,
+        );
     }
 
     fn split<'o>(out: Self::Out<'o>, lengths: &[usize]) -> Vec<Self::Out<'o>> {

@@ -15,7 +15,7 @@
 use crate::force_terms::{cleaning_completion, mhd_completion};
 use crate::passes::split_by_lengths;
 use crate::passes::{DensityResult, ForceResult, HeatingResult, MagneticInputs, MhdOutputs};
-use sph_cleaning::{CleaningParams, CleaningParticle, gradient_half};
+use sph_cleaning::{CleaningParticle, gradient_half};
 use sph_core::{MagneticVariable, Mat3, Vec3};
 use sph_hydro::force::ForceParticle;
 use sph_mhd::{MhdParticle, MhdSide, mhd_half_pair};
@@ -202,8 +202,6 @@ pub(crate) struct MhdHalves<'a> {
     pub magnetic: MagneticInputs<'a>,
     /// B of every particle at the evaluation.
     pub field: &'a [Vec3],
-    /// The cleaning parameters, with cleaning.
-    pub cleaning: Option<&'a CleaningParams>,
     /// Fixed boundary particles (they keep their psi/c_h).
     pub fixed: Option<&'a [bool]>,
 }
@@ -297,11 +295,10 @@ impl HalfTerms for MhdHalves<'_> {
             // The previous rate, read before `finish` writes the new one.
             (Some((psi, params)), Some(rates)) => {
                 let fixed = self.fixed.is_some_and(|f| f[a]);
-                let psi_over_ch = if fixed {
-                    psi[a]
-                } else {
-                    psi[a] + rates[slot] * self.magnetic.predict_dt.at(a)
-                };
+                let psi_over_ch = self
+                    .magnetic
+                    .predict_dt
+                    .predict(a, psi[a], rates[slot], fixed);
                 let particle = CleaningParticle {
                     psi: psi_over_ch * params.cleaning_speed(hydro_a.sound_speed),
                     inv_omega_rho2: hydro_a.inv_omega_rho2,
@@ -384,7 +381,9 @@ impl HalfTerms for MhdHalves<'_> {
         out.fields.grad_b_norm[slot] = done.grad_b_norm;
         out.fields.div_b[slot] = done.div_b;
         out.fields.curl_b[slot] = done.curl_b;
-        if let (Some(params), Some(rates)) = (self.cleaning, out.psi_rates.as_deref_mut()) {
+        if let (Some((_, params)), Some(rates)) =
+            (self.magnetic.cleaning, out.psi_rates.as_deref_mut())
+        {
             let (rate, speed) = cleaning_completion(
                 own.psi_over_ch,
                 done.div_b,

@@ -277,12 +277,8 @@ pub const FIELDS: &[FieldSpec] = &[
         kind: Kind::Real,
         derived: never,
         phantom: None,
-        get: |p, _| p.magnetic().map(|g| flatten(&g.evolved_rate)),
-        set: |p, v| {
-            if let Some(g) = p.magnetic_mut() {
-                g.evolved_rate = unflatten(v);
-            }
-        },
+        get: magnetic_rate,
+        set: set_magnetic_rate,
     },
     FieldSpec {
         name: "MagneticFieldRate",
@@ -293,12 +289,8 @@ pub const FIELDS: &[FieldSpec] = &[
         kind: Kind::Real,
         derived: never,
         phantom: None,
-        get: |p, _| p.magnetic().map(|g| flatten(&g.evolved_rate)),
-        set: |p, v| {
-            if let Some(g) = p.magnetic_mut() {
-                g.evolved_rate = unflatten(v);
-            }
-        },
+        get: magnetic_rate,
+        set: set_magnetic_rate,
     },
     FieldSpec {
         name: "MagneticField",
@@ -517,6 +509,17 @@ fn always(_: &Particles) -> bool {
 fn unless_b_is_evolved(p: &Particles) -> bool {
     p.magnetic()
         .is_none_or(|m| m.variable != MagneticVariable::Field)
+}
+
+/// The rate of the evolved magnetic variable (whichever dataset names it).
+fn magnetic_rate(p: &Particles, _radius: f64) -> Option<Vec<f64>> {
+    p.magnetic().map(|g| flatten(&g.evolved_rate))
+}
+
+fn set_magnetic_rate(p: &mut Particles, values: &[f64]) {
+    if let Some(g) = p.magnetic_mut() {
+        g.evolved_rate = unflatten(values);
+    }
 }
 
 /// B, as PHANTOM stores it: the evolved B, or rho (B/rho).

@@ -232,6 +232,21 @@ impl TimeSpans<'_> {
             TimeSpans::PerParticle(dt) => dt[i],
         }
     }
+
+    /// A field of particle `i` predicted over its span: `value + rate dt`,
+    /// or `value` itself for a fixed particle (which has no rates of its
+    /// own). The one prediction every evolved field uses.
+    #[inline]
+    pub fn predict<T>(&self, i: usize, value: T, rate: T, fixed: bool) -> T
+    where
+        T: std::ops::Add<Output = T> + std::ops::Mul<f64, Output = T>,
+    {
+        if fixed {
+            value
+        } else {
+            value + rate * self.at(i)
+        }
+    }
 }
 
 /// v + a dt of each particle at the start of the step, formed where it is
@@ -250,11 +265,9 @@ impl PredictedVelocity<'_> {
     /// The predicted velocity of particle `i`.
     #[inline]
     pub fn at(&self, i: usize) -> Vec3 {
-        if self.fixed.is_some_and(|f| f[i]) {
-            self.velocity[i]
-        } else {
-            self.velocity[i] + self.acceleration[i] * self.dt.at(i)
-        }
+        let fixed = self.fixed.is_some_and(|f| f[i]);
+        self.dt
+            .predict(i, self.velocity[i], self.acceleration[i], fixed)
     }
 }
 
@@ -280,11 +293,7 @@ impl MagneticInputs<'_> {
     /// with its previous `rate` (a fixed particle keeps its own).
     #[inline]
     pub fn predicted_evolved(&self, a: usize, rate: Vec3, fixed: bool) -> Vec3 {
-        if fixed {
-            self.evolved[a]
-        } else {
-            self.evolved[a] + rate * self.predict_dt.at(a)
-        }
+        self.predict_dt.predict(a, self.evolved[a], rate, fixed)
     }
 }
 

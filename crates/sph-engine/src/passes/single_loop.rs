@@ -180,7 +180,6 @@ pub(crate) fn single_loop<K: Kernel>(
     let terms = MhdHalves {
         magnetic,
         field: &field,
-        cleaning: magnetic.cleaning.map(|(_, params)| params),
         fixed,
     };
     let whole = MhdWhole {

@@ -118,15 +118,11 @@ impl Simulation {
             let potentials = p.euler_potentials().map(|e| {
                 scratch.potentials.clear();
                 scratch.potentials.extend((0..n).map(|i| {
-                    if p.is_fixed(i) {
-                        [e.alpha[i], e.beta[i]]
-                    } else {
-                        let dt = predict_dt.at(i);
-                        [
-                            e.alpha[i] + e.alpha_rate[i] * dt,
-                            e.beta[i] + e.beta_rate[i] * dt,
-                        ]
-                    }
+                    let fixed = p.is_fixed(i);
+                    [
+                        predict_dt.predict(i, e.alpha[i], e.alpha_rate[i], fixed),
+                        predict_dt.predict(i, e.beta[i], e.beta_rate[i], fixed),
+                    ]
                 }));
             });
             scratch.alpha.resize(n, 0.0);

@@ -687,13 +687,9 @@ fn predict_into<T>(
     T: Copy + std::ops::Add<Output = T> + std::ops::Mul<f64, Output = T>,
 {
     out.clear();
-    out.extend((0..values.len()).map(|i| {
-        if particles.is_fixed(i) {
-            values[i]
-        } else {
-            values[i] + rates[i] * dt.at(i)
-        }
-    }));
+    out.extend(
+        (0..values.len()).map(|i| dt.predict(i, values[i], rates[i], particles.is_fixed(i))),
+    );
 }
 
 /// The median of `values` (0 when empty), in O(N).
