@@ -205,6 +205,9 @@ impl PhaseTimes {
         if s.body_forces > Duration::ZERO {
             rows.push(("body forces", s.body_forces));
         }
+        if s.gravity > Duration::ZERO {
+            rows.push(("self-gravity", s.gravity));
+        }
         rows.push(("integration", s.integration));
         rows.push(("I/O", self.output));
         let timed: Duration = rows.iter().map(|(_, d)| *d).sum();

@@ -24,9 +24,13 @@ struct Cli {
 enum Command {
     /// Write a complete, commented scene file for a problem, every default spelled out.
     Setup {
-        /// sod | shock-tube | sedov | kelvin-helmholtz | uniform
+        /// turbulence | turbulence-subsonic | sod | shock-tube | sedov | blast |
+        /// kelvin-helmholtz | uniform | brio-wu | alfven-wave | tensile-test |
+        /// orszag-tang | mhd-rotor | field-loop | evrard | polytrope (the last
+        /// two self-gravitating, with a [gravity] section)
         problem: String,
-        /// Resolution (particles across the left half of a shock tube; lattice cells otherwise).
+        /// Resolution (particles across the left half of a shock tube; about
+        /// how many particles for evrard and polytrope; lattice cells otherwise).
         #[arg(long)]
         resolution: Option<usize>,
         /// Scene file to write.

@@ -19,11 +19,15 @@ pub struct Diagnostics {
     pub kinetic_energy: f64,
     /// sum m u (zero for an isothermal gas, which has no energy equation).
     pub thermal_energy: f64,
-    /// kinetic + thermal (+ external potential + magnetic).
+    /// kinetic + thermal (+ external potential + self-gravity + magnetic).
     pub total_energy: f64,
     /// sum m Phi in the body forces' potentials (an external potential),
     /// when the physics has one; part of the total energy.
     pub potential_energy: Option<f64>,
+    /// Self-gravity's potential energy 1/2 sum m Phi (Price & Monaghan
+    /// 2007, the kernel self-energies included), with self-gravity; part
+    /// of the total energy.
+    pub gravitational_energy: Option<f64>,
     /// sum m v.
     pub linear_momentum: Vec3,
     /// sum m x cross v (about the origin; not conserved in periodic boxes).
@@ -95,13 +99,14 @@ impl Diagnostics {
     ];
 
     /// The modules' columns, after the hydrodynamic ones, in composition
-    /// order: the body forces' potential energy `epot`, then each pair
-    /// module's own ([`EvColumns`]).
+    /// order: the body forces' potential energy `epot`, self-gravity's
+    /// `egrav`, then each pair module's own ([`EvColumns`]).
     fn module_columns(&self) -> Vec<(&'static str, f64)> {
         let mut columns: Vec<(&'static str, f64)> = self
             .potential_energy
             .map(|w| ("epot", w))
             .into_iter()
+            .chain(self.gravitational_energy.map(|w| ("egrav", w)))
             .collect();
         let modules: [Option<&dyn EvColumns>; 3] = [
             self.magnetic.as_ref().map(|m| m as &dyn EvColumns),
@@ -170,6 +175,8 @@ pub struct StepTimings {
     /// Evaluating the body forces (turbulence driving, an external
     /// potential) at every particle.
     pub body_forces: std::time::Duration,
+    /// Self-gravity: the tree, zeta and the walk.
+    pub gravity: std::time::Duration,
     /// Kicks, drift, predictions, storing results, the timestep and the
     /// finiteness checks.
     pub integration: std::time::Duration,
@@ -187,6 +194,7 @@ impl StepTimings {
             force: d(self.force, earlier.force),
             single_loop: d(self.single_loop, earlier.single_loop),
             body_forces: d(self.body_forces, earlier.body_forces),
+            gravity: d(self.gravity, earlier.gravity),
             integration: d(self.integration, earlier.integration),
         }
     }
@@ -198,6 +206,7 @@ impl StepTimings {
             + self.force
             + self.single_loop
             + self.body_forces
+            + self.gravity
             + self.integration
     }
 }

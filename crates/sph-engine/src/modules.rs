@@ -1,13 +1,16 @@
 //! The composition: which modules a [`Physics`] runs. Adding a body-force
-//! module is one line here (and its field in [`Physics`]); the integrator,
+//! module is one line here (and its field in [`Physics`]); self-gravity,
+//! which reads every particle's h and the density pass's Omega, is built
+//! here too and called by the engine after the body forces; the integrator,
 //! the timestep, the diagnostics and the `.ev` file take it from the
 //! [`BodyForce`] interface (docs/architecture.md, "How to add a physics
 //! module").
 
 use crate::{EngineError, Physics};
 use sph_core::Domain;
-use sph_core::module::{BodyForce, SceneSection};
+use sph_core::module::{BodyForce, ParamError, SceneSection};
 use sph_driving::{Driving, DrivingParams};
+use sph_gravity::{GravityParams, SelfGravity};
 
 /// The body forces of `physics` in `domain` as they are at `time` (a
 /// restart rebuilds a module's state at its time), in the order their
@@ -27,4 +30,28 @@ pub(crate) fn body_forces(
         forces.push(Box::new(external));
     }
     Ok(forces)
+}
+
+/// The self-gravity module of `physics` in `domain` (`None` without
+/// `[gravity]`). Gravity is summed over the particles alone, with open
+/// boundaries: a periodic axis would need Ewald sums (not implemented),
+/// so it is refused rather than silently ignored.
+pub(crate) fn self_gravity(
+    physics: &Physics,
+    domain: &Domain,
+) -> Result<Option<SelfGravity>, EngineError> {
+    let Some(params) = physics.gravity else {
+        return Ok(None);
+    };
+    if domain.any_periodic() {
+        return Err(EngineError::module(
+            GravityParams::SECTION,
+            ParamError::new(
+                "periodic",
+                "self-gravity is for isolated systems (open boundaries on every axis): \
+                 periodic gravity (Ewald summation) is not implemented",
+            ),
+        ));
+    }
+    Ok(Some(SelfGravity::new(params, physics.kernel)))
 }

@@ -7,6 +7,7 @@ use sph_core::MagneticVariable;
 use sph_core::module::{ParamError, SceneSection, require_non_negative};
 use sph_driving::DrivingParams;
 use sph_external::ExternalPotential;
+use sph_gravity::GravityParams;
 use sph_hydro::density::{H_TOLERANCE_RANGE, HFACT_RANGE};
 use sph_hydro::eos::EquationOfState;
 use sph_hydro::force::ForceParams;
@@ -140,6 +141,9 @@ pub struct Physics {
     pub euler_potentials: Option<EulerPotentialParams>,
     /// A fixed external gravitational potential; `None`: none.
     pub external: Option<ExternalPotential>,
+    /// Self-gravity (sph-gravity: kernel-softened, by a tree; needs an open
+    /// domain); `None`: none.
+    pub gravity: Option<GravityParams>,
 }
 
 impl Physics {
@@ -169,6 +173,7 @@ impl Physics {
             driving: None,
             euler_potentials: None,
             external: None,
+            gravity: None,
         }
     }
 
@@ -435,6 +440,11 @@ impl Physics {
             external
                 .validate()
                 .map_err(section(ExternalPotential::SECTION))?;
+        }
+        if let Some(gravity) = &self.gravity {
+            gravity
+                .validate()
+                .map_err(section(GravityParams::SECTION))?;
         }
         Ok(())
     }

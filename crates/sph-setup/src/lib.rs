@@ -11,7 +11,8 @@
 //! [`sedov_xi0`], its similarity constant for any gamma), the
 //! [`KelvinHelmholtz`] shear layer and a [`Uniform`] gas; and the magnetised
 //! [`AlfvenWave`], [`TensileTest`], [`OrszagTang`], [`MhdRotor`],
-//! [`DivbAdvection`] and [`FieldLoop`]; each returns [`InitialConditions`]
+//! [`DivbAdvection`] and [`FieldLoop`]; the self-gravitating [`Sphere`]s
+//! (uniform, Evrard's 1/r, the n = 1 polytrope, Plummer's); each returns [`InitialConditions`]
 //! ([`with_planar_potentials`] adds Euler potentials to a planar field).
 //! [`riemann`] is the exact ideal-gas Riemann solver (Toro 2009 ch. 4) the
 //! shock tubes size their slab with, and the tests measure against.
@@ -54,6 +55,7 @@ mod problems;
 pub mod riemann;
 mod sedov;
 mod spec;
+mod spheres;
 pub use mhd::{
     AlfvenWave, DivbAdvection, FieldLoop, MhdRotor, OrszagTang, TensileTest, with_planar_potentials,
 };
@@ -63,6 +65,7 @@ pub use problems::{
 };
 pub use sedov::sedov_xi0;
 pub use spec::{PlanarPotential, Problem, SetupPhysics, SideState};
+pub use spheres::{RadialProfile, Sphere};
 
 use serde::{Deserialize, Serialize};
 use sph_core::rng::Xoshiro256StarStar;

@@ -9,7 +9,7 @@ use crate::mhd::{AlfvenWave, FieldLoop, MhdRotor, OrszagTang, TensileTest};
 use crate::problems::{
     Blast, FluidState, InitialConditions, KelvinHelmholtz, Sedov, ShockTube, Uniform, invalid,
 };
-use crate::{LatticeKind, SetupError};
+use crate::{LatticeKind, SetupError, Sphere};
 use serde::{Deserialize, Serialize};
 use sph_core::Vec3;
 use sph_kernels::KernelChoice;
@@ -274,6 +274,19 @@ pub enum Problem {
         #[serde(default)]
         jitter: f64,
     },
+    /// Evrard (1988, MNRAS 235, 911): a cold gas sphere, M = R = G = 1,
+    /// rho = 1/(2 pi r), u = 0.05 G M/R, collapses, bounces and virialises
+    /// (needs `[gravity]`, gamma = 5/3).
+    Evrard {
+        /// About how many particles.
+        particles: usize,
+    },
+    /// The n = 1 polytrope, M = R = G = 1, P = K rho^2 with K = 2/pi, in
+    /// hydrostatic equilibrium (needs `[gravity]` and gamma = 2).
+    Polytrope {
+        /// About how many particles.
+        particles: usize,
+    },
     /// A uniform gas in the unit periodic box, at rest or in uniform motion.
     Uniform {
         /// Lattice cells per axis.
@@ -320,6 +333,7 @@ enum Builder {
     Rotor(MhdRotor),
     FieldLoop(FieldLoop),
     Uniform(Uniform),
+    Sphere(Sphere),
 }
 
 impl Builder {
@@ -335,6 +349,7 @@ impl Builder {
             Builder::Rotor(b) => b.validate(),
             Builder::FieldLoop(b) => b.validate(),
             Builder::Uniform(b) => b.validate(),
+            Builder::Sphere(b) => b.validate(),
         }
     }
 
@@ -350,6 +365,7 @@ impl Builder {
             Builder::Rotor(b) => b.build(),
             Builder::FieldLoop(b) => b.build(),
             Builder::Uniform(b) => b.build(),
+            Builder::Sphere(b) => b.build(),
         }
     }
 }
@@ -368,6 +384,8 @@ impl Problem {
             Problem::Sedov { .. } => "sedov",
             Problem::KelvinHelmholtz { .. } => "kelvin-helmholtz",
             Problem::Uniform { .. } => "uniform",
+            Problem::Evrard { .. } => "evrard",
+            Problem::Polytrope { .. } => "polytrope",
             Problem::BrioWu { .. } => "brio-wu",
             Problem::AlfvenWave { .. } => "alfven-wave",
             Problem::TensileTest { .. } => "tensile-test",
@@ -433,7 +451,11 @@ impl Problem {
             | Problem::OrszagTang { .. }
             | Problem::MhdRotor { .. }
             | Problem::FieldLoop { .. } => true,
-            Problem::Sod { .. } | Problem::KelvinHelmholtz { .. } | Problem::File { .. } => false,
+            Problem::Sod { .. }
+            | Problem::KelvinHelmholtz { .. }
+            | Problem::File { .. }
+            | Problem::Evrard { .. }
+            | Problem::Polytrope { .. } => false,
         }
     }
 
@@ -456,6 +478,13 @@ impl Problem {
             Problem::File { path } if path.trim().is_empty() => Err(invalid(
                 "path",
                 "must name a PHANTOM dump or an HDF5 snapshot",
+            )),
+            Problem::Polytrope { .. } if physics.gamma != 2.0 => Err(invalid(
+                "gamma",
+                format!(
+                    "{}: the n = 1 polytrope (P = K rho^2) is in equilibrium only with gamma = 2",
+                    physics.gamma
+                ),
             )),
             _ => self.builder(&every_key).map_or(Ok(()), |b| b.validate()),
         }
@@ -550,6 +579,10 @@ impl Problem {
                 hfact,
             }),
             Problem::File { .. } => return None,
+            Problem::Evrard { particles } => Builder::Sphere(Sphere::evrard(*particles, hfact)),
+            Problem::Polytrope { particles } => {
+                Builder::Sphere(Sphere::polytrope(*particles, hfact))
+            }
             Problem::KelvinHelmholtz {
                 cells,
                 thickness_cells,
@@ -647,7 +680,7 @@ impl Problem {
         const LATTICE: (&str, &str) = ("lattice", "close-packed | cubic");
         const TYPE: (&str, &str) = (
             "type",
-            "sod | shock-tube | sedov | blast | kelvin-helmholtz | uniform | brio-wu | alfven-wave | tensile-test | orszag-tang | mhd-rotor | field-loop | file",
+            "sod | shock-tube | sedov | blast | kelvin-helmholtz | uniform | brio-wu | alfven-wave | tensile-test | orszag-tang | mhd-rotor | field-loop | evrard | polytrope | file",
         );
         match self {
             Problem::Sod { .. } => &[TYPE, TUBE[0], TUBE[1], TUBE[2]],
@@ -742,6 +775,13 @@ impl Problem {
                     "close-packed cells through the thin periodic slab",
                 ),
                 ("jitter", "position jitter, in spacings"),
+            ],
+            Problem::Evrard { .. } | Problem::Polytrope { .. } => &[
+                TYPE,
+                (
+                    "particles",
+                    "about how many (a close-packed lattice cut to the sphere, stretched to the profile)",
+                ),
             ],
             Problem::Uniform { .. } => &[
                 TYPE,

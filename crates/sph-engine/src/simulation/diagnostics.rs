@@ -43,6 +43,16 @@ impl Simulation {
             }
         }
         d.total_energy += d.potential_energy.unwrap_or(0.0);
+        if self.gravity.is_some() {
+            let w = 0.5
+                * p.mass
+                    .iter()
+                    .zip(&self.results.gravity_potential)
+                    .map(|(m, phi)| m * phi)
+                    .sum::<f64>();
+            d.gravitational_energy = Some(w);
+            d.total_energy += w;
+        }
         if let Some(m) = p.magnetic() {
             let magnetic = MagneticDiagnostics::measure(&FieldState {
                 mass: &p.mass,

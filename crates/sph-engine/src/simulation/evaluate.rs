@@ -261,6 +261,23 @@ impl Simulation {
         }
     }
 
+    /// Self-gravity at the `active` particles (all when `None`) from every
+    /// particle as it is now (positions, h, rho, and Omega of the last
+    /// evaluation); `None` without self-gravity.
+    pub(super) fn gravity_field(&self, active: Option<&[bool]>) -> Option<GravityField> {
+        let gravity = self.gravity.as_ref()?;
+        let p = &self.particles;
+        let omega: Vec<f64> = self.results.density.iter().map(|d| d.omega).collect();
+        let input = GravityInput {
+            position: &p.position,
+            mass: &p.mass,
+            smoothing_length: &p.smoothing_length,
+            density: &p.density,
+            omega: &omega,
+        };
+        Some(gravity.evaluate(&input, active))
+    }
+
     /// Copy the pass results of the particles `active` marks (all when
     /// `None`) into the particles, and find each one's timestep limit and
     /// the smallest of them. An inactive particle keeps the acceleration
@@ -277,6 +294,12 @@ impl Simulation {
             if is_active(i) {
                 *a = f.acceleration;
             }
+        }
+        // h and rho first: self-gravity softens with them.
+        for i in (0..p.len()).filter(|&i| is_active(i)) {
+            let d = &self.results.density[i];
+            p.smoothing_length[i] = d.h;
+            p.density[i] = d.density(p.mass[i], self.physics.hfact);
         }
         // The body forces at the evaluation time join the acceleration (and
         // so the force timestep, as in PHANTOM), added in composition order.
@@ -309,17 +332,27 @@ impl Simulation {
             }
             self.timings.body_forces += started.elapsed();
         }
+        // Self-gravity from every particle (an inactive one at its drifted
+        // position with its last h) on the active ones.
+        let started = Instant::now();
+        if let Some(field) = self.gravity_field(active) {
+            let p = &mut self.particles;
+            for i in (0..p.len()).filter(|&i| is_active(i)) {
+                p.acceleration[i] += field.acceleration[i];
+                self.results.gravity_potential[i] = field.potential[i];
+            }
+            self.timings.gravity += started.elapsed();
+        }
+        let p = &mut self.particles;
         let limits = &mut self.results.dt_limit;
         limits.resize(p.len(), f64::INFINITY);
         for i in (0..p.len()).filter(|&i| is_active(i)) {
-            let d = &self.results.density[i];
-            p.smoothing_length[i] = d.h;
-            p.density[i] = d.density(p.mass[i], self.physics.hfact);
             if p.is_fixed(i) {
                 p.acceleration[i] = Vec3::ZERO;
                 limits[i] = f64::INFINITY;
                 continue;
             }
+            let d = &self.results.density[i];
             let f = &self.results.force[i];
             let mut limit =
                 self.physics

@@ -14,7 +14,7 @@ pub use evaluate::MIN_SINGLE_LOOP_GROUPS;
 use individual::{Schedule, Stepping};
 pub use state::{IntegratorState, ParticleRates, ScheduleState};
 
-use crate::modules::body_forces;
+use crate::modules::{body_forces, self_gravity};
 use crate::passes::{
     AlphaSource, BinNeighbours, CleaningRecordsOutput, DensityContext, DensityOutputs,
     DensityResult, EulerInputs, ForceInputs, ForceOutputs, ForceResult, HeatingResult,
@@ -27,6 +27,7 @@ use sph_core::module::BodyForce;
 use sph_core::{
     Domain, EvolvedField, FieldGroups, MagneticFields, MagneticVariable, Particles, Vec3,
 };
+use sph_gravity::{GravityField, GravityInput, SelfGravity};
 use sph_hydro::density::SmoothingLengthSolver;
 use sph_hydro::eos::{EquationOfState, ThermoState};
 use sph_hydro::force::ForceParticle;
@@ -60,6 +61,8 @@ pub struct Simulation {
     /// The body forces (driving, an external potential), in the order
     /// their accelerations are added ([`crate::modules::body_forces`]).
     body_forces: Vec<Box<dyn BodyForce>>,
+    /// Self-gravity (`None` without it), added after the body forces.
+    gravity: Option<SelfGravity>,
     /// The time the next evaluation is at (the end of the step being taken).
     evaluation_time: f64,
     /// B = grad alpha_E x grad beta_E from the last evaluation (empty
@@ -92,6 +95,9 @@ struct EvaluationResults {
     potential_rates: Vec<[f64; 2]>,
     /// Each particle's timestep limit (infinite for a fixed one).
     dt_limit: Vec<f64>,
+    /// The specific gravitational potential Phi of each particle at its
+    /// last evaluation (with self-gravity).
+    gravity_potential: Vec<f64>,
 }
 
 impl EvaluationResults {
@@ -103,6 +109,7 @@ impl EvaluationResults {
         for_each_nonempty(&mut self.heating, |v| cycles.apply(v, order));
         for_each_nonempty(&mut self.grad_b_norm, |v| cycles.apply(v, order));
         for_each_nonempty(&mut self.potential_rates, |v| cycles.apply(v, order));
+        for_each_nonempty(&mut self.gravity_potential, |v| cycles.apply(v, order));
         cycles.apply(&mut self.dt_limit, order);
     }
 
@@ -116,6 +123,7 @@ impl EvaluationResults {
             grad_b_norm: vec![0.0; sized(physics.mhd.is_some())],
             potential_rates: vec![[0.0; 2]; sized(physics.euler_potentials.is_some())],
             dt_limit: vec![f64::INFINITY; n],
+            gravity_potential: vec![0.0; sized(physics.gravity.is_some())],
         }
     }
 }
@@ -287,6 +295,7 @@ impl Simulation {
             }
         }
         let body_forces = body_forces(&physics, &domain, 0.0)?;
+        let gravity = self_gravity(&physics, &domain)?;
         let mut sim = Self {
             results: EvaluationResults::new(&physics, &particles),
             physics,
@@ -299,6 +308,7 @@ impl Simulation {
             max_dt: f64::INFINITY,
             grid_growth: GRID_MARGIN,
             body_forces,
+            gravity,
             evaluation_time: 0.0,
             euler_field: Vec::new(),
             scratch: EvaluationScratch::default(),
@@ -372,6 +382,7 @@ impl Simulation {
             });
         }
         let body_forces = body_forces(&physics, &domain, state.time)?;
+        let gravity = self_gravity(&physics, &domain)?;
         // The per-particle limits are not stored: individual timesteps
         // resumed from a restart start every particle at the global limit
         // (the safe side; each then moves to its own bin at its step end).
@@ -384,8 +395,9 @@ impl Simulation {
             d.omega = 1.0;
         }
         let physics_timesteps = physics.timesteps;
-        Ok(Self {
+        let mut sim = Self {
             body_forces,
+            gravity,
             evaluation_time: state.time,
             results,
             physics,
@@ -402,7 +414,13 @@ impl Simulation {
             dt_next: state.dt_next,
             max_dt: state.max_dt,
             grid_growth: state.grid_growth,
-        })
+        };
+        // The potential is not stored; the diagnostics need it before the
+        // first step (the accelerations are the stored ones).
+        if let Some(field) = sim.gravity_field(None) {
+            sim.results.gravity_potential = field.potential;
+        }
+        Ok(sim)
     }
 
     /// Wall time per phase of the steps taken since the simulation was built

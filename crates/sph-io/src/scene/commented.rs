@@ -70,6 +70,7 @@ impl Scene {
         ];
         parts.extend(self.driving.as_ref().map(module_section));
         parts.extend(self.external.as_ref().map(module_section));
+        parts.extend(self.gravity.as_ref().map(module_section));
         parts.extend(
             self.mhd
                 .as_ref()

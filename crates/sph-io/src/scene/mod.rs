@@ -65,6 +65,11 @@ pub struct Scene {
     /// point mass, or a uniform field); absent: none.
     #[serde(default)]
     pub external: Option<sph_external::ExternalPotential>,
+    /// Self-gravity (sph-gravity: kernel-softened with softening length h
+    /// and its grad-h term, summed by an octree; open boundaries only);
+    /// absent: none.
+    #[serde(default)]
+    pub gravity: Option<sph_gravity::GravityParams>,
 }
 
 /// A scene that could not be read or is not valid: names the key and, where
@@ -287,6 +292,7 @@ impl Scene {
         }
         physics.driving = self.driving;
         physics.external = self.external;
+        physics.gravity = self.gravity;
         physics.timesteps = physics.timesteps_for(self.run.timesteps, p.loop_form);
         if let (Some(mhd), Some(section)) = (physics.mhd, &self.mhd) {
             let variable = physics.magnetic_variable_for(section.variable, p.loop_form);

@@ -153,9 +153,28 @@ impl Scene {
                 adiabatic,
                 2.0,
             ),
+            // Self-gravitating spheres (G = M = R = 1): Evrard's collapse to
+            // t = 3 (Springel 2005's and Price et al. 2018's end time), the
+            // n = 1 polytrope for 10 dynamical times sqrt(R^3/GM).
+            "evrard" => (
+                Problem::Evrard {
+                    particles: resolution.unwrap_or(10_000),
+                },
+                adiabatic,
+                3.0,
+            ),
+            "polytrope" => (
+                Problem::Polytrope {
+                    particles: resolution.unwrap_or(10_000),
+                },
+                EquationOfState::Adiabatic { gamma: 2.0 },
+                10.0,
+            ),
             _ => return None,
         };
         let name = problem.type_name().to_string();
+        let self_gravitating =
+            matches!(problem, Problem::Evrard { .. } | Problem::Polytrope { .. });
         let mhd = problem.magnetised().then(MhdSection::default);
         let tube = problem.transverse_spacings().is_some();
         // PHANTOM's configuration for its shock-tube and MHD tests: the
@@ -182,10 +201,17 @@ impl Scene {
             mhd,
             driving: None,
             external: None,
+            gravity: self_gravitating.then(sph_gravity::GravityParams::default),
             physics: PhysicsSection {
                 eos,
                 kernel,
                 viscosity,
+                // PHANTOM's conductivity with self-gravity takes |v_ab . r_hat|
+                // as its signal speed (Price et al. 2018 §2.2.8), so a star in
+                // equilibrium does not conduct; that form is not here yet, and
+                // the pressure-jump one would conduct down the star's own
+                // pressure gradient: off.
+                conductivity: self_gravitating.then_some(0.0),
                 ..PhysicsSection::default()
             },
             run: RunSection {
@@ -248,7 +274,7 @@ impl Scene {
     }
 
     /// The problem names [`Scene::preset`] knows.
-    pub const PRESETS: [&'static str; 14] = [
+    pub const PRESETS: [&'static str; 16] = [
         "turbulence",
         "turbulence-subsonic",
         "sod",
@@ -263,5 +289,7 @@ impl Scene {
         "orszag-tang",
         "mhd-rotor",
         "field-loop",
+        "evrard",
+        "polytrope",
     ];
 }

@@ -1,0 +1,145 @@
+//! The cost of self-gravity against N (issue 21): per evaluation, the tree
+//! build, zeta (the grad-h sums) and the walk, on Plummer spheres (scale
+//! radius R/10, h from the profile), at theta = 0.3 / 0.5 / 0.7 with
+//! quadrupoles, and direct summation where it is affordable; with the
+//! median relative force error against direct summation at the sizes where
+//! that exists. The time per particle over log2 N shows the N log N law.
+//!
+//! `cargo run --release -p phantom-rs-benchmarks --bin gravity-bench -- [--threads T] [--largest N] [--no-direct]`
+
+use sph_gravity::field::{GravitySources, PairTerms, direct_field, tree_field, zeta_over_omega};
+use sph_gravity::{GravityTree, Multipoles, Softening};
+use sph_kernels::CubicM4;
+use sph_setup::{RadialProfile, Sphere};
+use std::time::Instant;
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let value = |flag: &str| {
+        args.iter()
+            .position(|a| a == flag)
+            .and_then(|i| args.get(i + 1))
+            .map(|v| {
+                v.parse::<usize>()
+                    .unwrap_or_else(|_| panic!("{flag} takes a number"))
+            })
+    };
+    let threads = value("--threads").unwrap_or(2);
+    let largest = value("--largest").unwrap_or(1_000_000);
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build_global()
+        .expect("thread pool");
+    let softening = Softening::for_kernel(CubicM4);
+    let terms = PairTerms {
+        softening: &softening,
+        kernel: CubicM4,
+    };
+    println!(
+        "self-gravity cost, Plummer a = R/10, cubic kernel, {threads} threads (seconds per evaluation)"
+    );
+    println!(
+        "| N | build | zeta | walk theta 0.3 | walk 0.5 | walk 0.7 | (build + zeta + walk 0.5) / (N log2 N) ns | direct | median error 0.5 | particles / leaf | far nodes / leaf (0.5) | near particles / leaf (0.5) |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+    for n in [10_000, 30_000, 100_000, 300_000, 1_000_000]
+        .into_iter()
+        .filter(|&n| n <= largest)
+    {
+        let p = Sphere {
+            particles: n,
+            mass: 1.0,
+            radius: 1.0,
+            profile: RadialProfile::Plummer { scale_radius: 0.1 },
+            internal_energy: Some(0.0),
+            hfact: 1.2,
+        }
+        .build()
+        .expect("sphere")
+        .particles;
+        let count = p.len();
+        let omega = vec![1.0; count];
+        let timed = |f: &mut dyn FnMut()| {
+            let started = Instant::now();
+            f();
+            started.elapsed().as_secs_f64()
+        };
+        let mut tree = None;
+        let build = timed(&mut || {
+            tree = Some(GravityTree::build(
+                &p.position,
+                &p.mass,
+                &p.smoothing_length,
+            ))
+        });
+        let tree = tree.expect("built");
+        // The interaction lists at theta = 0.5: what the walk costs per leaf.
+        let (mut far, mut near) = (Vec::new(), Vec::new());
+        let (mut far_nodes, mut near_particles) = (0usize, 0usize);
+        for &leaf in &tree.leaves {
+            tree.interaction_lists(leaf as usize, 0.5, softening.radius(), &mut far, &mut near);
+            far_nodes += far.len();
+            near_particles += near
+                .iter()
+                .map(|&l| (tree.nodes[l as usize].end - tree.nodes[l as usize].start) as usize)
+                .sum::<usize>();
+        }
+        let leaves = tree.leaves.len() as f64;
+        let lists = format!(
+            "{:.1} | {:.0} | {:.0}",
+            count as f64 / leaves,
+            far_nodes as f64 / leaves,
+            near_particles as f64 / leaves
+        );
+        let mut zeta = Vec::new();
+        let zeta_time =
+            timed(&mut || zeta = zeta_over_omega(&softening, &tree, &p.density, &omega));
+        let sources = GravitySources {
+            position: &p.position,
+            mass: &p.mass,
+            smoothing_length: &p.smoothing_length,
+            zeta_over_omega: Some(&zeta),
+        };
+        let mut walks = Vec::new();
+        let mut field_05 = None;
+        for theta in [0.3, 0.5, 0.7] {
+            let mut field = None;
+            walks.push(timed(&mut || {
+                field = Some(tree_field(
+                    terms,
+                    &tree,
+                    &sources,
+                    None,
+                    (theta, Multipoles::Quadrupole, 1.0),
+                ))
+            }));
+            if theta == 0.5 {
+                field_05 = field;
+            }
+        }
+        let per = (build + zeta_time + walks[1]) / (count as f64 * (count as f64).log2()) * 1e9;
+        let (direct, error) = if count <= 40_000 && !args.iter().any(|a| a == "--no-direct") {
+            let mut exact = None;
+            let t = timed(&mut || exact = Some(direct_field(terms, &sources, 1.0)));
+            let exact = exact.expect("direct");
+            let tree = field_05.expect("theta 0.5");
+            let mut errors: Vec<f64> = tree
+                .acceleration
+                .iter()
+                .zip(&exact.acceleration)
+                .map(|(t, d)| (*t - *d).length() / d.length())
+                .collect();
+            errors.sort_by(f64::total_cmp);
+            (
+                format!("{t:.3}"),
+                format!("{:.1e}", errors[errors.len() / 2]),
+            )
+        } else {
+            ("-".into(), "-".into())
+        };
+        println!(
+            "| {count} | {build:.3} | {zeta_time:.3} | {:.3} | {:.3} | {:.3} | {per:.1} | {direct} | {error} | {lists} |",
+            walks[0], walks[1], walks[2]
+        );
+    }
+}

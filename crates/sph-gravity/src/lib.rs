@@ -1,0 +1,253 @@
+//! Self-gravity for SPH: kernel-softened gravity with the softening length
+//! equal to each particle's h and its grad-h correction (Price & Monaghan
+//! 2007, MNRAS 374, 1347: "PM07"), summed by an octree with quadrupole
+//! moments, with direct summation as the tree's oracle.
+//!
+//! * [`softening`]: the softened potential phi(r, h), its force and
+//!   d phi/dh of every kernel of sph-kernels, tabulated exactly once
+//!   (PM07 Eqs. 12, 21; Appendix A for the cubic spline).
+//! * [`tree`]: the octree (Morton order, leaves of at most
+//!   [`tree::LEAF_SIZE`] particles, monopole + quadrupole, PHANTOM's
+//!   opening criterion with a per-leaf walk).
+//! * [`field`]: the pair terms (PM07 Eq. 27 with zeta of Eq. 26), the tree
+//!   walk and the direct sum.
+//! * [`SelfGravity`]: the module the engine composes: its parameters
+//!   ([`GravityParams`], the scene section `[gravity]`), and one call from
+//!   the particles to their accelerations and potentials.
+//!
+//! Code units have G = 1 (as sph-external's): a scene in physical units
+//! picks its length and mass units and the time unit follows
+//! (`sph_core::units::CodeUnits::with_unit_gravity`). Boundaries are open:
+//! periodic gravity (Ewald summation) is not here, and the engine refuses
+//! a periodic domain with self-gravity.
+//!
+//! Two particles of unit mass and equal h, at a separation inside the
+//! kernel, attract each other less than point masses; outside, exactly as
+//! point masses:
+//!
+//! ```
+//! use sph_gravity::{GravityInput, GravityParams, SelfGravity, SofteningChoice};
+//! use sph_kernels::KernelChoice;
+//! use sph_core::Vec3;
+//!
+//! // Two lone particles have no consistent SPH density, so this example
+//! // leaves out the grad-h term (which needs rho and Omega from the density pass).
+//! let params = GravityParams { softening: SofteningChoice::AdaptiveWithoutGradH, ..Default::default() };
+//! let gravity = SelfGravity::new(params, KernelChoice::CubicM4);
+//! let field_at = |r: f64| {
+//!     let x = [Vec3::ZERO, Vec3::new(r, 0.0, 0.0)];
+//!     let input = GravityInput {
+//!         position: &x, mass: &[1.0, 1.0], smoothing_length: &[0.5, 0.5],
+//!         density: &[1.0, 1.0], omega: &[1.0, 1.0],
+//!     };
+//!     gravity.evaluate(&input, None)
+//! };
+//! let far = field_at(3.0);
+//! assert!((far.acceleration[0].x - 1.0 / 9.0).abs() < 1e-12); // G m / r^2 towards b
+//! let near = field_at(0.5);
+//! // r = h: phi~'(1)/h^2 = (19/30)/h^2 (PM07 Eq. A2), below G m / r^2 = 4.
+//! assert!((near.acceleration[0].x - 19.0 / 30.0 / 0.25).abs() < 1e-12);
+//! // Momentum: the pair terms are antisymmetric.
+//! assert_eq!(near.acceleration[0].x, -near.acceleration[1].x);
+//! ```
+
+pub mod field;
+pub mod softening;
+pub mod tree;
+
+pub use field::{GravityField, GravitySources, Multipoles, PairTerms};
+pub use softening::Softening;
+pub use tree::GravityTree;
+
+use serde::{Deserialize, Serialize};
+use sph_core::Vec3;
+use sph_core::module::{ParamError, SceneSection};
+use sph_kernels::{KernelChoice, with_kernel};
+
+/// How the tree takes a distant node: the scene's `multipoles`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MultipoleChoice {
+    /// Monopole only (cheaper per node, less accurate at a given theta).
+    Monopole,
+    /// Monopole and quadrupole (PHANTOM's, GADGET's default order).
+    #[default]
+    Quadrupole,
+}
+
+/// The softening: the scene's `softening`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SofteningChoice {
+    /// Softening length = h with PM07's grad-h term (energy-conserving).
+    #[default]
+    Adaptive,
+    /// Softening length = h without the grad-h term: not energy-conserving
+    /// (PM07 §3); a control, to measure what the term buys.
+    AdaptiveWithoutGradH,
+}
+
+/// The self-gravity module's parameters: the scene section `[gravity]`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GravityParams {
+    /// The tree's opening angle theta (PHANTOM's `tree_accuracy`).
+    pub theta: f64,
+    /// The multipole order of distant nodes.
+    pub multipoles: MultipoleChoice,
+    /// The softening.
+    pub softening: SofteningChoice,
+}
+
+impl Default for GravityParams {
+    fn default() -> Self {
+        Self {
+            theta: 0.5,
+            multipoles: MultipoleChoice::Quadrupole,
+            softening: SofteningChoice::Adaptive,
+        }
+    }
+}
+
+impl SceneSection for GravityParams {
+    const SECTION: &'static str = "gravity";
+
+    fn key_docs(&self) -> &'static [(&'static str, &'static str)] {
+        &[
+            (
+                "theta",
+                "tree opening angle: a node is summed whole beyond bmax/theta (0 < theta <= 1; 0.5 as PHANTOM)",
+            ),
+            (
+                "multipoles",
+                "\"quadrupole\" (default) or \"monopole\" for distant nodes",
+            ),
+            (
+                "softening",
+                "\"adaptive\" (softening length h with the grad-h term, energy-conserving) or \"adaptive-without-grad-h\" (a control)",
+            ),
+        ]
+    }
+
+    fn validate(&self) -> Result<(), ParamError> {
+        if !(self.theta > 0.0 && self.theta <= 1.0) {
+            return Err(ParamError::new(
+                "theta",
+                format!(
+                    "{} must be in (0, 1]: above 1 a node can be taken whole by a particle inside it",
+                    self.theta
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The particles as the engine gives them to the module.
+#[derive(Debug, Clone, Copy)]
+pub struct GravityInput<'a> {
+    /// Positions.
+    pub position: &'a [Vec3],
+    /// Masses.
+    pub mass: &'a [f64],
+    /// Smoothing lengths.
+    pub smoothing_length: &'a [f64],
+    /// SPH densities (for zeta's dh/drho).
+    pub density: &'a [f64],
+    /// The density pass's Omega (grad-h factor).
+    pub omega: &'a [f64],
+}
+
+/// Self-gravity: the parameters and the kernel's softening tables.
+#[derive(Debug, Clone)]
+pub struct SelfGravity {
+    /// The parameters.
+    pub params: GravityParams,
+    kernel: KernelChoice,
+    softening: Softening,
+}
+
+impl SelfGravity {
+    /// The module for `params` with the run's `kernel`.
+    pub fn new(params: GravityParams, kernel: KernelChoice) -> Self {
+        let softening = with_kernel!(kernel, |k| Softening::for_kernel(k));
+        Self {
+            params,
+            kernel,
+            softening,
+        }
+    }
+
+    /// The softening tables.
+    pub fn softening(&self) -> &Softening {
+        &self.softening
+    }
+
+    /// The acceleration and potential at the `targets` (all when `None`)
+    /// from every particle, G = 1. Deterministic for any thread count.
+    pub fn evaluate(&self, input: &GravityInput<'_>, targets: Option<&[bool]>) -> GravityField {
+        let tree = GravityTree::build(input.position, input.mass, input.smoothing_length);
+        let zeta = (self.params.softening == SofteningChoice::Adaptive)
+            .then(|| field::zeta_over_omega(&self.softening, &tree, input.density, input.omega));
+        let sources = GravitySources {
+            position: input.position,
+            mass: input.mass,
+            smoothing_length: input.smoothing_length,
+            zeta_over_omega: zeta.as_deref(),
+        };
+        let multipoles = match self.params.multipoles {
+            MultipoleChoice::Monopole => Multipoles::Monopole,
+            MultipoleChoice::Quadrupole => Multipoles::Quadrupole,
+        };
+        with_kernel!(self.kernel, |kernel| field::tree_field(
+            PairTerms {
+                softening: &self.softening,
+                kernel,
+            },
+            &tree,
+            &sources,
+            targets,
+            (self.params.theta, multipoles, 1.0),
+        ))
+    }
+
+    /// The same field by direct summation (O(N^2)): the oracle.
+    pub fn evaluate_directly(&self, input: &GravityInput<'_>) -> GravityField {
+        let tree = GravityTree::build(input.position, input.mass, input.smoothing_length);
+        let zeta = (self.params.softening == SofteningChoice::Adaptive)
+            .then(|| field::zeta_over_omega(&self.softening, &tree, input.density, input.omega));
+        let sources = GravitySources {
+            position: input.position,
+            mass: input.mass,
+            smoothing_length: input.smoothing_length,
+            zeta_over_omega: zeta.as_deref(),
+        };
+        with_kernel!(self.kernel, |kernel| field::direct_field(
+            PairTerms {
+                softening: &self.softening,
+                kernel,
+            },
+            &sources,
+            1.0,
+        ))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_section_parses_and_refuses_a_wide_angle() {
+        let p: GravityParams = toml::from_str("theta = 0.7\nmultipoles = \"monopole\"").unwrap();
+        assert_eq!(p.theta, 0.7);
+        assert_eq!(p.multipoles, MultipoleChoice::Monopole);
+        assert!(p.validate().is_ok());
+        let wide = GravityParams {
+            theta: 1.5,
+            ..GravityParams::default()
+        };
+        assert_eq!(wide.validate().unwrap_err().key, "theta");
+        assert!(toml::from_str::<GravityParams>("thetta = 0.5").is_err());
+    }
+}
