@@ -378,3 +378,34 @@ fn driven_turbulence_restart_is_bit_identical_with_other_threads() {
     };
     check_restart(build, 40, 23, 1, "driven");
 }
+
+/// Evrard's collapse with self-gravity (1000 particles): the gravity tree is
+/// rebuilt from the restart's particles and the potential recomputed, so a
+/// restart goes on bit for bit, on another thread count too; with global
+/// steps, and with individual ones (two of four blocks of 0.25).
+fn evrard(timesteps: Timesteps, max_dt: f64) -> Simulation {
+    let ic = sph_setup::Sphere::evrard(1000, 1.2).build().unwrap();
+    let mut physics = Physics::new(
+        KernelChoice::CubicM4,
+        EquationOfState::Adiabatic { gamma: 5.0 / 3.0 },
+    );
+    physics.gravity = Some(sph_gravity::GravityParams::default());
+    physics.force.conductivity = None;
+    physics.loop_form = LoopForm::TwoPass;
+    physics.timesteps = timesteps;
+    let mut sim = Simulation::new(ic.domain, ic.particles, physics).unwrap();
+    sim.set_max_dt(max_dt);
+    sim
+}
+
+#[test]
+fn self_gravity_restart_is_bit_identical_with_other_threads() {
+    check_restart(|| evrard(Timesteps::Global, 0.05), 8, 3, 1, "evrard-global");
+    check_restart_with(
+        || evrard(Timesteps::Individual, 0.25),
+        in_blocks(0.25),
+        (2, 4),
+        1,
+        "evrard-individual",
+    );
+}

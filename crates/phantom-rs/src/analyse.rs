@@ -43,7 +43,8 @@ impl Snapshot {
                     .as_ref()
                     .map_or(KernelChoice::CubicM4, |s| s.physics.kernel);
                 let sound_speed = scene.and_then(|s| match s.physics.eos {
-                    EquationOfState::Isothermal { sound_speed } => Some(sound_speed),
+                    EquationOfState::Isothermal { sound_speed }
+                    | EquationOfState::Barotropic { sound_speed, .. } => Some(sound_speed),
                     EquationOfState::Adiabatic { .. } => None,
                 });
                 Ok(Self {

@@ -142,6 +142,8 @@ pub fn dump_header(
     let (gamma, isothermal_sound_speed) = match eos {
         Some(EquationOfState::Adiabatic { gamma }) => (gamma, None),
         Some(EquationOfState::Isothermal { sound_speed }) => (1.0, Some(sound_speed)),
+        // PHANTOM's dumps of ieos = 8 carry its low-density sound speed too.
+        Some(EquationOfState::Barotropic { sound_speed, .. }) => (1.0, Some(sound_speed)),
         None if has_internal_energy => (5.0 / 3.0, None),
         None => (1.0, Some(1.0)),
     };

@@ -264,7 +264,7 @@ impl Outputs<'_> {
             domain: *sim.domain(),
             kernel_radius: self.scene.physics.kernel.radius(),
             hfact: self.scene.physics.hfact(),
-            units: sph_core::units::CodeUnits::default(),
+            units: self.scene.code_units(),
             scene: self.scene_text.clone(),
         }
     }

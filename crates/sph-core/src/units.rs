@@ -83,9 +83,84 @@ impl CodeUnits {
     }
 }
 
+/// Solar radius in cm (IAU nominal).
+pub const SOLAR_RADIUS_CM: f64 = 6.957e10;
+
+/// A quantity written `<value> <unit>` (`"4e16 cm"`, `"1 au"`,
+/// `"1 msun"`), converted to cgs; `units` lists each accepted unit name
+/// with its size in cgs. The error says what was expected.
+pub fn parse_quantity(text: &str, units: &[(&str, f64)]) -> Result<f64, String> {
+    let names = || units.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", ");
+    let mut parts = text.split_whitespace();
+    let (Some(value), Some(unit), None) = (parts.next(), parts.next(), parts.next()) else {
+        return Err(format!(
+            "`{text}` must be \"<value> <unit>\" with a unit of {}",
+            names()
+        ));
+    };
+    let value: f64 = value
+        .parse()
+        .map_err(|_| format!("`{value}` in `{text}` is not a number"))?;
+    let size = units
+        .iter()
+        .find(|(name, _)| name.eq_ignore_ascii_case(unit))
+        .map(|(_, size)| *size)
+        .ok_or_else(|| format!("unknown unit `{unit}` in `{text}`: use {}", names()))?;
+    let cgs = value * size;
+    if cgs.is_finite() && cgs > 0.0 {
+        Ok(cgs)
+    } else {
+        Err(format!("`{text}` must be finite and positive"))
+    }
+}
+
+/// The length units [`parse_quantity`] accepts for a length.
+pub const LENGTH_UNITS: [(&str, f64); 7] = [
+    ("cm", 1.0),
+    ("m", 1e2),
+    ("km", 1e5),
+    ("rsun", SOLAR_RADIUS_CM),
+    ("au", AU_CM),
+    ("pc", PARSEC_CM),
+    ("kpc", 1e3 * PARSEC_CM),
+];
+
+/// The mass units [`parse_quantity`] accepts for a mass.
+pub const MASS_UNITS: [(&str, f64); 3] = [("g", 1.0), ("kg", 1e3), ("msun", SOLAR_MASS_G)];
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn quantities_parse_with_their_units() {
+        assert_eq!(parse_quantity("4e16 cm", &LENGTH_UNITS), Ok(4e16));
+        assert_eq!(parse_quantity("1 AU", &LENGTH_UNITS), Ok(AU_CM));
+        assert_eq!(
+            parse_quantity("2 msun", &MASS_UNITS),
+            Ok(2.0 * SOLAR_MASS_G)
+        );
+        assert!(
+            parse_quantity("1 parsec", &LENGTH_UNITS)
+                .unwrap_err()
+                .contains("unknown unit `parsec`")
+        );
+        assert!(
+            parse_quantity("1", &MASS_UNITS)
+                .unwrap_err()
+                .contains("<value> <unit>")
+        );
+        assert!(
+            parse_quantity("-1 g", &MASS_UNITS)
+                .unwrap_err()
+                .contains("positive")
+        );
+        assert!(
+            parse_quantity("x g", &MASS_UNITS)
+                .unwrap_err()
+                .contains("not a number")
+        );
+    }
 
     #[test]
     fn unit_gravity_time() {

@@ -23,7 +23,7 @@
 //! monopole and quadrupole, evaluated at each particle.
 
 use crate::softening::Softening;
-use crate::tree::{GravityTree, quadrupole_times};
+use crate::tree::GravityTree;
 use rayon::prelude::*;
 use sph_core::Vec3;
 use sph_kernels::Kernel;
@@ -159,6 +159,97 @@ fn scatter<T: Copy + Default>(tree: &GravityTree, values: impl Iterator<Item = T
     out
 }
 
+/// Lanes of the far-field sum: independent partial sums the compiler can
+/// keep in one vector register (AVX2: 4 f64), added in a fixed order.
+const LANES: usize = 4;
+
+/// A leaf's far nodes gathered into contiguous arrays (centre of mass,
+/// mass, the quadrupole's six components; zeros for monopoles), so that
+/// the sum over them streams memory and vectorises over [`LANES`] nodes.
+#[derive(Debug, Default)]
+struct FarNodes {
+    x: Vec<f64>,
+    y: Vec<f64>,
+    z: Vec<f64>,
+    mass: Vec<f64>,
+    quadrupole: [Vec<f64>; 6],
+}
+
+impl FarNodes {
+    fn gather(&mut self, tree: &GravityTree, far: &[u32], multipoles: Multipoles) {
+        self.x.clear();
+        self.y.clear();
+        self.z.clear();
+        self.mass.clear();
+        for q in &mut self.quadrupole {
+            q.clear();
+        }
+        for &n in far {
+            let node = &tree.nodes[n as usize];
+            self.x.push(node.com.x);
+            self.y.push(node.com.y);
+            self.z.push(node.com.z);
+            self.mass.push(node.mass);
+            for (q, &value) in self.quadrupole.iter_mut().zip(&node.quadrupole) {
+                q.push(if multipoles == Multipoles::Quadrupole {
+                    value
+                } else {
+                    0.0
+                });
+            }
+        }
+    }
+
+    /// The acceleration and potential (without G) of every far node at
+    /// `x`: for d = x - com, a = -M d/r^3 + Q d/r^5 - 5/2 (d.Q d) d/r^7 and
+    /// Phi = -M/r - (d.Q d)/(2 r^5) (the traceless quadrupole's terms).
+    #[inline]
+    fn field_at(&self, x: Vec3) -> (Vec3, f64) {
+        let n = self.mass.len();
+        let mut sums = [[0.0; LANES]; 4];
+        let whole = n - n % LANES;
+        for base in (0..whole).step_by(LANES) {
+            for l in 0..LANES {
+                let t = self.term(base + l, x);
+                for (s, v) in sums.iter_mut().zip(t) {
+                    s[l] += v;
+                }
+            }
+        }
+        for k in whole..n {
+            let t = self.term(k, x);
+            for (s, v) in sums.iter_mut().zip(t) {
+                s[k - whole] += v;
+            }
+        }
+        let [ax, ay, az, pot] = sums.map(|v| (v[0] + v[1]) + (v[2] + v[3]));
+        (Vec3::new(ax, ay, az), pot)
+    }
+
+    /// Node k's (a_x, a_y, a_z, Phi) at `x`.
+    #[inline(always)]
+    fn term(&self, k: usize, x: Vec3) -> [f64; 4] {
+        let [q0, q1, q2, q3, q4, q5] = &self.quadrupole;
+        let (dx, dy, dz) = (x.x - self.x[k], x.y - self.y[k], x.z - self.z[k]);
+        let r2 = dx * dx + dy * dy + dz * dz;
+        let inv_r = 1.0 / r2.sqrt();
+        let inv_r2 = inv_r * inv_r;
+        let inv_r3 = inv_r * inv_r2;
+        let inv_r5 = inv_r3 * inv_r2;
+        let qx = q0[k] * dx + q1[k] * dy + q2[k] * dz;
+        let qy = q1[k] * dx + q3[k] * dy + q4[k] * dz;
+        let qz = q2[k] * dx + q4[k] * dy + q5[k] * dz;
+        let dqd = dx * qx + dy * qy + dz * qz;
+        let radial = self.mass[k] * inv_r3 + 2.5 * dqd * inv_r5 * inv_r2;
+        [
+            qx * inv_r5 - dx * radial,
+            qy * inv_r5 - dy * radial,
+            qz * inv_r5 - dz * radial,
+            -(self.mass[k] * inv_r + 0.5 * dqd * inv_r5),
+        ]
+    }
+}
+
 /// How the tree takes a far node.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Multipoles {
@@ -189,14 +280,15 @@ pub fn tree_field<K: Kernel>(
         .leaves
         .par_iter()
         .map_init(
-            || (Vec::new(), Vec::new()),
-            |(far, near), &leaf| {
+            || (Vec::new(), Vec::new(), FarNodes::default()),
+            |(far, near, far_nodes), &leaf| {
                 let node = tree.nodes[leaf as usize];
                 let range = node.start as usize..node.end as usize;
                 if !range.clone().any(is_target) {
                     return vec![(Vec3::ZERO, 0.0); range.len()];
                 }
                 tree.interaction_lists(leaf as usize, theta, radius, far, near);
+                far_nodes.gather(tree, far, multipoles);
                 range
                     .map(|k| {
                         if !is_target(k) {
@@ -218,22 +310,9 @@ pub fn tree_field<K: Kernel>(
                                 );
                             }
                         }
-                        for &n in far.iter() {
-                            let n = &tree.nodes[n as usize];
-                            let d = x - n.com;
-                            let r2 = d.length_squared();
-                            let inv_r = 1.0 / r2.sqrt();
-                            let inv_r3 = inv_r * inv_r * inv_r;
-                            a -= d * (n.mass * inv_r3);
-                            phi -= n.mass * inv_r;
-                            if multipoles == Multipoles::Quadrupole {
-                                let qd = quadrupole_times(&n.quadrupole, d);
-                                let dqd = d.dot(qd);
-                                let inv_r5 = inv_r3 * inv_r * inv_r;
-                                a += qd * inv_r5 - d * (2.5 * dqd * inv_r5 * inv_r * inv_r);
-                                phi -= 0.5 * dqd * inv_r5;
-                            }
-                        }
+                        let (a_far, phi_far) = far_nodes.field_at(x);
+                        a += a_far;
+                        phi += phi_far;
                         (a * constant, phi * constant)
                     })
                     .collect()

@@ -11,6 +11,8 @@
 //!   opening criterion with a per-leaf walk).
 //! * [`field`]: the pair terms (PM07 Eq. 27 with zeta of Eq. 26), the tree
 //!   walk and the direct sum.
+//! * [`sinks`]: sink particles' creation checks and accretion (Bate,
+//!   Bonnell & Price 1995), pure functions (the engine does not use them yet).
 //! * [`SelfGravity`]: the module the engine composes: its parameters
 //!   ([`GravityParams`], the scene section `[gravity]`), and one call from
 //!   the particles to their accelerations and potentials.
@@ -52,6 +54,7 @@
 //! ```
 
 pub mod field;
+pub mod sinks;
 pub mod softening;
 pub mod tree;
 

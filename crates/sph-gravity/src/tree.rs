@@ -98,16 +98,6 @@ fn add_point_quadrupole(q: &mut [f64; 6], m: f64, d: Vec3) {
     q[5] += m * (3.0 * d.z * d.z - d2);
 }
 
-/// Q r for the packed symmetric `q`.
-#[inline]
-pub fn quadrupole_times(q: &[f64; 6], r: Vec3) -> Vec3 {
-    Vec3::new(
-        q[0] * r.x + q[1] * r.y + q[2] * r.z,
-        q[1] * r.x + q[3] * r.y + q[4] * r.z,
-        q[2] * r.x + q[4] * r.y + q[5] * r.z,
-    )
-}
-
 /// Interleave the low 21 bits of `v` with two zero bits between each.
 #[inline]
 fn spread_bits(v: u64) -> u64 {

@@ -27,12 +27,69 @@ pub enum EquationOfState {
         /// Adiabatic index gamma > 1.
         gamma: f64,
     },
+    /// PHANTOM's barotropic EOS for collapse (`ieos = 8`,
+    /// `eos_barotropic.f90`; PHYSICS_REFERENCE.md §11): isothermal at
+    /// `sound_speed` below the first critical density, then P ~ rho^gamma_i
+    /// above the i-th, continuous at each:
+    /// P = c0^2 rho (rho/rho_1)^(g1-1) ... for rho_1 <= rho < rho_2, and so
+    /// on; c_s^2 = gamma_i P/rho (gamma_0 = 1). No energy equation. In code
+    /// units: [`EquationOfState::phantom_barotropic`] gives PHANTOM's
+    /// defaults (1e-14, 1e-10, 1e-3 g/cm^3 with gamma 1.4, 1.1, 5/3) for a
+    /// unit system.
+    Barotropic {
+        /// c0, the isothermal sound speed at low density.
+        sound_speed: f64,
+        /// rho_1 < rho_2 < rho_3, where the index changes.
+        critical_densities: [f64; 3],
+        /// gamma_1, gamma_2, gamma_3 above each (each >= 1).
+        gammas: [f64; 3],
+    },
 }
 
 impl EquationOfState {
     /// Whether the specific internal energy is evolved (and so allocated).
     pub fn evolves_energy(&self) -> bool {
         matches!(self, EquationOfState::Adiabatic { .. })
+    }
+
+    /// PHANTOM's barotropic defaults (`eos_barotropic.f90`: rhocrit1 =
+    /// 1e-14, rhocrit2 = 1e-10, rhocrit3 = 1e-3 g/cm^3; gamma1 = 1.4,
+    /// gamma2 = 1.1, gamma3 = 5/3) for an isothermal sound speed
+    /// `sound_speed_cgs` (cm/s), in the code units `units`.
+    pub fn phantom_barotropic(units: &sph_core::units::CodeUnits, sound_speed_cgs: f64) -> Self {
+        let rho = units.density_cgs();
+        EquationOfState::Barotropic {
+            sound_speed: sound_speed_cgs / units.velocity_cgs(),
+            critical_densities: [1e-14 / rho, 1e-10 / rho, 1e-3 / rho],
+            gammas: [1.4, 1.1, 5.0 / 3.0],
+        }
+    }
+
+    /// The barotropic P/rho and the local index gamma_i at `rho` (the
+    /// isothermal c0^2 and 1 below rho_1).
+    fn barotropic(
+        sound_speed: f64,
+        densities: &[f64; 3],
+        gammas: &[f64; 3],
+        rho: f64,
+    ) -> (f64, f64) {
+        let mut p_over_rho = sound_speed * sound_speed;
+        let mut gamma = 1.0;
+        for i in 0..3 {
+            if rho < densities[i] {
+                break;
+            }
+            // Continuous at rho_i: P/rho carries (rho_{i+1}/rho_i)^(g_i - 1)
+            // for every completed range, then (rho/rho_i)^(g_i - 1).
+            let upper = if i + 1 < 3 {
+                rho.min(densities[i + 1])
+            } else {
+                rho
+            };
+            p_over_rho *= (upper / densities[i]).powf(gammas[i] - 1.0);
+            gamma = gammas[i];
+        }
+        (p_over_rho, gamma)
     }
 
     /// Pressure and sound speed at density `rho` and specific internal energy
@@ -51,6 +108,18 @@ impl EquationOfState {
                     sound_speed: (gamma * pressure / rho).max(0.0).sqrt(),
                 }
             }
+            EquationOfState::Barotropic {
+                sound_speed,
+                critical_densities,
+                gammas,
+            } => {
+                let (p_over_rho, gamma) =
+                    Self::barotropic(sound_speed, &critical_densities, &gammas, rho);
+                ThermoState {
+                    pressure: p_over_rho * rho,
+                    sound_speed: (gamma * p_over_rho).sqrt(),
+                }
+            }
         }
     }
 
@@ -67,6 +136,29 @@ impl EquationOfState {
                 ))
             }
             EquationOfState::Adiabatic { .. } => Ok(()),
+            EquationOfState::Barotropic {
+                sound_speed,
+                critical_densities,
+                gammas,
+            } => {
+                require_positive("sound_speed", sound_speed)?;
+                for (i, &rho) in critical_densities.iter().enumerate() {
+                    require_positive("critical_densities", rho)?;
+                    if i > 0 && rho <= critical_densities[i - 1] {
+                        return Err(ParamError::new(
+                            "critical_densities",
+                            format!("{critical_densities:?} must increase"),
+                        ));
+                    }
+                }
+                match gammas.iter().find(|g| !(g.is_finite() && **g >= 1.0)) {
+                    Some(g) => Err(ParamError::new(
+                        "gammas",
+                        format!("{g} in {gammas:?} must be finite and at least 1"),
+                    )),
+                    None => Ok(()),
+                }
+            }
         }
     }
 }
@@ -74,6 +166,69 @@ impl EquationOfState {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use sph_core::units::{CodeUnits, SOLAR_MASS_G};
+
+    #[test]
+    fn the_barotropic_pressure_is_continuous_with_phantoms_indices() {
+        let eos = EquationOfState::Barotropic {
+            sound_speed: 2.0,
+            critical_densities: [1.0, 10.0, 1e4],
+            gammas: [1.4, 1.1, 5.0 / 3.0],
+        };
+        eos.validate().unwrap();
+        let p = |rho: f64| eos.state(rho, 0.0).pressure;
+        // Isothermal below rho_1: P = c0^2 rho, c_s = c0.
+        assert_eq!(p(0.5), 2.0);
+        assert_eq!(eos.state(0.5, 0.0).sound_speed, 2.0);
+        for (rho_c, below, above) in [(1.0, 1.0, 1.4), (10.0, 1.4, 1.1), (1e4, 1.1, 5.0 / 3.0)] {
+            // Continuous at each critical density, with the slope d ln P / d ln rho changing there.
+            let (lo, hi) = (p(rho_c * (1.0 - 1e-12)), p(rho_c));
+            assert!((hi / lo - 1.0).abs() < 1e-11, "jump at {rho_c}");
+            let slope = |a: f64, b: f64| (p(b) / p(a)).ln() / (b / a).ln();
+            assert!(
+                (slope(rho_c * 0.9, rho_c * 0.99) - below).abs() < 1e-9,
+                "{rho_c}"
+            );
+            assert!(
+                (slope(rho_c * 1.01, rho_c * 1.1) - above).abs() < 1e-9,
+                "{rho_c}"
+            );
+            // c_s^2 = gamma_i P / rho just above.
+            let s = eos.state(rho_c * 1.05, 0.0);
+            assert!(
+                (s.sound_speed.powi(2) - above * s.pressure / (rho_c * 1.05)).abs()
+                    < 1e-9 * s.pressure
+            );
+        }
+        // P = c0^2 rho_1 (rho_2/rho_1)^0.4 (rho/rho_2)^1.1 in the second range.
+        let expected = 4.0 * 10f64.powf(0.4) * 100f64.powf(1.1) * 10.0;
+        assert!((p(1000.0) / expected - 1.0).abs() < 1e-12);
+        assert!(!eos.evolves_energy());
+    }
+
+    #[test]
+    fn phantoms_defaults_convert_to_code_units_once() {
+        // Code units of the collapse: 1 Msun, the sphere's radius 4e16 cm, G = 1.
+        let units = CodeUnits::with_unit_gravity(4e16, SOLAR_MASS_G);
+        let EquationOfState::Barotropic {
+            sound_speed,
+            critical_densities,
+            gammas,
+        } = EquationOfState::phantom_barotropic(&units, 2.19e4)
+        else {
+            unreachable!()
+        };
+        assert!((critical_densities[0] * units.density_cgs() / 1e-14 - 1.0).abs() < 1e-12);
+        assert!((critical_densities[2] * units.density_cgs() / 1e-3 - 1.0).abs() < 1e-12);
+        assert!((sound_speed * units.velocity_cgs() / 2.19e4 - 1.0).abs() < 1e-12);
+        assert_eq!(gammas, [1.4, 1.1, 5.0 / 3.0]);
+        let bad = EquationOfState::Barotropic {
+            sound_speed,
+            critical_densities: [1.0, 0.5, 2.0],
+            gammas,
+        };
+        assert_eq!(bad.validate().unwrap_err().key, "critical_densities");
+    }
 
     #[test]
     fn ideal_gas_and_isothermal() {

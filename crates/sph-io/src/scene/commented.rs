@@ -3,7 +3,7 @@
 //! each optional key that is unset listed as a comment. One writer serves
 //! every section, so a new key is documented where it is declared.
 
-use super::{PhysicsSection, RunSection, Scene};
+use super::{PhysicsSection, RunSection, Scene, UnitsSection};
 use crate::scene::MhdSection;
 use serde::Serialize;
 use sph_core::module::SceneSection;
@@ -71,6 +71,11 @@ impl Scene {
         parts.extend(self.driving.as_ref().map(module_section));
         parts.extend(self.external.as_ref().map(module_section));
         parts.extend(self.gravity.as_ref().map(module_section));
+        parts.extend(
+            self.units
+                .as_ref()
+                .map(|u| section("units", u, UnitsSection::KEY_DOCS, &[])),
+        );
         parts.extend(
             self.mhd
                 .as_ref()

@@ -28,6 +28,8 @@ mod presets;
 mod sections;
 #[cfg(test)]
 mod tests;
+mod units;
+pub use units::{Measure, UnitsSection};
 
 pub use locate::line_of;
 pub use sections::{DivergenceControl, MhdSection, PhysicsSection, RunSection, SnapshotFormat};
@@ -70,6 +72,10 @@ pub struct Scene {
     /// absent: none.
     #[serde(default)]
     pub gravity: Option<sph_gravity::GravityParams>,
+    /// The physical size of the code units (length and mass; G = 1);
+    /// absent: dimensionless (every unit 1).
+    #[serde(default)]
+    pub units: Option<UnitsSection>,
 }
 
 /// A scene that could not be read or is not valid: names the key and, where
@@ -188,6 +194,9 @@ impl Scene {
                 ),
             );
         }
+        if let Some(units) = &self.units {
+            units.code_units()?;
+        }
         if self.problem.magnetised() && self.mhd.is_none() {
             return fail(
                 "problem.type",
@@ -259,11 +268,19 @@ impl Scene {
             hfact: p.hfact(),
             gamma: match p.eos {
                 EquationOfState::Adiabatic { gamma } => gamma,
-                EquationOfState::Isothermal { .. } => 1.0,
+                EquationOfState::Isothermal { .. } | EquationOfState::Barotropic { .. } => 1.0,
             },
             evolves_energy: p.eos.evolves_energy(),
             duration: self.run.end_time,
         }
+    }
+
+    /// The code units' physical size: `[units]`, or every unit 1.
+    pub fn code_units(&self) -> sph_core::units::CodeUnits {
+        self.units
+            .as_ref()
+            .and_then(|u| u.code_units().ok())
+            .unwrap_or_default()
     }
 
     /// The physics the scene names, as the engine runs it (not yet

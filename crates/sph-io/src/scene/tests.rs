@@ -251,3 +251,42 @@ fn the_magnetic_variable_follows_the_loop_form() {
         .map(|i| i + 1);
     assert_eq!((e.key.as_str(), e.line), ("mhd.variable", line), "{e}");
 }
+
+#[test]
+fn units_convert_once_and_a_bad_unit_is_named_at_its_line() {
+    use sph_core::units::{GRAVITATIONAL_CONSTANT_CGS, SOLAR_MASS_G};
+    let text = format!("{SOD}[units]\nlength = \"4e16 cm\"\nmass = \"1 msun\"\n");
+    let scene = Scene::parse(&text).unwrap();
+    let u = scene.code_units();
+    assert_eq!((u.length_cm, u.mass_g), (4e16, SOLAR_MASS_G));
+    // G = 1 in code units: t^2 = L^3 / (G M).
+    let g_code = GRAVITATIONAL_CONSTANT_CGS * u.mass_g * u.time_s.powi(2) / u.length_cm.powi(3);
+    assert!((g_code - 1.0).abs() < 1e-12, "{g_code}");
+    let numbers = Scene::parse(&format!("{SOD}[units]\nlength = 3.0e18\nmass = 2e33\n")).unwrap();
+    assert_eq!(numbers.code_units().length_cm, 3.0e18);
+    let e = error_of(&text.replace("4e16 cm", "4e16 furlongs"));
+    assert_eq!((e.key.as_str(), e.line), ("units.length", Some(10)), "{e}");
+    assert!(e.to_string().contains("furlongs"), "{e}");
+    let back = Scene::parse(&scene.to_commented_toml()).unwrap();
+    assert_eq!(back.units, scene.units);
+    // No [units]: every unit 1.
+    assert_eq!(
+        Scene::parse(SOD).unwrap().code_units(),
+        sph_core::units::CodeUnits::default()
+    );
+}
+
+#[test]
+fn a_barotropic_gas_is_read_and_its_rules_named() {
+    let uniform = "name = \"u\"\n[problem]\ntype = \"uniform\"\ncells = 8\n[physics]\neos = { type = \"barotropic\", sound_speed = 1.0, critical_densities = [1.0, 10.0, 100.0], gammas = [1.4, 1.1, 1.6666666666666667] }\n[run]\nend_time = 0.1\n";
+    let scene = Scene::parse(uniform).unwrap();
+    assert!(!scene.physics.eos.evolves_energy());
+    let e = error_of(&uniform.replace("gammas = [1.4", "gammas = [0.4"));
+    assert_eq!(
+        (e.key.as_str(), e.line),
+        ("physics.eos.gammas", Some(6)),
+        "{e}"
+    );
+    let e = error_of(&uniform.replace("[1.0, 10.0, 100.0]", "[1.0, 0.5, 100.0]"));
+    assert_eq!(e.key, "physics.eos.critical_densities", "{e}");
+}
