@@ -22,9 +22,9 @@ fn preset(name: &str, particles: usize) -> Simulation {
 
 /// Phi(r) = -G M (3 R^2 - r^2) / (2 R^3) inside a uniform sphere; at the
 /// particles, with h from the SPH density: within 0.5% of it inside 0.8 R
-/// (the softened sum of a lattice; measured below), and the potential
-/// energy within 1% of -3/5 G M^2 / R (the edge, where the SPH sphere's
-/// surface is smoothed over h, lowers |W|).
+/// (the softened sum of a lattice; measured 2.6e-3), and the potential
+/// energy within 1% of -3/5 G M^2 / R (measured 1.9e-3: the kernel
+/// self-energies and the surface smoothed over h).
 #[test]
 fn a_uniform_sphere_has_the_analytic_potential() {
     let ic = Sphere {
@@ -76,11 +76,13 @@ fn a_uniform_sphere_has_the_analytic_potential() {
 }
 
 /// Evrard's collapse (M = R = G = 1, rho ~ 1/r, u = 0.05, gamma = 5/3) with
-/// about 5000 particles and global timesteps, to t = 3 through the bounce
-/// (thermal energy peaks near t = 1.1): the issue's |dE|/|E| <= 1e-3 at
-/// every step (measured 4.3e-4, at t = 0.98); linear momentum to the tree's
-/// force error; the initial W within 2% of -2/3 G M^2/R (the unsoftened
-/// 1/r sphere; measured -0.659).
+/// about 5000 particles and global timesteps, the preset's physics (alpha =
+/// 1, conductivity with the |v . r_hat| signal), to t = 3 through the
+/// bounce (thermal energy peaks near t = 1.1): the issue's |dE|/|E| <= 1e-3
+/// at every step (measured 2.9e-4); the largest |sum m v| below 1e-3 of the
+/// largest sum m|v| (the tree's force error; measured 1.7e-4); the initial
+/// W within 2% of -2/3 G M^2/R (the unsoftened 1/r sphere; measured
+/// -0.6635).
 #[test]
 fn evrard_collapse_conserves_energy_through_the_bounce() {
     let mut sim = preset("evrard", 5000);
@@ -88,15 +90,8 @@ fn evrard_collapse_conserves_energy_through_the_bounce() {
     let w0 = initial.gravitational_energy.unwrap();
     let mut worst: f64 = 0.0;
     let mut peak = (0.0, 0.0);
-    let mut momentum: f64 = 0.0;
-    let scale_of = |sim: &Simulation| -> f64 {
-        let p = sim.particles();
-        p.mass
-            .iter()
-            .zip(&p.velocity)
-            .map(|(m, v)| m * v.length())
-            .sum()
-    };
+    // |sum m v| against the largest sum m|v| of the run (at t = 0 both vanish).
+    let (mut net, mut scale): (f64, f64) = (0.0, 0.0);
     while !sim.reached(3.0) {
         let d = sim.step_towards(3.0).unwrap();
         worst =
@@ -104,10 +99,19 @@ fn evrard_collapse_conserves_energy_through_the_bounce() {
         if d.thermal_energy > peak.1 {
             peak = (d.time, d.thermal_energy);
         }
-        momentum = momentum.max(d.linear_momentum.length() / scale_of(&sim).max(1e-300));
+        net = net.max(d.linear_momentum.length());
+        let p = sim.particles();
+        scale = scale.max(
+            p.mass
+                .iter()
+                .zip(&p.velocity)
+                .map(|(m, v)| m * v.length())
+                .sum(),
+        );
     }
+    let momentum = net / scale;
     println!(
-        "Evrard, N = {}: {} steps, max |dE|/|E| {worst:.2e}, W0 {w0:.4}, thermal peak {:.3} at t = {:.3}, max |p|/sum m|v| {momentum:.1e}",
+        "Evrard, N = {}: {} steps, max |dE|/|E| {worst:.2e}, W0 {w0:.4}, thermal peak {:.3} at t = {:.3}, max |p| / max sum m|v| {momentum:.1e}",
         sim.particles().len(),
         sim.steps(),
         peak.1,
@@ -128,7 +132,8 @@ fn evrard_collapse_conserves_energy_through_the_bounce() {
 /// five radial shells inside the half-mass radius within 2% of rho_c
 /// sin(x)/x (the criterion). Measured with ~1e4 particles: 0.83% at
 /// t = 0 (the kernel's O(h^2) smoothing of the concave profile: 1.32% with
-/// 5e3) and 1.42% at t = 10 (1.95% with 5e3).
+/// 5e3) and 0.71% at t = 10 (1.42% without conductivity; with 5e3 and
+/// without it 1.95%).
 #[test]
 fn the_polytrope_stays_in_equilibrium() {
     // The star's entropy is set in SPH's own density: u = K rho_SPH (K =

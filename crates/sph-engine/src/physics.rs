@@ -10,7 +10,7 @@ use sph_external::ExternalPotential;
 use sph_gravity::GravityParams;
 use sph_hydro::density::{H_TOLERANCE_RANGE, HFACT_RANGE};
 use sph_hydro::eos::EquationOfState;
-use sph_hydro::force::ForceParams;
+use sph_hydro::force::{ConductivitySignal, ForceParams};
 use sph_hydro::switches::ViscositySwitch;
 use sph_hydro::timestep::{CourantSignal, TimestepFactors};
 use sph_kernels::KernelChoice;
@@ -174,6 +174,22 @@ impl Physics {
             euler_potentials: None,
             external: None,
             gravity: None,
+        }
+    }
+
+    /// The force pass's parameters as the physics runs them: `force`, with
+    /// the conductivity's signal speed |v_ab . r_hat| under self-gravity
+    /// (Price et al. 2018 §2.2.8, as PHANTOM: a star in hydrostatic
+    /// equilibrium must not conduct down its own pressure gradient) and
+    /// the pressure jump otherwise.
+    pub fn force_params(&self) -> ForceParams {
+        ForceParams {
+            conductivity_signal: if self.gravity.is_some() {
+                ConductivitySignal::Velocity
+            } else {
+                ConductivitySignal::PressureJump
+            },
+            ..self.force
         }
     }
 

@@ -11,7 +11,8 @@
 //! compute it once and give its reaction to b. The energy equation (Eq. 7)
 //! gets the PdV term, the viscous heating that makes the viscosity conserve
 //! total energy exactly, and artificial conductivity with signal speed
-//! sqrt(|P_a - P_b|/rho_ab) (PHYSICS_REFERENCE §15).
+//! sqrt(|P_a - P_b|/rho_ab) (PHYSICS_REFERENCE §15), or |v_ab . r_hat|
+//! with self-gravity ([`ConductivitySignal`]).
 //!
 //! Notation: `f_a = dW/dr(r_ab, h_a) <= 0`, so grad_a W_ab(h_a) = r_hat f_a
 //! with r_hat pointing from b to a.
@@ -33,6 +34,20 @@ pub enum ViscositySignalSpeed {
     Price2012,
 }
 
+/// The signal speed of the artificial conductivity.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ConductivitySignal {
+    /// v_sig,u = sqrt(|P_a - P_b| / rho_ab) (Price 2008; PHANTOM without
+    /// gravity): conducts across pressure jumps, so also down the
+    /// pressure gradient of a star in equilibrium.
+    #[default]
+    PressureJump,
+    /// v_sig,u = |v_ab . r_hat| (Price et al. 2018 §2.2.8, Wadsley et al.
+    /// 2008; PHANTOM's choice with self-gravity): zero in a static
+    /// equilibrium, on in shocks.
+    Velocity,
+}
+
 /// Parameters of the force and energy equations.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ForceParams {
@@ -42,6 +57,9 @@ pub struct ForceParams {
     pub signal_speed: ViscositySignalSpeed,
     /// alpha_u of the artificial conductivity; `None` turns it off.
     pub conductivity: Option<f64>,
+    /// The conductivity's signal speed (the engine picks
+    /// [`ConductivitySignal::Velocity`] with self-gravity, as PHANTOM).
+    pub conductivity_signal: ConductivitySignal,
 }
 
 impl Default for ForceParams {
@@ -50,6 +68,7 @@ impl Default for ForceParams {
             beta: 2.0,
             signal_speed: ViscositySignalSpeed::Phantom,
             conductivity: Some(1.0),
+            conductivity_signal: ConductivitySignal::PressureJump,
         }
     }
 }
@@ -158,16 +177,22 @@ pub fn half_pair(own: &ForceParticle, v_dot_r: f64, f_own: f64, params: &ForcePa
 /// Artificial conductivity heating of a from b, per unit m_b (antisymmetric
 /// under a <-> b, so it conserves energy exactly):
 /// 1/2 alpha_u v_sig,u (u_a - u_b) [f_a/(Omega_a rho_a) + f_b/(Omega_b rho_b)],
-/// v_sig,u = sqrt(|P_a - P_b| / rho_ab) with rho_ab = (rho_a + rho_b)/2.
+/// v_sig,u = sqrt(|P_a - P_b| / rho_ab) with rho_ab = (rho_a + rho_b)/2, or
+/// |v_ab . r_hat| ([`ConductivitySignal`]; both symmetric in a, b).
 #[inline]
 pub fn conductivity(
     a: &ForceParticle,
     b: &ForceParticle,
     geometry: &PairGeometry,
-    alpha_u: f64,
+    (alpha_u, signal): (f64, ConductivitySignal),
 ) -> f64 {
-    let rho_mean = 0.5 * (a.density + b.density);
-    let v_sig = ((a.pressure - b.pressure).abs() / rho_mean).sqrt();
+    let v_sig = match signal {
+        ConductivitySignal::PressureJump => {
+            let rho_mean = 0.5 * (a.density + b.density);
+            ((a.pressure - b.pressure).abs() / rho_mean).sqrt()
+        }
+        ConductivitySignal::Velocity => (a.velocity - b.velocity).dot(geometry.r_hat).abs(),
+    };
     0.5 * alpha_u
         * v_sig
         * (a.internal_energy - b.internal_energy)
@@ -205,9 +230,9 @@ pub fn pair_force(
         acceleration: -(own.momentum + other.momentum) * geometry.r_hat,
         du_pdv: own.du_pdv,
         du_viscous: own.du_viscous,
-        du_conductive: params
-            .conductivity
-            .map_or(0.0, |alpha_u| conductivity(a, b, geometry, alpha_u)),
+        du_conductive: params.conductivity.map_or(0.0, |alpha_u| {
+            conductivity(a, b, geometry, (alpha_u, params.conductivity_signal))
+        }),
         signal_speed: own.signal_speed,
     }
 }
@@ -221,4 +246,43 @@ pub fn pair_acceleration(
     params: &ForceParams,
 ) -> Vec3 {
     pair_force(a, b, geometry, params).acceleration
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn particle(velocity: Vec3, density: f64, u: f64) -> ForceParticle {
+        let thermo = ThermoState {
+            pressure: (2.0 / 3.0) * density * u,
+            sound_speed: (10.0 / 9.0 * u).sqrt(),
+        };
+        ForceParticle::new(velocity, 0.1, density, 1.0, thermo, 1.0, u)
+    }
+
+    /// Two particles at rest with different pressures: the pressure-jump
+    /// signal conducts heat between them, the velocity one does not; an
+    /// approaching pair conducts with both, antisymmetrically.
+    #[test]
+    fn the_velocity_signal_leaves_a_static_pair_alone() {
+        let geometry = PairGeometry::new(Vec3::X * 0.1, -1.0, -0.8);
+        let back = PairGeometry::new(-Vec3::X * 0.1, -0.8, -1.0);
+        let (hot, cold) = (
+            particle(Vec3::ZERO, 1.0, 2.0),
+            particle(Vec3::ZERO, 1.2, 1.0),
+        );
+        let pressure = (1.0, ConductivitySignal::PressureJump);
+        let velocity = (1.0, ConductivitySignal::Velocity);
+        assert!(
+            conductivity(&hot, &cold, &geometry, pressure) < 0.0,
+            "hot loses heat"
+        );
+        assert_eq!(conductivity(&hot, &cold, &geometry, velocity), 0.0);
+        let approaching = particle(Vec3::X * -0.3, 1.0, 2.0);
+        let on_a = conductivity(&approaching, &cold, &geometry, velocity);
+        let on_b = conductivity(&cold, &approaching, &back, velocity);
+        assert!(on_a < 0.0);
+        // Equal and opposite per unit mass pair (m_a = m_b here): energy is conserved.
+        assert!((on_a + on_b).abs() < 1e-15 * on_a.abs());
+    }
 }

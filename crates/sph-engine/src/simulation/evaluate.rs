@@ -176,6 +176,7 @@ impl Simulation {
                 active,
                 bins,
             };
+            let force = self.physics.force_params();
             let physics = PassPhysics {
                 solver: SmoothingLengthSolver {
                     hfact: self.physics.hfact,
@@ -184,7 +185,7 @@ impl Simulation {
                 },
                 eos: &self.physics.eos,
                 viscosity: &self.physics.viscosity,
-                force: &self.physics.force,
+                force: &force,
                 switch_dt,
                 pair_signal: self.physics.courant_signal() == CourantSignal::Pair,
             };

@@ -207,12 +207,6 @@ impl Scene {
                 eos,
                 kernel,
                 viscosity,
-                // PHANTOM's conductivity with self-gravity takes |v_ab . r_hat|
-                // as its signal speed (Price et al. 2018 §2.2.8), so a star in
-                // equilibrium does not conduct; that form is not here yet, and
-                // the pressure-jump one would conduct down the star's own
-                // pressure gradient: off.
-                conductivity: self_gravitating.then_some(0.0),
                 ..PhysicsSection::default()
             },
             run: RunSection {
