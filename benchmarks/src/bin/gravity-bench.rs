@@ -8,7 +8,7 @@
 //! `cargo run --release -p phantom-rs-benchmarks --bin gravity-bench -- [--threads T] [--largest N] [--no-direct]`
 
 use sph_gravity::field::{GravitySources, PairTerms, direct_field, tree_field, zeta_over_omega};
-use sph_gravity::{GravityTree, Multipoles, Softening};
+use sph_gravity::{GravityTree, MultipoleChoice, Softening};
 use sph_kernels::CubicM4;
 use sph_setup::{RadialProfile, Sphere};
 use std::time::Instant;
@@ -110,7 +110,7 @@ fn main() {
                     &tree,
                     &sources,
                     None,
-                    (theta, Multipoles::Quadrupole, 1.0),
+                    (theta, MultipoleChoice::Quadrupole, 1.0),
                 ))
             }));
             if theta == 0.5 {

@@ -22,6 +22,7 @@
 //! takes whole are unsoftened (the walk's criterion) and contribute their
 //! monopole and quadrupole, evaluated at each particle.
 
+use crate::MultipoleChoice;
 use crate::softening::Softening;
 use crate::tree::GravityTree;
 use rayon::prelude::*;
@@ -176,7 +177,7 @@ struct FarNodes {
 }
 
 impl FarNodes {
-    fn gather(&mut self, tree: &GravityTree, far: &[u32], multipoles: Multipoles) {
+    fn gather(&mut self, tree: &GravityTree, far: &[u32], multipoles: MultipoleChoice) {
         self.x.clear();
         self.y.clear();
         self.z.clear();
@@ -191,7 +192,7 @@ impl FarNodes {
             self.z.push(node.com.z);
             self.mass.push(node.mass);
             for (q, &value) in self.quadrupole.iter_mut().zip(&node.quadrupole) {
-                q.push(if multipoles == Multipoles::Quadrupole {
+                q.push(if multipoles == MultipoleChoice::Quadrupole {
                     value
                 } else {
                     0.0
@@ -250,16 +251,6 @@ impl FarNodes {
     }
 }
 
-/// How the tree takes a far node.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Multipoles {
-    /// Mass at the centre of mass only.
-    Monopole,
-    /// Monopole and traceless quadrupole (the dipole vanishes about the
-    /// centre of mass).
-    Quadrupole,
-}
-
 /// The field of every particle by the tree, at `targets` (all when
 /// `None`), times `constant` (G). For a given tree the result does not
 /// depend on the thread count: each particle sums its own terms in walk
@@ -269,7 +260,7 @@ pub fn tree_field<K: Kernel>(
     tree: &GravityTree,
     sources: &GravitySources<'_>,
     targets: Option<&[bool]>,
-    (theta, multipoles, constant): (f64, Multipoles, f64),
+    (theta, multipoles, constant): (f64, MultipoleChoice, f64),
 ) -> GravityField {
     let radius = terms.softening.radius();
     let zeta_tree: Option<Vec<f64>> = sources
@@ -389,7 +380,7 @@ mod tests {
             let target: Vec<bool> = (0..x.len()).map(|i| i == n).collect();
             let exact = direct_field(terms, &sources, 1.0).acceleration[n];
             let mut row = Vec::new();
-            for multipoles in [Multipoles::Monopole, Multipoles::Quadrupole] {
+            for multipoles in [MultipoleChoice::Monopole, MultipoleChoice::Quadrupole] {
                 let a = tree_field(
                     terms,
                     &tree,

@@ -58,7 +58,7 @@ pub mod sinks;
 pub mod softening;
 pub mod tree;
 
-pub use field::{GravityField, GravitySources, Multipoles, PairTerms};
+pub use field::{GravityField, GravitySources, PairTerms};
 pub use softening::Softening;
 pub use tree::GravityTree;
 
@@ -190,49 +190,52 @@ impl SelfGravity {
     /// from every particle, G = 1. Deterministic for any thread count.
     pub fn evaluate(&self, input: &GravityInput<'_>, targets: Option<&[bool]>) -> GravityField {
         let tree = GravityTree::build(input.position, input.mass, input.smoothing_length);
-        let zeta = (self.params.softening == SofteningChoice::Adaptive)
-            .then(|| field::zeta_over_omega(&self.softening, &tree, input.density, input.omega));
-        let sources = GravitySources {
-            position: input.position,
-            mass: input.mass,
-            smoothing_length: input.smoothing_length,
-            zeta_over_omega: zeta.as_deref(),
-        };
-        let multipoles = match self.params.multipoles {
-            MultipoleChoice::Monopole => Multipoles::Monopole,
-            MultipoleChoice::Quadrupole => Multipoles::Quadrupole,
-        };
+        let zeta = self.zeta_over_omega(&tree, input);
+        let sources = input.sources(zeta.as_deref());
         with_kernel!(self.kernel, |kernel| field::tree_field(
-            PairTerms {
-                softening: &self.softening,
-                kernel,
-            },
+            self.pair_terms(kernel),
             &tree,
             &sources,
             targets,
-            (self.params.theta, multipoles, 1.0),
+            (self.params.theta, self.params.multipoles, 1.0),
         ))
     }
 
     /// The same field by direct summation (O(N^2)): the oracle.
     pub fn evaluate_directly(&self, input: &GravityInput<'_>) -> GravityField {
         let tree = GravityTree::build(input.position, input.mass, input.smoothing_length);
-        let zeta = (self.params.softening == SofteningChoice::Adaptive)
-            .then(|| field::zeta_over_omega(&self.softening, &tree, input.density, input.omega));
-        let sources = GravitySources {
-            position: input.position,
-            mass: input.mass,
-            smoothing_length: input.smoothing_length,
-            zeta_over_omega: zeta.as_deref(),
-        };
+        let zeta = self.zeta_over_omega(&tree, input);
+        let sources = input.sources(zeta.as_deref());
         with_kernel!(self.kernel, |kernel| field::direct_field(
-            PairTerms {
-                softening: &self.softening,
-                kernel,
-            },
+            self.pair_terms(kernel),
             &sources,
-            1.0,
+            1.0
         ))
+    }
+
+    /// zeta/Omega of every particle when the softening has the grad-h term.
+    fn zeta_over_omega(&self, tree: &GravityTree, input: &GravityInput<'_>) -> Option<Vec<f64>> {
+        (self.params.softening == SofteningChoice::Adaptive)
+            .then(|| field::zeta_over_omega(&self.softening, tree, input.density, input.omega))
+    }
+
+    fn pair_terms<K: sph_kernels::Kernel>(&self, kernel: K) -> PairTerms<'_, K> {
+        PairTerms {
+            softening: &self.softening,
+            kernel,
+        }
+    }
+}
+
+impl<'a> GravityInput<'a> {
+    /// The particles as the field sums see them, with `zeta_over_omega`.
+    fn sources(&self, zeta_over_omega: Option<&'a [f64]>) -> GravitySources<'a> {
+        GravitySources {
+            position: self.position,
+            mass: self.mass,
+            smoothing_length: self.smoothing_length,
+            zeta_over_omega,
+        }
     }
 }
 
