@@ -30,6 +30,7 @@ fn write_restart(sim: &Simulation, path: &std::path::Path) {
         hfact: sim.physics().hfact,
         units: CodeUnits::default(),
         scene: String::new(),
+        sinks: sim.sinks().to_vec(),
     };
     let arrays = sim
         .schedule_state()
@@ -50,6 +51,7 @@ fn resume(path: &std::path::Path, physics: Physics) -> Simulation {
     let schedule = ScheduleState::from_arrays(&restart.arrays, n).unwrap();
     let mut sim =
         Simulation::resume(restart.meta.domain, restart.particles, physics, state).unwrap();
+    sim.restore_sinks(restart.meta.sinks).unwrap();
     if let Some(schedule) = schedule {
         sim.restore_schedule(schedule).unwrap();
     }
@@ -96,6 +98,7 @@ fn check_restart_with(
         straight.integrator_state(),
         "{label}"
     );
+    assert_eq!(resumed.sinks(), straight.sinks(), "{label}: sinks differ");
     assert_eq!(
         resumed.schedule_state(),
         straight.schedule_state(),
@@ -110,6 +113,7 @@ fn check_restart_with(
         hfact: 1.2,
         units: CodeUnits::default(),
         scene: String::new(),
+        sinks: Vec::new(),
     };
     snapshot::write(&plain, straight.particles(), &meta, false).unwrap();
     let err = snapshot::read_restart(&plain).unwrap_err().to_string();
@@ -407,5 +411,67 @@ fn self_gravity_restart_is_bit_identical_with_other_threads() {
         (2, 4),
         1,
         "evrard-individual",
+    );
+}
+
+/// Evrard's cloud around a central sink (M = 0.2, r_acc = 0.1) that may
+/// also form new ones (threshold 50): the sinks travel in the restart's
+/// /PartType5 and their field is recomputed from the gas, so the run goes
+/// on bit for bit while gas is being accreted after the restart (checked:
+/// not vacuous), with global and with individual steps.
+fn evrard_with_sink(timesteps: Timesteps, max_dt: f64) -> Simulation {
+    let ic = sph_setup::Sphere::evrard(1000, 1.2).build().unwrap();
+    let mut physics = Physics::new(
+        KernelChoice::CubicM4,
+        EquationOfState::Adiabatic { gamma: 5.0 / 3.0 },
+    );
+    physics.gravity = Some(sph_gravity::GravityParams::default());
+    physics.sinks = Some(sph_gravity::SinkParams {
+        density_threshold: Some(50.0),
+        accretion_radius: 0.1,
+        ..sph_gravity::SinkParams::default()
+    });
+    physics.timesteps = timesteps;
+    let sink = sph_core::Sink {
+        id: u64::MAX,
+        position: Vec3::ZERO,
+        velocity: Vec3::ZERO,
+        mass: 0.2,
+        spin: Vec3::ZERO,
+        accretion_radius: 0.1,
+    };
+    let mut sim = Simulation::with_sinks(ic.domain, ic.particles, physics, vec![sink]).unwrap();
+    sim.set_max_dt(max_dt);
+    sim
+}
+
+#[test]
+fn sink_restart_is_bit_identical_with_other_threads() {
+    let (split, total) = (6, 14);
+    let mut probe = evrard_with_sink(Timesteps::Global, 0.05);
+    for _ in 0..split {
+        probe.step().unwrap();
+    }
+    let before = probe.sink_events().0;
+    for _ in split..total {
+        probe.step().unwrap();
+    }
+    assert!(
+        probe.sink_events().0 > before,
+        "no gas accreted after the split"
+    );
+    check_restart(
+        || evrard_with_sink(Timesteps::Global, 0.05),
+        total,
+        split,
+        1,
+        "sinks-global",
+    );
+    check_restart_with(
+        || evrard_with_sink(Timesteps::Individual, 0.1),
+        in_blocks(0.1),
+        (3, 6),
+        1,
+        "sinks-individual",
     );
 }

@@ -163,6 +163,7 @@ fn time_snapshot(sim: &Simulation, kernel_radius: f64, hfact: f64) -> Result<(f6
         hfact,
         units: sph_core::units::CodeUnits::default(),
         scene: String::new(),
+        sinks: sim.sinks().to_vec(),
     };
     let started = Instant::now();
     let written = sph_io::snapshot::write(&path, sim.particles(), &meta, false);

@@ -113,6 +113,8 @@ pub fn convert(input: &Path, output: &Path, to: Format) -> Result<usize> {
                     input.display(),
                     dump.file_id
                 ),
+                // PHANTOM's sink block (xyzmh_ptmass) is not read yet.
+                sinks: Vec::new(),
             };
             sph_io::snapshot::write(output, &particles, &meta, false)?;
             Ok(particles.len())

@@ -187,6 +187,8 @@ pub fn resume_run(
     let (integrator, driver) = state.map_err(|e| anyhow!("{}: {e}", restart.display()))?;
     let mut sim = Simulation::resume(meta.domain, particles, scene.physics(), integrator)
         .with_context(|| format!("resuming from {}", restart.display()))?;
+    sim.restore_sinks(meta.sinks)
+        .with_context(|| format!("resuming from {}", restart.display()))?;
     // The individual timesteps' state, when the restart has it and the run
     // goes on with them (a switch to global steps needs none).
     let schedule = ScheduleState::from_arrays(&arrays, n)
@@ -266,6 +268,7 @@ impl Outputs<'_> {
             hfact: self.scene.physics.hfact(),
             units: self.scene.code_units(),
             scene: self.scene_text.clone(),
+            sinks: sim.sinks().to_vec(),
         }
     }
 

@@ -39,6 +39,7 @@ pub mod module;
 mod particles;
 pub mod permutation;
 pub mod rng;
+mod sink;
 pub mod units;
 
 pub use domain::{Axis, Boundary, Domain};
@@ -46,7 +47,9 @@ pub use error::CoreError;
 pub use particles::{
     BoundaryFields, CleaningFields, EulerPotentialFields, EvolvedField, FieldGroups,
     MagneticFields, MagneticVariable, Particles, ThermalFields, ViscositySwitchFields,
+    retain_marked,
 };
+pub use sink::Sink;
 
 /// The vector type of phantom-rs: three `f64` components.
 pub type Vec3 = glam::DVec3;

@@ -542,40 +542,68 @@ impl Particles {
         self.permute_fields(order, &Cycles::of(order));
     }
 
+    /// Keep the particles `keep` marks, in their order, and drop the rest
+    /// (accretion onto a sink removes gas this way). Every array of every
+    /// group shrinks alike; `keep` must have one entry per particle.
+    pub fn retain(&mut self, keep: &[bool]) {
+        debug_assert_eq!(keep.len(), self.len());
+        struct Retain<'k>(&'k [bool]);
+        impl ArrayOp for Retain<'_> {
+            fn apply<T: Copy>(&mut self, values: &mut Vec<T>) {
+                retain_marked(values, self.0);
+            }
+        }
+        let mut op = Retain(keep);
+        op.apply(&mut self.position);
+        self.for_each_field(&mut op);
+    }
+
     /// Every array but the positions, in place along `cycles` of `order`.
     fn permute_fields(&mut self, order: &[u32], cycles: &Cycles) {
-        cycles.apply(&mut self.velocity, order);
-        cycles.apply(&mut self.mass, order);
-        cycles.apply(&mut self.smoothing_length, order);
-        cycles.apply(&mut self.density, order);
-        cycles.apply(&mut self.acceleration, order);
-        cycles.apply(&mut self.id, order);
+        struct Permute<'a>(&'a Cycles, &'a [u32]);
+        impl ArrayOp for Permute<'_> {
+            fn apply<T: Copy>(&mut self, values: &mut Vec<T>) {
+                self.0.apply(values, self.1);
+            }
+        }
+        self.for_each_field(&mut Permute(cycles, order));
+    }
+
+    /// `op` on every per-particle array but the positions (the one list
+    /// of them that reordering and removal both walk).
+    fn for_each_field(&mut self, op: &mut impl ArrayOp) {
+        op.apply(&mut self.velocity);
+        op.apply(&mut self.mass);
+        op.apply(&mut self.smoothing_length);
+        op.apply(&mut self.density);
+        op.apply(&mut self.acceleration);
+        op.apply(&mut self.id);
         if let Some(t) = &mut self.thermal {
-            cycles.apply(&mut t.internal_energy, order);
-            cycles.apply(&mut t.internal_energy_rate, order);
+            op.apply(&mut t.internal_energy);
+            op.apply(&mut t.internal_energy_rate);
         }
         if let Some(v) = &mut self.viscosity_switch {
-            cycles.apply(&mut v.alpha, order);
+            op.apply(&mut v.alpha);
         }
         if let Some(m) = &mut self.magnetic {
-            cycles.apply(&mut m.evolved, order);
-            cycles.apply(&mut m.evolved_rate, order);
-            cycles.apply(&mut m.div_b, order);
-            cycles.apply(&mut m.curl_b, order);
-            cycles.apply(&mut m.alpha_b, order);
+            op.apply(&mut m.evolved);
+            op.apply(&mut m.evolved_rate);
+            op.apply(&mut m.div_b);
+            op.apply(&mut m.curl_b);
+            op.apply(&mut m.alpha_b);
         }
         if let Some(c) = &mut self.cleaning {
-            cycles.apply(&mut c.psi_over_ch, order);
-            cycles.apply(&mut c.psi_over_ch_rate, order);
+            op.apply(&mut c.psi_over_ch);
+            op.apply(&mut c.psi_over_ch_rate);
         }
         if let Some(b) = &mut self.boundary {
-            cycles.apply(&mut b.fixed, order);
+            op.apply(&mut b.fixed);
         }
         if let Some(e) = &mut self.euler_potentials {
-            cycles.apply(&mut e.alpha, order);
-            cycles.apply(&mut e.beta, order);
-            cycles.apply(&mut e.alpha_rate, order);
-            cycles.apply(&mut e.beta_rate, order);
+            op.apply(&mut e.alpha);
+            op.apply(&mut e.beta);
+            op.apply(&mut e.alpha_rate);
+            op.apply(&mut e.beta_rate);
         }
     }
 
@@ -670,6 +698,24 @@ impl Particles {
         }
         total
     }
+}
+
+/// One operation applied alike to each per-particle array, whatever its
+/// element type ([`Particles::retain`], [`Particles::permute`]).
+trait ArrayOp {
+    fn apply<T: Copy>(&mut self, values: &mut Vec<T>);
+}
+
+/// Keep the entries of `values` that `keep` marks, in order (one array of
+/// [`Particles::retain`], and of any per-particle array kept beside the
+/// particles).
+pub fn retain_marked<T>(values: &mut Vec<T>, keep: &[bool]) {
+    let mut index = 0;
+    values.retain(|_| {
+        let kept = keep[index];
+        index += 1;
+        kept
+    });
 }
 
 #[cfg(test)]
@@ -772,5 +818,22 @@ mod tests {
         let err = p.validate().unwrap_err();
         assert!(matches!(err, CoreError::NonFinitePosition { index: 2, .. }));
         assert!(err.to_string().contains("particle 2"));
+    }
+
+    #[test]
+    fn retain_keeps_the_marked_particles_of_every_group_in_order() {
+        let mut p = Particles::new(5, FieldGroups::ALL);
+        for i in 0..5 {
+            p.mass[i] = i as f64;
+            p.thermal_mut().unwrap().internal_energy[i] = 10.0 + i as f64;
+            p.magnetic_mut().unwrap().alpha_b[i] = 20.0 + i as f64;
+        }
+        p.retain(&[true, false, true, false, true]);
+        p.validate().unwrap();
+        assert_eq!(p.id, vec![0, 2, 4]);
+        assert_eq!(p.mass, vec![0.0, 2.0, 4.0]);
+        assert_eq!(p.thermal().unwrap().internal_energy, vec![10.0, 12.0, 14.0]);
+        assert_eq!(p.magnetic().unwrap().alpha_b, vec![20.0, 22.0, 24.0]);
+        assert_eq!(p.boundary().unwrap().fixed.len(), 3);
     }
 }

@@ -25,12 +25,14 @@ pub struct Diagnostics {
     /// when the physics has one; part of the total energy.
     pub potential_energy: Option<f64>,
     /// Self-gravity's potential energy 1/2 sum m Phi (Price & Monaghan
-    /// 2007, the kernel self-energies included), with self-gravity; part
-    /// of the total energy.
+    /// 2007, the kernel self-energies included), with self-gravity, plus
+    /// the sinks' (gas-sink sum m Phi_sink and sink-sink), with sinks;
+    /// part of the total energy.
     pub gravitational_energy: Option<f64>,
-    /// sum m v.
+    /// sum m v (sinks included).
     pub linear_momentum: Vec3,
-    /// sum m x cross v (about the origin; not conserved in periodic boxes).
+    /// sum m x cross v about the origin, sinks' spins included (not
+    /// conserved in periodic boxes).
     pub angular_momentum: Vec3,
     /// Largest artificial-viscosity alpha.
     pub alpha_max: f64,
@@ -53,6 +55,24 @@ pub struct Diagnostics {
     /// With individual timesteps: the last substep's particle updates and
     /// the deepest occupied bin.
     pub timesteps: Option<TimestepDiagnostics>,
+    /// The sinks' count and mass, with `[sinks]` (their kinetic energy,
+    /// momenta and potential energy are in the totals above).
+    pub sinks: Option<SinkDiagnostics>,
+}
+
+/// The sink particles' `.ev` columns.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SinkDiagnostics {
+    /// Sinks present.
+    pub count: usize,
+    /// Their total mass.
+    pub mass: f64,
+}
+
+impl EvColumns for SinkDiagnostics {
+    fn ev_columns(&self) -> Vec<(&'static str, f64)> {
+        vec![("nsink", self.count as f64), ("msink", self.mass)]
+    }
 }
 
 /// The individual timesteps' `.ev` columns.
@@ -108,10 +128,11 @@ impl Diagnostics {
             .into_iter()
             .chain(self.gravitational_energy.map(|w| ("egrav", w)))
             .collect();
-        let modules: [Option<&dyn EvColumns>; 3] = [
+        let modules: [Option<&dyn EvColumns>; 4] = [
             self.magnetic.as_ref().map(|m| m as &dyn EvColumns),
             self.cleaning.as_ref().map(|c| c as &dyn EvColumns),
             self.timesteps.as_ref().map(|t| t as &dyn EvColumns),
+            self.sinks.as_ref().map(|s| s as &dyn EvColumns),
         ];
         for module in modules.into_iter().flatten() {
             columns.extend(module.ev_columns());

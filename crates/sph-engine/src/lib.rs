@@ -48,13 +48,14 @@ mod physics;
 mod simulation;
 pub mod time_bins;
 
-pub use diagnostics::{Diagnostics, StepTimings, TimestepDiagnostics};
+pub use diagnostics::{Diagnostics, SinkDiagnostics, StepTimings, TimestepDiagnostics};
 pub use error::EngineError;
 pub use physics::{
     LoopChoice, LoopForm, MagneticVariableChoice, Physics, TimestepChoice, Timesteps,
 };
 pub use simulation::{
-    IntegratorState, MIN_SINGLE_LOOP_GROUPS, ParticleRates, ScheduleState, Simulation,
+    CANDIDATES_PER_STEP, IntegratorState, MIN_SINGLE_LOOP_GROUPS, ParticleRates, ScheduleState,
+    Simulation,
 };
 pub use sph_cleaning::CleaningDiagnostics;
 pub use sph_mhd::diagnostics::MagneticDiagnostics;

@@ -6,11 +6,12 @@
 //! [`BodyForce`] interface (docs/architecture.md, "How to add a physics
 //! module").
 
+use crate::simulation::SinkSystem;
 use crate::{EngineError, Physics};
 use sph_core::Domain;
 use sph_core::module::{BodyForce, ParamError, SceneSection};
 use sph_driving::{Driving, DrivingParams};
-use sph_gravity::{GravityParams, SelfGravity};
+use sph_gravity::{GravityParams, SelfGravity, SinkParams};
 
 /// The body forces of `physics` in `domain` as they are at `time` (a
 /// restart rebuilds a module's state at its time), in the order their
@@ -54,4 +55,63 @@ pub(crate) fn self_gravity(
         ));
     }
     Ok(Some(SelfGravity::new(params, physics.kernel)))
+}
+
+/// The sink particles of `physics` with the initial `sinks` (`None`
+/// without `[sinks]`; initial sinks without it are refused, as is a
+/// periodic domain: sink-gas distances are not taken across a period).
+pub(crate) fn sink_system(
+    physics: &Physics,
+    domain: &Domain,
+    sinks: Vec<sph_core::Sink>,
+) -> Result<Option<SinkSystem>, EngineError> {
+    let Some(params) = physics.sinks else {
+        if sinks.is_empty() {
+            return Ok(None);
+        }
+        return Err(EngineError::module(
+            SinkParams::SECTION,
+            ParamError::new(
+                "sinks",
+                format!("{} initial sinks but no [sinks] section", sinks.len()),
+            ),
+        ));
+    };
+    if domain.any_periodic() {
+        return Err(EngineError::module(
+            SinkParams::SECTION,
+            ParamError::new(
+                "periodic",
+                "sink particles need open boundaries on every axis (sink-gas gravity and \
+                 accretion are not taken across a periodic box)",
+            ),
+        ));
+    }
+    check_sinks(&sinks)?;
+    Ok(Some(SinkSystem::new(params, physics, sinks)))
+}
+
+/// Sinks given to a run (initial ones, a restart's) must have a positive
+/// mass and accretion radius and a finite state.
+pub(crate) fn check_sinks(sinks: &[sph_core::Sink]) -> Result<(), EngineError> {
+    let Some(bad) = sinks.iter().find(|s| {
+        !(s.mass > 0.0
+            && s.accretion_radius > 0.0
+            && s.position.is_finite()
+            && s.velocity.is_finite()
+            && s.spin.is_finite())
+    }) else {
+        return Ok(());
+    };
+    Err(EngineError::module(
+        SinkParams::SECTION,
+        ParamError::new(
+            "sinks",
+            format!(
+                "sink {} needs a positive mass and accretion radius and a finite position, \
+                 velocity and spin (mass {:e}, r_acc {:e})",
+                bad.id, bad.mass, bad.accretion_radius
+            ),
+        ),
+    ))
 }

@@ -7,7 +7,7 @@ use sph_core::MagneticVariable;
 use sph_core::module::{ParamError, SceneSection, require_non_negative};
 use sph_driving::DrivingParams;
 use sph_external::ExternalPotential;
-use sph_gravity::GravityParams;
+use sph_gravity::{GravityParams, SinkParams};
 use sph_hydro::density::{H_TOLERANCE_RANGE, HFACT_RANGE};
 use sph_hydro::eos::EquationOfState;
 use sph_hydro::force::{ConductivitySignal, ForceParams};
@@ -144,6 +144,10 @@ pub struct Physics {
     /// Self-gravity (sph-gravity: kernel-softened, by a tree; needs an open
     /// domain); `None`: none.
     pub gravity: Option<GravityParams>,
+    /// Sink particles (Bate, Bonnell & Price 1995: created above a density
+    /// threshold, accreting bound gas inside r_acc, felt by the gas through
+    /// softened gravity; needs an open domain); `None`: no sinks exist.
+    pub sinks: Option<SinkParams>,
 }
 
 impl Physics {
@@ -174,6 +178,7 @@ impl Physics {
             euler_potentials: None,
             external: None,
             gravity: None,
+            sinks: None,
         }
     }
 
@@ -461,6 +466,9 @@ impl Physics {
             gravity
                 .validate()
                 .map_err(section(GravityParams::SECTION))?;
+        }
+        if let Some(sinks) = &self.sinks {
+            sinks.validate().map_err(section(SinkParams::SECTION))?;
         }
         Ok(())
     }

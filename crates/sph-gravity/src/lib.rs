@@ -12,7 +12,9 @@
 //! * [`field`]: the pair terms (PM07 Eq. 27 with zeta of Eq. 26), the tree
 //!   walk and the direct sum.
 //! * [`sinks`]: sink particles' creation checks and accretion (Bate,
-//!   Bonnell & Price 1995), pure functions (the engine does not use them yet).
+//!   Bonnell & Price 1995), pure functions the engine calls.
+//! * [`sink_gravity`]: softened sink-gas and sink-sink gravity and the
+//!   scene section `[sinks]` ([`SinkParams`]).
 //! * [`SelfGravity`]: the module the engine composes: its parameters
 //!   ([`GravityParams`], the scene section `[gravity]`), and one call from
 //!   the particles to their accelerations and potentials.
@@ -54,11 +56,13 @@
 //! ```
 
 pub mod field;
+pub mod sink_gravity;
 pub mod sinks;
 pub mod softening;
 pub mod tree;
 
 pub use field::{GravityField, GravitySources, PairTerms};
+pub use sink_gravity::{PointMasses, SinkField, SinkGravity, SinkParams};
 pub use softening::Softening;
 pub use tree::GravityTree;
 

@@ -1,10 +1,8 @@
 //! Sink particles: the pure rules of their creation and of accretion
 //! (Bate, Bonnell & Price 1995, MNRAS 277, 362, hereafter BBP95, §2; as
-//! PHANTOM's `ptmass.F90`). The engine's part (finding the candidates and
-//! the gas inside r_acc, integrating the sinks, removing accreted gas,
-//! sinks in snapshots and restarts) is not here yet (issue 21, see
-//! docs/validation.md); these functions are what it will call, tested
-//! alone.
+//! PHANTOM's `ptmass.F90`), tested alone; the engine finds the candidates
+//! and the gas inside r_acc, integrates the sinks and removes the accreted
+//! gas (`sph_engine`'s sinks module).
 //!
 //! A gas particle becomes a sink when (BBP95 §2.2.1; PHANTOM's
 //! `ptmass_create`), with `group` the gas within r_acc of it:
@@ -20,42 +18,21 @@
 //!
 //! E_grav is the group's own pairwise potential energy, softened as the
 //! gas is ([`crate::Softening`]). A gas particle inside r_acc of a sink is
-//! accreted when it is bound to the sink (v^2/2 - G M/r < 0 relative to it)
-//! and its specific angular momentum is below that of a circular orbit at
-//! r_acc (BBP95 §2.2.2's checks (i) and (iii); the "more bound to this sink
-//! than to another" check (ii) is the caller's when there are several).
+//! accreted without checks inside f_acc r_acc (PHANTOM's `f_acc`, 0.8 by
+//! default), and between there and r_acc when it is bound to the sink
+//! (v^2/2 - G M/r < 0 relative to it) and its specific angular momentum is
+//! below that of a circular orbit at r_acc (BBP95 §2.2.2's checks (i) and
+//! (iii); the "more bound to this sink than to another" check (ii) is the
+//! caller's when there are several).
 //! Accretion moves the sink to the centre of mass of the two, with their
 //! total momentum, and keeps the orbital angular momentum about that point
 //! as the sink's spin: mass, momentum and angular momentum (orbital + spin)
 //! are conserved exactly (to round-off); a sink carries nothing magnetic.
 
 use crate::Softening;
+pub use sph_core::Sink;
 use sph_core::Vec3;
 use std::fmt;
-
-/// A sink particle.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Sink {
-    /// Persistent id (the gas particle's it formed from).
-    pub id: u64,
-    /// Position.
-    pub position: Vec3,
-    /// Velocity.
-    pub velocity: Vec3,
-    /// Mass.
-    pub mass: f64,
-    /// Spin: the angular momentum of what it accreted about its own centre.
-    pub spin: Vec3,
-    /// Accretion radius r_acc.
-    pub accretion_radius: f64,
-}
-
-impl Sink {
-    /// Its orbital plus spin angular momentum about the origin.
-    pub fn angular_momentum(&self) -> Vec3 {
-        self.position.cross(self.velocity) * self.mass + self.spin
-    }
-}
 
 /// One gas particle as the sink rules see it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -226,14 +203,21 @@ pub fn creation_check(
     Ok(e)
 }
 
-/// Whether gas particle `gas` inside the sink's r_acc is accreted by it
-/// (BBP95 §2.2.2 (i) bound, (iii) specific angular momentum below a
-/// circular orbit's at r_acc; G = 1). A particle outside r_acc never is.
-pub fn accretes(sink: &Sink, gas: &GasParticle) -> bool {
+/// Whether gas particle `gas` inside the sink's r_acc is accreted by it:
+/// without checks inside `unconditional_fraction` r_acc (PHANTOM's
+/// `f_acc`, Price et al. 2018 §2.8.4: gas that deep has nowhere else to
+/// go, and a sink that has accreted less than the gas around it could
+/// not hold it bound alone), otherwise when (BBP95 §2.2.2) (i) it is bound
+/// to the sink and (iii) its specific angular momentum is below a circular
+/// orbit's at r_acc (G = 1). A particle outside r_acc never is.
+pub fn accretes(sink: &Sink, gas: &GasParticle, unconditional_fraction: f64) -> bool {
     let (r, v) = (gas.position - sink.position, gas.velocity - sink.velocity);
     let distance = r.length();
     if distance >= sink.accretion_radius {
         return false;
+    }
+    if distance < unconditional_fraction * sink.accretion_radius {
+        return true;
     }
     let bound = 0.5 * v.length_squared() - sink.mass / distance < 0.0;
     let circular = (sink.mass * sink.accretion_radius).sqrt();
@@ -324,26 +308,33 @@ mod tests {
         };
         // Escape speed at r = 0.05 is sqrt(2/0.05) = 6.32; a circular orbit
         // at r_acc has specific angular momentum sqrt(0.1) = 0.316.
-        assert!(accretes(&sink, &at(Vec3::X * 0.05, Vec3::ZERO)));
+        assert!(accretes(&sink, &at(Vec3::X * 0.05, Vec3::ZERO), 0.0));
         assert!(
-            !accretes(&sink, &at(Vec3::X * 0.05, Vec3::X * 7.0)),
+            !accretes(&sink, &at(Vec3::X * 0.05, Vec3::X * 7.0), 0.0),
             "unbound"
         );
         assert!(
-            !accretes(&sink, &at(Vec3::X * 0.05, Vec3::Y * 6.4)),
+            !accretes(&sink, &at(Vec3::X * 0.05, Vec3::Y * 6.4), 0.0),
             "unbound, tangential"
         );
         // At r = 0.09 a tangential 4.0 is bound (escape 4.71) but carries
         // j = 0.36, more than a circular orbit at r_acc: not accreted; 3.3 (j = 0.297) is.
         assert!(
-            !accretes(&sink, &at(Vec3::X * 0.09, Vec3::Y * 4.0)),
+            !accretes(&sink, &at(Vec3::X * 0.09, Vec3::Y * 4.0), 0.0),
             "too much angular momentum"
         );
-        assert!(accretes(&sink, &at(Vec3::X * 0.09, Vec3::Y * 3.3)));
+        assert!(accretes(&sink, &at(Vec3::X * 0.09, Vec3::Y * 3.3), 0.0));
         assert!(
-            !accretes(&sink, &at(Vec3::X * 0.15, Vec3::ZERO)),
+            !accretes(&sink, &at(Vec3::X * 0.15, Vec3::ZERO), 0.0),
             "outside r_acc"
         );
+        // Inside f_acc r_acc nothing is checked: with f_acc = 0.8 the
+        // unbound particles at r = 0.05 < 0.08 are accreted, the one at
+        // 0.09 is still checked, and r_acc still bounds everything.
+        assert!(accretes(&sink, &at(Vec3::X * 0.05, Vec3::X * 7.0), 0.8));
+        assert!(accretes(&sink, &at(Vec3::X * 0.05, Vec3::Y * 6.4), 0.8));
+        assert!(!accretes(&sink, &at(Vec3::X * 0.09, Vec3::Y * 4.0), 0.8));
+        assert!(!accretes(&sink, &at(Vec3::X * 0.15, Vec3::ZERO), 1.0));
     }
 
     /// A cold, collapsing, compact clump passes; each check refuses when its

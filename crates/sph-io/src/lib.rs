@@ -33,6 +33,7 @@ pub mod fields;
 pub mod gadget_ic;
 pub mod phantom;
 pub mod scene;
+mod sink_datasets;
 pub mod snapshot;
 
 pub use scene::{Scene, SceneError};

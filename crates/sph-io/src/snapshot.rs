@@ -2,16 +2,18 @@
 //! unchanged: `/Header` (BoxSize, NumPart_ThisFile, NumPart_Total, MassTable,
 //! Time, Redshift, NumFilesPerSnapshot, ...), `/PartType0/<field>` for every
 //! field of the registry ([`crate::fields::FIELDS`]) whose physics the run
-//! has, `/Units` (cgs conversions), `/Parameters` (the scene, verbatim).
+//! has, `/PartType5` for sink particles (`crate::sink_datasets`), `/Units`
+//! (cgs conversions), `/Parameters` (the scene, verbatim).
 //!
 //! Files are written atomically: to a temporary name in the same directory,
 //! flushed and synced, then renamed, so a run killed at any moment never
 //! leaves a half-written file under a final name.
 
 use crate::fields::{FIELDS, Kind, extract, inject, present};
+use crate::sink_datasets::{SINK_TYPE, read_sinks, write_sinks};
 use hdf5::types::FixedAscii;
 use sph_core::units::CodeUnits;
-use sph_core::{Boundary, Domain, FieldGroups, Particles, Vec3};
+use sph_core::{Boundary, Domain, FieldGroups, Particles, Sink, Vec3};
 use std::path::{Path, PathBuf};
 use thiserror::Error;
 
@@ -54,6 +56,8 @@ pub struct SnapshotMeta {
     pub units: CodeUnits,
     /// The scene that produced the run (TOML text).
     pub scene: String,
+    /// The sink particles (`/PartType5`; empty without sinks).
+    pub sinks: Vec<Sink>,
 }
 
 /// `<dir>/<name>_NNNNN.h5`.
@@ -61,7 +65,7 @@ pub fn snapshot_path(dir: &Path, name: &str, index: usize) -> PathBuf {
     dir.join(format!("{name}_{index:05}.h5"))
 }
 
-fn h5err(path: &Path) -> impl Fn(hdf5::Error) -> SnapshotError + '_ {
+pub(crate) fn h5err(path: &Path) -> impl Fn(hdf5::Error) -> SnapshotError + '_ {
     move |e| SnapshotError::Hdf5 {
         path: path.display().to_string(),
         message: e.to_string(),
@@ -232,7 +236,8 @@ fn write_file(
             .create("BoxSize")
             .map_err(&e)?;
     }
-    let counts: [u32; 6] = [n as u32, 0, 0, 0, 0, 0];
+    let mut counts: [u32; 6] = [n as u32, 0, 0, 0, 0, 0];
+    counts[SINK_TYPE] = meta.sinks.len() as u32;
     let high: [u32; 6] = [(n as u64 >> 32) as u32, 0, 0, 0, 0, 0];
     header
         .new_attr_builder()
@@ -376,27 +381,42 @@ fn write_file(
             }
         }
         .map_err(&e)?;
-        dataset
-            .new_attr::<FixedAscii<128>>()
-            .create("description")
-            .map_err(&e)?
-            .write_scalar(&ascii::<128>(spec.description))
-            .map_err(&e)?;
         let d = spec.dimensions;
-        for (name, value) in [
-            ("length_scaling", d.length),
-            ("mass_scaling", d.mass),
-            ("time_scaling", d.time),
-        ] {
-            dataset
-                .new_attr::<i8>()
-                .create(name)
-                .map_err(&e)?
-                .write_scalar(&value)
-                .map_err(&e)?;
-        }
+        describe(&dataset, spec.description, [d.length, d.mass, d.time], path)?;
     }
+    write_sinks(&file, &meta.sinks, path)?;
     file.flush().map_err(&e)?;
+    Ok(())
+}
+
+/// A dataset's `description` and its cgs scaling exponents
+/// (`length_scaling`, `mass_scaling`, `time_scaling`), as yt's GADGET
+/// frontend and SWIFT's files carry them.
+pub(crate) fn describe(
+    dataset: &hdf5::Dataset,
+    description: &str,
+    [length, mass, time]: [i8; 3],
+    path: &Path,
+) -> Result<(), SnapshotError> {
+    let e = h5err(path);
+    dataset
+        .new_attr::<FixedAscii<128>>()
+        .create("description")
+        .map_err(&e)?
+        .write_scalar(&ascii::<128>(description))
+        .map_err(&e)?;
+    for (name, value) in [
+        ("length_scaling", length),
+        ("mass_scaling", mass),
+        ("time_scaling", time),
+    ] {
+        dataset
+            .new_attr::<i8>()
+            .create(name)
+            .map_err(&e)?
+            .write_scalar(&value)
+            .map_err(&e)?;
+    }
     Ok(())
 }
 
@@ -482,6 +502,11 @@ pub fn read(path: &Path) -> Result<(SnapshotMeta, Particles), SnapshotError> {
         hfact: attr_f64("HFact")?,
         units,
         scene: String::from_utf8_lossy(&scene_bytes).into_owned(),
+        sinks: read_sinks(
+            &file,
+            counts.get(SINK_TYPE).map_or(0, |&c| c as usize),
+            path,
+        )?,
     };
     let group = file
         .group("PartType0")

@@ -3,7 +3,7 @@
 
 use sph_core::rng::Xoshiro256StarStar;
 use sph_core::units::CodeUnits;
-use sph_core::{Domain, FieldGroups, MagneticVariable, Particles, Vec3};
+use sph_core::{Domain, FieldGroups, MagneticVariable, Particles, Sink, Vec3};
 use sph_io::snapshot::{self, SnapshotMeta, snapshot_path};
 
 fn scratch(name: &str) -> std::path::PathBuf {
@@ -52,7 +52,65 @@ fn meta() -> SnapshotMeta {
         hfact: 1.2,
         units: CodeUnits::default(),
         scene: "name = \"test\"\n[run]\nend_time = 1.0\n".into(),
+        sinks: Vec::new(),
     }
+}
+
+/// Sinks travel in `/PartType5` (GADGET's sink type, counted in
+/// NumPart_ThisFile[5]) and come back bit for bit; a file whose count
+/// promises sinks it does not hold is an error naming the group.
+#[test]
+fn sinks_round_trip_in_part_type_5() {
+    let dir = scratch("sinks");
+    let particles = random_particles(100);
+    let sinks: Vec<Sink> = (0..3)
+        .map(|k| {
+            let k = k as f64;
+            Sink {
+                id: 7 + k as u64,
+                position: Vec3::new(0.1 * k, -0.2, 0.3 + k / 7.0),
+                velocity: Vec3::new(1.0 / 3.0, k, -k / 9.0),
+                mass: 0.01 + k / 11.0,
+                spin: Vec3::new(1e-7 * k, 2e-9, -k / 13.0),
+                accretion_radius: 0.05 / (1.0 + k),
+            }
+        })
+        .collect();
+    let with_sinks = SnapshotMeta {
+        sinks: sinks.clone(),
+        ..meta()
+    };
+    let path = dir.join("sinks.h5");
+    snapshot::write(&path, &particles, &with_sinks, false).unwrap();
+    let (read_meta, read) = snapshot::read(&path).unwrap();
+    assert_eq!(read, particles);
+    assert_eq!(read_meta.sinks, sinks);
+    let file = hdf5::File::open(&path).unwrap();
+    let counts: Vec<u32> = file
+        .group("Header")
+        .unwrap()
+        .attr("NumPart_ThisFile")
+        .unwrap()
+        .read_raw()
+        .unwrap();
+    assert_eq!(counts, [100, 0, 0, 0, 0, 3]);
+    drop(file);
+    // Without sinks there is no /PartType5 (negative control).
+    let path = dir.join("no-sinks.h5");
+    snapshot::write(&path, &particles, &meta(), false).unwrap();
+    assert!(hdf5::File::open(&path).unwrap().group("PartType5").is_err());
+    assert!(snapshot::read(&path).unwrap().0.sinks.is_empty());
+    // A count with no group is refused, naming it.
+    let file = hdf5::File::open_rw(&path).unwrap();
+    file.group("Header")
+        .unwrap()
+        .attr("NumPart_ThisFile")
+        .unwrap()
+        .write_raw(&[100u32, 0, 0, 0, 0, 2])
+        .unwrap();
+    drop(file);
+    let err = snapshot::read(&path).unwrap_err().to_string();
+    assert!(err.contains("PartType5"), "{err}");
 }
 
 #[test]

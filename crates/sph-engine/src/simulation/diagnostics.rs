@@ -53,6 +53,9 @@ impl Simulation {
             d.gravitational_energy = Some(w);
             d.total_energy += w;
         }
+        if let Some(system) = &self.sink_system {
+            self.add_sinks(system, &mut d);
+        }
         if let Some(m) = p.magnetic() {
             let magnetic = MagneticDiagnostics::measure(&FieldState {
                 mass: &p.mass,
@@ -86,5 +89,29 @@ impl Simulation {
             .as_ref()
             .map(|s| s.diagnostics(self.particle_updates));
         d
+    }
+
+    /// The sinks' kinetic energy, momenta (spin included), their potential
+    /// energy with the gas (sum m Phi_sink, each pair once) and each
+    /// other's, and their count and mass.
+    fn add_sinks(&self, system: &SinkSystem, d: &mut Diagnostics) {
+        let mut kinetic = 0.0;
+        for s in &system.sinks {
+            kinetic += 0.5 * s.mass * s.velocity.length_squared();
+            d.linear_momentum += s.mass * s.velocity;
+            d.angular_momentum += s.angular_momentum();
+        }
+        d.kinetic_energy += kinetic;
+        let gas_sink: f64 = (self.particles.mass.iter())
+            .zip(&self.results.sink_potential)
+            .map(|(m, phi)| m * phi)
+            .sum();
+        let w = gas_sink + system.sink_sink_energy();
+        *d.gravitational_energy.get_or_insert(0.0) += w;
+        d.total_energy += kinetic + w;
+        d.sinks = Some(SinkDiagnostics {
+            count: system.sinks.len(),
+            mass: system.sinks.iter().map(|s| s.mass).sum(),
+        });
     }
 }

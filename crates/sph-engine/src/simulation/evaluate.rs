@@ -344,6 +344,12 @@ impl Simulation {
             }
             self.timings.gravity += started.elapsed();
         }
+        // The sinks' pull (and the gas's on them), with self-gravity's time.
+        if self.sink_system.is_some() {
+            let started = Instant::now();
+            self.refresh_sink_field(active, SinkFieldUse::AddToGas);
+            self.timings.gravity += started.elapsed();
+        }
         let p = &mut self.particles;
         let limits = &mut self.results.dt_limit;
         limits.resize(p.len(), f64::INFINITY);
@@ -366,7 +372,10 @@ impl Simulation {
             }
             limits[i] = limit;
         }
-        let dt_next = limits.iter().copied().fold(f64::INFINITY, f64::min);
+        let mut dt_next = limits.iter().copied().fold(f64::INFINITY, f64::min);
+        if let Some(system) = &self.sink_system {
+            dt_next = dt_next.min(system.dt_limit(self.physics.timestep.force));
+        }
         let heating = &self.results.heating;
         if let (Some(t), fixed) = p.thermal_mut_and_fixed() {
             for (i, rate) in t.internal_energy_rate.iter_mut().enumerate() {

@@ -97,6 +97,20 @@ impl Schedule {
         self.block_start + tick as f64 * self.quantum()
     }
 
+    /// Keep the particles `keep` marks (accreted gas leaves).
+    pub(super) fn retain(&mut self, keep: &[bool]) {
+        use sph_core::retain_marked;
+        retain_marked(&mut self.bin, keep);
+        retain_marked(&mut self.start, keep);
+        retain_marked(&mut self.end, keep);
+        retain_marked(&mut self.previous_dt, keep);
+        retain_marked(&mut self.opening, keep);
+        retain_marked(&mut self.active, keep);
+        retain_marked(&mut self.predict, keep);
+        retain_marked(&mut self.switch, keep);
+        retain_marked(&mut self.deepest.0, keep);
+    }
+
     /// Reorder every per-particle array as the particles were (`order`).
     pub(super) fn permute(&mut self, order: &[u32], cycles: &Cycles) {
         cycles.apply(&mut self.bin, order);
@@ -356,8 +370,22 @@ impl Simulation {
             schedule.time_of(next)
         };
         let dt = then - now;
+        // The sinks step with every substep.
+        self.kick_sinks(0.5 * dt);
         self.drift(dt);
+        self.drift_sinks(dt);
         self.predict_inactive_h(&schedule, next, dt);
+        // Accretion by the gas about to be evaluated; creation where the
+        // block ends (every particle is then evaluated).
+        if self.sink_system.is_some() {
+            let ending: Vec<bool> = schedule.end.iter().map(|&e| e == next).collect();
+            let events =
+                self.accrete_and_create(Some(&ending), next == BLOCK_TICKS, Some(&mut schedule));
+            if let Err(e) = events {
+                self.schedule = Some(schedule);
+                return Err(e);
+            }
+        }
         self.steps += 1;
         self.evaluation_time = then;
         let evaluated = self.evaluate_individual(&mut schedule, next);
@@ -368,6 +396,7 @@ impl Simulation {
         // Closing kicks of the steps that end now, and the next bins.
         schedule.half_steps(|s, i| s.active[i]);
         self.kick(TimeSpans::PerParticle(&schedule.kick_spans));
+        self.kick_sinks(0.5 * dt);
         schedule.updates = schedule.active.iter().filter(|&&a| a).count() as u64;
         self.particle_updates += schedule.updates;
         if next == BLOCK_TICKS {
@@ -431,6 +460,9 @@ impl Simulation {
             .filter(|l| l.is_finite())
             .fold(0.0, f64::max);
         let mut block = self.max_dt.min(t_end - self.time);
+        if let Some(system) = &self.sink_system {
+            block = block.min(system.dt_limit(self.physics.timestep.force));
+        }
         if !block.is_finite() {
             block = largest;
         }

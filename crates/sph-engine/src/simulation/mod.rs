@@ -7,14 +7,18 @@ mod checks;
 mod diagnostics;
 mod evaluate;
 mod individual;
+mod sinks;
 mod state;
 
 use checks::check_particles;
 pub use evaluate::MIN_SINGLE_LOOP_GROUPS;
 use individual::{Schedule, Stepping};
+pub use sinks::CANDIDATES_PER_STEP;
+use sinks::SinkFieldUse;
+pub(crate) use sinks::SinkSystem;
 pub use state::{IntegratorState, ParticleRates, ScheduleState};
 
-use crate::modules::{body_forces, self_gravity};
+use crate::modules::{body_forces, self_gravity, sink_system};
 use crate::passes::{
     AlphaSource, BinNeighbours, CleaningRecordsOutput, DensityContext, DensityOutputs,
     DensityResult, EulerInputs, ForceInputs, ForceOutputs, ForceResult, HeatingResult,
@@ -22,7 +26,7 @@ use crate::passes::{
     PassPhysics, PredictedVelocity, TRIAL_HEADROOM, TimeSpans, density_pass, force_pass,
     single_loop,
 };
-use crate::{Diagnostics, EngineError, LoopForm, Physics, StepTimings, Timesteps};
+use crate::{Diagnostics, EngineError, LoopForm, Physics, SinkDiagnostics, StepTimings, Timesteps};
 use sph_core::module::BodyForce;
 use sph_core::{
     Domain, EvolvedField, FieldGroups, MagneticFields, MagneticVariable, Particles, Vec3,
@@ -63,6 +67,9 @@ pub struct Simulation {
     body_forces: Vec<Box<dyn BodyForce>>,
     /// Self-gravity (`None` without it), added after the body forces.
     gravity: Option<SelfGravity>,
+    /// The sink particles (`None` without `[sinks]`), whose pull is added
+    /// after self-gravity.
+    sink_system: Option<SinkSystem>,
     /// The time the next evaluation is at (the end of the step being taken).
     evaluation_time: f64,
     /// B = grad alpha_E x grad beta_E from the last evaluation (empty
@@ -98,6 +105,10 @@ struct EvaluationResults {
     /// The specific gravitational potential Phi of each particle at its
     /// last evaluation (with self-gravity).
     gravity_potential: Vec<f64>,
+    /// The sinks' part of each particle's acceleration and its specific
+    /// potential from them at its last evaluation (with sinks).
+    sink_acceleration: Vec<Vec3>,
+    sink_potential: Vec<f64>,
 }
 
 impl EvaluationResults {
@@ -110,7 +121,23 @@ impl EvaluationResults {
         for_each_nonempty(&mut self.grad_b_norm, |v| cycles.apply(v, order));
         for_each_nonempty(&mut self.potential_rates, |v| cycles.apply(v, order));
         for_each_nonempty(&mut self.gravity_potential, |v| cycles.apply(v, order));
+        for_each_nonempty(&mut self.sink_acceleration, |v| cycles.apply(v, order));
+        for_each_nonempty(&mut self.sink_potential, |v| cycles.apply(v, order));
         cycles.apply(&mut self.dt_limit, order);
+    }
+
+    /// Keep the particles `keep` marks (gas accreted by a sink leaves).
+    fn retain(&mut self, keep: &[bool]) {
+        use sph_core::retain_marked;
+        retain_marked(&mut self.density, keep);
+        retain_marked(&mut self.force, keep);
+        for_each_nonempty(&mut self.heating, |v| retain_marked(v, keep));
+        for_each_nonempty(&mut self.grad_b_norm, |v| retain_marked(v, keep));
+        for_each_nonempty(&mut self.potential_rates, |v| retain_marked(v, keep));
+        for_each_nonempty(&mut self.gravity_potential, |v| retain_marked(v, keep));
+        for_each_nonempty(&mut self.sink_acceleration, |v| retain_marked(v, keep));
+        for_each_nonempty(&mut self.sink_potential, |v| retain_marked(v, keep));
+        retain_marked(&mut self.dt_limit, keep);
     }
 
     fn new(physics: &Physics, particles: &Particles) -> Self {
@@ -124,6 +151,8 @@ impl EvaluationResults {
             potential_rates: vec![[0.0; 2]; sized(physics.euler_potentials.is_some())],
             dt_limit: vec![f64::INFINITY; n],
             gravity_potential: vec![0.0; sized(physics.gravity.is_some())],
+            sink_acceleration: vec![Vec3::ZERO; sized(physics.sinks.is_some())],
+            sink_potential: vec![0.0; sized(physics.sinks.is_some())],
         }
     }
 }
@@ -236,6 +265,16 @@ impl Simulation {
         particles: Particles,
         physics: Physics,
     ) -> Result<Self, EngineError> {
+        Self::build(domain, particles, physics, Vec::new())
+    }
+
+    /// [`Simulation::new`] with `sinks` ([`Simulation::with_sinks`]).
+    fn build(
+        domain: Domain,
+        particles: Particles,
+        physics: Physics,
+        sinks: Vec<sph_core::Sink>,
+    ) -> Result<Self, EngineError> {
         physics.validate()?;
         let groups = FieldGroups {
             thermal: physics.eos.evolves_energy(),
@@ -296,8 +335,10 @@ impl Simulation {
         }
         let body_forces = body_forces(&physics, &domain, 0.0)?;
         let gravity = self_gravity(&physics, &domain)?;
+        let sink_system = sink_system(&physics, &domain, sinks)?;
         let mut sim = Self {
             results: EvaluationResults::new(&physics, &particles),
+            sink_system,
             physics,
             domain,
             particles,
@@ -383,6 +424,7 @@ impl Simulation {
         }
         let body_forces = body_forces(&physics, &domain, state.time)?;
         let gravity = self_gravity(&physics, &domain)?;
+        let sink_system = sink_system(&physics, &domain, Vec::new())?;
         // The per-particle limits are not stored: individual timesteps
         // resumed from a restart start every particle at the global limit
         // (the safe side; each then moves to its own bin at its step end).
@@ -398,6 +440,7 @@ impl Simulation {
         let mut sim = Self {
             body_forces,
             gravity,
+            sink_system,
             evaluation_time: state.time,
             results,
             physics,
@@ -420,6 +463,8 @@ impl Simulation {
         if let Some(field) = sim.gravity_field(None) {
             sim.results.gravity_potential = field.potential;
         }
+        // The sinks come back with restore_sinks, which fills their
+        // potential and accelerations.
         Ok(sim)
     }
 
@@ -588,7 +633,10 @@ impl Simulation {
         let before = self.timings;
         let half = 0.5 * dt;
         self.kick(TimeSpans::Uniform(half));
+        self.kick_sinks(half);
         self.drift(dt);
+        self.drift_sinks(dt);
+        self.accrete_and_create(None, true, None)?;
         self.steps += 1;
         self.evaluation_time = self.time + dt;
         self.evaluate(Stepping::Global {
@@ -596,6 +644,7 @@ impl Simulation {
             switch: dt,
         })?;
         self.kick(TimeSpans::Uniform(half));
+        self.kick_sinks(half);
         self.particle_updates += self.particles.len() as u64;
         self.time += dt;
         self.finish_step(dt, started, before)

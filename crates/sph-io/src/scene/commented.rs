@@ -71,6 +71,7 @@ impl Scene {
         parts.extend(self.driving.as_ref().map(module_section));
         parts.extend(self.external.as_ref().map(module_section));
         parts.extend(self.gravity.as_ref().map(module_section));
+        parts.extend(self.sinks.as_ref().map(module_section));
         parts.extend(
             self.units
                 .as_ref()

@@ -72,6 +72,11 @@ pub struct Scene {
     /// absent: none.
     #[serde(default)]
     pub gravity: Option<sph_gravity::GravityParams>,
+    /// Sink particles (sph-gravity: created from gas above a density
+    /// threshold, accreting the bound gas inside their radius; open
+    /// boundaries only); absent: none.
+    #[serde(default)]
+    pub sinks: Option<sph_gravity::SinkParams>,
     /// The physical size of the code units (length and mass; G = 1);
     /// absent: dimensionless (every unit 1).
     #[serde(default)]
@@ -310,6 +315,7 @@ impl Scene {
         physics.driving = self.driving;
         physics.external = self.external;
         physics.gravity = self.gravity;
+        physics.sinks = self.sinks;
         physics.timesteps = physics.timesteps_for(self.run.timesteps, p.loop_form);
         if let (Some(mhd), Some(section)) = (physics.mhd, &self.mhd) {
             let variable = physics.magnetic_variable_for(section.variable, p.loop_form);

@@ -202,6 +202,7 @@ impl Scene {
             driving: None,
             external: None,
             gravity: self_gravitating.then(sph_gravity::GravityParams::default),
+            sinks: None,
             units: None,
             physics: PhysicsSection {
                 eos,

@@ -290,3 +290,36 @@ fn a_barotropic_gas_is_read_and_its_rules_named() {
     let e = error_of(&uniform.replace("[1.0, 10.0, 100.0]", "[1.0, 0.5, 100.0]"));
     assert_eq!(e.key, "physics.eos.critical_densities", "{e}");
 }
+
+/// `[sinks]` is read into the physics, written back with every key by the
+/// commented file, and a bad value is named with its key and line.
+#[test]
+fn a_sinks_section_is_read_written_and_checked() {
+    let text = Scene::preset("evrard", Some(500))
+        .unwrap()
+        .to_commented_toml()
+        + "\n[sinks]\ndensity_threshold = 100.0\naccretion_radius = 0.02\n";
+    let scene = Scene::parse(&text).unwrap_or_else(|e| panic!("{e}\n{text}"));
+    let sinks = scene.physics().sinks.expect("[sinks] read");
+    assert_eq!(sinks.density_threshold, Some(100.0));
+    assert_eq!(sinks.accretion_radius, 0.02);
+    assert_eq!(sinks.unconditional_fraction, 0.8);
+    let written = scene.to_commented_toml();
+    assert!(written.contains("unconditional_fraction"), "{written}");
+    assert_eq!(Scene::parse(&written).unwrap(), scene);
+    let bad = text.replace(
+        "accretion_radius = 0.02\n",
+        "accretion_radius = 0.02\nunconditional_fraction = 2.0\n",
+    );
+    let e = error_of(&bad);
+    let line = bad
+        .lines()
+        .position(|l| l.starts_with("unconditional_fraction"))
+        .unwrap()
+        + 1;
+    assert_eq!(
+        (e.key.as_str(), e.line),
+        ("sinks.unconditional_fraction", Some(line)),
+        "{e}"
+    );
+}
