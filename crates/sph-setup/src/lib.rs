@@ -53,6 +53,7 @@
 mod mhd;
 mod problems;
 pub mod riemann;
+mod rotating_cloud;
 mod sedov;
 mod spec;
 mod spheres;
@@ -63,6 +64,7 @@ pub use problems::{
     Blast, FluidState, InitialConditions, KelvinHelmholtz, Sedov, ShockTube, Uniform,
     with_uniform_field,
 };
+pub use rotating_cloud::RotatingCloud;
 pub use sedov::sedov_xi0;
 pub use spec::{PlanarPotential, Problem, SetupPhysics, SideState};
 pub use spheres::{RadialProfile, Sphere};

@@ -9,7 +9,7 @@ use crate::mhd::{AlfvenWave, FieldLoop, MhdRotor, OrszagTang, TensileTest};
 use crate::problems::{
     Blast, FluidState, InitialConditions, KelvinHelmholtz, Sedov, ShockTube, Uniform, invalid,
 };
-use crate::{LatticeKind, SetupError, Sphere};
+use crate::{LatticeKind, RotatingCloud, SetupError, Sphere};
 use serde::{Deserialize, Serialize};
 use sph_core::Vec3;
 use sph_kernels::KernelChoice;
@@ -97,6 +97,12 @@ fn default_blast_radius() -> f64 {
 }
 fn default_ot_layers() -> usize {
     16
+}
+fn boss_bodenheimer_amplitude() -> f64 {
+    0.1
+}
+fn boss_bodenheimer_beta() -> f64 {
+    0.16
 }
 fn default_loop_layers() -> usize {
     6
@@ -287,6 +293,21 @@ pub enum Problem {
         /// About how many particles.
         particles: usize,
     },
+    /// Boss & Bodenheimer's (1979) rotating cloud, M = R = G = 1: uniform,
+    /// in solid-body rotation about z with rho = rho_0 (1 + A cos 2 phi)
+    /// (`RotatingCloud`); collapses to a bar and a binary (needs
+    /// `[gravity]` and an isothermal or barotropic gas, whose sound speed
+    /// sets alpha = 5 c_s^2 / 2; the preset's is 0.26).
+    BossBodenheimer {
+        /// About how many particles.
+        particles: usize,
+        /// A, the m = 2 perturbation's amplitude.
+        #[serde(default = "boss_bodenheimer_amplitude")]
+        amplitude: f64,
+        /// beta = E_rot / |E_grav|.
+        #[serde(default = "boss_bodenheimer_beta")]
+        beta: f64,
+    },
     /// A uniform gas in the unit periodic box, at rest or in uniform motion.
     Uniform {
         /// Lattice cells per axis.
@@ -334,6 +355,7 @@ enum Builder {
     FieldLoop(FieldLoop),
     Uniform(Uniform),
     Sphere(Sphere),
+    RotatingCloud(RotatingCloud),
 }
 
 impl Builder {
@@ -350,6 +372,7 @@ impl Builder {
             Builder::FieldLoop(b) => b.validate(),
             Builder::Uniform(b) => b.validate(),
             Builder::Sphere(b) => b.validate(),
+            Builder::RotatingCloud(b) => b.validate(),
         }
     }
 
@@ -366,6 +389,7 @@ impl Builder {
             Builder::FieldLoop(b) => b.build(),
             Builder::Uniform(b) => b.build(),
             Builder::Sphere(b) => b.build(),
+            Builder::RotatingCloud(b) => b.build(),
         }
     }
 }
@@ -386,6 +410,7 @@ impl Problem {
             Problem::Uniform { .. } => "uniform",
             Problem::Evrard { .. } => "evrard",
             Problem::Polytrope { .. } => "polytrope",
+            Problem::BossBodenheimer { .. } => "boss-bodenheimer",
             Problem::BrioWu { .. } => "brio-wu",
             Problem::AlfvenWave { .. } => "alfven-wave",
             Problem::TensileTest { .. } => "tensile-test",
@@ -455,13 +480,17 @@ impl Problem {
             | Problem::KelvinHelmholtz { .. }
             | Problem::File { .. }
             | Problem::Evrard { .. }
-            | Problem::Polytrope { .. } => false,
+            | Problem::Polytrope { .. }
+            | Problem::BossBodenheimer { .. } => false,
         }
     }
 
     /// Whether the problem is defined by pressures (and so needs an adiabatic gas).
     pub fn needs_energy_equation(&self) -> bool {
-        !matches!(self, Problem::Uniform { .. } | Problem::File { .. })
+        !matches!(
+            self,
+            Problem::Uniform { .. } | Problem::File { .. } | Problem::BossBodenheimer { .. }
+        )
     }
 
     /// Check the problem's parameters with its builder's rules, every key
@@ -485,6 +514,11 @@ impl Problem {
                     "{}: the n = 1 polytrope (P = K rho^2) is in equilibrium only with gamma = 2",
                     physics.gamma
                 ),
+            )),
+            Problem::BossBodenheimer { .. } if physics.evolves_energy => Err(invalid(
+                "gamma",
+                "the boss-bodenheimer cloud is isothermal, then barotropic: its temperature \
+                 is the EOS's sound speed (use an isothermal or barotropic eos)",
             )),
             _ => self.builder(&every_key).map_or(Ok(()), |b| b.validate()),
         }
@@ -583,6 +617,15 @@ impl Problem {
             Problem::Polytrope { particles } => {
                 Builder::Sphere(Sphere::polytrope(*particles, hfact))
             }
+            Problem::BossBodenheimer {
+                particles,
+                amplitude,
+                beta,
+            } => Builder::RotatingCloud(RotatingCloud {
+                amplitude: *amplitude,
+                rotational_ratio: *beta,
+                ..RotatingCloud::boss_bodenheimer(*particles, hfact)
+            }),
             Problem::KelvinHelmholtz {
                 cells,
                 thickness_cells,
@@ -680,7 +723,7 @@ impl Problem {
         const LATTICE: (&str, &str) = ("lattice", "close-packed | cubic");
         const TYPE: (&str, &str) = (
             "type",
-            "sod | shock-tube | sedov | blast | kelvin-helmholtz | uniform | brio-wu | alfven-wave | tensile-test | orszag-tang | mhd-rotor | field-loop | evrard | polytrope | file",
+            "sod | shock-tube | sedov | blast | kelvin-helmholtz | uniform | brio-wu | alfven-wave | tensile-test | orszag-tang | mhd-rotor | field-loop | evrard | polytrope | boss-bodenheimer | file",
         );
         match self {
             Problem::Sod { .. } => &[TYPE, TUBE[0], TUBE[1], TUBE[2]],
@@ -782,6 +825,18 @@ impl Problem {
                     "particles",
                     "about how many (a close-packed lattice cut to the sphere, stretched to the profile)",
                 ),
+            ],
+            Problem::BossBodenheimer { .. } => &[
+                TYPE,
+                (
+                    "particles",
+                    "about how many (a close-packed lattice cut to the sphere)",
+                ),
+                (
+                    "amplitude",
+                    "A of rho = rho_0 (1 + A cos 2 phi) (Boss & Bodenheimer 1979: 0.1 as Bate & Burkert 1997)",
+                ),
+                ("beta", "E_rot/|E_grav| of the rotation about z (0.16)"),
             ],
             Problem::Uniform { .. } => &[
                 TYPE,

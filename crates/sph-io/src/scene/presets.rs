@@ -19,6 +19,9 @@ impl Scene {
         if problem == "turbulence-subsonic" {
             return Some(Self::turbulence_subsonic(resolution.unwrap_or(32)));
         }
+        if problem == "boss-bodenheimer" {
+            return Some(Self::boss_bodenheimer(resolution.unwrap_or(30_000)));
+        }
         let adiabatic = EquationOfState::Adiabatic { gamma: 5.0 / 3.0 };
         let (problem, eos, end_time) = match problem {
             "sod" => (
@@ -225,6 +228,39 @@ impl Scene {
         })
     }
 
+    /// Boss & Bodenheimer's (1979) rotating cloud as Burkert & Bodenheimer
+    /// (1993) and Bate & Burkert (1997) ran it (`sph_setup::RotatingCloud`):
+    /// M = 1 Msun, R = 5e16 cm as the code units (G = 1: a code time is
+    /// 9.70e11 s, t_ff = pi/(2 sqrt 2) = 1.111 code times = 1.08e12 s),
+    /// A = 0.1, beta = 0.16, PHANTOM's barotropic EOS (`ieos = 8`) with
+    /// c_s = 1.66e4 cm/s (alpha = 0.26) and its critical densities;
+    /// self-gravity; sinks above PHANTOM's default rho_crit = 1e-10 g/cm^3
+    /// with r_acc = 5 au (a choice: the bar's fragments are ~100 au
+    /// apart); to t = 1.5 t_ff.
+    pub fn boss_bodenheimer(particles: usize) -> Self {
+        let mut scene = Self::preset("evrard", Some(particles)).expect("evrard is a preset");
+        scene.name = "boss-bodenheimer".into();
+        scene.problem = Problem::BossBodenheimer {
+            particles,
+            amplitude: 0.1,
+            beta: 0.16,
+        };
+        let units = super::UnitsSection {
+            length: super::Measure::Written("5e16 cm".into()),
+            mass: super::Measure::Written("1 msun".into()),
+        };
+        let code = units.code_units().expect("the preset's units are valid");
+        scene.units = Some(units);
+        scene.physics.eos = EquationOfState::phantom_barotropic(&code, 1.66e4);
+        scene.sinks = Some(sph_gravity::SinkParams {
+            density_threshold: Some(1e-10 / code.density_cgs()),
+            accretion_radius: 5.0 * sph_core::units::AU_CM / code.length_cm,
+            ..sph_gravity::SinkParams::default()
+        });
+        scene.run.end_time = 1.5 * std::f64::consts::PI / (2.0 * std::f64::consts::SQRT_2);
+        scene
+    }
+
     /// Driven isothermal supersonic turbulence (Price & Federrath 2010;
     /// seed §III; PHYSICS_REFERENCE §9): a unit periodic box of `cells`^3
     /// particles at rest, c_s = 1, rho0 = 1, Cullen-Dehnen viscosity
@@ -270,7 +306,7 @@ impl Scene {
     }
 
     /// The problem names [`Scene::preset`] knows.
-    pub const PRESETS: [&'static str; 16] = [
+    pub const PRESETS: [&'static str; 17] = [
         "turbulence",
         "turbulence-subsonic",
         "sod",
@@ -287,5 +323,6 @@ impl Scene {
         "field-loop",
         "evrard",
         "polytrope",
+        "boss-bodenheimer",
     ];
 }
