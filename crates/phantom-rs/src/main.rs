@@ -26,11 +26,13 @@ enum Command {
     Setup {
         /// turbulence | turbulence-subsonic | sod | shock-tube | sedov | blast |
         /// kelvin-helmholtz | uniform | brio-wu | alfven-wave | tensile-test |
-        /// orszag-tang | mhd-rotor | field-loop | evrard | polytrope (the last
-        /// two self-gravitating, with a [gravity] section)
+        /// orszag-tang | mhd-rotor | field-loop | evrard | polytrope |
+        /// boss-bodenheimer (the last three self-gravitating, with a
+        /// [gravity] section; boss-bodenheimer with [units] and [sinks])
         problem: String,
         /// Resolution (particles across the left half of a shock tube; about
-        /// how many particles for evrard and polytrope; lattice cells otherwise).
+        /// how many particles for evrard, polytrope and boss-bodenheimer;
+        /// lattice cells otherwise).
         #[arg(long)]
         resolution: Option<usize>,
         /// Scene file to write.

@@ -375,12 +375,10 @@ impl Simulation {
         self.drift(dt);
         self.drift_sinks(dt);
         self.predict_inactive_h(&schedule, next, dt);
-        // Accretion by the gas about to be evaluated; creation where the
-        // block ends (every particle is then evaluated).
+        // Accretion by, and creation from, the gas about to be evaluated.
         if self.sink_system.is_some() {
             let ending: Vec<bool> = schedule.end.iter().map(|&e| e == next).collect();
-            let events =
-                self.accrete_and_create(Some(&ending), next == BLOCK_TICKS, Some(&mut schedule));
+            let events = self.accrete_and_create(Some(&ending), Some(&mut schedule));
             if let Err(e) = events {
                 self.schedule = Some(schedule);
                 return Err(e);

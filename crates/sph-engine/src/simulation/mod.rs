@@ -636,7 +636,7 @@ impl Simulation {
         self.kick_sinks(half);
         self.drift(dt);
         self.drift_sinks(dt);
-        self.accrete_and_create(None, true, None)?;
+        self.accrete_and_create(None, None)?;
         self.steps += 1;
         self.evaluation_time = self.time + dt;
         self.evaluate(Stepping::Global {

@@ -22,12 +22,13 @@
 //!   sink's r_acc is accreted by the sink it is bound to most tightly
 //!   (BBP95 §2.2.2 (i)-(iii); without checks inside f_acc r_acc), in
 //!   particle order.
-//! * Creation where every particle is synchronised (each global step; a
-//!   block's last substep): the densest gas above the threshold at its
-//!   last evaluation is tried first, at most [`CANDIDATES_PER_STEP`] of
-//!   them, and the first to pass every check becomes a sink with the gas
-//!   within r_acc of it (BBP95 §2.2.1); at most one sink per step, as
-//!   PHANTOM.
+//! * Creation, every step (substep): among the gas about to be evaluated,
+//!   the densest above the threshold at its last evaluation is tried
+//!   first, at most [`CANDIDATES_PER_STEP`] of them, and the first to pass
+//!   every check becomes a sink with all the gas within r_acc of it
+//!   (BBP95 §2.2.1); at most one sink per step, as PHANTOM (which tries
+//!   the densest active particle each step). With individual steps the
+//!   group's inactive members join with their half-step velocities.
 //! * A sink carries no magnetic field: the gas's B goes with the removed
 //!   particles (its energy leaves the total, as in PHANTOM).
 
@@ -198,14 +199,12 @@ impl Simulation {
     }
 
     /// Accretion onto the sinks of the gas `about_to_evaluate` marks (all
-    /// when `None`), then, where `synchronised`, the creation of at most
-    /// one sink; the gas taken leaves the particles, the results and the
+    /// when `None`), then the creation of at most one sink from it; the gas taken leaves the particles, the results and the
     /// schedule. Called after the drift, before the evaluation (module
     /// doc). An error when no gas would be left.
     pub(super) fn accrete_and_create(
         &mut self,
         about_to_evaluate: Option<&[bool]>,
-        synchronised: bool,
         schedule: Option<&mut Schedule>,
     ) -> Result<(), EngineError> {
         let Some(creates) =
@@ -215,8 +214,8 @@ impl Simulation {
         };
         let mut keep = vec![true; self.particles.len()];
         let mut changed = self.accrete_gas(about_to_evaluate, &mut keep);
-        if synchronised && creates {
-            changed |= self.create_sink(&mut keep);
+        if creates {
+            changed |= self.create_sink(about_to_evaluate, &mut keep);
         }
         if !changed {
             return Ok(());
@@ -299,9 +298,10 @@ impl Simulation {
         true
     }
 
-    /// Try the densest gas above the threshold for a new sink (module
-    /// doc); marks its group in `keep`. Whether one was made.
-    fn create_sink(&mut self, keep: &mut [bool]) -> bool {
+    /// Try the densest gas among `candidates` (all when `None`) above the
+    /// threshold for a new sink (module doc); marks its group in `keep`.
+    /// Whether one was made.
+    fn create_sink(&mut self, candidates: Option<&[bool]>, keep: &mut [bool]) -> bool {
         let Some(system) = &self.sink_system else {
             return false;
         };
@@ -314,7 +314,12 @@ impl Simulation {
         };
         let p = &self.particles;
         let mut candidates: Vec<usize> = (0..p.len())
-            .filter(|&i| keep[i] && !p.is_fixed(i) && p.density[i] > threshold)
+            .filter(|&i| {
+                keep[i]
+                    && !p.is_fixed(i)
+                    && candidates.is_none_or(|c| c[i])
+                    && p.density[i] > threshold
+            })
             .collect();
         candidates.sort_by(|&a, &b| {
             p.density[b]

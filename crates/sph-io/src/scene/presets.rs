@@ -236,7 +236,7 @@ impl Scene {
     /// c_s = 1.66e4 cm/s (alpha = 0.26) and its critical densities;
     /// self-gravity; sinks above PHANTOM's default rho_crit = 1e-10 g/cm^3
     /// with r_acc = 5 au (a choice: the bar's fragments are ~100 au
-    /// apart); to t = 1.5 t_ff.
+    /// apart); to t = 1.5 t_ff in blocks (max_dt) of t_ff/50.
     pub fn boss_bodenheimer(particles: usize) -> Self {
         let mut scene = Self::preset("evrard", Some(particles)).expect("evrard is a preset");
         scene.name = "boss-bodenheimer".into();
@@ -257,7 +257,10 @@ impl Scene {
             accretion_radius: 5.0 * sph_core::units::AU_CM / code.length_cm,
             ..sph_gravity::SinkParams::default()
         });
-        scene.run.end_time = 1.5 * std::f64::consts::PI / (2.0 * std::f64::consts::SQRT_2);
+        let free_fall = std::f64::consts::PI / (2.0 * std::f64::consts::SQRT_2);
+        scene.run.end_time = 1.5 * free_fall;
+        // Blocks of t_ff/50: an .ev row (and a chance to synchronise) each.
+        scene.run.max_dt = Some(free_fall / 50.0);
         scene
     }
 
