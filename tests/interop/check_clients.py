@@ -70,6 +70,13 @@ def make_outputs(binary, work):
     text = text.replace("# snapshot_every = 0.05", "snapshot_every = 0.05 #")
     (work / "sedov.toml").write_text(text)
     sh(binary, "run", "sedov.toml", "--output-dir", "out", cwd=work)
+    # An open, self-gravitating cloud in physical units (1 au, 1 msun).
+    sh(binary, "setup", "evrard", "--resolution", "500", "-o", "evrard.toml", cwd=work)
+    text = (work / "evrard.toml").read_text()
+    text = re.sub(r"^end_time = .*$", "end_time = 0.01", text, flags=re.M)
+    text += '\n[units]\nlength = "1 au"\nmass = "1 msun"\n'
+    (work / "evrard.toml").write_text(text)
+    sh(binary, "run", "evrard.toml", "--output-dir", "out", cwd=work)
     out = work / "out"
     sh(binary, "convert", out / "sedov_00001.h5", "--to", "phantom", "-o", out / "sedov_00001", cwd=work)
     sh(binary, "convert", out / "uniform_00001.h5", "--to", "phantom", "-o", out / "uniform_00001", cwd=work)
@@ -142,6 +149,20 @@ def check_yt(out):
     n = len(ad["PartType0", "Masses"])
     check("yt loads the Sedov box with bounding_box", n == 4096 and np.allclose(ds.domain_left_edge.d, box[:, 0]),
           f"N = {n}, left edge {ds.domain_left_edge.d}")
+    # An open domain (BoxSize 0) in physical units: yt's GADGET frontend
+    # takes /Units as its unit_base; the cloud is 1 msun.
+    path = out / "evrard_00000.h5"
+    data, _ = ours(path)
+    import h5py
+    with h5py.File(path, "r") as f:
+        unit_base = {k: float(v) for k, v in f["Units"].attrs.items()}
+    ds = yt.load(str(path), bounding_box=[[-3.0, 3.0]] * 3, unit_base=unit_base)
+    ad = ds.all_data()
+    msun = float(ad["PartType0", "Masses"].sum().in_units("Msun"))
+    check("yt loads an open cloud in its physical units", len(ad["PartType0", "Masses"]) == len(data["Masses"])
+          and abs(msun - 1.0) < 1e-5,
+          f"N = {len(ad['PartType0', 'Masses'])}, M = {msun:.9f} Msun (1 msun; limit 1e-5: yt's Msun is "
+          "1.98841586e33 g, the IAU nominal one phantom-rs uses 1.98840987e33, 3.0e-6 apart)")
 
 
 def m4(q):

@@ -217,12 +217,17 @@ fn write_file(
     let header = file.create_group("Header").map_err(&e)?;
     let lengths = meta.domain.lengths();
     let cubic = lengths.x == lengths.y && lengths.y == lengths.z && lengths.is_finite();
-    if cubic {
+    let open = !lengths.x.is_finite() && !lengths.y.is_finite() && !lengths.z.is_finite();
+    if cubic || open {
+        // GADGET's BoxSize is one number, 0 for an open domain (yt then
+        // takes the extent from a bounding_box); an array only for a box
+        // whose sides differ.
+        let size = if open { 0.0 } else { lengths.x };
         header
             .new_attr::<f64>()
             .create("BoxSize")
             .map_err(&e)?
-            .write_scalar(&lengths.x)
+            .write_scalar(&size)
             .map_err(&e)?;
     } else {
         let finite: Vec<f64> = lengths

@@ -3,7 +3,8 @@
 //! cm"`, `"1 au"`, `"1 msun"`); time follows from G = 1 (the unit gravity
 //! of sph-gravity and sph-external), `sph_core::units::CodeUnits::with_unit_gravity`.
 //! Converted once, when the scene is read; the snapshots record the result
-//! (`/Units`, GADGET's names, which yt reads).
+//! (`/Units`, GADGET's names: yt's GADGET-HDF5 frontend takes them as its
+//! `unit_base`).
 
 use serde::{Deserialize, Serialize};
 use sph_core::units::{CodeUnits, LENGTH_UNITS, MASS_UNITS, parse_quantity};
