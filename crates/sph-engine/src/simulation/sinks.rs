@@ -199,9 +199,10 @@ impl Simulation {
     }
 
     /// Accretion onto the sinks of the gas `about_to_evaluate` marks (all
-    /// when `None`), then the creation of at most one sink from it; the gas taken leaves the particles, the results and the
-    /// schedule. Called after the drift, before the evaluation (module
-    /// doc). An error when no gas would be left.
+    /// when `None`), then the creation of at most one sink from it; the
+    /// gas taken leaves the particles, the results and the schedule.
+    /// Called after the drift, before the evaluation (module doc). An
+    /// error when no gas would be left.
     pub(super) fn accrete_and_create(
         &mut self,
         about_to_evaluate: Option<&[bool]>,
