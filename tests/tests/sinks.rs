@@ -168,9 +168,10 @@ fn accretion_conserves_mass_momentum_and_angular_momentum() {
 /// (measured 2.75%; the artificial viscosity of the converging flow,
 /// which acts as a pressure of order alpha |v_ab|^2, delays the gas), and
 /// falling at least as h^1.4 from ~1550 (measured h^2.2, 5.0% to 2.75%;
-/// h^2 expected of the viscous pressure; ~12000 particles give 1.2%).
-/// Adiabatic gas would be heated by that viscosity to u ~ 0.1 v^2 and
-/// fall 11% late at N ~ 3600: the test is isothermal.
+/// h^2 expected of the viscous pressure; `run(12_000)` in place of
+/// `run(4000)` gives 1.2%). Adiabatic gas (`internal_energy: Some(1e-4)`)
+/// is heated by that viscosity to u ~ 0.1 v^2 and falls 11% late at N ~
+/// 3600: the test is isothermal.
 #[test]
 fn a_cold_cloud_falls_onto_a_sink_at_the_free_fall_rate() {
     let (m_gas, m_sink, r_acc) = (0.5, 0.5, 0.1);

@@ -62,7 +62,7 @@ pub mod softening;
 pub mod tree;
 
 pub use field::{GravityField, GravitySources, PairTerms};
-pub use sink_gravity::{PointMasses, SinkField, SinkGravity, SinkParams};
+pub use sink_gravity::{GasField, PointMasses, SinkGravity, SinkParams};
 pub use softening::Softening;
 pub use tree::GravityTree;
 

@@ -111,18 +111,15 @@ pub struct PointMasses<'a> {
     pub mass: &'a [f64],
 }
 
-/// What one evaluation of sink gravity gives.
-#[derive(Debug, Clone, Default)]
-pub struct SinkField {
-    /// The acceleration of each gas particle from the sinks (zero where it
-    /// was not a target).
-    pub gas_acceleration: Vec<Vec3>,
-    /// The specific potential of each gas particle from the sinks (zero
-    /// where it was not a target).
-    pub gas_potential: Vec<f64>,
-    /// The acceleration of each sink from every gas particle and every
-    /// other sink.
-    pub sink_acceleration: Vec<Vec3>,
+/// Where one evaluation of sink gravity writes the gas's part: one entry
+/// per gas particle, overwritten at the targets and left alone elsewhere
+/// (the caller's arrays, kept between evaluations).
+#[derive(Debug)]
+pub struct GasField<'a> {
+    /// The acceleration of each gas particle from the sinks.
+    pub acceleration: &'a mut [Vec3],
+    /// The specific potential of each gas particle from the sinks.
+    pub potential: &'a mut [f64],
 }
 
 /// Gas particles per partial sum of the sinks' accelerations: fixed, so
@@ -157,30 +154,30 @@ impl SinkGravity {
         }
     }
 
+    /// The softening of the kernel (also the gas's own: the engine's
+    /// creation checks sum a candidate group's energy with it).
+    pub fn softening(&self) -> &Softening {
+        &self.softening
+    }
+
     /// The field at the gas `targets` (all when `None`) from the sinks,
-    /// and at every sink from all the gas and the other sinks (G = 1).
+    /// written into `out`, and returned: the acceleration of every sink
+    /// from all the gas and the other sinks (G = 1).
     pub fn field(
         &self,
         sinks: &[Sink],
         gas: &PointMasses<'_>,
         targets: Option<&[bool]>,
-    ) -> SinkField {
-        let n = gas.position.len();
-        let mut field = SinkField {
-            gas_acceleration: vec![Vec3::ZERO; n],
-            gas_potential: vec![0.0; n],
-            sink_acceleration: vec![Vec3::ZERO; sinks.len()],
-        };
-        if sinks.is_empty() {
-            return field;
-        }
-        field
-            .gas_acceleration
+        out: GasField<'_>,
+    ) -> Vec<Vec3> {
+        let mut sink_acceleration = vec![Vec3::ZERO; sinks.len()];
+        out.acceleration
             .par_iter_mut()
-            .zip(field.gas_potential.par_iter_mut())
+            .zip(out.potential.par_iter_mut())
             .enumerate()
             .filter(|(i, _)| targets.is_none_or(|t| t[*i]))
             .for_each(|(i, (a, phi))| {
+                (*a, *phi) = (Vec3::ZERO, 0.0);
                 for s in sinks {
                     let d = gas.position[i] - s.position;
                     let (g, p) = self.pair(d.length());
@@ -209,7 +206,7 @@ impl SinkGravity {
             })
             .collect();
         for chunk in &partial {
-            for (a, c) in field.sink_acceleration.iter_mut().zip(chunk) {
+            for (a, c) in sink_acceleration.iter_mut().zip(chunk) {
                 *a += *c;
             }
         }
@@ -218,11 +215,11 @@ impl SinkGravity {
                 if k != l {
                     let d = s.position - o.position;
                     let (g, _) = self.pair(d.length());
-                    field.sink_acceleration[k] -= o.mass * g * d;
+                    sink_acceleration[k] -= o.mass * g * d;
                 }
             }
         }
-        field
+        sink_acceleration
     }
 
     /// The sinks' mutual potential energy, sum over pairs m_k m_l phi_kl.
@@ -263,23 +260,28 @@ mod tests {
             })
             .collect();
         let m = vec![1e-3; x.len()];
-        let field = gravity.field(
+        let (mut gas_acceleration, mut gas_potential) =
+            (vec![Vec3::ZERO; x.len()], vec![0.0; x.len()]);
+        let sink_acceleration = gravity.field(
             &sinks,
             &PointMasses {
                 position: &x,
                 mass: &m,
             },
             None,
+            GasField {
+                acceleration: &mut gas_acceleration,
+                potential: &mut gas_potential,
+            },
         );
         let mut momentum_rate = Vec3::ZERO;
-        for (i, a) in field.gas_acceleration.iter().enumerate() {
+        for (i, a) in gas_acceleration.iter().enumerate() {
             momentum_rate += m[i] * *a;
         }
-        for (s, a) in sinks.iter().zip(&field.sink_acceleration) {
+        for (s, a) in sinks.iter().zip(&sink_acceleration) {
             momentum_rate += s.mass * *a;
         }
-        let scale: f64 = field
-            .sink_acceleration
+        let scale: f64 = sink_acceleration
             .iter()
             .zip(&sinks)
             .map(|(a, s)| s.mass * a.length())

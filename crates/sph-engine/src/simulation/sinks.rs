@@ -36,7 +36,7 @@ use super::individual::Schedule;
 use super::*;
 use sph_core::{Sink, retain_marked};
 use sph_gravity::sinks::{Candidate, CreationRule, GasParticle, accrete, accretes, creation_check};
-use sph_gravity::{PointMasses, SinkGravity, SinkParams, Softening};
+use sph_gravity::{GasField, PointMasses, SinkGravity, SinkParams};
 
 /// The densest candidates tried for a new sink per step.
 pub const CANDIDATES_PER_STEP: usize = 8;
@@ -55,8 +55,6 @@ pub(super) enum SinkFieldUse {
 pub(crate) struct SinkSystem {
     params: SinkParams,
     gravity: SinkGravity,
-    /// The gas's softening (the candidate group's own energy).
-    gas_softening: Softening,
     pub(super) sinks: Vec<Sink>,
     /// Each sink's acceleration at the last evaluation.
     acceleration: Vec<Vec3>,
@@ -71,7 +69,6 @@ impl SinkSystem {
         Self {
             params,
             gravity: SinkGravity::new(physics.kernel, params.softening),
-            gas_softening: with_kernel!(physics.kernel, |k| Softening::for_kernel(k)),
             acceleration: vec![Vec3::ZERO; sinks.len()],
             sinks,
             accreted: 0,
@@ -179,23 +176,24 @@ impl Simulation {
             return;
         };
         let p = &mut self.particles;
-        let field = system.gravity.field(
+        let results = &mut self.results;
+        system.acceleration = system.gravity.field(
             &system.sinks,
             &PointMasses {
                 position: &p.position,
                 mass: &p.mass,
             },
             active,
+            GasField {
+                acceleration: &mut results.sink_acceleration,
+                potential: &mut results.sink_potential,
+            },
         );
-        let results = &mut self.results;
-        for i in (0..p.len()).filter(|&i| active.is_none_or(|a| a[i])) {
-            if gas_part == SinkFieldUse::AddToGas {
-                p.acceleration[i] += field.gas_acceleration[i];
+        if gas_part == SinkFieldUse::AddToGas {
+            for i in (0..p.len()).filter(|&i| active.is_none_or(|a| a[i])) {
+                p.acceleration[i] += results.sink_acceleration[i];
             }
-            results.sink_acceleration[i] = field.gas_acceleration[i];
-            results.sink_potential[i] = field.gas_potential[i];
         }
-        system.acceleration = field.sink_acceleration;
     }
 
     /// Accretion onto the sinks of the gas `about_to_evaluate` marks (all
@@ -208,17 +206,14 @@ impl Simulation {
         about_to_evaluate: Option<&[bool]>,
         schedule: Option<&mut Schedule>,
     ) -> Result<(), EngineError> {
-        let Some(creates) =
-            (self.sink_system.as_ref()).map(|s| s.params.density_threshold.is_some())
-        else {
+        if self.sink_system.is_none() {
             return Ok(());
-        };
-        let mut keep = vec![true; self.particles.len()];
-        let mut changed = self.accrete_gas(about_to_evaluate, &mut keep);
-        if creates {
-            changed |= self.create_sink(about_to_evaluate, &mut keep);
         }
-        if !changed {
+        let mut keep = vec![true; self.particles.len()];
+        let accreted = self.accrete_gas(about_to_evaluate, &mut keep);
+        // (`create_sink` does nothing without a threshold.)
+        let created = self.create_sink(about_to_evaluate, &mut keep);
+        if !(accreted || created) {
             return Ok(());
         }
         if !keep.contains(&true) {
@@ -263,7 +258,7 @@ impl Simulation {
         let p = &self.particles;
         // Each particle's sink: among those that would accrete it, the one
         // it is most bound to (check (ii)).
-        let mut claims: Vec<(usize, usize)> = Vec::new();
+        let mut claims: Vec<(usize, usize, GasParticle)> = Vec::new();
         for i in 0..p.len() {
             if !keep[i] || p.is_fixed(i) || candidates.is_some_and(|a| !a[i]) {
                 continue;
@@ -280,20 +275,16 @@ impl Simulation {
                 })
                 .min_by(|a, b| a.1.total_cmp(&b.1));
             if let Some((k, _)) = best {
-                claims.push((i, k));
+                claims.push((i, k, gas));
             }
         }
         if claims.is_empty() {
             return false;
         }
-        let accreted: Vec<(GasParticle, usize)> = claims
-            .iter()
-            .map(|&(i, k)| (self.gas_particle(i), k))
-            .collect();
         let system = self.sink_system.as_mut().expect("sinks");
-        for ((gas, k), &(i, _)) in accreted.iter().zip(&claims) {
+        for (i, k, gas) in &claims {
             system.sinks[*k] = accrete(&system.sinks[*k], gas);
-            keep[i] = false;
+            keep[*i] = false;
         }
         system.accreted += claims.len() as u64;
         true
@@ -348,7 +339,7 @@ impl Simulation {
                 &group,
                 &system.sinks,
                 &rule,
-                &system.gas_softening,
+                system.gravity.softening(),
             );
             if checked.is_err() {
                 continue;
