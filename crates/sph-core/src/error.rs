@@ -23,6 +23,14 @@ pub enum CoreError {
         /// Length of the array given.
         found: usize,
     },
+    /// A message of packed particles shorter than the count it announced.
+    #[error("a packed-particle message holds {found} words where {expected} were announced")]
+    ShortMessage {
+        /// The words the announced count needs.
+        expected: usize,
+        /// The words the message holds.
+        found: usize,
+    },
     /// A particle position that is NaN or infinite.
     #[error("particle {index}: position {value} is not finite")]
     NonFinitePosition {

@@ -13,6 +13,8 @@
 //!   is averaged over, shared by the engine's diagnostics and the analysis.
 //! * [`module`]: the interface a physics module implements (a body force,
 //!   a scene section owning its parameters) and its typed [`module::ParamError`].
+//! * [`wire`]: values as 64-bit words for messages between ranks
+//!   ([`Particles::pack`] and [`Particles::append_packed`]).
 //! * [`CoreError`]: typed errors for everything above.
 //!
 //! ```
@@ -41,6 +43,7 @@ pub mod permutation;
 pub mod rng;
 mod sink;
 pub mod units;
+pub mod wire;
 
 pub use domain::{Axis, Boundary, Domain};
 pub use error::CoreError;

@@ -190,6 +190,23 @@ pub trait BodyForce: Send + Sync + fmt::Debug {
     /// driving's random process) or reuse a scratch buffer.
     fn add_accelerations(&mut self, time: f64, x: &[Vec3], mass: &[f64], acceleration: &mut [Vec3]);
 
+    /// [`BodyForce::add_accelerations`] when the particles are one rank's
+    /// share of the system: a force that depends on a sum over every
+    /// particle (the driving's removal of the mean acceleration) takes it
+    /// across the ranks with `sums`. The default, for a force of each
+    /// particle alone, ignores `sums`.
+    fn add_accelerations_across(
+        &mut self,
+        time: f64,
+        x: &[Vec3],
+        mass: &[f64],
+        acceleration: &mut [Vec3],
+        sums: &dyn GlobalSum,
+    ) {
+        let _ = sums;
+        self.add_accelerations(time, x, mass, acceleration);
+    }
+
     /// sum m Phi(x) over the particles when the force has a potential (it
     /// then joins the total energy and the `.ev` column `epot`); `None` for
     /// a force without one (driving).
@@ -211,6 +228,24 @@ pub trait BodyForce: Send + Sync + fmt::Debug {
 
     /// A boxed copy (a simulation is `Clone`).
     fn boxed_clone(&self) -> Box<dyn BodyForce>;
+}
+
+/// Sums over every particle of a system whose particles are spread over
+/// ranks (processes of an MPI run): each rank holds a partial sum, and
+/// [`GlobalSum::sum`] replaces it by the total, the same on every rank
+/// and made in a fixed order (so the result does not depend on timing).
+pub trait GlobalSum {
+    /// Replace each of `values` (this rank's partial sums) by its total
+    /// over the ranks. Collective: every rank calls it with as many values.
+    fn sum(&self, values: &mut [f64]);
+}
+
+/// The one process holding every particle: its sums are the totals.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct OneProcess;
+
+impl GlobalSum for OneProcess {
+    fn sum(&self, _values: &mut [f64]) {}
 }
 
 impl Clone for Box<dyn BodyForce> {

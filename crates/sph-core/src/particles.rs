@@ -1,7 +1,51 @@
 //! Structure-of-arrays particle storage with optional field groups.
 
 use crate::permutation::Cycles;
+use crate::wire::Words;
 use crate::{CoreError, Vec3};
+
+/// `$op.$method($borrow array)` on every per-particle array but the
+/// positions, in one fixed order: the one list of them that reordering,
+/// removal, packing and unpacking walk (`$borrow` is `&` or `&mut`).
+macro_rules! each_field {
+    ($p:expr, $op:expr, $method:ident, $($borrow:tt)+) => {{
+        let p = $p;
+        let op = $op;
+        op.$method($($borrow)+ p.velocity);
+        op.$method($($borrow)+ p.mass);
+        op.$method($($borrow)+ p.smoothing_length);
+        op.$method($($borrow)+ p.density);
+        op.$method($($borrow)+ p.acceleration);
+        op.$method($($borrow)+ p.id);
+        if let Some(t) = $($borrow)+ p.thermal {
+            op.$method($($borrow)+ t.internal_energy);
+            op.$method($($borrow)+ t.internal_energy_rate);
+        }
+        if let Some(v) = $($borrow)+ p.viscosity_switch {
+            op.$method($($borrow)+ v.alpha);
+        }
+        if let Some(m) = $($borrow)+ p.magnetic {
+            op.$method($($borrow)+ m.evolved);
+            op.$method($($borrow)+ m.evolved_rate);
+            op.$method($($borrow)+ m.div_b);
+            op.$method($($borrow)+ m.curl_b);
+            op.$method($($borrow)+ m.alpha_b);
+        }
+        if let Some(c) = $($borrow)+ p.cleaning {
+            op.$method($($borrow)+ c.psi_over_ch);
+            op.$method($($borrow)+ c.psi_over_ch_rate);
+        }
+        if let Some(b) = $($borrow)+ p.boundary {
+            op.$method($($borrow)+ b.fixed);
+        }
+        if let Some(e) = $($borrow)+ p.euler_potentials {
+            op.$method($($borrow)+ e.alpha);
+            op.$method($($borrow)+ e.beta);
+            op.$method($($borrow)+ e.alpha_rate);
+            op.$method($($borrow)+ e.beta_rate);
+        }
+    }};
+}
 
 /// Which optional field groups exist. A group a scene does not enable is never
 /// allocated, so it costs neither memory nor time.
@@ -549,7 +593,7 @@ impl Particles {
         debug_assert_eq!(keep.len(), self.len());
         struct Retain<'k>(&'k [bool]);
         impl ArrayOp for Retain<'_> {
-            fn apply<T: Copy>(&mut self, values: &mut Vec<T>) {
+            fn apply<T: Words>(&mut self, values: &mut Vec<T>) {
                 retain_marked(values, self.0);
             }
         }
@@ -562,7 +606,7 @@ impl Particles {
     fn permute_fields(&mut self, order: &[u32], cycles: &Cycles) {
         struct Permute<'a>(&'a Cycles, &'a [u32]);
         impl ArrayOp for Permute<'_> {
-            fn apply<T: Copy>(&mut self, values: &mut Vec<T>) {
+            fn apply<T: Words>(&mut self, values: &mut Vec<T>) {
                 self.0.apply(values, self.1);
             }
         }
@@ -570,41 +614,98 @@ impl Particles {
     }
 
     /// `op` on every per-particle array but the positions (the one list
-    /// of them that reordering and removal both walk).
+    /// of them that reordering, removal and packing walk).
     fn for_each_field(&mut self, op: &mut impl ArrayOp) {
-        op.apply(&mut self.velocity);
-        op.apply(&mut self.mass);
-        op.apply(&mut self.smoothing_length);
-        op.apply(&mut self.density);
-        op.apply(&mut self.acceleration);
-        op.apply(&mut self.id);
-        if let Some(t) = &mut self.thermal {
-            op.apply(&mut t.internal_energy);
-            op.apply(&mut t.internal_energy_rate);
+        each_field!(self, op, apply, &mut);
+    }
+
+    /// The number of [`Words`] one particle packs into (every array of
+    /// every allocated group, positions included).
+    pub fn words_per_particle(&self) -> usize {
+        struct Count(usize);
+        impl ArrayRead for Count {
+            fn read<T: Words>(&mut self, _values: &[T]) {
+                self.0 += T::WORDS;
+            }
         }
-        if let Some(v) = &mut self.viscosity_switch {
-            op.apply(&mut v.alpha);
+        let mut count = Count(Vec3::WORDS);
+        each_field!(self, &mut count, read, &);
+        count.0
+    }
+
+    /// Append the particles `indices` names, every array of every
+    /// allocated group, to `out` as words: field by field, each field's
+    /// values in the order of `indices` ([`Particles::append_packed`]
+    /// reads them back; a message between ranks carries them).
+    pub fn pack(&self, indices: &[usize], out: &mut Vec<u64>) {
+        struct Pack<'a> {
+            indices: &'a [usize],
+            out: &'a mut Vec<u64>,
         }
-        if let Some(m) = &mut self.magnetic {
-            op.apply(&mut m.evolved);
-            op.apply(&mut m.evolved_rate);
-            op.apply(&mut m.div_b);
-            op.apply(&mut m.curl_b);
-            op.apply(&mut m.alpha_b);
+        impl ArrayRead for Pack<'_> {
+            fn read<T: Words>(&mut self, values: &[T]) {
+                for &i in self.indices {
+                    values[i].write(self.out);
+                }
+            }
         }
-        if let Some(c) = &mut self.cleaning {
-            op.apply(&mut c.psi_over_ch);
-            op.apply(&mut c.psi_over_ch_rate);
+        let mut op = Pack { indices, out };
+        op.read(&self.position);
+        each_field!(self, &mut op, read, &);
+    }
+
+    /// Append the `count` particles [`Particles::pack`] wrote into `words`
+    /// (packed from particles with the same groups) and return how many
+    /// words they took; an error names the field where `words` ran out.
+    pub fn append_packed(&mut self, words: &[u64], count: usize) -> Result<usize, CoreError> {
+        struct Unpack<'a> {
+            words: &'a [u64],
+            at: usize,
+            count: usize,
+            short: Option<usize>,
         }
-        if let Some(b) = &mut self.boundary {
-            op.apply(&mut b.fixed);
+        impl ArrayOp for Unpack<'_> {
+            fn apply<T: Words>(&mut self, values: &mut Vec<T>) {
+                let need = self.count * T::WORDS;
+                let Some(chunk) = self.words.get(self.at..self.at + need) else {
+                    self.short.get_or_insert(self.words.len());
+                    return;
+                };
+                values.extend(chunk.chunks_exact(T::WORDS).map(T::read));
+                self.at += need;
+            }
         }
-        if let Some(e) = &mut self.euler_potentials {
-            op.apply(&mut e.alpha);
-            op.apply(&mut e.beta);
-            op.apply(&mut e.alpha_rate);
-            op.apply(&mut e.beta_rate);
+        let before = self.len();
+        let mut op = Unpack {
+            words,
+            at: 0,
+            count,
+            short: None,
+        };
+        op.apply(&mut self.position);
+        self.for_each_field(&mut op);
+        if let Some(found) = op.short {
+            // Undo a partial append: every array back to its old length.
+            self.truncate_arrays(before);
+            return Err(CoreError::ShortMessage {
+                expected: count * self.words_per_particle(),
+                found,
+            });
         }
+        Ok(op.at)
+    }
+
+    /// Cut every array back to `len` entries after a failed append.
+    fn truncate_arrays(&mut self, len: usize) {
+        struct Truncate(usize);
+        impl ArrayOp for Truncate {
+            fn apply<T: Words>(&mut self, values: &mut Vec<T>) {
+                values.truncate(self.0);
+            }
+        }
+        let mut op = Truncate(len);
+        op.apply(&mut self.position);
+        self.for_each_field(&mut op);
     }
 
     /// Check that every allocated array has one entry per particle and that
@@ -703,7 +804,13 @@ impl Particles {
 /// One operation applied alike to each per-particle array, whatever its
 /// element type ([`Particles::retain`], [`Particles::permute`]).
 trait ArrayOp {
-    fn apply<T: Copy>(&mut self, values: &mut Vec<T>);
+    fn apply<T: Words>(&mut self, values: &mut Vec<T>);
+}
+
+/// One reading operation applied alike to each per-particle array
+/// ([`Particles::pack`], [`Particles::words_per_particle`]).
+trait ArrayRead {
+    fn read<T: Words>(&mut self, values: &[T]);
 }
 
 /// Keep the entries of `values` that `keep` marks, in order (one array of
@@ -721,6 +828,65 @@ pub fn retain_marked<T>(values: &mut Vec<T>, keep: &[bool]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Particles with every group, each array filled with distinct values,
+    /// packed (a subset, out of order) and appended to an empty set with
+    /// the same groups, are exactly those particles; a message cut short
+    /// is refused and leaves the receiver as it was.
+    #[test]
+    fn packed_particles_come_back_exactly_and_short_messages_are_refused() {
+        let all = FieldGroups {
+            thermal: true,
+            viscosity_switch: true,
+            magnetic: true,
+            cleaning: true,
+            boundary: true,
+            euler_potentials: true,
+        };
+        let mut p = Particles::new(5, all);
+        struct Fill(f64);
+        impl ArrayOp for Fill {
+            fn apply<T: Words>(&mut self, values: &mut Vec<T>) {
+                // Distinct words per array and per particle, whatever T is.
+                let mut words = Vec::new();
+                for v in values.iter_mut() {
+                    words.clear();
+                    for k in 0..T::WORDS {
+                        self.0 += 1.0;
+                        words.push(if T::WORDS == 1 && std::mem::size_of::<T>() == 1 {
+                            (self.0 as u64) % 2
+                        } else {
+                            (self.0 + 0.25 * k as f64).to_bits()
+                        });
+                    }
+                    *v = T::read(&words);
+                }
+            }
+        }
+        let mut fill = Fill(0.0);
+        fill.apply(&mut p.position);
+        p.for_each_field(&mut fill);
+        let picked = [3, 0, 4];
+        let mut words = Vec::new();
+        p.pack(&picked, &mut words);
+        assert_eq!(words.len(), picked.len() * p.words_per_particle());
+        let mut q = Particles::new(0, all);
+        assert_eq!(q.append_packed(&words, picked.len()).unwrap(), words.len());
+        let mut expected = p.clone();
+        let keep = [true, false, false, true, true];
+        expected.retain(&keep);
+        expected.permute(&[1, 0, 2]);
+        assert_eq!(q, expected);
+        let mut r = Particles::new(1, all);
+        let before = r.clone();
+        let cut = &words[..words.len() - 1];
+        assert!(matches!(
+            r.append_packed(cut, picked.len()),
+            Err(CoreError::ShortMessage { .. })
+        ));
+        assert_eq!(r, before);
+        r.validate().unwrap();
+    }
 
     /// Each group present declares its evolved fields once (none for a
     /// hydro-only isothermal gas, five with u, B/rho, psi/c_h and both

@@ -43,7 +43,8 @@
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use sph_core::module::{
-    BodyForce, ParamError, SceneSection, require_non_negative, require_positive,
+    BodyForce, GlobalSum, OneProcess, ParamError, SceneSection, require_non_negative,
+    require_positive,
 };
 use sph_core::rng::Xoshiro256StarStar;
 use sph_core::{Boundary, Domain, Vec3};
@@ -408,6 +409,19 @@ impl Driving {
     /// [`Self::accelerations`] written into `out`, for a caller that owns
     /// the array (`out` and `mass` as long as `positions`).
     pub fn accelerations_into(&self, positions: &[Vec3], mass: &[f64], out: &mut [Vec3]) {
+        self.accelerations_across(positions, mass, out, &OneProcess);
+    }
+
+    /// [`Driving::accelerations_into`] for one rank's share of the
+    /// particles: the mean removed is that of every particle, its momentum
+    /// and mass summed across the ranks by `sums`.
+    pub fn accelerations_across(
+        &self,
+        positions: &[Vec3],
+        mass: &[f64],
+        out: &mut [Vec3],
+        sums: &dyn GlobalSum,
+    ) {
         let n = positions.len().min(out.len());
         let out = &mut out[..n];
         out.par_iter_mut()
@@ -417,8 +431,11 @@ impl Driving {
             .iter()
             .zip(mass)
             .fold((Vec3::ZERO, 0.0), |(p, t), (a, m)| (p + *a * *m, t + m));
+        let mut totals = [momentum.x, momentum.y, momentum.z, total];
+        sums.sum(&mut totals);
+        let [px, py, pz, total] = totals;
         if total > 0.0 {
-            let mean = momentum / total;
+            let mean = Vec3::new(px, py, pz) / total;
             for a in out.iter_mut() {
                 *a -= mean;
             }
@@ -460,10 +477,21 @@ impl BodyForce for Driving {
         mass: &[f64],
         acceleration: &mut [Vec3],
     ) {
+        self.add_accelerations_across(time, x, mass, acceleration, &OneProcess);
+    }
+
+    fn add_accelerations_across(
+        &mut self,
+        time: f64,
+        x: &[Vec3],
+        mass: &[f64],
+        acceleration: &mut [Vec3],
+        sums: &dyn GlobalSum,
+    ) {
         self.advance_to(time);
         let mut scratch = std::mem::take(&mut self.scratch);
         scratch.resize(x.len(), Vec3::ZERO);
-        self.accelerations_into(x, mass, &mut scratch);
+        self.accelerations_across(x, mass, &mut scratch, sums);
         for (a, drive) in acceleration.iter_mut().zip(&scratch) {
             *a += *drive;
         }

@@ -88,6 +88,15 @@ pub enum EngineError {
         /// What happened.
         reason: &'static str,
     },
+    /// Another rank of a distributed run failed (its own error names the
+    /// particle); this rank stops with it.
+    #[error("step {step}: rank {rank} failed (its error names the particle); stopping here too")]
+    OnAnotherRank {
+        /// The first rank that failed.
+        rank: usize,
+        /// Step number.
+        step: u64,
+    },
 }
 
 impl EngineError {

@@ -43,6 +43,7 @@ mod error;
 mod force_terms;
 mod half_terms;
 mod modules;
+pub mod parallel;
 mod passes;
 mod physics;
 mod simulation;

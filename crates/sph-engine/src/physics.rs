@@ -248,6 +248,45 @@ impl Physics {
         None
     }
 
+    /// What keeps this physics from running over several ranks, as the
+    /// error that names the key at fault; `None` where every module it
+    /// composes runs distributed (docs/parallel.md). The one place the
+    /// rule is written: the distributed constructors refuse with it, and
+    /// a driver resolves `auto` choices away from it.
+    pub fn distributed_refusal(&self) -> Option<ParamError> {
+        let refuse = |key: &str, why: &str| Some(ParamError::new(key, why));
+        if self.loop_form == LoopForm::SingleLoop {
+            return refuse(
+                "physics.loop",
+                "the single loop gives each pair's reaction to the neighbour, which on \
+                 another rank would have to be sent back: use \"two-pass\" over ranks",
+            );
+        }
+        if self.timesteps == Timesteps::Individual {
+            return refuse(
+                "run.timesteps",
+                "individual timesteps over ranks are not implemented (the active \
+                 particles' halo): use \"global\"",
+            );
+        }
+        if self.gravity.is_some() {
+            return refuse(
+                "gravity",
+                "self-gravity over ranks needs a distributed tree (not implemented)",
+            );
+        }
+        if self.sinks.is_some() {
+            return refuse("sinks", "sink particles over ranks are not implemented");
+        }
+        if self.euler_potentials.is_some() {
+            return refuse(
+                "euler_potentials",
+                "Euler potentials over ranks are not implemented",
+            );
+        }
+        None
+    }
+
     /// The loop form `choice` asks for, `auto` resolved to the faster form
     /// this physics allows.
     pub fn loop_form_for(&self, choice: LoopChoice) -> LoopForm {

@@ -95,6 +95,39 @@ pub struct ForceParticle {
     pub inv_omega_rho2: f64,
 }
 
+/// A force record travels between ranks bit for bit (a ghost's record is
+/// its owner's).
+impl sph_core::wire::Words for ForceParticle {
+    const WORDS: usize = 10;
+    fn write(self, out: &mut Vec<u64>) {
+        self.velocity.write(out);
+        for v in [
+            self.smoothing_length,
+            self.density,
+            self.pressure,
+            self.sound_speed,
+            self.alpha,
+            self.internal_energy,
+            self.inv_omega_rho2,
+        ] {
+            v.write(out);
+        }
+    }
+    fn read(w: &[u64]) -> Self {
+        let f = |k: usize| f64::from_bits(w[k]);
+        Self {
+            velocity: Vec3::read(&w[0..3]),
+            smoothing_length: f(3),
+            density: f(4),
+            pressure: f(5),
+            sound_speed: f(6),
+            alpha: f(7),
+            internal_energy: f(8),
+            inv_omega_rho2: f(9),
+        }
+    }
+}
+
 impl ForceParticle {
     /// Assemble from the density-pass results.
     pub fn new(

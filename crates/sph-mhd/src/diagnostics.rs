@@ -62,14 +62,46 @@ impl MagneticDiagnostics {
 
     /// The diagnostics of `state`, summed in particle order.
     pub fn measure(state: &FieldState<'_>) -> Self {
-        let b = |i: usize| state.variable.field(state.evolved[i], state.density[i]);
-        let field = |i: usize| b(i).length();
-        let count = state.mass.len();
-        let largest = (0..count).map(field).fold(0.0, f64::max);
+        MagneticSums::measure(state, MagneticSums::largest_field(state)).finish()
+    }
+}
+
+/// The parts of [`MagneticDiagnostics`] that add up over the ranks of a
+/// distributed run (each rank's particles, then the totals in rank order):
+/// sums, counts and a maximum, with the divergence error's floor taken
+/// from the largest |B| of the whole system.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct MagneticSums {
+    /// sum m B^2 / (2 rho).
+    pub energy: f64,
+    /// The sum of h |div B| / |B| over the particles whose field counts.
+    pub div_b_sum: f64,
+    /// Its maximum.
+    pub div_b_max: f64,
+    /// How many particles' fields count.
+    pub counted: u64,
+}
+
+impl MagneticSums {
+    /// The largest |B| of `state` (over a system: the largest of each
+    /// rank's).
+    pub fn largest_field(state: &FieldState<'_>) -> f64 {
+        (0..state.mass.len())
+            .map(|i| {
+                state
+                    .variable
+                    .field(state.evolved[i], state.density[i])
+                    .length()
+            })
+            .fold(0.0, f64::max)
+    }
+
+    /// The sums of `state` with the system's largest field `largest`, in
+    /// particle order.
+    pub fn measure(state: &FieldState<'_>, largest: f64) -> Self {
         let mut d = Self::default();
-        let mut counted = 0usize;
-        for i in 0..count {
-            let b = b(i);
+        for i in 0..state.mass.len() {
+            let b = state.variable.field(state.evolved[i], state.density[i]);
             d.energy += 0.5 * state.mass[i] * b.length_squared() / state.density[i];
             let error = divergence_error(
                 state.smoothing_length[i],
@@ -78,13 +110,22 @@ impl MagneticDiagnostics {
                 largest,
             );
             if let Some(error) = error {
-                d.div_b_mean += error;
+                d.div_b_sum += error;
                 d.div_b_max = d.div_b_max.max(error);
-                counted += 1;
+                d.counted += 1;
             }
         }
-        d.div_b_mean /= counted.max(1) as f64;
         d
+    }
+
+    /// The diagnostics these sums make (the mean over the counted
+    /// particles).
+    pub fn finish(self) -> MagneticDiagnostics {
+        MagneticDiagnostics {
+            energy: self.energy,
+            div_b_mean: self.div_b_sum / self.counted.max(1) as f64,
+            div_b_max: self.div_b_max,
+        }
     }
 }
 

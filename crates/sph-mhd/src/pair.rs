@@ -29,6 +29,21 @@ pub struct MhdParticle {
     pub alpha_b: f64,
 }
 
+/// An MHD record travels between ranks bit for bit.
+impl sph_core::wire::Words for MhdParticle {
+    const WORDS: usize = 4;
+    fn write(self, out: &mut Vec<u64>) {
+        self.b.write(out);
+        self.alpha_b.write(out);
+    }
+    fn read(w: &[u64]) -> Self {
+        Self {
+            b: Vec3::read(&w[0..3]),
+            alpha_b: f64::from_bits(w[3]),
+        }
+    }
+}
+
 impl MhdParticle {
     /// From the field; alpha_B is that of a constant resistivity (a switch
     /// sets it afterwards).

@@ -151,6 +151,10 @@ pub(crate) enum PassFailure {
         h: f64,
     },
     Neighbours(NeighbourError),
+    /// Another rank's pass failed for good (a distributed run).
+    OnAnotherRank {
+        rank: usize,
+    },
 }
 
 impl From<NeighbourError> for PassFailure {

@@ -3,13 +3,15 @@
 
 use super::*;
 use sph_cleaning::CleaningDiagnostics;
-use sph_mhd::diagnostics::{FieldState, MagneticDiagnostics};
+use sph_mhd::diagnostics::{FieldState, MagneticSums};
 
 impl Simulation {
     /// Energies, momenta and statistics of the current state, summed in
-    /// particle order.
+    /// particle order (over ranks: each rank's sums, then their totals in
+    /// rank order, the same on every rank). Collective over ranks.
     pub fn diagnostics(&self) -> Diagnostics {
         let p = &self.particles;
+        let comm = self.world.as_ref().map(|w| &*w.comm);
         let mut d = Diagnostics {
             time: self.time,
             step: self.steps,
@@ -36,12 +38,88 @@ impl Simulation {
                 .map(|(m, u)| m * u)
                 .sum();
         }
-        d.total_energy = d.kinetic_energy + d.thermal_energy;
         for force in &self.body_forces {
             if let Some(w) = force.potential_energy(&p.position, &p.mass) {
                 *d.potential_energy.get_or_insert(0.0) += w;
             }
         }
+        let field = p.magnetic().map(|m| FieldState {
+            mass: &p.mass,
+            density: &p.density,
+            smoothing_length: &p.smoothing_length,
+            variable: m.variable,
+            evolved: &m.evolved,
+            div_b: &m.div_b,
+        });
+        let mut magnetic = field.map(|state| {
+            let mut largest = [MagneticSums::largest_field(&state)];
+            if let Some(comm) = comm {
+                parallel::max_over_ranks(comm, &mut largest);
+            }
+            MagneticSums::measure(&state, largest[0])
+        });
+        d.cleaning = p
+            .cleaning()
+            .filter(|_| magnetic.is_some())
+            .map(|c| CleaningDiagnostics::measure(&p.mass, &p.density, &c.psi_over_ch));
+        let (alpha_max, mut alpha_sum) = match p.viscosity_switch() {
+            Some(v) => (
+                v.alpha.iter().copied().fold(0.0, f64::max),
+                v.alpha.iter().sum::<f64>(),
+            ),
+            None => (self.physics.viscosity.initial_alpha(), f64::NAN),
+        };
+        d.alpha_max = alpha_max;
+        let mut count = p.len() as f64;
+        let (mut evaluations, mut neighbours) = (evaluations as f64, neighbours as f64);
+        if let Some(comm) = comm {
+            let m = magnetic.get_or_insert_default();
+            let c = d.cleaning.get_or_insert_default();
+            let mut counted = m.counted as f64;
+            let potential = d.potential_energy.as_mut();
+            let mut no_potential = 0.0;
+            let sums: [&mut f64; 17] = [
+                &mut d.kinetic_energy,
+                &mut d.thermal_energy,
+                potential.unwrap_or(&mut no_potential),
+                &mut d.linear_momentum.x,
+                &mut d.linear_momentum.y,
+                &mut d.linear_momentum.z,
+                &mut d.angular_momentum.x,
+                &mut d.angular_momentum.y,
+                &mut d.angular_momentum.z,
+                &mut evaluations,
+                &mut neighbours,
+                &mut alpha_sum,
+                &mut count,
+                &mut m.energy,
+                &mut m.div_b_sum,
+                &mut counted,
+                &mut c.psi_energy,
+            ];
+            let mut values: Vec<f64> = sums.iter().map(|v| **v).collect();
+            parallel::sum_in_rank_order(comm, &mut values);
+            for (slot, value) in sums.into_iter().zip(values) {
+                *slot = value;
+            }
+            m.counted = counted as u64;
+            let mut maxima = [
+                d.density_max,
+                f64::from(d.h_evaluations_max),
+                d.alpha_max,
+                m.div_b_max,
+            ];
+            parallel::max_over_ranks(comm, &mut maxima);
+            d.density_max = maxima[0];
+            d.h_evaluations_max = maxima[1] as u32;
+            d.alpha_max = maxima[2];
+            m.div_b_max = maxima[3];
+            if field.is_none() {
+                magnetic = None;
+                d.cleaning = None;
+            }
+        }
+        d.total_energy = d.kinetic_energy + d.thermal_energy;
         d.total_energy += d.potential_energy.unwrap_or(0.0);
         if self.gravity.is_some() {
             let w = 0.5
@@ -56,34 +134,19 @@ impl Simulation {
         if let Some(system) = &self.sink_system {
             self.add_sinks(system, &mut d);
         }
-        if let Some(m) = p.magnetic() {
-            let magnetic = MagneticDiagnostics::measure(&FieldState {
-                mass: &p.mass,
-                density: &p.density,
-                smoothing_length: &p.smoothing_length,
-                variable: m.variable,
-                evolved: &m.evolved,
-                div_b: &m.div_b,
-            });
-            d.total_energy += magnetic.energy;
-            d.magnetic = Some(magnetic);
-            d.cleaning = p
-                .cleaning()
-                .map(|c| CleaningDiagnostics::measure(&p.mass, &p.density, &c.psi_over_ch));
+        if let Some(m) = magnetic {
+            let m = m.finish();
+            d.total_energy += m.energy;
+            d.magnetic = Some(m);
         }
-        let count = p.len().max(1) as f64;
-        match p.viscosity_switch() {
-            Some(v) => {
-                d.alpha_max = v.alpha.iter().copied().fold(0.0, f64::max);
-                d.alpha_mean = v.alpha.iter().sum::<f64>() / count;
-            }
-            None => {
-                d.alpha_max = self.physics.viscosity.initial_alpha();
-                d.alpha_mean = d.alpha_max;
-            }
-        }
-        d.h_evaluations_mean = evaluations as f64 / count;
-        d.neighbours_mean = neighbours as f64 / count;
+        let count = count.max(1.0);
+        d.alpha_mean = if p.viscosity_switch().is_some() {
+            alpha_sum / count
+        } else {
+            d.alpha_max
+        };
+        d.h_evaluations_mean = evaluations / count;
+        d.neighbours_mean = neighbours / count;
         d.timesteps = self
             .schedule
             .as_ref()

@@ -2,6 +2,10 @@
 //! physics runs, and storing their results with the next timestep.
 
 use super::*;
+use crate::parallel::RankSums;
+use crate::parallel::halo::{GhostRecords, Halo, RenumberedHalo};
+use sph_core::module::{GlobalSum, OneProcess};
+use sph_core::retain_marked;
 
 impl Simulation {
     /// The grid's search radius must stay below half of every periodic box
@@ -35,17 +39,37 @@ impl Simulation {
     /// (individual steps).
     pub(super) fn evaluate(&mut self, mut stepping: Stepping<'_>) -> Result<(), EngineError> {
         let kernel = self.physics.kernel;
-        let n = self.particles.len();
         loop {
             let grid_started = Instant::now();
-            let max_h = self
+            let mut max_h = [self
                 .particles
                 .smoothing_length
                 .iter()
                 .copied()
-                .fold(0.0, f64::max);
-            let radius = kernel.radius() * max_h * TRIAL_HEADROOM * self.grid_growth;
+                .fold(0.0, f64::max)];
+            if let Some(world) = &self.world {
+                parallel::max_over_ranks(&*world.comm, &mut max_h);
+            }
+            let radius = kernel.radius() * max_h[0] * TRIAL_HEADROOM * self.grid_growth;
             self.check_box_holds(radius)?;
+            // Over ranks: the other ranks' particles within the search
+            // radius of this rank's cells join as ghosts for this attempt.
+            let halo = match &mut self.world {
+                Some(world) => {
+                    let halo = Halo::gather(
+                        &*world.comm,
+                        &world.decomposition,
+                        &mut self.particles,
+                        radius,
+                    )?;
+                    world.stats.ghosts = halo.ghosts() as u64;
+                    world.stats.words_sent += halo.words_sent;
+                    world.stats.evaluations += 1;
+                    Some(halo)
+                }
+                None => None,
+            };
+            let n = self.particles.len();
             // Cells sized for the median particle: in a clustered flow a few
             // particles in voids have a much larger h, and cells sized for
             // them would hold hundreds of particles in the dense regions.
@@ -62,6 +86,21 @@ impl Simulation {
             )?;
             let order = grid.renumber_to_cell_order();
             self.particles.permute_except_positions(&order);
+            let halo = halo.map(|h| h.renumbered(&order));
+            if let Some(halo) = &halo {
+                // A ghost is read as an inactive neighbour until its
+                // owner's records replace what the density pass made of it.
+                self.results.resize(n);
+                for (k, d) in self.results.density.iter_mut().enumerate() {
+                    if !halo.own[k] {
+                        *d = DensityResult {
+                            h: self.particles.smoothing_length[k],
+                            omega: 1.0,
+                            ..DensityResult::default()
+                        };
+                    }
+                }
+            }
             if let Stepping::Individual { schedule, next } = &mut stepping {
                 // The inactive particles' results and schedule are read
                 // again: they follow the particles.
@@ -77,7 +116,8 @@ impl Simulation {
                 Stepping::Global { predict, switch } => (
                     TimeSpans::Uniform(*predict),
                     TimeSpans::Uniform(*switch),
-                    None,
+                    // Over ranks the passes evaluate the own particles.
+                    halo.as_ref().map(|h| h.own.as_slice()),
                     None,
                 ),
                 Stepping::Individual { schedule, .. } => {
@@ -227,10 +267,11 @@ impl Simulation {
                     }),
             };
             let timings = &mut self.timings;
+            let ranks = self.world.as_mut().zip(halo.as_ref());
             let outcome = match self.physics.loop_form {
                 LoopForm::TwoPass => {
                     with_kernel!(kernel, |k| two_pass(
-                        k, &context, &cells, outputs, records, timings
+                        k, &context, &cells, outputs, records, timings, ranks
                     ))
                 }
                 LoopForm::SingleLoop => {
@@ -251,6 +292,21 @@ impl Simulation {
             if let (Some(c), Some(rates)) = (self.particles.cleaning_mut(), psi_rates) {
                 c.psi_over_ch_rate = rates;
             }
+            // The particle a failed h iteration names, before the ghosts
+            // leave and the indices move.
+            let failed_id = match &outcome {
+                Err(PassFailure::SmoothingLength { index, .. }) => self.particles.id[*index],
+                _ => 0,
+            };
+            let (outcome, active) = match &halo {
+                None => (outcome, active),
+                Some(halo) => {
+                    // The ghosts leave with everything made of them; every
+                    // rank learns whether any rank failed.
+                    self.drop_ghosts(&halo.own);
+                    (self.agree_on_passes(outcome), None)
+                }
+            };
             match outcome {
                 Ok(()) => {
                     self.grid_growth = (self.grid_growth * 0.99).max(GRID_MARGIN);
@@ -258,17 +314,42 @@ impl Simulation {
                     return Ok(());
                 }
                 Err(PassFailure::NeedsLargerGrid { .. }) => self.grid_growth *= GRID_GROWTH_STEP,
-                Err(PassFailure::SmoothingLength { index, h }) => {
+                Err(PassFailure::SmoothingLength { h, .. }) => {
                     return Err(EngineError::SmoothingLength {
-                        id: self.particles.id[index],
+                        id: failed_id,
                         step: self.steps,
                         h,
                         reason: "did not converge",
                     });
                 }
                 Err(PassFailure::Neighbours(e)) => return Err(e.into()),
+                Err(PassFailure::OnAnotherRank { rank }) => {
+                    return Err(EngineError::OnAnotherRank {
+                        rank,
+                        step: self.steps,
+                    });
+                }
             }
         }
+    }
+
+    /// Remove the ghosts (those `own` does not mark) from the particles and
+    /// from every per-particle array the store reads.
+    fn drop_ghosts(&mut self, own: &[bool]) {
+        self.particles.retain(own);
+        self.results.retain(own);
+        let scratch = &mut self.scratch;
+        for_each_nonempty(&mut scratch.internal_energy, |v| retain_marked(v, own));
+        for_each_nonempty(&mut scratch.alpha, |v| retain_marked(v, own));
+    }
+
+    /// Collective: this rank's pass `outcome`, or, when another rank's
+    /// failed, the same decision here (grow the grid, or stop).
+    fn agree_on_passes(&self, outcome: Result<(), PassFailure>) -> Result<(), PassFailure> {
+        let Some(world) = &self.world else {
+            return outcome;
+        };
+        agree_on_failure(&*world.comm, outcome)
     }
 
     /// Self-gravity at the `active` particles (all when `None`) from every
@@ -335,12 +416,20 @@ impl Simulation {
             let started = Instant::now();
             match active {
                 None => {
+                    // Over ranks a force's sums over every particle (the
+                    // driving's mean) are taken across them.
+                    let rank_sums = self.world.as_ref().map(|w| RankSums(&*w.comm));
+                    let sums: &dyn GlobalSum = match &rank_sums {
+                        Some(sums) => sums,
+                        None => &OneProcess,
+                    };
                     for force in &mut self.body_forces {
-                        force.add_accelerations(
+                        force.add_accelerations_across(
                             self.evaluation_time,
                             &p.position,
                             &p.mass,
                             &mut p.acceleration,
+                            sums,
                         );
                     }
                 }
@@ -402,6 +491,9 @@ impl Simulation {
             limits[i] = limit;
         }
         let mut dt_next = limits.iter().copied().fold(f64::INFINITY, f64::min);
+        if let Some(world) = &self.world {
+            dt_next = parallel::min_over_ranks(&*world.comm, dt_next);
+        }
         if let Some(system) = &self.sink_system {
             dt_next = dt_next.min(system.dt_limit(self.physics.timestep.force));
         }
@@ -490,6 +582,7 @@ fn two_pass<K: Kernel>(
     outputs: PassOutputs<'_>,
     records: &mut PassRecords,
     timings: &mut StepTimings,
+    ranks: Option<(&mut World, &RenumberedHalo)>,
 ) -> Result<(), PassFailure> {
     let density_started = Instant::now();
     let PassOutputs {
@@ -532,7 +625,7 @@ fn two_pass<K: Kernel>(
             previous_rates: cleaning_out.as_deref().unwrap_or(&[]),
         }
     });
-    density_pass(
+    let density_outcome = density_pass(
         kernel,
         context,
         cells,
@@ -547,7 +640,24 @@ fn two_pass<K: Kernel>(
             potential_field: euler_field,
             gravity_zeta,
         },
-    )?;
+    );
+    match ranks {
+        None => density_outcome?,
+        Some((world, halo)) => {
+            // Every rank passes here, failed or not: the ghosts' records
+            // come from their owners only when every density pass held.
+            agree_on_failure(&*world.comm, density_outcome)?;
+            world.stats.words_sent += halo.exchange_records(
+                &*world.comm,
+                GhostRecords {
+                    density: &mut *density,
+                    force: particles,
+                    mhd: has_magnetic.then_some(magnetic_records.as_mut_slice()),
+                    psi_over_ch: cleaning_inputs.map(|_| psi_records.as_mut_slice()),
+                },
+            );
+        }
+    }
     let density = &*density;
     timings.density += density_started.elapsed();
     let force_started = Instant::now();
@@ -598,6 +708,28 @@ fn two_pass<K: Kernel>(
     )?;
     timings.force += force_started.elapsed();
     Ok(())
+}
+
+/// Collective: `outcome` of this rank, or another rank's failure as this
+/// rank's: grow the grid when any rank must (and none failed for good),
+/// stop when any failed for good.
+fn agree_on_failure(
+    comm: &dyn Communicator,
+    outcome: Result<(), PassFailure>,
+) -> Result<(), PassFailure> {
+    use parallel::halo::{Outcome, agree};
+    let local = match &outcome {
+        Ok(()) => Outcome::Done,
+        Err(PassFailure::NeedsLargerGrid { .. }) => Outcome::GrowGrid,
+        Err(_) => Outcome::Failed,
+    };
+    let (worst, rank) = agree(comm, local);
+    match (outcome, worst) {
+        (Err(e), _) if local == worst => Err(e),
+        (_, Outcome::Done) => Ok(()),
+        (_, Outcome::GrowGrid) => Err(PassFailure::NeedsLargerGrid { index: 0 }),
+        (_, Outcome::Failed) => Err(PassFailure::OnAnotherRank { rank }),
+    }
 }
 
 /// The number of cell groups of the single loop: at least

@@ -19,6 +19,7 @@ pub(crate) use sinks::SinkSystem;
 pub use state::{IntegratorState, ParticleRates, ScheduleState};
 
 use crate::modules::{body_forces, self_gravity, sink_system};
+use crate::parallel::{self, Communicator, ParallelStats, World};
 use crate::passes::{
     AlphaSource, BinNeighbours, CleaningRecordsOutput, DensityContext, DensityOutputs,
     DensityResult, EulerInputs, ForceInputs, ForceOutputs, ForceResult, GravityZetaOutput,
@@ -40,7 +41,20 @@ use sph_kernels::{Kernel, with_kernel};
 use sph_mhd::{AlphaBInputs, MhdParticle, Resistivity};
 use sph_neighbours::NeighbourGrid;
 use std::collections::HashMap;
+use std::sync::Arc;
 use std::time::Instant;
+
+/// `physics` refused over ranks when `comm` is given (the rule is
+/// [`Physics::distributed_refusal`]).
+fn refuse_distributed(
+    physics: &Physics,
+    comm: Option<&Arc<dyn Communicator>>,
+) -> Result<(), EngineError> {
+    match (comm, physics.distributed_refusal()) {
+        (Some(_), Some(refusal)) => Err(EngineError::Module(refusal)),
+        _ => Ok(()),
+    }
+}
 
 /// The grid is built for this much more than the largest trial reach; a
 /// particle that needs more makes the grid grow by [`GRID_GROWTH_STEP`].
@@ -85,6 +99,9 @@ pub struct Simulation {
     /// Particles evaluated by the steps since the simulation was built or
     /// resumed (N per global step; the active ones per individual substep).
     particle_updates: u64,
+    /// The other ranks of a distributed run (`None`: this process holds
+    /// every particle).
+    world: Option<World>,
 }
 
 /// The per-particle results of the last evaluation, in cell order; an array
@@ -143,6 +160,27 @@ impl EvaluationResults {
         for_each_nonempty(&mut self.sink_acceleration, |v| retain_marked(v, keep));
         for_each_nonempty(&mut self.sink_potential, |v| retain_marked(v, keep));
         retain_marked(&mut self.dt_limit, keep);
+    }
+
+    /// Every array at `n` entries (new ones default), for particles that
+    /// arrived or left between evaluations (global steps: the contents are
+    /// made again by the next evaluation).
+    fn resize(&mut self, n: usize) {
+        fn sized<T: Clone + Default>(v: &mut Vec<T>, n: usize) {
+            if !v.is_empty() || n == 0 {
+                v.resize(n, T::default());
+            }
+        }
+        self.density.resize(n, DensityResult::default());
+        self.force.resize(n, ForceResult::default());
+        sized(&mut self.heating, n);
+        sized(&mut self.grad_b_norm, n);
+        sized(&mut self.potential_rates, n);
+        sized(&mut self.gravity_potential, n);
+        sized(&mut self.gravity_zeta, n);
+        sized(&mut self.sink_acceleration, n);
+        sized(&mut self.sink_potential, n);
+        self.dt_limit.resize(n, f64::INFINITY);
     }
 
     fn new(physics: &Physics, particles: &Particles) -> Self {
@@ -273,17 +311,36 @@ impl Simulation {
         particles: Particles,
         physics: Physics,
     ) -> Result<Self, EngineError> {
-        Self::build(domain, particles, physics, Vec::new())
+        Self::build(domain, particles, physics, Vec::new(), None)
     }
 
-    /// [`Simulation::new`] with `sinks` ([`Simulation::with_sinks`]).
+    /// [`Simulation::new`] for one rank of a distributed run: `particles`
+    /// is this rank's part of the system (any part: the system is the union
+    /// over the ranks, e.g. all of it on rank 0 and none elsewhere), and
+    /// each rank keeps the particles of its share of the box
+    /// ([`crate::parallel`]). Collective: every rank of `comm` calls it with
+    /// the same domain and physics. Physics that does not run over ranks
+    /// is refused ([`Physics::distributed_refusal`]).
+    pub fn new_distributed(
+        domain: Domain,
+        particles: Particles,
+        physics: Physics,
+        comm: Arc<dyn Communicator>,
+    ) -> Result<Self, EngineError> {
+        Self::build(domain, particles, physics, Vec::new(), Some(comm))
+    }
+
+    /// [`Simulation::new`] with `sinks` ([`Simulation::with_sinks`]), on
+    /// the ranks of `comm` when given.
     fn build(
         domain: Domain,
         particles: Particles,
         physics: Physics,
         sinks: Vec<sph_core::Sink>,
+        comm: Option<Arc<dyn Communicator>>,
     ) -> Result<Self, EngineError> {
         physics.validate()?;
+        refuse_distributed(&physics, comm.as_ref())?;
         let groups = FieldGroups {
             thermal: physics.eos.evolves_energy(),
             viscosity_switch: physics.viscosity.per_particle(),
@@ -309,6 +366,10 @@ impl Simulation {
         for x in &mut particles.position {
             *x = domain.wrap(*x);
         }
+        // Each rank keeps its share before anything is made of them.
+        let world = comm
+            .map(|comm| World::distribute(comm, &domain, &mut particles))
+            .transpose()?;
         let initial_alpha = physics.viscosity.initial_alpha();
         if let Some(v) = particles.viscosity_switch_mut()
             && !brought_alpha
@@ -364,6 +425,7 @@ impl Simulation {
             timings: StepTimings::default(),
             schedule: None,
             particle_updates: 0,
+            world,
         };
         sim.schedule = (sim.physics.timesteps == Timesteps::Individual).then(Schedule::default);
         sim.evaluate(Stepping::Global {
@@ -395,7 +457,33 @@ impl Simulation {
         physics: Physics,
         state: IntegratorState,
     ) -> Result<Self, EngineError> {
+        Self::resume_on(domain, particles, physics, state, None)
+    }
+
+    /// [`Simulation::resume`] for one rank of a distributed run, on any
+    /// number of ranks (whatever the number that wrote the restart):
+    /// `particles` is this rank's part of the stored system (as for
+    /// [`Simulation::new_distributed`]), and each rank keeps its share.
+    /// Collective.
+    pub fn resume_distributed(
+        domain: Domain,
+        particles: Particles,
+        physics: Physics,
+        state: IntegratorState,
+        comm: Arc<dyn Communicator>,
+    ) -> Result<Self, EngineError> {
+        Self::resume_on(domain, particles, physics, state, Some(comm))
+    }
+
+    fn resume_on(
+        domain: Domain,
+        mut particles: Particles,
+        physics: Physics,
+        state: IntegratorState,
+        comm: Option<Arc<dyn Communicator>>,
+    ) -> Result<Self, EngineError> {
         physics.validate()?;
+        refuse_distributed(&physics, comm.as_ref())?;
         particles.validate()?;
         check_particles(&particles)?;
         let groups = particles.groups();
@@ -430,6 +518,9 @@ impl Simulation {
                 ),
             });
         }
+        let world = comm
+            .map(|comm| World::distribute(comm, &domain, &mut particles))
+            .transpose()?;
         let body_forces = body_forces(&physics, &domain, state.time)?;
         let gravity = self_gravity(&physics, &domain)?;
         let sink_system = sink_system(&physics, &domain, Vec::new())?;
@@ -459,6 +550,7 @@ impl Simulation {
             timings: StepTimings::default(),
             schedule: (physics_timesteps == Timesteps::Individual).then(Schedule::default),
             particle_updates: 0,
+            world,
             time: state.time,
             steps: state.steps,
             last_dt: state.last_dt,
@@ -646,6 +738,7 @@ impl Simulation {
         self.kick_sinks(half);
         self.drift(dt);
         self.drift_sinks(dt);
+        self.redistribute()?;
         self.accrete_and_create(None, None)?;
         self.steps += 1;
         self.evaluation_time = self.time + dt;
@@ -655,7 +748,7 @@ impl Simulation {
         })?;
         self.kick(TimeSpans::Uniform(half));
         self.kick_sinks(half);
-        self.particle_updates += self.particles.len() as u64;
+        self.particle_updates += self.total_particles();
         self.time += dt;
         self.finish_step(dt, started, before)
     }
@@ -670,11 +763,103 @@ impl Simulation {
         before: StepTimings,
     ) -> Result<Diagnostics, EngineError> {
         self.last_dt = dt;
-        self.check_finite()?;
+        let finite = self.check_finite();
+        self.agree_on(finite)?;
         let passes = self.timings.total() - before.total();
         self.timings.integration += started.elapsed().saturating_sub(passes);
         self.timings.steps += 1;
         Ok(self.diagnostics())
+    }
+
+    /// Between the drift and the evaluation of a distributed run: re-cut
+    /// the box when the work per rank has drifted apart (by the neighbour
+    /// counts of the last evaluation), then move every particle that left
+    /// this rank's cells to its owner. Collective; nothing without ranks.
+    fn redistribute(&mut self) -> Result<(), EngineError> {
+        let Some(world) = &mut self.world else {
+            return Ok(());
+        };
+        let weights: Vec<u64> = (self.results.density.iter())
+            .map(|d| u64::from(d.neighbours) + 1)
+            .collect();
+        if weights.len() == self.particles.len() {
+            world.rebalance_if_needed(&self.particles.position, &weights);
+        }
+        world.migrate(&mut self.particles)?;
+        self.results.resize(self.particles.len());
+        Ok(())
+    }
+
+    /// The particles of the whole system (over every rank).
+    pub fn total_particles(&self) -> u64 {
+        let local = self.particles.len() as u64;
+        match &self.world {
+            None => local,
+            Some(world) => {
+                let mut count = [local];
+                parallel::sum_counts(&*world.comm, &mut count);
+                count[0]
+            }
+        }
+    }
+
+    /// Collective: `result` of this rank, unless another rank failed
+    /// (then [`EngineError::OnAnotherRank`]), so that every rank stops
+    /// together. Without ranks, `result` itself.
+    fn agree_on(&self, result: Result<(), EngineError>) -> Result<(), EngineError> {
+        let Some(world) = &self.world else {
+            return result;
+        };
+        let local = if result.is_ok() {
+            parallel::halo::Outcome::Done
+        } else {
+            parallel::halo::Outcome::Failed
+        };
+        let (worst, rank) = parallel::halo::agree(&*world.comm, local);
+        match (result, worst) {
+            (Err(e), _) => Err(e),
+            (Ok(()), parallel::halo::Outcome::Done) => Ok(()),
+            (Ok(()), _) => Err(EngineError::OnAnotherRank {
+                rank,
+                step: self.steps,
+            }),
+        }
+    }
+
+    /// This rank's share of a distributed run (`None` without ranks).
+    pub fn parallel_stats(&self) -> Option<ParallelStats> {
+        self.world.as_ref().map(|w| w.stats)
+    }
+
+    /// Every rank's particles, gathered on rank 0 in id order (`None` on
+    /// the other ranks); without ranks, a copy of the particles in id
+    /// order. For output: a snapshot of a distributed run is one file.
+    /// Collective.
+    pub fn gather_particles(&self) -> Result<Option<Particles>, EngineError> {
+        let mut all = match &self.world {
+            None => self.particles.clone(),
+            Some(world) => {
+                let comm = &*world.comm;
+                let mut outgoing = vec![Vec::new(); comm.size()];
+                let indices: Vec<usize> = (0..self.particles.len()).collect();
+                self.particles.pack(&indices, &mut outgoing[0]);
+                let incoming = comm.exchange(outgoing);
+                if comm.rank() != 0 {
+                    return Ok(None);
+                }
+                let per_particle = self.particles.words_per_particle().max(1);
+                let mut all = self.particles.clone();
+                all.retain(&vec![false; all.len()]);
+                for words in &incoming {
+                    all.append_packed(words, words.len() / per_particle)?;
+                }
+                all
+            }
+        };
+        let mut order: Vec<u32> = (0..all.len() as u32).collect();
+        order.sort_by_key(|&i| all.id[i as usize]);
+        all.permute(&order);
+        Ok(Some(all))
     }
 
     /// Move every particle with its velocity over `dt` (fixed boundary

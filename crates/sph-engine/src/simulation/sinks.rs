@@ -110,7 +110,7 @@ impl Simulation {
         physics: Physics,
         sinks: Vec<Sink>,
     ) -> Result<Self, EngineError> {
-        Self::build(domain, particles, physics, sinks)
+        Self::build(domain, particles, physics, sinks, None)
     }
 
     /// The sink particles (empty without `[sinks]`).

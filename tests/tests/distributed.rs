@@ -1,0 +1,183 @@
+//! One simulation over several ranks equals the same simulation in one
+//! process (docs/parallel.md): ranks here are threads of this process
+//! (`sph_engine::parallel::run_in_process`), exchanging the same messages
+//! an MPI run exchanges (the MPI runs of the binary are
+//! `crates/phantom-rs/tests/mpi.rs`).
+//!
+//! Measured (`cargo test --release -p phantom-rs-validation --test
+//! distributed -- --nocapture` prints every field's largest difference):
+//! one rank is bit-identical to the serial run, and 2 and 4 ranks differ
+//! from it by round-off only (the neighbour sums are added in another
+//! order).
+
+use sph_core::{Particles, Vec3};
+use sph_engine::parallel::{Communicator, run_in_process};
+use sph_engine::{Diagnostics, LoopChoice, Simulation, TimestepChoice};
+use sph_io::Scene;
+use std::sync::Arc;
+
+/// `scene` with the choices a distributed run makes: global steps and
+/// the two-pass loop.
+fn distributable(mut scene: Scene) -> Scene {
+    scene.run.timesteps = TimestepChoice::Global;
+    scene.physics.loop_form = LoopChoice::TwoPass;
+    scene
+}
+
+/// The state after `steps` steps, in id order, and the last diagnostics:
+/// in one process (`ranks` = None) or over `ranks` in-process ranks (rank
+/// 0's gathered particles).
+fn run(scene: &Scene, ranks: Option<usize>, steps: usize) -> (Particles, Diagnostics) {
+    let ic = scene.problem.build(&scene.setup_physics()).unwrap();
+    let physics = scene.physics();
+    match ranks {
+        None => {
+            let mut sim = Simulation::new(ic.domain, ic.particles, physics).unwrap();
+            let mut last = sim.diagnostics();
+            for _ in 0..steps {
+                last = sim.step().unwrap();
+            }
+            (sim.gather_particles().unwrap().unwrap(), last)
+        }
+        Some(size) => {
+            let mut results = run_in_process(size, |comm| {
+                let rank = comm.rank();
+                // Rank 0 brings every particle; the others none.
+                let mut particles = ic.particles.clone();
+                if rank != 0 {
+                    particles.retain(&vec![false; particles.len()]);
+                }
+                let comm: Arc<dyn Communicator> = Arc::new(comm);
+                let mut sim =
+                    Simulation::new_distributed(ic.domain, particles, physics.clone(), comm)
+                        .unwrap();
+                let mut last = sim.diagnostics();
+                for _ in 0..steps {
+                    last = sim.step().unwrap();
+                }
+                (sim.gather_particles().unwrap(), last)
+            });
+            let (particles, last) = results.remove(0);
+            (particles.unwrap(), last)
+        }
+    }
+}
+
+/// The largest difference of each field between two states in id order,
+/// relative to the field's largest magnitude in `a`.
+fn differences(
+    a: &Particles,
+    b: &Particles,
+    domain: &sph_core::Domain,
+) -> Vec<(&'static str, f64)> {
+    assert_eq!(a.id, b.id, "the same particles");
+    fn vector(x: &[Vec3], y: &[Vec3], gap: impl Fn(Vec3, Vec3) -> Vec3) -> f64 {
+        let scale = x.iter().fold(0.0f64, |m, v| m.max(v.length())).max(1e-300);
+        x.iter()
+            .zip(y)
+            .fold(0.0f64, |m, (p, q)| m.max(gap(*p, *q).length()))
+            / scale
+    }
+    fn scalar(x: &[f64], y: &[f64]) -> f64 {
+        let scale = x.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
+        x.iter()
+            .zip(y)
+            .fold(0.0f64, |m, (p, q)| m.max((p - q).abs()))
+            / scale
+    }
+    let mut out = vec![
+        (
+            "position",
+            vector(&a.position, &b.position, |p, q| domain.separation(p, q)),
+        ),
+        ("velocity", vector(&a.velocity, &b.velocity, |p, q| p - q)),
+        ("h", scalar(&a.smoothing_length, &b.smoothing_length)),
+        ("density", scalar(&a.density, &b.density)),
+        (
+            "acceleration",
+            vector(&a.acceleration, &b.acceleration, |p, q| p - q),
+        ),
+    ];
+    if let (Some(x), Some(y)) = (a.thermal(), b.thermal()) {
+        out.push(("u", scalar(&x.internal_energy, &y.internal_energy)));
+    }
+    if let (Some(x), Some(y)) = (a.viscosity_switch(), b.viscosity_switch()) {
+        out.push(("alpha", scalar(&x.alpha, &y.alpha)));
+    }
+    if let (Some(x), Some(y)) = (a.magnetic(), b.magnetic()) {
+        out.push(("B", vector(&x.evolved, &y.evolved, |p, q| p - q)));
+        out.push(("div B", scalar(&x.div_b, &y.div_b)));
+    }
+    if let (Some(x), Some(y)) = (a.cleaning(), b.cleaning()) {
+        out.push(("psi/c_h", scalar(&x.psi_over_ch, &y.psi_over_ch)));
+    }
+    out
+}
+
+/// `scene` for `steps` steps on 1, 2 and 4 ranks against one process: one
+/// rank bit-identical, more ranks within `round_off` in every field (and
+/// the energies likewise); 4 ranks twice, bit-identical.
+fn equal_to_serial(scene: Scene, steps: usize, round_off: f64) {
+    let scene = distributable(scene);
+    let (serial, serial_last) = run(&scene, None, steps);
+    let domain = scene.problem.build(&scene.setup_physics()).unwrap().domain;
+    for ranks in [1, 2, 4] {
+        let (state, last) = run(&scene, Some(ranks), steps);
+        if ranks == 4 {
+            let (again, _) = run(&scene, Some(ranks), steps);
+            assert_eq!(state, again, "{ranks} ranks twice: bit-identical");
+        }
+        let worst = differences(&serial, &state, &domain);
+        let energy = ((last.total_energy - serial_last.total_energy)
+            / serial_last.total_energy.abs().max(1e-300))
+        .abs();
+        println!(
+            "{} {steps} steps, {ranks} ranks: {}; energy {energy:.1e}",
+            scene.name,
+            worst
+                .iter()
+                .map(|(f, d)| format!("{f} {d:.1e}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+        assert_eq!(last.step, serial_last.step);
+        if ranks == 1 {
+            assert_eq!(state, serial, "one rank is the serial run, bit for bit");
+            continue;
+        }
+        for (field, d) in worst {
+            assert!(
+                d <= round_off,
+                "{ranks} ranks: {field} differs by {d:e} (bound {round_off:e})"
+            );
+        }
+        assert!(
+            energy <= round_off,
+            "{ranks} ranks: total energy differs by {energy:e}"
+        );
+    }
+}
+
+/// Sod's shock tube (an open-ended tube of fixed walls, adiabatic):
+/// the walls, the shock and the contact over ranks.
+#[test]
+fn sod_over_ranks_equals_one_process() {
+    let scene = Scene::preset("sod", Some(32)).unwrap();
+    equal_to_serial(scene, 50, 1e-11);
+}
+
+/// Driven isothermal turbulence on a 16^3 box (the driving's mean removed
+/// over every rank, the Cullen-Dehnen switch).
+#[test]
+fn driven_turbulence_over_ranks_equals_one_process() {
+    let scene = Scene::turbulence(16);
+    equal_to_serial(scene, 50, 1e-11);
+}
+
+/// Orszag-Tang (MHD with cleaning and the resistivity switch): the MHD
+/// records and psi/c_h of ghosts.
+#[test]
+fn orszag_tang_over_ranks_equals_one_process() {
+    let scene = Scene::preset("orszag-tang", Some(32)).unwrap();
+    equal_to_serial(scene, 30, 1e-11);
+}
