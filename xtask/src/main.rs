@@ -166,8 +166,34 @@ fn test(extra: &[String]) -> Result<()> {
             started.elapsed().as_secs_f64()
         )
     };
-    deps()?;
+    let missing = deps()?;
+    let mpi = !missing.contains(&"MPI (Open MPI)");
+    let mpi_required = std::env::var("PHANTOM_RS_MPI").is_ok_and(|v| v == "required");
+    if !mpi && mpi_required {
+        bail!(
+            "MPI is missing and PHANTOM_RS_MPI=required: run `cargo xtask deps` as root on Debian"
+        );
+    }
     lints()?;
+    if mpi {
+        // The MPI code is linted as the rest (it builds only with MPI).
+        let mut clippy = cargo();
+        clippy.args([
+            "clippy",
+            "-p",
+            "sph-mpi",
+            "-p",
+            "phantom-rs",
+            "--features",
+            "phantom-rs/mpi",
+            "--all-targets",
+            "--locked",
+            "--",
+            "-D",
+            "warnings",
+        ]);
+        run(clippy)?;
+    }
     phase("format, clippy and doc");
     // Each criterion benchmark once (building everything in the test
     // profile), so the benches keep compiling and running.
@@ -175,9 +201,37 @@ fn test(extra: &[String]) -> Result<()> {
     benches.args(["test", "--workspace", "--locked", "--benches"]);
     run(benches)?;
     phase("build and benches");
+    // The MPI build of the binary for the MPI tests (crates/phantom-rs/
+    // tests/mpi.rs), in the test profile so that it reuses the tests'
+    // dependencies, kept apart from the plain binary the tests rebuild.
+    let mut mpi_binary = None;
+    if mpi {
+        let mut build = cargo();
+        build.args([
+            "build",
+            "--profile",
+            "test",
+            "--locked",
+            "-p",
+            "phantom-rs",
+            "--features",
+            "mpi",
+        ]);
+        run(build)?;
+        let target = root().join("target");
+        let kept = target.join("mpi");
+        std::fs::create_dir_all(&kept)?;
+        let binary = kept.join("phantom-rs");
+        std::fs::copy(target.join("debug").join("phantom-rs"), &binary)?;
+        mpi_binary = Some(binary);
+    }
+    phase("the MPI build");
     // Unit, integration and doc tests.
     let mut all = cargo();
     all.args(["test", "--workspace", "--locked"]).args(extra);
+    if let Some(binary) = &mpi_binary {
+        all.env("PHANTOM_RS_MPI_BINARY", binary);
+    }
     run(all)?;
     phase("tests");
     // The accuracy atlas's smoke run: every row present, every order above its problem's floor.
@@ -344,13 +398,53 @@ fn hdf5_present() -> bool {
         || Path::new("/usr/include/hdf5.h").exists()
 }
 
-const SYSTEM_LIBRARIES: &[SystemLibrary] = &[SystemLibrary {
-    name: "HDF5",
-    needed_by: "sph-io (HDF5 snapshots)",
-    required_now: true,
-    debian_packages: &["libhdf5-dev", "pkg-config"],
-    present: hdf5_present,
-}];
+/// Open MPI's headers and launcher, and the libclang rsmpi's bindings are
+/// made with.
+fn mpi_present() -> bool {
+    let launcher = Command::new("mpirun")
+        .arg("--version")
+        .output()
+        .is_ok_and(|o| o.status.success());
+    let headers = Command::new("pkg-config")
+        .args(["--exists", "ompi"])
+        .status()
+        .is_ok_and(|s| s.success());
+    let libclang = std::fs::read_dir("/usr/lib")
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().starts_with("llvm-"))
+        .any(|e| {
+            std::fs::read_dir(e.path().join("lib"))
+                .into_iter()
+                .flatten()
+                .flatten()
+                .any(|f| f.file_name().to_string_lossy().starts_with("libclang"))
+        });
+    launcher && headers && libclang
+}
+
+const SYSTEM_LIBRARIES: &[SystemLibrary] = &[
+    SystemLibrary {
+        name: "HDF5",
+        needed_by: "sph-io (HDF5 snapshots)",
+        required_now: true,
+        debian_packages: &["libhdf5-dev", "pkg-config"],
+        present: hdf5_present,
+    },
+    SystemLibrary {
+        name: "MPI (Open MPI)",
+        needed_by: "the `mpi` feature of phantom-rs (runs over ranks) and its tests",
+        required_now: false,
+        debian_packages: &[
+            "libopenmpi-dev",
+            "openmpi-bin",
+            "libclang-dev",
+            "pkg-config",
+        ],
+        present: mpi_present,
+    },
+];
 
 fn is_root() -> bool {
     Command::new("id")

@@ -554,6 +554,41 @@ fn analyse(what: Analyse) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// The ranks of an MPI run (the `mpi` feature; docs/parallel.md): a run
+/// started by `mpirun -np N` with N > 1 is distributed over its N
+/// processes; one process alone runs as without MPI.
+#[cfg(feature = "mpi")]
+mod ranks {
+    use sph_engine::parallel::Communicator;
+    use std::sync::Arc;
+
+    /// MPI for the process (kept alive for the run).
+    pub fn start() -> Option<sph_mpi::Mpi> {
+        sph_mpi::Mpi::initialize()
+    }
+
+    /// The world's communicator when there is more than one rank.
+    pub fn world(mpi: &Option<sph_mpi::Mpi>) -> Option<Arc<dyn Communicator>> {
+        let world = mpi.as_ref()?.world();
+        (world.size() > 1).then(|| Arc::new(world) as Arc<dyn Communicator>)
+    }
+}
+
+/// Without the `mpi` feature every run is one process.
+#[cfg(not(feature = "mpi"))]
+mod ranks {
+    use sph_engine::parallel::Communicator;
+    use std::sync::Arc;
+
+    pub fn start() -> Option<()> {
+        None
+    }
+
+    pub fn world(_: &Option<()>) -> Option<Arc<dyn Communicator>> {
+        None
+    }
+}
+
 fn main() -> ExitCode {
     match real_main() {
         Ok(code) => code,
@@ -610,10 +645,12 @@ fn real_main() -> Result<ExitCode> {
         } => {
             let parsed = read_scene(&scene)?;
             thread_pool(threads)?;
+            let mpi = ranks::start();
             let options = RunOptions {
                 output_dir: output_dir.clone(),
                 log: log.options()?,
                 stop: Some(install_signal_handlers()?),
+                ranks: ranks::world(&mpi),
             };
             let summary = match restart {
                 Some(file) => phantom_rs::resume_run(&file, Some(&parsed), &options)?,
@@ -629,10 +666,12 @@ fn real_main() -> Result<ExitCode> {
             log,
         } => {
             thread_pool(threads)?;
+            let mpi = ranks::start();
             let options = RunOptions {
                 output_dir: output_dir.clone(),
                 log: log.options()?,
                 stop: Some(install_signal_handlers()?),
+                ranks: ranks::world(&mpi),
             };
             let scene = match end_time {
                 None => None,

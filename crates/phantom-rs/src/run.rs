@@ -10,7 +10,11 @@
 use crate::initial_state;
 use crate::log::{LogOptions, PhaseTimes, Progress, ProgressLog};
 use anyhow::{Context, Result, anyhow, bail};
-use sph_engine::{IntegratorState, ScheduleState, Simulation, Timesteps};
+use sph_core::Particles;
+use sph_engine::parallel::Communicator;
+use sph_engine::{
+    IntegratorState, LoopChoice, ScheduleState, Simulation, TimestepChoice, Timesteps,
+};
 use sph_io::Scene;
 use sph_io::ev::EvWriter;
 use sph_io::scene::Problem;
@@ -31,17 +35,52 @@ pub struct RunOptions {
     /// the `phantom-rs` binary sets it on SIGINT/SIGTERM) the run finishes
     /// the current step, writes a restart and returns [`RunEnd::Stopped`].
     pub stop: Option<Arc<AtomicUsize>>,
+    /// The ranks of a distributed run (`None`: this process alone). Every
+    /// rank runs the same call; rank 0 writes the files (snapshots and
+    /// restarts gathered from every rank) and the log.
+    pub ranks: Option<Arc<dyn Communicator>>,
 }
 
 impl RunOptions {
-    /// Write into `dir`, no log, no stop request.
+    /// Write into `dir`, no log, no stop request, one process.
     pub fn quiet(dir: &Path) -> Self {
         Self {
             output_dir: dir.to_path_buf(),
             log: LogOptions::QUIET,
             stop: None,
+            ranks: None,
         }
     }
+
+    /// Whether this process writes the files: the only one, or rank 0.
+    fn writes(&self) -> bool {
+        self.ranks.as_ref().is_none_or(|c| c.rank() == 0)
+    }
+}
+
+/// `scene` as a distributed run takes it: its `auto` choices resolved to
+/// those that run over ranks (global timesteps, the two-pass loop); an
+/// explicit choice that does not is refused by the engine, naming its key.
+fn for_ranks(scene: &Scene, ranks: Option<&Arc<dyn Communicator>>) -> Scene {
+    let mut scene = scene.clone();
+    if ranks.is_some() {
+        if scene.run.timesteps == TimestepChoice::Auto {
+            scene.run.timesteps = TimestepChoice::Global;
+        }
+        if scene.physics.loop_form == LoopChoice::Auto {
+            scene.physics.loop_form = LoopChoice::TwoPass;
+        }
+    }
+    scene
+}
+
+/// This rank's part of `particles` read by every rank: all of them on rank
+/// 0, none elsewhere (the engine hands each rank its share).
+fn first_rank_keeps(mut particles: Particles, ranks: Option<&Arc<dyn Communicator>>) -> Particles {
+    if ranks.is_some_and(|c| c.rank() != 0) {
+        particles.retain(&vec![false; particles.len()]);
+    }
+    particles
 }
 
 /// How a run ended.
@@ -135,9 +174,23 @@ impl DriverState {
 /// request). On a NaN or a failed h solve the error names the particle, the
 /// step and the quantity, and the `.ev` file holds every step up to it.
 pub fn run_scene(scene: &Scene, options: &RunOptions) -> Result<RunSummary> {
+    let ranks = options.ranks.as_ref();
+    let scene = &for_ranks(scene, ranks);
     let (ic, sinks) = initial_state(scene)?;
-    let mut sim = Simulation::with_sinks(ic.domain, ic.particles, scene.physics(), sinks)
-        .context("building the simulation")?;
+    let mut sim = match ranks {
+        None => Simulation::with_sinks(ic.domain, ic.particles, scene.physics(), sinks),
+        Some(comm) => {
+            if !sinks.is_empty() {
+                bail!(
+                    "sink particles over ranks are not implemented (the file brings {})",
+                    sinks.len()
+                );
+            }
+            let particles = first_rank_keeps(ic.particles, ranks);
+            Simulation::new_distributed(ic.domain, particles, scene.physics(), Arc::clone(comm))
+        }
+    }
+    .context("building the simulation")?;
     if let Some(dt) = scene.run.max_dt {
         sim.set_max_dt(dt);
     }
@@ -185,8 +238,19 @@ pub fn resume_run(
     let state = IntegratorState::from_pairs(&pairs)
         .and_then(|s| DriverState::from_pairs(&pairs).map(|d| (s, d)));
     let (integrator, driver) = state.map_err(|e| anyhow!("{}: {e}", restart.display()))?;
-    let mut sim = Simulation::resume(meta.domain, particles, scene.physics(), integrator)
-        .with_context(|| format!("resuming from {}", restart.display()))?;
+    let ranks = options.ranks.as_ref();
+    let scene = for_ranks(&scene, ranks);
+    let mut sim = match ranks {
+        None => Simulation::resume(meta.domain, particles, scene.physics(), integrator),
+        Some(comm) => Simulation::resume_distributed(
+            meta.domain,
+            first_rank_keeps(particles, ranks),
+            scene.physics(),
+            integrator,
+            Arc::clone(comm),
+        ),
+    }
+    .with_context(|| format!("resuming from {}", restart.display()))?;
     sim.restore_sinks(meta.sinks)
         .with_context(|| format!("resuming from {}", restart.display()))?;
     // The individual timesteps' state, when the restart has it and the run
@@ -250,6 +314,8 @@ fn output_times(scene: &Scene, now: f64) -> impl Iterator<Item = f64> + use<> {
 }
 
 struct Outputs<'a> {
+    /// Whether this process writes the files (rank 0 of a distributed run).
+    writes: bool,
     scene: &'a Scene,
     scene_text: String,
     dir: &'a Path,
@@ -282,17 +348,25 @@ impl Outputs<'_> {
             self.driver.next_snapshot as usize,
         );
         let meta = self.meta(sim);
+        let gathered = gather(sim)?;
+        let Some(particles) = gathered
+            .as_ref()
+            .map(|g| g.as_ref())
+            .filter(|_| self.writes)
+        else {
+            self.driver.next_snapshot += 1;
+            return Ok(());
+        };
         if run.snapshot_format.hdf5() {
-            snapshot::write(&path, sim.particles(), &meta, run.compress)
+            snapshot::write(&path, particles, &meta, run.compress)
                 .with_context(|| format!("writing snapshot {}", path.display()))?;
             self.snapshots.push(path.clone());
         }
         if run.snapshot_format.phantom() {
             // PHANTOM names its dumps <name>_NNNNN, without an extension.
             let dump = path.with_extension("");
-            let header =
-                crate::dump_header(&meta, Some(self.scene), sim.particles().thermal().is_some());
-            sph_io::phantom::write(&dump, sim.particles(), &header)
+            let header = crate::dump_header(&meta, Some(self.scene), particles.thermal().is_some());
+            sph_io::phantom::write(&dump, particles, &header)
                 .with_context(|| format!("writing PHANTOM dump {}", dump.display()))?;
             self.snapshots.push(dump);
         }
@@ -323,9 +397,17 @@ impl Outputs<'_> {
             values: &pairs,
             arrays: &arrays,
         };
-        snapshot::write_restart(&path, sim.particles(), &self.meta(sim), &state)
-            .with_context(|| format!("writing restart {}", path.display()))?;
+        let gathered = gather(sim)?;
         self.driver = after;
+        let Some(particles) = gathered
+            .as_ref()
+            .map(|g| g.as_ref())
+            .filter(|_| self.writes)
+        else {
+            return Ok(path);
+        };
+        snapshot::write_restart(&path, particles, &self.meta(sim), &state)
+            .with_context(|| format!("writing restart {}", path.display()))?;
         if let Some(old) = index.checked_sub(2) {
             let old = restart_path(self.dir, &self.scene.name, old);
             if old.exists() {
@@ -346,6 +428,30 @@ impl Outputs<'_> {
     }
 }
 
+/// The particles to write: this process's own (no copy) without ranks;
+/// over ranks every rank's, gathered on rank 0 in id order (`None` on the
+/// other ranks). Collective over ranks.
+fn gather(sim: &Simulation) -> Result<Option<std::borrow::Cow<'_, Particles>>> {
+    if sim.parallel_stats().is_none() {
+        return Ok(Some(std::borrow::Cow::Borrowed(sim.particles())));
+    }
+    let gathered = sim.gather_particles().context("gathering the particles")?;
+    Ok(gathered.map(std::borrow::Cow::Owned))
+}
+
+/// Collective over ranks: whether any rank says `flag` (a stop signal or a
+/// due restart seen by one rank is acted on by all, at the same step).
+fn any_rank(options: &RunOptions, flag: usize) -> usize {
+    match &options.ranks {
+        None => flag,
+        Some(comm) => {
+            let mut value = [flag as f64];
+            sph_engine::parallel::max_over_ranks(&**comm, &mut value);
+            value[0] as usize
+        }
+    }
+}
+
 fn drive(
     scene: &Scene,
     mut sim: Simulation,
@@ -357,15 +463,22 @@ fn drive(
         .with_context(|| format!("creating output directory {}", dir.display()))?;
     let start = Instant::now();
     let fresh = sim.steps() == 0 && driver.next_snapshot == 0 && driver.next_restart == 0;
+    let writes = options.writes();
     let ev_path = fresh_ev_path(dir, &scene.name);
-    let mut ev = EvWriter::create(&ev_path, &sim.diagnostics().column_names())
-        .with_context(|| format!("creating {}", ev_path.display()))?;
+    let columns = sim.diagnostics().column_names();
+    let mut ev = EvFile(
+        writes
+            .then(|| EvWriter::create(&ev_path, &columns))
+            .transpose()
+            .with_context(|| format!("creating {}", ev_path.display()))?,
+    );
     let ev_context = || format!("writing {}", ev_path.display());
     if fresh {
         ev.write_row(&sim.diagnostics().columns())
             .with_context(ev_context)?;
     }
     let mut out = Outputs {
+        writes,
         scene,
         scene_text: scene.to_commented_toml(),
         dir,
@@ -381,7 +494,11 @@ fn drive(
     let t_end = scene.run.end_time;
     let steps_before = sim.steps();
     let restart_every = scene.run.restart_every_minutes * 60.0;
-    let mut log = ProgressLog::new(&options.log, scene.run.progress_every);
+    let quiet = LogOptions::QUIET;
+    let mut log = ProgressLog::new(
+        if writes { &options.log } else { &quiet },
+        scene.run.progress_every,
+    );
     let mut ev_time = Duration::ZERO;
     let timings_before = sim.timings();
     let mut last_restart = Instant::now();
@@ -425,15 +542,16 @@ fn drive(
             if sim.reached(stop) && snapshotting {
                 out.snapshot(&sim)?;
             }
-            let signal = stop_requested();
+            let signal = any_rank(options, stop_requested());
             if signal != 0 && synchronised {
                 end = RunEnd::Stopped(signal);
                 break 'outputs;
             }
-            if synchronised
-                && last_restart.elapsed().as_secs_f64() >= restart_every
-                && !sim.reached(t_end)
-            {
+            let restart_due = any_rank(
+                options,
+                usize::from(last_restart.elapsed().as_secs_f64() >= restart_every),
+            );
+            if synchronised && restart_due != 0 && !sim.reached(t_end) {
                 out.restart(&sim)?;
                 last_restart = Instant::now();
             }
@@ -473,7 +591,7 @@ fn drive(
         particle_updates: sim.particle_updates() - updates_before,
         time: sim.time(),
         wall_seconds: start.elapsed().as_secs_f64(),
-        particles: sim.particles().len(),
+        particles: sim.total_particles() as usize,
         ev_path,
         restarts: out.kept_restarts(),
         phases: PhaseTimes {
@@ -483,6 +601,18 @@ fn drive(
         },
         snapshots: out.snapshots,
     })
+}
+
+/// The `.ev` file, on the process that writes it (`None` elsewhere).
+struct EvFile(Option<EvWriter>);
+
+impl EvFile {
+    fn write_row(&mut self, values: &[f64]) -> std::io::Result<()> {
+        match &mut self.0 {
+            Some(ev) => ev.write_row(values),
+            None => Ok(()),
+        }
+    }
 }
 
 /// What the user can change in the scene when the engine stops for a reason
