@@ -26,8 +26,15 @@ fn distributable(mut scene: Scene) -> Scene {
 
 /// The state after `steps` steps, in id order, and the last diagnostics:
 /// in one process (`ranks` = None) or over `ranks` in-process ranks (rank
-/// 0's gathered particles).
-fn run(scene: &Scene, ranks: Option<usize>, steps: usize) -> (Particles, Diagnostics) {
+/// 0's gathered particles), re-cutting the box at every imbalance when
+/// `recut_always` (so that re-cutting and the migration it causes happen
+/// at every step).
+fn run(
+    scene: &Scene,
+    ranks: Option<usize>,
+    steps: usize,
+    recut_always: bool,
+) -> (Particles, Diagnostics, u64) {
     let ic = scene.problem.build(&scene.setup_physics()).unwrap();
     let physics = scene.physics();
     match ranks {
@@ -37,7 +44,7 @@ fn run(scene: &Scene, ranks: Option<usize>, steps: usize) -> (Particles, Diagnos
             for _ in 0..steps {
                 last = sim.step().unwrap();
             }
-            (sim.gather_particles().unwrap().unwrap(), last)
+            (sim.gather_particles().unwrap().unwrap(), last, 0)
         }
         Some(size) => {
             let mut results = run_in_process(size, |comm| {
@@ -51,14 +58,18 @@ fn run(scene: &Scene, ranks: Option<usize>, steps: usize) -> (Particles, Diagnos
                 let mut sim =
                     Simulation::new_distributed(ic.domain, particles, physics.clone(), comm)
                         .unwrap();
+                if recut_always {
+                    sim.set_rebalance_threshold(0.0);
+                }
                 let mut last = sim.diagnostics();
                 for _ in 0..steps {
                     last = sim.step().unwrap();
                 }
-                (sim.gather_particles().unwrap(), last)
+                let recuts = sim.parallel_stats().unwrap().rebalances;
+                (sim.gather_particles().unwrap(), last, recuts)
             });
-            let (particles, last) = results.remove(0);
-            (particles.unwrap(), last)
+            let (particles, last, recuts) = results.remove(0);
+            (particles.unwrap(), last, recuts)
         }
     }
 }
@@ -117,14 +128,20 @@ fn differences(
 /// `scene` for `steps` steps on 1, 2 and 4 ranks against one process: one
 /// rank bit-identical, more ranks within `round_off` in every field (and
 /// the energies likewise); 4 ranks twice, bit-identical.
-fn equal_to_serial(scene: Scene, steps: usize, round_off: f64) {
+fn equal_to_serial(scene: Scene, steps: usize, round_off: f64, recut_always: bool) {
     let scene = distributable(scene);
-    let (serial, serial_last) = run(&scene, None, steps);
+    let (serial, serial_last, _) = run(&scene, None, steps, false);
     let domain = scene.problem.build(&scene.setup_physics()).unwrap().domain;
     for ranks in [1, 2, 4] {
-        let (state, last) = run(&scene, Some(ranks), steps);
+        let (state, last, recuts) = run(&scene, Some(ranks), steps, recut_always);
+        if recut_always && ranks > 1 {
+            assert!(
+                recuts >= steps as u64 / 2,
+                "{ranks} ranks: only {recuts} re-cuts"
+            );
+        }
         if ranks == 4 {
-            let (again, _) = run(&scene, Some(ranks), steps);
+            let (again, _, _) = run(&scene, Some(ranks), steps, recut_always);
             assert_eq!(state, again, "{ranks} ranks twice: bit-identical");
         }
         let worst = differences(&serial, &state, &domain);
@@ -132,7 +149,7 @@ fn equal_to_serial(scene: Scene, steps: usize, round_off: f64) {
             / serial_last.total_energy.abs().max(1e-300))
         .abs();
         println!(
-            "{} {steps} steps, {ranks} ranks: {}; energy {energy:.1e}",
+            "{} {steps} steps, {ranks} ranks ({recuts} re-cuts): {}; energy {energy:.1e}",
             scene.name,
             worst
                 .iter()
@@ -159,11 +176,12 @@ fn equal_to_serial(scene: Scene, steps: usize, round_off: f64) {
 }
 
 /// Sod's shock tube (an open-ended tube of fixed walls, adiabatic):
-/// the walls, the shock and the contact over ranks.
+/// the walls, the shock and the contact over ranks, the box re-cut at
+/// every step (every imbalance) so that re-cutting and migration run.
 #[test]
-fn sod_over_ranks_equals_one_process() {
+fn sod_over_ranks_equals_one_process_recut_every_step() {
     let scene = Scene::preset("sod", Some(32)).unwrap();
-    equal_to_serial(scene, 50, 1e-11);
+    equal_to_serial(scene, 50, 1e-11, true);
 }
 
 /// Driven isothermal turbulence on a 16^3 box (the driving's mean removed
@@ -171,7 +189,7 @@ fn sod_over_ranks_equals_one_process() {
 #[test]
 fn driven_turbulence_over_ranks_equals_one_process() {
     let scene = Scene::turbulence(16);
-    equal_to_serial(scene, 50, 1e-11);
+    equal_to_serial(scene, 50, 1e-11, false);
 }
 
 /// Orszag-Tang (MHD with cleaning and the resistivity switch): the MHD
@@ -179,5 +197,100 @@ fn driven_turbulence_over_ranks_equals_one_process() {
 #[test]
 fn orszag_tang_over_ranks_equals_one_process() {
     let scene = Scene::preset("orszag-tang", Some(32)).unwrap();
-    equal_to_serial(scene, 30, 1e-11);
+    equal_to_serial(scene, 30, 1e-11, false);
+}
+
+/// Load balance on a clumped state: PHANTOM's developed Mach-7 turbulence
+/// (`../shared/fixtures/phantom/turb32_developed.dump`, 32^3 particles,
+/// density contrast ~1e3; the developed Mach-10 box is the same kind
+/// of state) on 4 ranks. The first cut is by particle count; after one
+/// measurement of the work (neighbours times h iterations), the re-cut
+/// keeps every rank within 10% of the mean work (the cut's granularity is
+/// one of 4096 top cells). Measured: printed by this test.
+#[test]
+fn a_clumped_state_is_balanced_within_ten_per_cent_after_recutting() {
+    let Some(path) = phantom_rs_validation::shared_fixture("phantom/turb32_developed.dump") else {
+        return;
+    };
+    let dump = sph_io::phantom::read(&path).unwrap();
+    let (domain, particles) = dump.gas_particles().unwrap();
+    let mut physics = sph_engine::Physics::new(
+        sph_kernels::KernelChoice::CubicM4,
+        sph_hydro::eos::EquationOfState::Isothermal { sound_speed: 1.0 },
+    );
+    physics.viscosity = sph_hydro::switches::ViscositySwitch::CullenDehnen {
+        alpha_min: 0.0,
+        alpha_max: 1.0,
+    };
+    physics.loop_form = sph_engine::LoopForm::TwoPass;
+    let per_rank = run_in_process(4, |comm| {
+        let mut mine = particles.clone();
+        if comm.rank() != 0 {
+            mine.retain(&vec![false; mine.len()]);
+        }
+        let comm: Arc<dyn Communicator> = Arc::new(comm);
+        let mut sim = Simulation::new_distributed(domain, mine, physics.clone(), comm).unwrap();
+        // Each step measures the work of the evaluation before it (then
+        // re-cuts if the busiest rank is 5% over the mean).
+        let mut measured = Vec::new();
+        for _ in 0..3 {
+            sim.step().unwrap();
+            let stats = sim.parallel_stats().unwrap();
+            measured.push((stats.work, stats.own, stats.ghosts, stats.rebalances));
+        }
+        measured
+    });
+    // The negative control: the same box cut into equal volumes (the top
+    // cells shared by count, not by work) leaves the ranks far apart, so
+    // the 10% bound is not met by any cut.
+    let cells = 1usize << (3 * sph_engine::parallel::decomposition::bits_for(4));
+    let extent = particles.position.iter().fold(
+        (
+            sph_core::Vec3::splat(f64::INFINITY),
+            sph_core::Vec3::splat(f64::NEG_INFINITY),
+        ),
+        |(lo, hi), x| (lo.min(*x), hi.max(*x)),
+    );
+    let by_volume = sph_engine::parallel::decomposition::Decomposition::new(
+        &domain,
+        extent,
+        sph_engine::parallel::decomposition::bits_for(4),
+        &vec![0; cells],
+        4,
+    );
+    let mut counts = [0f64; 4];
+    for x in &particles.position {
+        counts[by_volume.owner_of(*x)] += 1.0;
+    }
+    let volume_imbalance =
+        counts.iter().fold(0.0f64, |m, c| m.max(*c)) / (counts.iter().sum::<f64>() / 4.0);
+    println!(
+        "equal volumes: particles per rank {counts:?}, busiest {volume_imbalance:.3} of the mean"
+    );
+    assert!(
+        volume_imbalance > 1.10,
+        "the control: an equal-volume cut is within 10% ({volume_imbalance:.3})"
+    );
+    for step in 0..3 {
+        let work: Vec<f64> = per_rank.iter().map(|m| m[step].0 as f64).collect();
+        let mean = work.iter().sum::<f64>() / 4.0;
+        let imbalance = work.iter().fold(0.0f64, |m, w| m.max(*w)) / mean;
+        println!(
+            "step {}: work/mean per rank {:?}, own {:?}, ghosts {:?}, re-cuts {}; busiest {imbalance:.3}",
+            step + 1,
+            work.iter()
+                .map(|w| format!("{:.3}", w / mean))
+                .collect::<Vec<_>>(),
+            per_rank.iter().map(|m| m[step].1).collect::<Vec<_>>(),
+            per_rank.iter().map(|m| m[step].2).collect::<Vec<_>>(),
+            per_rank[0][step].3
+        );
+        if step > 0 {
+            assert!(
+                imbalance <= 1.10,
+                "step {}: the busiest rank carries {imbalance:.3} of the mean work",
+                step + 1
+            );
+        }
+    }
 }

@@ -53,7 +53,7 @@ pub mod log;
 mod run;
 pub use log::{LogFormat, LogOptions, PhaseTimes};
 pub use run::{
-    RunEnd, RunOptions, RunSummary, fresh_ev_path, restart_path, resume_run, run_scene,
+    RankShare, RunEnd, RunOptions, RunSummary, fresh_ev_path, restart_path, resume_run, run_scene,
     scene_differences,
 };
 

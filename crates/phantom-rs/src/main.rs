@@ -292,6 +292,16 @@ fn read_scene(path: &Path) -> Result<Scene> {
 
 /// Print what the run did; on a stop, how to continue. Returns the exit
 /// code: 0 when finished, 128 + signal when stopped (the shell's convention).
+/// What this process reports: the log's format, or nothing on a rank of a
+/// distributed run other than 0.
+fn reporting(options: &RunOptions) -> LogFormat {
+    if options.writes() {
+        options.log.format
+    } else {
+        LogFormat::Quiet
+    }
+}
+
 fn report(summary: &RunSummary, output_dir: &Path, format: LogFormat) -> ExitCode {
     let name = &summary.name;
     // Particle updates per second: N per global step, the active
@@ -312,6 +322,22 @@ fn report(summary: &RunSummary, output_dir: &Path, format: LogFormat) -> ExitCod
             summary.wall_seconds,
             summary.ev_path.display()
         );
+    }
+    if format == LogFormat::Human && !summary.ranks.is_empty() {
+        let mean =
+            summary.ranks.iter().map(|r| r.work as f64).sum::<f64>() / summary.ranks.len() as f64;
+        eprintln!("{name}: rank     own  ghosts  halo   MB/eval  work/mean  pass s");
+        for (rank, r) in summary.ranks.iter().enumerate() {
+            eprintln!(
+                "{name}: {rank:4} {:7} {:7} {:5.2} {:9.3} {:10.3} {:7.2}",
+                r.own,
+                r.ghosts,
+                r.ghosts as f64 / r.own.max(1) as f64,
+                r.bytes_per_evaluation / 1e6,
+                r.work as f64 / mean.max(1e-300),
+                r.pass_seconds
+            );
+        }
     }
     match (summary.end, summary.restarts.last()) {
         (RunEnd::Stopped(signal), Some(restart)) => {
@@ -656,7 +682,7 @@ fn real_main() -> Result<ExitCode> {
                 Some(file) => phantom_rs::resume_run(&file, Some(&parsed), &options)?,
                 None => phantom_rs::run_scene(&parsed, &options)?,
             };
-            Ok(report(&summary, &output_dir, options.log.format))
+            Ok(report(&summary, &output_dir, reporting(&options)))
         }
         Command::Restart {
             file,
@@ -687,7 +713,7 @@ fn real_main() -> Result<ExitCode> {
                 }
             };
             let summary = phantom_rs::resume_run(&file, scene.as_ref(), &options)?;
-            Ok(report(&summary, &output_dir, options.log.format))
+            Ok(report(&summary, &output_dir, reporting(&options)))
         }
         Command::Analyse { what } => analyse(what),
         Command::Render {

@@ -52,8 +52,9 @@ impl RunOptions {
         }
     }
 
-    /// Whether this process writes the files: the only one, or rank 0.
-    fn writes(&self) -> bool {
+    /// Whether this process writes the files and reports: the only one, or
+    /// rank 0.
+    pub fn writes(&self) -> bool {
         self.ranks.as_ref().is_none_or(|c| c.rank() == 0)
     }
 }
@@ -121,6 +122,54 @@ pub struct RunSummary {
     pub restarts: Vec<PathBuf>,
     /// This call's wall time by phase.
     pub phases: PhaseTimes,
+    /// Each rank's share of a distributed run, in rank order (empty
+    /// without ranks, and on every rank but 0).
+    pub ranks: Vec<RankShare>,
+}
+
+/// One rank's share of a distributed run, at its end.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RankShare {
+    /// Its own particles and the ghosts of its last evaluation.
+    pub own: u64,
+    /// Ghosts received at the last evaluation.
+    pub ghosts: u64,
+    /// Bytes it sent per evaluation, on average (halo, records, migration).
+    pub bytes_per_evaluation: f64,
+    /// Its work at the last measurement (`sph_engine::parallel::particle_work`).
+    pub work: u64,
+    /// Wall seconds in its density and force passes during the run.
+    pub pass_seconds: f64,
+}
+
+impl RankShare {
+    /// Collective: every rank's share, on rank 0 (empty elsewhere).
+    fn gather(sim: &Simulation, comm: &dyn Communicator, passes: f64) -> Vec<Self> {
+        let Some(stats) = sim.parallel_stats() else {
+            return Vec::new();
+        };
+        let per_evaluation = 8.0 * stats.words_sent as f64 / stats.evaluations.max(1) as f64;
+        let local = [
+            stats.own,
+            stats.ghosts,
+            per_evaluation.to_bits(),
+            stats.work,
+            passes.to_bits(),
+        ];
+        let all = sph_engine::parallel::all_gather(comm, &local);
+        if comm.rank() != 0 {
+            return Vec::new();
+        }
+        all.iter()
+            .map(|w| Self {
+                own: w[0],
+                ghosts: w[1],
+                bytes_per_evaluation: f64::from_bits(w[2]),
+                work: w[3],
+                pass_seconds: f64::from_bits(w[4]),
+            })
+            .collect()
+    }
 }
 
 /// A path for `<name>.ev` in `dir` that does not overwrite an earlier run's
@@ -583,7 +632,15 @@ fn drive(
     }
     out.restart(&sim)?;
     let steps = sim.timings().since(&timings_before);
+    let ranks = match &options.ranks {
+        None => Vec::new(),
+        Some(comm) => {
+            let passes = (steps.density + steps.force).as_secs_f64();
+            RankShare::gather(&sim, &**comm, passes)
+        }
+    };
     Ok(RunSummary {
+        ranks,
         name: scene.name.clone(),
         end,
         steps: sim.steps(),

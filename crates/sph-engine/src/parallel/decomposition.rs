@@ -12,6 +12,9 @@ use sph_core::{Axis, Domain, Vec3};
 /// Morton key of 3 x 6 bits indexes 262144 cells).
 pub const MAX_BITS: u32 = 6;
 
+/// Half the most cells per axis (a ghost search lists at most a whole axis).
+const MAX_SPAN: usize = 1 << (MAX_BITS - 1);
+
 /// Cells and their owners.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Decomposition {
@@ -188,69 +191,108 @@ impl Decomposition {
     /// The distance from `x` to cell `cell` (per-axis indices): through the
     /// nearest periodic image on a periodic axis; an outer cell of an open
     /// axis reaches to infinity.
-    fn distance_to_cell(&self, x: Vec3, cell: [usize; 3]) -> f64 {
-        let n = self.per_axis();
-        let mut d2 = 0.0;
-        for a in 0..3 {
-            let width = (self.hi[a] - self.lo[a]) / n as f64;
-            let lo = self.lo[a] + cell[a] as f64 * width;
-            let gap = if self.periodic[a] {
-                let length = self.hi[a] - self.lo[a];
-                let centre = lo + 0.5 * width;
-                let mut s = x[a] - centre;
-                s -= length * (s / length).round();
-                (s.abs() - 0.5 * width).max(0.0)
-            } else {
-                let lo = if cell[a] == 0 { f64::NEG_INFINITY } else { lo };
-                let hi = if cell[a] == n - 1 {
-                    f64::INFINITY
-                } else {
-                    self.lo[a] + (cell[a] + 1) as f64 * width
-                };
-                (lo - x[a]).max(x[a] - hi).max(0.0)
-            };
-            d2 += gap * gap;
-        }
-        d2.sqrt()
-    }
-
     /// The ranks other than `me` owning a cell within `radius` of `x`,
     /// appended to `out` (each once, in increasing order).
     pub fn ranks_within(&self, x: Vec3, radius: f64, me: usize, out: &mut Vec<usize>) {
+        self.ranks_reaching(x, (radius, radius), |_| 0.0, me, out);
+    }
+
+    /// The ranks other than `me` owning a cell `c` with `x` closer than
+    /// max(`own_reach`, `cell_reach(c)`): the ranks whose particles may
+    /// interact with a particle at `x` that reaches `own_reach`, where a
+    /// cell's particles reach `cell_reach` (at most `reach.1`, the largest;
+    /// `reach.0` is `own_reach`). Appended to `out`, each once, in order.
+    pub fn ranks_reaching(
+        &self,
+        x: Vec3,
+        reach: (f64, f64),
+        cell_reach: impl Fn(usize) -> f64,
+        me: usize,
+        out: &mut Vec<usize>,
+    ) {
         out.clear();
+        let (own_reach, largest) = reach;
+        let search = own_reach.max(largest);
         let n = self.per_axis();
         let home = self.cell_of(x);
-        let mut candidates: [Vec<usize>; 3] = Default::default();
+        // Per axis, the cells within `search` of x and x's gap to each
+        // (each cell once, however far the search wraps a periodic axis).
+        let mut near: [[(usize, f64); 2 * MAX_SPAN + 1]; 3] = [[(0, 0.0); 2 * MAX_SPAN + 1]; 3];
+        let mut count = [0usize; 3];
         for a in 0..3 {
             let width = (self.hi[a] - self.lo[a]) / n as f64;
-            let reach = (radius / width).ceil() as i64 + 1;
-            let c = &mut candidates[a];
-            for o in -reach..=reach {
-                let i = home[a] as i64 + o;
-                if self.periodic[a] {
-                    c.push(i.rem_euclid(n as i64) as usize);
+            let span = ((search / width).ceil() + 1.0).min(n as f64) as i64;
+            let (lo, hi) = if 2 * span + 1 >= n as i64 {
+                // Every cell of the axis (a search as wide as the box).
+                (0, n as i64 - 1)
+            } else {
+                (home[a] as i64 - span, home[a] as i64 + span)
+            };
+            for i in lo..=hi {
+                let cell = if self.periodic[a] {
+                    i.rem_euclid(n as i64) as usize
                 } else if (0..n as i64).contains(&i) {
-                    c.push(i as usize);
+                    i as usize
+                } else {
+                    continue;
+                };
+                let gap = self.axis_gap(x[a], cell, a);
+                if gap < search {
+                    if count[a] == near[a].len() {
+                        break;
+                    }
+                    near[a][count[a]] = (cell, gap * gap);
+                    count[a] += 1;
                 }
             }
-            c.sort_unstable();
-            c.dedup();
         }
-        for &i in &candidates[0] {
-            for &j in &candidates[1] {
-                for &k in &candidates[2] {
-                    let cell = [i, j, k];
-                    let owner = self.owner[morton_key(cell, self.bits)] as usize;
-                    if owner != me
-                        && !out.contains(&owner)
-                        && self.distance_to_cell(x, cell) < radius
-                    {
+        let search2 = search * search;
+        for &(i, gi) in &near[0][..count[0]] {
+            for &(j, gj) in &near[1][..count[1]] {
+                if gi + gj >= search2 {
+                    continue;
+                }
+                for &(k, gk) in &near[2][..count[2]] {
+                    let d2 = gi + gj + gk;
+                    if d2 >= search2 {
+                        continue;
+                    }
+                    let key = morton_key([i, j, k], self.bits);
+                    let owner = self.owner[key] as usize;
+                    if owner == me || out.contains(&owner) {
+                        continue;
+                    }
+                    let r = own_reach.max(cell_reach(key));
+                    if d2 < r * r {
                         out.push(owner);
                     }
                 }
             }
         }
         out.sort_unstable();
+    }
+
+    /// x's distance along axis `a` to cell index `cell` of that axis (through
+    /// the nearest image on a periodic axis; an outer cell of an open axis
+    /// reaches to infinity).
+    fn axis_gap(&self, x: f64, cell: usize, a: usize) -> f64 {
+        let n = self.per_axis();
+        let width = (self.hi[a] - self.lo[a]) / n as f64;
+        let lo = self.lo[a] + cell as f64 * width;
+        if self.periodic[a] {
+            let length = self.hi[a] - self.lo[a];
+            let mut s = x - (lo + 0.5 * width);
+            s -= length * (s / length).round();
+            (s.abs() - 0.5 * width).max(0.0)
+        } else {
+            let hi = if cell == n - 1 {
+                f64::INFINITY
+            } else {
+                lo + width
+            };
+            let lo = if cell == 0 { f64::NEG_INFINITY } else { lo };
+            (lo - x).max(x - hi).max(0.0)
+        }
     }
 
     /// Whether every cell within `radius` of cell `key`'s cells is owned
@@ -346,9 +388,51 @@ mod tests {
         assert_eq!(cut_by_work(&[0; 8], 2), vec![0, 0, 0, 0, 1, 1, 1, 1]);
     }
 
+    /// The distance from `x` to a cell by brute force, written apart from
+    /// the decomposition's own: the cell's box from its index, the three
+    /// periodic images on a periodic axis, the outer cells of the open axis
+    /// (y here) unbounded outward.
+    fn oracle_distance(d: &Decomposition, x: Vec3, cell: [usize; 3]) -> f64 {
+        let n = 1usize << d.bits;
+        let mut d2 = 0.0;
+        for a in 0..3 {
+            let width = (d.hi[a] - d.lo[a]) / n as f64;
+            let mut lo = d.lo[a] + cell[a] as f64 * width;
+            let mut hi = lo + width;
+            let images: &[f64] = if d.periodic[a] {
+                &[-1.0, 0.0, 1.0]
+            } else {
+                if cell[a] == 0 {
+                    lo = f64::NEG_INFINITY;
+                }
+                if cell[a] == n - 1 {
+                    hi = f64::INFINITY;
+                }
+                &[0.0]
+            };
+            let length = d.hi[a] - d.lo[a];
+            let gap = images
+                .iter()
+                .map(|k| {
+                    let y = x[a] + k * length;
+                    if y < lo {
+                        lo - y
+                    } else if y > hi {
+                        y - hi
+                    } else {
+                        0.0
+                    }
+                })
+                .fold(f64::INFINITY, f64::min);
+            d2 += gap * gap;
+        }
+        d2.sqrt()
+    }
+
     /// The ranks a particle is a ghost on are exactly those owning a cell
-    /// within the radius, by brute force over every cell (periodic and
-    /// open axes), and interior cells have none.
+    /// within the radius (or within each cell's own reach), by brute force
+    /// over every cell (periodic and open axes), and interior cells have
+    /// none.
     #[test]
     fn ranks_within_match_a_brute_force_search() {
         let domain = Domain::new(
@@ -374,7 +458,7 @@ mod tests {
             d.ranks_within(x, radius, me, &mut out);
             let mut brute: Vec<usize> = (0..cells)
                 .filter(|&key| {
-                    d.owner(key) != me && d.distance_to_cell(x, morton_cell(key, bits)) < radius
+                    d.owner(key) != me && oracle_distance(&d, x, morton_cell(key, bits)) < radius
                 })
                 .map(|key| d.owner(key))
                 .collect();
@@ -384,6 +468,24 @@ mod tests {
             if d.interior(d.key_of(x), radius, me) {
                 assert!(out.is_empty());
             }
+            // Per-cell reaches: a cell is reached within its own reach or
+            // the particle's.
+            let cell_reach: Vec<f64> = (0..cells)
+                .map(|k| 0.3 * ((k * 7919) % 13) as f64 / 13.0)
+                .collect();
+            let largest = cell_reach.iter().copied().fold(0.0, f64::max);
+            d.ranks_reaching(x, (radius, largest), |c| cell_reach[c], me, &mut out);
+            let mut brute: Vec<usize> = (0..cells)
+                .filter(|&key| {
+                    d.owner(key) != me
+                        && oracle_distance(&d, x, morton_cell(key, bits))
+                            < radius.max(cell_reach[key])
+                })
+                .map(|key| d.owner(key))
+                .collect();
+            brute.sort_unstable();
+            brute.dedup();
+            assert_eq!(out, brute, "x {x:?} reach {radius} and per cell");
         }
     }
 }

@@ -40,29 +40,49 @@ pub(crate) struct RenumberedHalo {
     received: Vec<Vec<u32>>,
 }
 
+/// How far the particles reach in one evaluation: each particle `reach`
+/// times its h (R x the trial headroom x the grid's growth: as far as its
+/// h may grow in the evaluation and still be found by its neighbours'
+/// trial lists), and its consequence per top cell.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Reach {
+    /// Reach per unit h.
+    pub per_h: f64,
+}
+
 impl Halo {
-    /// Send each of this rank's `particles` within `radius` of another
-    /// rank's cells to that rank, and append the ghosts that arrive.
-    /// Collective.
+    /// Send each of this rank's `particles` to every rank owning a cell
+    /// `c` within max(its own reach, the reach of `c`'s particles) of it,
+    /// and append the ghosts that arrive. Collective (it first learns every
+    /// cell's reach from its owner).
     pub fn gather(
         comm: &dyn Communicator,
         decomposition: &Decomposition,
         particles: &mut Particles,
-        radius: f64,
+        reach: Reach,
     ) -> Result<Self, CoreError> {
         let (me, size) = (comm.rank(), comm.size());
         let local = particles.len();
+        // Each cell's reach is its owner's particles' largest.
+        let mut cell_reach = vec![0.0f64; decomposition.cells()];
+        for (x, h) in particles.position.iter().zip(&particles.smoothing_length) {
+            let key = decomposition.key_of(*x);
+            cell_reach[key] = cell_reach[key].max(reach.per_h * h);
+        }
+        super::max_over_ranks(comm, &mut cell_reach);
+        let largest = cell_reach.iter().copied().fold(0.0, f64::max);
         let mut sent: Vec<Vec<u32>> = vec![Vec::new(); size];
         let mut interior: Vec<Option<bool>> = vec![None; decomposition.cells()];
         let mut ranks = Vec::new();
         for (i, &x) in particles.position.iter().enumerate() {
             let key = decomposition.key_of(x);
             let inside =
-                *interior[key].get_or_insert_with(|| decomposition.interior(key, radius, me));
+                *interior[key].get_or_insert_with(|| decomposition.interior(key, largest, me));
             if inside {
                 continue;
             }
-            decomposition.ranks_within(x, radius, me, &mut ranks);
+            let own = reach.per_h * particles.smoothing_length[i];
+            decomposition.ranks_reaching(x, (own, largest), |c| cell_reach[c], me, &mut ranks);
             for &r in &ranks {
                 sent[r].push(i as u32);
             }
@@ -91,6 +111,24 @@ impl Halo {
             received,
             words_sent,
         })
+    }
+
+    /// Whether every one of this rank's particles (the first `own` marks:
+    /// with h `old_h` before the density pass and `new_h` after it) stayed
+    /// within the reach its ghosts were chosen by: then every neighbour of
+    /// an own particle was here, and every particle it reaches elsewhere
+    /// received it. A particle whose h grew further makes every rank try
+    /// again with a larger reach.
+    pub fn reach_held(
+        reach: Reach,
+        radius: f64,
+        own: &[bool],
+        old_h: &[f64],
+        new_h: &[f64],
+    ) -> bool {
+        (0..own.len())
+            .filter(|&i| own[i])
+            .all(|i| radius * new_h[i] <= reach.per_h * old_h[i])
     }
 
     /// How many ghosts arrived.

@@ -22,7 +22,7 @@ pub(crate) mod halo;
 mod world;
 
 pub(crate) use world::World;
-pub use world::{ParallelStats, REBALANCE_THRESHOLD};
+pub use world::{ParallelStats, REBALANCE_THRESHOLD, particle_work};
 
 use sph_core::module::GlobalSum;
 use std::fmt;

@@ -10,6 +10,15 @@ use std::sync::Arc;
 /// the cells are re-cut (the cut itself balances to within one top cell).
 pub const REBALANCE_THRESHOLD: f64 = 0.05;
 
+/// The work of one particle in an evaluation, as the cut balances it:
+/// its neighbours times the h iterations plus one (the density pass walks
+/// the trial list once per iteration, the force pass once), at least 1.
+/// A count, not a time: the cut stays a function of the state, so a rank
+/// count gives bit-identical runs.
+pub fn particle_work(neighbours: u32, evaluations: u32) -> u64 {
+    u64::from(neighbours) * (u64::from(evaluations) + 1) + 1
+}
+
 /// What a rank has done with the others, for the performance figures.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct ParallelStats {
@@ -17,7 +26,10 @@ pub struct ParallelStats {
     pub rank: usize,
     /// The number of ranks.
     pub ranks: usize,
-    /// Ghosts received at the last evaluation.
+    /// This rank's own particles at the last evaluation.
+    pub own: u64,
+    /// Ghosts received at the last evaluation (the halo fraction is
+    /// `ghosts / own`).
     pub ghosts: u64,
     /// Words (8 bytes) this rank sent since the start: halo particles,
     /// their records, and migrating particles.
@@ -27,7 +39,7 @@ pub struct ParallelStats {
     /// Times the cells were re-cut by work.
     pub rebalances: u64,
     /// This rank's work at the last measurement (the sum over its
-    /// particles of their neighbour count plus one).
+    /// particles of [`particle_work`]).
     pub work: u64,
     /// The largest rank's work over the mean at the last measurement.
     pub imbalance: f64,
@@ -39,6 +51,8 @@ pub(crate) struct World {
     pub comm: Arc<dyn Communicator>,
     pub decomposition: Decomposition,
     pub stats: ParallelStats,
+    /// The busiest rank's excess over the mean work that triggers a re-cut.
+    pub threshold: f64,
 }
 
 impl World {
@@ -86,6 +100,7 @@ impl World {
             decomposition: uncut.recut(&work),
             comm,
             stats,
+            threshold: REBALANCE_THRESHOLD,
         };
         world.migrate(particles)?;
         Ok(world)
@@ -123,7 +138,8 @@ impl World {
     }
 
     /// Measure the work of `weights` (one per particle), and when the
-    /// busiest rank carries more than [`REBALANCE_THRESHOLD`] over the mean,
+    /// busiest rank carries more than the threshold over the mean
+    /// ([`REBALANCE_THRESHOLD`] unless set),
     /// re-cut the cells by the work they hold. Returns whether it re-cut
     /// (the caller then migrates). Collective.
     pub fn rebalance_if_needed(&mut self, positions: &[Vec3], weights: &[u64]) -> bool {
@@ -138,7 +154,7 @@ impl World {
         } else {
             1.0
         };
-        if self.stats.imbalance <= 1.0 + REBALANCE_THRESHOLD {
+        if self.stats.imbalance <= 1.0 + self.threshold {
             return false;
         }
         let mut cells = self

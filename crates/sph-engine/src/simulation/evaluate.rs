@@ -3,7 +3,7 @@
 
 use super::*;
 use crate::parallel::RankSums;
-use crate::parallel::halo::{GhostRecords, Halo, RenumberedHalo};
+use crate::parallel::halo::{GhostRecords, Halo, Reach, RenumberedHalo};
 use sph_core::module::{GlobalSum, OneProcess};
 use sph_core::retain_marked;
 
@@ -52,16 +52,22 @@ impl Simulation {
             }
             let radius = kernel.radius() * max_h[0] * TRIAL_HEADROOM * self.grid_growth;
             self.check_box_holds(radius)?;
-            // Over ranks: the other ranks' particles within the search
-            // radius of this rank's cells join as ghosts for this attempt.
+            // Over ranks: the other ranks' particles that may interact with
+            // this rank's join as ghosts for this attempt. A particle reaches
+            // as far as the grid's search does for it: R h x the headroom x
+            // the growth.
+            let reach = Reach {
+                per_h: kernel.radius() * TRIAL_HEADROOM * self.grid_growth,
+            };
             let halo = match &mut self.world {
                 Some(world) => {
                     let halo = Halo::gather(
                         &*world.comm,
                         &world.decomposition,
                         &mut self.particles,
-                        radius,
+                        reach,
                     )?;
+                    world.stats.own = halo.local as u64;
                     world.stats.ghosts = halo.ghosts() as u64;
                     world.stats.words_sent += halo.words_sent;
                     world.stats.evaluations += 1;
@@ -267,7 +273,11 @@ impl Simulation {
                     }),
             };
             let timings = &mut self.timings;
-            let ranks = self.world.as_mut().zip(halo.as_ref());
+            let ranks = self
+                .world
+                .as_mut()
+                .zip(halo.as_ref())
+                .map(|(world, halo)| (world, halo, reach));
             let outcome = match self.physics.loop_form {
                 LoopForm::TwoPass => {
                     with_kernel!(kernel, |k| two_pass(
@@ -582,7 +592,7 @@ fn two_pass<K: Kernel>(
     outputs: PassOutputs<'_>,
     records: &mut PassRecords,
     timings: &mut StepTimings,
-    ranks: Option<(&mut World, &RenumberedHalo)>,
+    ranks: Option<(&mut World, &RenumberedHalo, Reach)>,
 ) -> Result<(), PassFailure> {
     let density_started = Instant::now();
     let PassOutputs {
@@ -643,7 +653,19 @@ fn two_pass<K: Kernel>(
     );
     match ranks {
         None => density_outcome?,
-        Some((world, halo)) => {
+        Some((world, halo, reach)) => {
+            // An own particle whose h outgrew the reach its ghosts were
+            // chosen by may have missed a neighbour (or been missed):
+            // every rank tries again with a larger reach.
+            let new_h: Vec<f64> = density.iter().map(|d| d.h).collect();
+            let density_outcome = density_outcome.and_then(|()| {
+                let held = Halo::reach_held(reach, K::RADIUS, &halo.own, inputs.h, &new_h);
+                if held {
+                    Ok(())
+                } else {
+                    Err(PassFailure::NeedsLargerGrid { index: 0 })
+                }
+            });
             // Every rank passes here, failed or not: the ghosts' records
             // come from their owners only when every density pass held.
             agree_on_failure(&*world.comm, density_outcome)?;

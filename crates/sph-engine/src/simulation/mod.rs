@@ -773,14 +773,14 @@ impl Simulation {
 
     /// Between the drift and the evaluation of a distributed run: re-cut
     /// the box when the work per rank has drifted apart (by the neighbour
-    /// counts of the last evaluation), then move every particle that left
+    /// counts and h iterations of the last evaluation), then move every particle that left
     /// this rank's cells to its owner. Collective; nothing without ranks.
     fn redistribute(&mut self) -> Result<(), EngineError> {
         let Some(world) = &mut self.world else {
             return Ok(());
         };
         let weights: Vec<u64> = (self.results.density.iter())
-            .map(|d| u64::from(d.neighbours) + 1)
+            .map(|d| parallel::particle_work(d.neighbours, d.evaluations))
             .collect();
         if weights.len() == self.particles.len() {
             world.rebalance_if_needed(&self.particles.position, &weights);
@@ -823,6 +823,16 @@ impl Simulation {
                 rank,
                 step: self.steps,
             }),
+        }
+    }
+
+    /// Re-cut the box whenever the busiest rank carries more than
+    /// `threshold` over the mean work (a fraction;
+    /// [`parallel::REBALANCE_THRESHOLD`] by default; 0 re-cuts at every
+    /// imbalance). Nothing without ranks.
+    pub fn set_rebalance_threshold(&mut self, threshold: f64) {
+        if let Some(world) = &mut self.world {
+            world.threshold = threshold.max(0.0);
         }
     }
 
