@@ -19,9 +19,12 @@ independent expectation:
 * splash converts the PHANTOM export to ascii (`splash to ascii`) with the
   same positions and densities;
 * sarracen and splash read the sink particles of a PHANTOM export (a cloud
-  that formed a sink) as /PartType5 holds them.
+  that formed a sink) as /PartType5 holds them;
+* with --phantom-rs-mpi (the binary's MPI build): yt opens the two files a
+  2-rank run writes (`uniform_00001.R.hdf5`) as one snapshot, the same
+  particles as the one-process run's.
 
-Usage: check_clients.py --phantom-rs BINARY --workdir DIR [--require-all]
+Usage: check_clients.py --phantom-rs BINARY --workdir DIR [--phantom-rs-mpi BINARY] [--require-all]
 With --require-all a missing client is a failure, not a skip.
 """
 
@@ -278,16 +281,43 @@ def check_splash(out):
           f"x, m, r_acc as written to {error:.1e} (limit 1e-15, splash's 16 digits)")
 
 
+def check_yt_multifile(out, mpi_binary):
+    """A 2-rank run of the uniform box: yt reads its two files as one."""
+    import yt
+
+    yt.set_log_level(40)
+    work = out.parent
+    args = ["mpirun", "--oversubscribe", "-np", "2"]
+    if shutil.which("id") and subprocess.run(["id", "-u"], capture_output=True, text=True).stdout.strip() == "0":
+        args.append("--allow-run-as-root")
+    sh(*args, mpi_binary, "run", "uniform.toml", "--output-dir", "out-mpi", "--threads", "1", cwd=work)
+    first = work / "out-mpi" / "uniform_00001.0.hdf5"
+    ds = yt.load(str(first))
+    ad = ds.all_data()
+    ids = np.array(ad["PartType0", "ParticleIDs"]).astype(np.int64)
+    mass = float(ad["PartType0", "Masses"].sum().in_units("code_mass"))
+    data, _ = ours(out / "uniform_00001.h5")
+    same = (len(ids) == 4096 and len(np.unique(ids)) == 4096 and ds.parameters["NumFiles"] == 2
+            and abs(mass - data["Masses"].sum()) < 1e-12)
+    check("yt loads a 2-rank run's two files as one snapshot", same,
+          f"{type(ds).__name__}, NumFiles {ds.parameters['NumFiles']}, N = {len(ids)} "
+          f"({len(np.unique(ids))} distinct ids), M = {mass:.15f}")
+
+
 def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("--phantom-rs", required=True, type=Path)
     parser.add_argument("--workdir", required=True, type=Path)
+    parser.add_argument("--phantom-rs-mpi", type=Path)
     parser.add_argument("--require-all", action="store_true")
     args = parser.parse_args()
     out = make_outputs(args.phantom_rs.resolve(), args.workdir.resolve())
     clients = [("h5py", "h5py", check_h5py), ("yt", "yt", check_yt), ("scikit-learn", "sklearn", check_sklearn),
                ("sarracen", "sarracen", check_sarracen), ("sarracen sinks", "sarracen", check_sarracen_sinks),
                ("splash", None, check_splash)]
+    if args.phantom_rs_mpi is not None:
+        mpi = args.phantom_rs_mpi.resolve()
+        clients.append(("yt multi-file", "yt", lambda out: check_yt_multifile(out, mpi)))
     skipped = []
     for name, module, run in clients:
         try:

@@ -371,6 +371,17 @@ fn interop(required: bool) -> Result<()> {
         .arg(target.join("debug/phantom-rs"))
         .arg("--workdir")
         .arg(target.join("interop"));
+    // The MPI build `cargo xtask test` made, when MPI is here: yt reads a
+    // 2-rank run's files as one snapshot.
+    let mpi_binary = target.join("mpi").join("phantom-rs");
+    if mpi_binary.exists() {
+        check.arg("--phantom-rs-mpi").arg(&mpi_binary);
+    } else if std::env::var("PHANTOM_RS_MPI").is_ok_and(|v| v == "required") {
+        bail!(
+            "PHANTOM_RS_MPI=required but there is no MPI build at {}",
+            mpi_binary.display()
+        );
+    }
     if required {
         check.arg("--require-all");
     }

@@ -256,12 +256,21 @@ pub fn resume_run(
     scene: Option<&Scene>,
     options: &RunOptions,
 ) -> Result<RunSummary> {
+    // Over ranks each reads its share of the restart's files (file k on
+    // rank k mod ranks, whatever the number of ranks that wrote them).
+    let contents = match &options.ranks {
+        None => snapshot::read_restart(restart)?,
+        Some(comm) => {
+            let (rank, size) = (comm.rank(), comm.size());
+            snapshot::read_restart_parts(restart, |k| k % size == rank)?
+        }
+    };
     let snapshot::RestartContents {
         meta,
         particles,
         values: pairs,
         arrays,
-    } = snapshot::read_restart(restart)?;
+    } = contents;
     let n = particles.len();
     let stored = Scene::parse(&meta.scene).map_err(|e| {
         anyhow!(
@@ -293,7 +302,7 @@ pub fn resume_run(
         None => Simulation::resume(meta.domain, particles, scene.physics(), integrator),
         Some(comm) => Simulation::resume_distributed(
             meta.domain,
-            first_rank_keeps(particles, ranks),
+            particles,
             scene.physics(),
             integrator,
             Arc::clone(comm),
@@ -363,8 +372,9 @@ fn output_times(scene: &Scene, now: f64) -> impl Iterator<Item = f64> + use<> {
 }
 
 struct Outputs<'a> {
-    /// Whether this process writes the files (rank 0 of a distributed run).
-    writes: bool,
+    /// The ranks of a distributed run (each writes its file of every
+    /// snapshot and restart), or `None`.
+    ranks: Option<&'a Arc<dyn Communicator>>,
     scene: &'a Scene,
     scene_text: String,
     dir: &'a Path,
@@ -397,21 +407,24 @@ impl Outputs<'_> {
             self.driver.next_snapshot as usize,
         );
         let meta = self.meta(sim);
-        let gathered = gather(sim)?;
-        let Some(particles) = gathered
-            .as_ref()
-            .map(|g| g.as_ref())
-            .filter(|_| self.writes)
-        else {
-            self.driver.next_snapshot += 1;
-            return Ok(());
-        };
         if run.snapshot_format.hdf5() {
-            snapshot::write(&path, particles, &meta, run.compress)
-                .with_context(|| format!("writing snapshot {}", path.display()))?;
-            self.snapshots.push(path.clone());
+            match self.part(sim) {
+                None => snapshot::write(&path, sim.particles(), &meta, run.compress)
+                    .with_context(|| format!("writing snapshot {}", path.display()))?,
+                Some(part) => {
+                    let mine = snapshot::part_path(&path, part.index);
+                    snapshot::write_part(&mine, sim.particles(), &meta, run.compress, part)
+                        .with_context(|| format!("writing snapshot {}", mine.display()))?;
+                }
+            }
+            self.snapshots.push(self.first_file(&path));
         }
-        if run.snapshot_format.phantom() {
+        // A PHANTOM dump is one file: over ranks, gathered on rank 0.
+        let gathered = match run.snapshot_format.phantom() {
+            true => gather(sim)?,
+            false => None,
+        };
+        if let Some(particles) = gathered.as_ref().map(|g| g.as_ref()) {
             // PHANTOM names its dumps <name>_NNNNN, without an extension.
             let dump = path.with_extension("");
             let header = crate::dump_header(&meta, Some(self.scene), particles.thermal().is_some());
@@ -446,34 +459,73 @@ impl Outputs<'_> {
             values: &pairs,
             arrays: &arrays,
         };
-        let gathered = gather(sim)?;
+        let meta = self.meta(sim);
+        match self.part(sim) {
+            None => snapshot::write_restart(&path, sim.particles(), &meta, &state)
+                .with_context(|| format!("writing restart {}", path.display()))?,
+            Some(part) => {
+                let mine = snapshot::part_path(&path, part.index);
+                snapshot::write_restart_part(&mine, sim.particles(), &meta, &state, part)
+                    .with_context(|| format!("writing restart {}", mine.display()))?;
+            }
+        }
         self.driver = after;
-        let Some(particles) = gathered
-            .as_ref()
-            .map(|g| g.as_ref())
-            .filter(|_| self.writes)
-        else {
-            return Ok(path);
-        };
-        snapshot::write_restart(&path, particles, &self.meta(sim), &state)
-            .with_context(|| format!("writing restart {}", path.display()))?;
         if let Some(old) = index.checked_sub(2) {
             let old = restart_path(self.dir, &self.scene.name, old);
-            if old.exists() {
-                std::fs::remove_file(&old)
-                    .with_context(|| format!("removing the old restart {}", old.display()))?;
+            for file in self.own_files(&old) {
+                if file.exists() {
+                    std::fs::remove_file(&file)
+                        .with_context(|| format!("removing the old restart {}", file.display()))?;
+                }
             }
         }
         self.busy += started.elapsed();
-        Ok(path)
+        Ok(self.first_file(&path))
     }
 
     fn kept_restarts(&self) -> Vec<PathBuf> {
         let next = self.driver.next_restart;
         (next.saturating_sub(2)..next)
-            .map(|k| restart_path(self.dir, &self.scene.name, k))
+            .map(|k| self.first_file(&restart_path(self.dir, &self.scene.name, k)))
             .filter(|p| p.exists())
             .collect()
+    }
+
+    /// This rank's file of a snapshot over ranks (collective: the total
+    /// count); `None` without ranks.
+    fn part(&self, sim: &Simulation) -> Option<snapshot::FilePart> {
+        let comm = self.ranks?;
+        Some(snapshot::FilePart {
+            index: comm.rank(),
+            files: comm.size(),
+            total_particles: sim.total_particles(),
+        })
+    }
+
+    /// The file that names a snapshot written at `path`: itself, or file 0
+    /// of a multi-file one (what yt and `phantom-rs restart` open).
+    fn first_file(&self, path: &Path) -> PathBuf {
+        match self.ranks {
+            None => path.to_path_buf(),
+            Some(_) => snapshot::part_path(path, 0),
+        }
+    }
+
+    /// The files of the restart at `path` this process removes: the one
+    /// file; over ranks, this rank's (rank, rank + ranks, ...: a restart
+    /// written by more ranks leaves none behind).
+    fn own_files(&self, path: &Path) -> Vec<PathBuf> {
+        match self.ranks {
+            None => vec![path.to_path_buf()],
+            Some(comm) => {
+                let (rank, size) = (comm.rank(), comm.size());
+                (0..)
+                    .map(|k| rank + k * size)
+                    .map(|index| snapshot::part_path(path, index))
+                    .take_while(|p| p.exists())
+                    .collect()
+            }
+        }
     }
 }
 
@@ -527,7 +579,7 @@ fn drive(
             .with_context(ev_context)?;
     }
     let mut out = Outputs {
-        writes,
+        ranks: options.ranks.as_ref(),
         scene,
         scene_text: scene.to_commented_toml(),
         dir,

@@ -2,8 +2,9 @@
 //! (docs/parallel.md): `mpirun -np 1, 2, 4` on Sod's shock tube and on the
 //! driven 32^3 turbulence box, compared particle by particle (by id) with
 //! the serial run's last snapshot; repeated runs bit-identical; a restart
-//! written by 4 ranks continued on 2 and on 1 equal to the uninterrupted
-//! run.
+//! written by 4 ranks (4 files) continued on 2 and on 1 equal to the
+//! uninterrupted run. A distributed run writes one file per rank
+//! (`name_NNNNN.R.hdf5`), read here as one snapshot from its file 0.
 //!
 //! Needs the binary built with the `mpi` feature and `mpirun`:
 //! `cargo xtask test` builds it and names it in `PHANTOM_RS_MPI_BINARY`.
@@ -67,9 +68,26 @@ fn is_root() -> bool {
         .is_ok_and(|o| String::from_utf8_lossy(&o.stdout).trim() == "0")
 }
 
-/// The particles of a snapshot, in id order.
-fn by_id(path: &Path) -> Particles {
-    let (_, mut p) = sph_io::snapshot::read(path).unwrap();
+/// The particles of snapshot `name` in `dir`, in id order: its one file,
+/// or every file of a distributed run's (`name.R.hdf5`, read from file 0),
+/// which must then hold `ranks` files.
+fn by_id(dir: &Path, name: &str, ranks: Option<usize>) -> Particles {
+    let single = dir.join(format!("{name}.h5"));
+    let path = match ranks.filter(|&n| n > 1) {
+        None => single,
+        Some(n) => {
+            for k in 0..n {
+                let part = sph_io::snapshot::part_path(&single, k);
+                assert!(part.exists(), "{} is missing", part.display());
+            }
+            assert!(
+                !sph_io::snapshot::part_path(&single, n).exists(),
+                "{n} files only"
+            );
+            sph_io::snapshot::part_path(&single, 0)
+        }
+    };
+    let (_, mut p) = sph_io::snapshot::read(&path).unwrap();
     let mut order: Vec<u32> = (0..p.len() as u32).collect();
     order.sort_by_key(|&i| p.id[i as usize]);
     p.permute(&order);
@@ -152,7 +170,7 @@ fn ranks_equal_serial(problem: &str, resolution: &str, end_time: f64, round_off:
     let file = scene(&binary, &dir, problem, resolution, (end_time, None));
     let run = |ranks: Option<usize>, out: &str| {
         phantom(&binary, ranks, &dir, &["run", &file, "--output-dir", out]);
-        by_id(&dir.join(out).join(format!("{problem}_00000.h5")))
+        by_id(&dir.join(out), &format!("{problem}_00000"), ranks)
     };
     let serial = run(None, "serial");
     for ranks in [1, 2, 4] {
@@ -215,7 +233,7 @@ fn a_restart_from_four_ranks_continues_on_two_and_on_one() {
         &dir,
         &["run", &file, "--output-dir", "whole"],
     );
-    let whole = by_id(&dir.join("whole/sod_00002.h5"));
+    let whole = by_id(&dir.join("whole"), "sod_00002", Some(4));
     // The first half on 4 ranks: its restart at t = 0.05.
     let half = scene(&binary, &dir, "sod", "32", (0.05, Some(0.05)));
     phantom(
@@ -224,7 +242,7 @@ fn a_restart_from_four_ranks_continues_on_two_and_on_one() {
         &dir,
         &["run", &half, "--output-dir", "half"],
     );
-    let restart = dir.join("half/sod_restart_00000.h5");
+    let restart = sph_io::snapshot::part_path(&dir.join("half/sod_restart_00000.h5"), 0);
     let restart = restart.to_str().unwrap();
     for (ranks, out) in [(Some(2), "on2"), (None, "on1")] {
         phantom(
@@ -233,7 +251,7 @@ fn a_restart_from_four_ranks_continues_on_two_and_on_one() {
             &dir,
             &["restart", restart, "--end-time", "0.1", "--output-dir", out],
         );
-        let continued = by_id(&dir.join(out).join("sod_00002.h5"));
+        let continued = by_id(&dir.join(out), "sod_00002", ranks);
         let worst = differences(&whole, &continued);
         println!(
             "restart from 4 ranks on {ranks:?}: {}",

@@ -65,6 +65,59 @@ pub fn snapshot_path(dir: &Path, name: &str, index: usize) -> PathBuf {
     dir.join(format!("{name}_{index:05}.h5"))
 }
 
+/// Which file of a snapshot a file is: a distributed run writes one per
+/// rank, in GADGET's multi-file layout (`name_NNNNN.R.hdf5` beside each
+/// other, `/Header/NumFilesPerSnapshot` the number of files,
+/// `NumPart_ThisFile` this file's particles and `NumPart_Total` all of
+/// them), which yt opens as one snapshot from its file 0 and [`read`]
+/// reads whole from any of its files.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FilePart {
+    /// This file's number, in `0..files`.
+    pub index: usize,
+    /// The files of the snapshot.
+    pub files: usize,
+    /// The gas particles over every file.
+    pub total_particles: u64,
+}
+
+impl FilePart {
+    /// The one file of a snapshot of `particles` particles.
+    pub fn whole(particles: usize) -> Self {
+        Self {
+            index: 0,
+            files: 1,
+            total_particles: particles as u64,
+        }
+    }
+}
+
+/// The path of file `index` of the snapshot written at `path` (as
+/// [`snapshot_path`] names it): `name_NNNNN.h5` -> `name_NNNNN.R.hdf5`.
+/// The `.hdf5` of GADGET's and SWIFT's multi-file snapshots, which yt's
+/// GADGET frontend requires to find the other files from file 0.
+pub fn part_path(path: &Path, index: usize) -> PathBuf {
+    let stem = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    path.with_file_name(format!("{stem}.{index}.hdf5"))
+}
+
+/// The path of file `index` of the multi-file snapshot one of whose files
+/// is `path` (`name_NNNNN.R.hdf5`).
+fn sibling(path: &Path, index: usize) -> PathBuf {
+    let stem = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let base = match stem.rsplit_once('.') {
+        Some((base, number)) if number.parse::<usize>().is_ok() => base.to_string(),
+        _ => stem,
+    };
+    path.with_file_name(format!("{base}.{index}.hdf5"))
+}
+
 pub(crate) fn h5err(path: &Path) -> impl Fn(hdf5::Error) -> SnapshotError + '_ {
     move |e| SnapshotError::Hdf5 {
         path: path.display().to_string(),
@@ -84,7 +137,20 @@ pub fn write(
     meta: &SnapshotMeta,
     gzip: bool,
 ) -> Result<(), SnapshotError> {
-    write_with_state(path, particles, meta, gzip, &RestartState::default())
+    let part = FilePart::whole(particles.len());
+    write_with_state(path, particles, meta, gzip, &RestartState::default(), part)
+}
+
+/// Write file `part` of a multi-file snapshot (its particles, at `path`,
+/// which [`part_path`] names) atomically. The sinks are written to file 0.
+pub fn write_part(
+    path: &Path,
+    particles: &Particles,
+    meta: &SnapshotMeta,
+    gzip: bool,
+    part: FilePart,
+) -> Result<(), SnapshotError> {
+    write_with_state(path, particles, meta, gzip, &RestartState::default(), part)
 }
 
 /// What a restart stores beside the particles, in `/Restart`: named
@@ -107,7 +173,26 @@ pub fn write_restart(
     meta: &SnapshotMeta,
     state: &RestartState<'_>,
 ) -> Result<(), SnapshotError> {
-    write_with_state(path, particles, meta, false, state)
+    write_with_state(
+        path,
+        particles,
+        meta,
+        false,
+        state,
+        FilePart::whole(particles.len()),
+    )
+}
+
+/// Write file `part` of a multi-file restart (as [`write_part`]; every
+/// file holds the same `/Restart` values, and its own particles' arrays).
+pub fn write_restart_part(
+    path: &Path,
+    particles: &Particles,
+    meta: &SnapshotMeta,
+    state: &RestartState<'_>,
+    part: FilePart,
+) -> Result<(), SnapshotError> {
+    write_with_state(path, particles, meta, false, state, part)
 }
 
 /// What a restart file holds: metadata, particles, and the named values
@@ -125,9 +210,100 @@ pub struct RestartContents {
 }
 
 /// Read a restart: metadata, particles and the `/Restart` values and
-/// arrays.
+/// arrays (every file of a multi-file restart, in file order).
 pub fn read_restart(path: &Path) -> Result<RestartContents, SnapshotError> {
-    let (meta, particles) = read(path)?;
+    read_restart_parts(path, |_| true)
+}
+
+/// Read the files of a restart that `wanted` selects by number (a
+/// single-file restart is file 0; the metadata and values always come
+/// back): a rank of a distributed run reads its share of the files.
+pub fn read_restart_parts(
+    path: &Path,
+    wanted: impl Fn(usize) -> bool,
+) -> Result<RestartContents, SnapshotError> {
+    let files = file_count(path)?;
+    let mut whole: Option<RestartContents> = None;
+    for index in (0..files).filter(|&k| wanted(k)) {
+        let file = if files == 1 {
+            path.to_path_buf()
+        } else {
+            sibling(path, index)
+        };
+        let part = read_restart_file(&file)?;
+        match &mut whole {
+            None => whole = Some(part),
+            Some(w) => {
+                append_particles(&mut w.particles, &part.particles, &file)?;
+                for ((_, values), (_, more)) in w.arrays.iter_mut().zip(part.arrays) {
+                    values.extend(more);
+                }
+            }
+        }
+    }
+    match whole {
+        Some(w) => {
+            if files > 1 && (0..files).all(&wanted) {
+                check_total(&sibling(path, 0), w.particles.len())?;
+            }
+            Ok(w)
+        }
+        None => {
+            // No file wanted: the metadata and values, no particles.
+            let first = if files == 1 {
+                path.to_path_buf()
+            } else {
+                sibling(path, 0)
+            };
+            let mut w = read_restart_file(&first)?;
+            let none = vec![false; w.particles.len()];
+            w.particles.retain(&none);
+            for (_, values) in &mut w.arrays {
+                values.clear();
+            }
+            Ok(w)
+        }
+    }
+}
+
+/// `/Header/NumFilesPerSnapshot` of the snapshot at `path` (1 when absent).
+fn file_count(path: &Path) -> Result<usize, SnapshotError> {
+    let e = h5err(path);
+    let file = hdf5::File::open(path).map_err(&e)?;
+    let files = file
+        .group("Header")
+        .and_then(|h| h.attr("NumFilesPerSnapshot"))
+        .and_then(|a| a.read_scalar::<i32>())
+        .unwrap_or(1);
+    Ok(files.max(1) as usize)
+}
+
+/// Append `more` (read from `path`) to `all`: the same field groups.
+fn append_particles(
+    all: &mut Particles,
+    more: &Particles,
+    path: &Path,
+) -> Result<(), SnapshotError> {
+    let mut words = Vec::new();
+    let indices: Vec<usize> = (0..more.len()).collect();
+    more.pack(&indices, &mut words);
+    if more.groups() != all.groups() {
+        return Err(SnapshotError::Invalid {
+            path: path.display().to_string(),
+            message: "its fields differ from the snapshot's other files".into(),
+        });
+    }
+    all.append_packed(&words, more.len())
+        .map(|_| ())
+        .map_err(|err| SnapshotError::Invalid {
+            path: path.display().to_string(),
+            message: err.to_string(),
+        })
+}
+
+/// One file of a restart.
+fn read_restart_file(path: &Path) -> Result<RestartContents, SnapshotError> {
+    let (meta, particles) = read_file(path)?;
     let e = h5err(path);
     let file = hdf5::File::open(path).map_err(&e)?;
     let group = file.group("Restart").map_err(|_| SnapshotError::Invalid {
@@ -174,10 +350,11 @@ fn write_with_state(
     meta: &SnapshotMeta,
     gzip: bool,
     state: &RestartState<'_>,
+    part: FilePart,
 ) -> Result<(), SnapshotError> {
     crate::atomic::replace_with(
         path,
-        |tmp| write_file(tmp, particles, meta, gzip, state),
+        |tmp| write_file(tmp, particles, meta, gzip, state, part),
         |p, e| SnapshotError::Hdf5 {
             path: p.display().to_string(),
             message: e.to_string(),
@@ -191,6 +368,7 @@ fn write_file(
     meta: &SnapshotMeta,
     gzip: bool,
     state: &RestartState<'_>,
+    part: FilePart,
 ) -> Result<(), SnapshotError> {
     let e = h5err(path);
     let file = hdf5::File::create(path).map_err(&e)?;
@@ -241,9 +419,14 @@ fn write_file(
             .create("BoxSize")
             .map_err(&e)?;
     }
+    // The sinks are file 0's.
+    let sinks: &[Sink] = if part.index == 0 { &meta.sinks } else { &[] };
     let mut counts: [u32; 6] = [n as u32, 0, 0, 0, 0, 0];
-    counts[SINK_TYPE] = meta.sinks.len() as u32;
-    let high: [u32; 6] = [(n as u64 >> 32) as u32, 0, 0, 0, 0, 0];
+    counts[SINK_TYPE] = sinks.len() as u32;
+    let total = part.total_particles;
+    let mut totals: [u32; 6] = [total as u32, 0, 0, 0, 0, 0];
+    totals[SINK_TYPE] = meta.sinks.len() as u32;
+    let high: [u32; 6] = [(total >> 32) as u32, 0, 0, 0, 0, 0];
     header
         .new_attr_builder()
         .with_data(&counts)
@@ -251,7 +434,7 @@ fn write_file(
         .map_err(&e)?;
     header
         .new_attr_builder()
-        .with_data(&counts)
+        .with_data(&totals)
         .create("NumPart_Total")
         .map_err(&e)?;
     header
@@ -282,7 +465,7 @@ fn write_file(
         .new_attr::<i32>()
         .create("NumFilesPerSnapshot")
         .map_err(&e)?
-        .write_scalar(&1)
+        .write_scalar(&(part.files as i32))
         .map_err(&e)?;
     header
         .new_attr::<i32>()
@@ -389,7 +572,7 @@ fn write_file(
         let d = spec.dimensions;
         describe(&dataset, spec.description, [d.length, d.mass, d.time], path)?;
     }
-    write_sinks(&file, &meta.sinks, path)?;
+    write_sinks(&file, sinks, path)?;
     file.flush().map_err(&e)?;
     Ok(())
 }
@@ -425,8 +608,55 @@ pub(crate) fn describe(
     Ok(())
 }
 
-/// Read a snapshot written by [`write()`]: its metadata and particles.
+/// Read a snapshot written by [`write()`] (or every file of one written by
+/// [`write_part`], from any of its files): its metadata and particles.
 pub fn read(path: &Path) -> Result<(SnapshotMeta, Particles), SnapshotError> {
+    let files = file_count(path)?;
+    if files == 1 {
+        return read_file(path);
+    }
+    let first = sibling(path, 0);
+    let (meta, mut particles) = read_file(&first)?;
+    for index in 1..files {
+        let file = sibling(path, index);
+        let (_, more) = read_file(&file)?;
+        append_particles(&mut particles, &more, &file)?;
+    }
+    check_total(&first, particles.len())?;
+    Ok((meta, particles))
+}
+
+/// The files of a multi-file snapshot must hold the `NumPart_Total` its
+/// file 0 announces (a file left over from another run would not).
+fn check_total(first: &Path, found: usize) -> Result<(), SnapshotError> {
+    let e = h5err(first);
+    let header = hdf5::File::open(first)
+        .map_err(&e)?
+        .group("Header")
+        .map_err(&e)?;
+    let low: Vec<u32> = header
+        .attr("NumPart_Total")
+        .and_then(|a| a.read_raw())
+        .map_err(&e)?;
+    let high: Vec<u32> = header
+        .attr("NumPart_Total_HighWord")
+        .and_then(|a| a.read_raw())
+        .unwrap_or_default();
+    let total = u64::from(low.first().copied().unwrap_or(0))
+        | (u64::from(high.first().copied().unwrap_or(0)) << 32);
+    if total != found as u64 {
+        return Err(SnapshotError::Invalid {
+            path: first.display().to_string(),
+            message: format!(
+                "NumPart_Total announces {total} gas particles but the snapshot's files hold {found}"
+            ),
+        });
+    }
+    Ok(())
+}
+
+/// One file of a snapshot.
+fn read_file(path: &Path) -> Result<(SnapshotMeta, Particles), SnapshotError> {
     let e = h5err(path);
     let invalid = |message: String| SnapshotError::Invalid {
         path: path.display().to_string(),

@@ -374,3 +374,89 @@ fn phantom_dumps_keep_unit_gravity_in_phantoms_constant() {
         assert_eq!(dump.units(), units);
     }
 }
+
+/// A snapshot in three files (a distributed run's layout, `name.R.hdf5`):
+/// read from any of its files it is the three parts in file order, bit for
+/// bit, with NumFilesPerSnapshot and NumPart_Total as GADGET's; a restart
+/// read file by file gives each file's share; a missing file, or a file
+/// from another snapshot, is an error naming the file.
+#[test]
+fn a_snapshot_in_files_reads_back_whole_from_any_file() {
+    let dir = scratch("parts");
+    let all = random_particles(30);
+    let shares = [0..7, 7..19, 19..30];
+    let path = snapshot_path(&dir, "parts", 4);
+    let mut meta = meta();
+    meta.sinks = vec![Sink {
+        id: 99,
+        position: Vec3::splat(0.1),
+        velocity: Vec3::ZERO,
+        mass: 0.5,
+        spin: Vec3::ZERO,
+        accretion_radius: 0.01,
+    }];
+    let values = [("time", 0.25)];
+    let state = snapshot::RestartState {
+        values: &values,
+        arrays: &[],
+    };
+    for (index, share) in shares.iter().enumerate() {
+        let mut mine = all.clone();
+        let keep: Vec<bool> = (0..all.len()).map(|i| share.contains(&i)).collect();
+        mine.retain(&keep);
+        let part = snapshot::FilePart {
+            index,
+            files: 3,
+            total_particles: 30,
+        };
+        let file = snapshot::part_path(&path, index);
+        snapshot::write_part(&file, &mine, &meta, false, part).unwrap();
+        let restart = snapshot::part_path(&dir.join("parts_restart.h5"), index);
+        snapshot::write_restart_part(&restart, &mine, &meta, &state, part).unwrap();
+    }
+    assert!(snapshot::part_path(&path, 0).ends_with("parts_00004.0.hdf5"));
+    for index in 0..3 {
+        let (read_meta, particles) = snapshot::read(&snapshot::part_path(&path, index)).unwrap();
+        assert_eq!(particles, all, "read from file {index}");
+        assert_eq!(read_meta.sinks, meta.sinks, "the sinks, from file 0");
+    }
+    let file0 = hdf5::File::open(snapshot::part_path(&path, 0)).unwrap();
+    let header = file0.group("Header").unwrap();
+    let files: i32 = header
+        .attr("NumFilesPerSnapshot")
+        .unwrap()
+        .read_scalar()
+        .unwrap();
+    let this: Vec<u32> = header.attr("NumPart_ThisFile").unwrap().read_raw().unwrap();
+    let total: Vec<u32> = header.attr("NumPart_Total").unwrap().read_raw().unwrap();
+    assert_eq!((files, this[0], total[0]), (3, 7, 30));
+    // A restart by file: files 0 and 2 on one rank of two, 1 on the other.
+    let restart = snapshot::part_path(&dir.join("parts_restart.h5"), 0);
+    let even = snapshot::read_restart_parts(&restart, |k| k % 2 == 0).unwrap();
+    let odd = snapshot::read_restart_parts(&restart, |k| k % 2 == 1).unwrap();
+    assert_eq!(even.particles.len() + odd.particles.len(), 30);
+    assert_eq!(odd.particles.id, all.id[7..19].to_vec());
+    assert_eq!(even.values, vec![("time".to_string(), 0.25)]);
+    let none = snapshot::read_restart_parts(&restart, |_| false).unwrap();
+    assert!(none.particles.is_empty() && none.values == even.values);
+    // File 1 of another snapshot in its place: the count is wrong.
+    let other = random_particles(3);
+    let part = snapshot::FilePart {
+        index: 1,
+        files: 3,
+        total_particles: 3,
+    };
+    snapshot::write_part(&snapshot::part_path(&path, 1), &other, &meta, false, part).unwrap();
+    let err = snapshot::read(&snapshot::part_path(&path, 0))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("parts_00004.0.hdf5") && err.contains("NumPart_Total"),
+        "{err}"
+    );
+    std::fs::remove_file(snapshot::part_path(&path, 2)).unwrap();
+    let err = snapshot::read(&snapshot::part_path(&path, 0))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("parts_00004.2.hdf5"), "{err}");
+}

@@ -5,13 +5,15 @@
 //! that a plain build of the workspace needs no MPI).
 //!
 //! `Mpi::initialize` starts MPI for the process (once) and gives the
-//! world's communicator; each collective of the engine is one
-//! `MPI_Alltoall` of the message sizes and one `MPI_Alltoallv` of the
-//! words. The engine calls MPI from the thread that called
+//! world's communicator; the engine's exchange is one `MPI_Alltoall` of
+//! the message sizes and one `MPI_Alltoallv` of the words, its maxima and
+//! integer sums one `MPI_Allreduce` (exact in any order). The engine calls MPI from the thread that called
 //! `Mpi::initialize` only (never from inside its rayon loops), so MPI's
 //! default single-thread level suffices.
 //!
 //! ```no_run
+//! # #[cfg(feature = "mpi")]
+//! # fn main() {
 //! use sph_engine::parallel::{Communicator, sum_in_rank_order};
 //!
 //! // Under `mpirun -np 4`: every rank adds its rank, in rank order.
@@ -20,6 +22,9 @@
 //! let mut total = [world.rank() as f64];
 //! sum_in_rank_order(&world, &mut total);
 //! assert_eq!(total[0], (0..world.size()).sum::<usize>() as f64);
+//! # }
+//! # #[cfg(not(feature = "mpi"))]
+//! # fn main() {}
 //! ```
 
 #[cfg(feature = "mpi")]

@@ -1,5 +1,6 @@
 //! MPI started for the process, and its world as the engine's communicator.
 
+use mpi::collective::SystemOperation;
 use mpi::datatype::{Partition, PartitionMut};
 use mpi::topology::SimpleCommunicator;
 use mpi::traits::*;
@@ -71,6 +72,24 @@ impl EngineCommunicator for MpiWorld {
 
     fn size(&self) -> usize {
         self.size
+    }
+
+    fn as_dyn(&self) -> &dyn EngineCommunicator {
+        self
+    }
+
+    /// `MPI_Allreduce` with `MPI_MAX`: exact, whatever the order.
+    fn max_each(&self, values: &mut [f64]) {
+        let world = SimpleCommunicator::world();
+        let local = values.to_vec();
+        world.all_reduce_into(&local[..], values, SystemOperation::max());
+    }
+
+    /// `MPI_Allreduce` with `MPI_SUM` on integers: exact, whatever the order.
+    fn sum_each(&self, values: &mut [u64]) {
+        let world = SimpleCommunicator::world();
+        let local = values.to_vec();
+        world.all_reduce_into(&local[..], values, SystemOperation::sum());
     }
 
     fn exchange(&self, outgoing: Vec<Vec<u64>>) -> Vec<Vec<u64>> {

@@ -40,6 +40,34 @@ pub trait Communicator: Send + Sync + fmt::Debug {
     /// rank's own included) and return what each rank sent to this one,
     /// indexed by the sending rank.
     fn exchange(&self, outgoing: Vec<Vec<u64>>) -> Vec<Vec<u64>>;
+
+    /// Collective: each of `values` replaced by its largest value over the
+    /// ranks (exact in any order). The default gathers every rank's values
+    /// (words x ranks on each rank); an MPI implementation reduces instead
+    /// (`MPI_Allreduce`, log(ranks) steps), which the per-cell arrays of
+    /// the halo and the re-cut need at many ranks.
+    fn max_each(&self, values: &mut [f64]) {
+        let words: Vec<u64> = values.iter().map(|v| v.to_bits()).collect();
+        let all = all_gather(self.as_dyn(), &words);
+        for (k, v) in values.iter_mut().enumerate() {
+            *v = all
+                .iter()
+                .map(|w| f64::from_bits(w[k]))
+                .fold(f64::NEG_INFINITY, f64::max);
+        }
+    }
+
+    /// Collective: each of `values` replaced by its sum over the ranks
+    /// (exact: integers; as [`Communicator::max_each`] for its cost).
+    fn sum_each(&self, values: &mut [u64]) {
+        let all = all_gather(self.as_dyn(), values);
+        for (k, v) in values.iter_mut().enumerate() {
+            *v = all.iter().map(|w| w[k]).sum();
+        }
+    }
+
+    /// `self` as a trait object (for the provided methods).
+    fn as_dyn(&self) -> &dyn Communicator;
 }
 
 /// Collective: every rank's `local` words, indexed by rank.
@@ -59,14 +87,7 @@ pub fn sum_in_rank_order(comm: &dyn Communicator, values: &mut [f64]) {
 
 /// Collective: each of `values` replaced by its largest value over the ranks.
 pub fn max_over_ranks(comm: &dyn Communicator, values: &mut [f64]) {
-    let words: Vec<u64> = values.iter().map(|v| v.to_bits()).collect();
-    let all = all_gather(comm, &words);
-    for (k, v) in values.iter_mut().enumerate() {
-        *v = all
-            .iter()
-            .map(|w| f64::from_bits(w[k]))
-            .fold(f64::NEG_INFINITY, f64::max);
-    }
+    comm.max_each(values);
 }
 
 /// Collective: the smallest `value` over the ranks.
@@ -79,10 +100,7 @@ pub fn min_over_ranks(comm: &dyn Communicator, value: f64) -> f64 {
 /// Collective: each of `values` replaced by its sum over the ranks (exact:
 /// integers).
 pub fn sum_counts(comm: &dyn Communicator, values: &mut [u64]) {
-    let all = all_gather(comm, values);
-    for (k, v) in values.iter_mut().enumerate() {
-        *v = all.iter().map(|w| w[k]).sum();
-    }
+    comm.sum_each(values);
 }
 
 /// A communicator's sums as the [`GlobalSum`] a body force takes.
@@ -133,6 +151,10 @@ pub struct InProcessRank {
 }
 
 impl Communicator for InProcessRank {
+    fn as_dyn(&self) -> &dyn Communicator {
+        self
+    }
+
     fn rank(&self) -> usize {
         self.rank
     }
