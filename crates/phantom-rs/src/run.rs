@@ -130,7 +130,7 @@ pub struct RunSummary {
 /// One rank's share of a distributed run, at its end.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RankShare {
-    /// Its own particles and the ghosts of its last evaluation.
+    /// Its own particles at its last evaluation.
     pub own: u64,
     /// Ghosts received at the last evaluation.
     pub ghosts: u64,
