@@ -12,7 +12,11 @@
 //!   `interop-setup` makes their venv and installs splash.
 //! * `turb-mach10` — the headline job: driven Mach-10 turbulence, run and
 //!   analysed, written up in `target/turb-mach10/report.md`.
+//! * `collapse-jet` — the seed's Fig. 1: a magnetised cloud collapses to the
+//!   first core and launches a jet (`target/collapse-jet/report.md`;
+//!   `--quick`, a small cloud to the first core, runs in `test`).
 
+mod collapse_jet;
 mod macro_bench;
 
 use anyhow::{Context, Result, bail};
@@ -55,6 +59,9 @@ enum Task {
     TurbMach10(TurbArgs),
     /// Driven Mach-0.3 turbulence with the viscosity switch (the seed's Fig. 4 case).
     TurbSubsonic(TurbArgs),
+    /// The magnetised collapse to the first core and its jet (the seed's
+    /// Fig. 1), set-up to report (DIR/report.md).
+    CollapseJet(collapse_jet::CollapseArgs),
     /// The accuracy-cost atlas: docs/accuracy.md and docs/figures/accuracy/.
     Accuracy {
         /// A 3-minute smoke run into target/accuracy-quick/ (part of `test`).
@@ -97,6 +104,13 @@ struct TurbArgs {
     /// End time in crossing times T = L/(2 M c_s) (default: 20 for Mach 10, 10 for Mach 0.3).
     #[arg(long)]
     t_end: Option<f64>,
+    #[command(flatten)]
+    job: JobArgs,
+}
+
+/// The options every run-and-report job takes.
+#[derive(clap::Args)]
+struct JobArgs {
     /// Where the snapshots and report go (default: `target/<task>`).
     #[arg(long)]
     output_dir: Option<PathBuf>,
@@ -121,6 +135,7 @@ fn main() -> ExitCode {
         Task::TurbMach10(args) => turb_mach10(&args),
         Task::TurbSubsonic(args) => turb_subsonic(&args),
         Task::Accuracy { quick } => accuracy(quick),
+        Task::CollapseJet(args) => collapse_jet::collapse_jet(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -237,6 +252,10 @@ fn test(extra: &[String]) -> Result<()> {
     // The accuracy atlas's smoke run: every row present, every order above its problem's floor.
     accuracy(true)?;
     phase("accuracy --quick");
+    // The collapse to the first core, small: it collapses on the free-fall
+    // time with div B under control (the jet itself needs the full run).
+    collapse_jet::collapse_jet(&collapse_jet::CollapseArgs::quick())?;
+    phase("collapse-jet --quick");
     // Real clients (yt, h5py, sarracen, scikit-learn, splash) when present;
     // required when PHANTOM_RS_INTEROP=required (as .ci/run sets it).
     let required = std::env::var("PHANTOM_RS_INTEROP").is_ok_and(|v| v == "required");
@@ -731,11 +750,12 @@ impl TurbArgs {
             resolution: self.resolution as usize,
             crossing_times,
             output_dir: self
+                .job
                 .output_dir
                 .clone()
                 .unwrap_or_else(|| root().join("target").join(job.command)),
-            threads: self.threads,
-            analyse_only: self.analyse_only,
+            threads: self.job.threads,
+            analyse_only: self.job.analyse_only,
         })
     }
 }

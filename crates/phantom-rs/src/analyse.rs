@@ -30,6 +30,10 @@ pub struct Snapshot {
     pub particles: Particles,
     /// The isothermal sound speed, when the run was isothermal.
     pub sound_speed: Option<f64>,
+    /// The code units (cgs of one code length, mass, time).
+    pub units: sph_core::units::CodeUnits,
+    /// The sink particles.
+    pub sinks: Vec<sph_core::Sink>,
 }
 
 impl Snapshot {
@@ -54,6 +58,8 @@ impl Snapshot {
                     kernel,
                     particles,
                     sound_speed,
+                    units: meta.units,
+                    sinks: meta.sinks,
                 })
             }
             crate::Format::Phantom => {
@@ -66,6 +72,9 @@ impl Snapshot {
                     Some(1.0) => dump.header_real("polyk").map(f64::sqrt),
                     _ => None,
                 };
+                let sinks = dump
+                    .sinks()
+                    .map_err(|e| anyhow!("{}: {e}", path.display()))?;
                 Ok(Self {
                     path: path.to_path_buf(),
                     time: dump.header_real("time").unwrap_or(0.0),
@@ -73,6 +82,8 @@ impl Snapshot {
                     kernel: KernelChoice::CubicM4,
                     particles,
                     sound_speed,
+                    units: dump.units(),
+                    sinks,
                 })
             }
         }
@@ -613,27 +624,63 @@ pub enum RenderField {
     MagneticField,
 }
 
-/// Renders a map of a snapshot: projected along `axis` (column density;
-/// other fields are density-weighted along the line of sight) or sliced at
-/// `slice_at` along it.
-pub fn render(
-    snapshot: &Snapshot,
-    field: RenderField,
-    axis: usize,
-    pixels: usize,
-    slice_at: Option<f64>,
-) -> Result<Vec<u8>> {
+/// What `render` draws, and where.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RenderRequest {
+    /// The field.
+    pub field: RenderField,
+    /// The axis looked along (0, 1, 2).
+    pub axis: usize,
+    /// Pixels across the map.
+    pub pixels: usize,
+    /// Slice at this coordinate along the axis instead of projecting.
+    pub slice_at: Option<f64>,
+    /// A square window of this side about this centre (code units);
+    /// `None`: the whole (bounded) domain.
+    pub window: Option<(Vec3, f64)>,
+}
+
+/// Renders a map of a snapshot: projected along the request's axis
+/// (column density; other fields are density-weighted along the line of
+/// sight) or sliced along it, over the domain or a window of it.
+pub fn render(snapshot: &Snapshot, request: &RenderRequest) -> Result<Vec<u8>> {
+    let &RenderRequest {
+        field,
+        axis,
+        pixels,
+        slice_at,
+        window,
+    } = request;
     let domain = &snapshot.domain;
-    let (min, max) = (domain.min(), domain.max());
     let spec_axes = match axis {
         0 => [1, 2],
         1 => [0, 2],
         _ => [0, 1],
     };
     let [h_axis, v_axis] = spec_axes;
-    let lengths = domain.lengths();
+    let (min, max, periodic) = match window {
+        Some((centre, side)) => {
+            if !(side.is_finite() && side > 0.0 && centre.is_finite()) {
+                bail!("the window's side {side} must be finite and > 0, its centre finite");
+            }
+            let half = Vec3::splat(0.5 * side);
+            (centre - half, centre + half, [false, false])
+        }
+        None => (
+            domain.min(),
+            domain.max(),
+            [
+                domain.boundaries()[h_axis] == Boundary::Periodic,
+                domain.boundaries()[v_axis] == Boundary::Periodic,
+            ],
+        ),
+    };
+    let lengths = max - min;
     if !(lengths[h_axis].is_finite() && lengths[v_axis].is_finite()) {
-        bail!("{}: maps need a bounded domain", snapshot.path.display());
+        bail!(
+            "{}: the domain is unbounded: give a window (--width, --centre)",
+            snapshot.path.display()
+        );
     }
     let aspect = lengths[v_axis] / lengths[h_axis];
     let spec = MapSpec {
@@ -641,10 +688,7 @@ pub fn render(
         min: [min[h_axis], min[v_axis]],
         length: [lengths[h_axis], lengths[v_axis]],
         pixels: [pixels, ((pixels as f64 * aspect).round() as usize).max(1)],
-        periodic: [
-            domain.boundaries()[h_axis] == Boundary::Periodic,
-            domain.boundaries()[v_axis] == Boundary::Periodic,
-        ],
+        periodic,
     };
     let p = &snapshot.particles;
     let values: Option<Vec<f64>> = match field {
@@ -670,7 +714,8 @@ pub fn render(
         RenderField::Velocity(d) => format!("v{}", axis_name[d]),
         RenderField::MagneticField => "|B|".to_string(),
     };
-    let period = (domain.boundaries()[axis] == Boundary::Periodic).then_some(lengths[axis]);
+    let period =
+        (domain.boundaries()[axis] == Boundary::Periodic).then_some(domain.lengths()[axis]);
     let inputs = MapInputs {
         view,
         values: values.as_deref(),
@@ -778,4 +823,79 @@ fn column_density_signed<K: sph_kernels::Kernel>(
         spec,
     )?;
     Ok(plus - minus)
+}
+
+/// The outflow of one snapshot about its first core (`analyse outflow`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OutflowRow {
+    /// Simulation time (code units).
+    pub time: f64,
+    /// The centre: the most massive sink's position, else the densest particle's.
+    pub centre: Vec3,
+    /// Whether the centre is a sink.
+    pub sink: bool,
+    /// The outflow, in code units.
+    pub flow: sph_analysis::outflow::Outflow,
+}
+
+/// The outflow criteria in physical units (`analyse outflow`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OutflowUnits {
+    /// Gas above this height off the disc, in au ...
+    pub min_height_au: f64,
+    /// ... and within this distance of the core, in au ...
+    pub max_radius_au: f64,
+    /// Moving away from it faster than this, in km/s.
+    pub min_speed_km_s: f64,
+    /// The opening angle's mass fraction.
+    pub angle_fraction: f64,
+}
+
+/// The outflow of each snapshot (`sph_analysis::outflow`) about its first
+/// core: the most massive sink (its velocity the frame), or without one
+/// the densest particle, in the frame of the gas's centre of mass.
+pub fn outflows(snapshots: &[Snapshot], criteria: &OutflowUnits) -> Result<Vec<OutflowRow>> {
+    snapshots
+        .iter()
+        .map(|s| {
+            let units = &s.units;
+            let code = sph_analysis::outflow::OutflowCriteria {
+                min_height: criteria.min_height_au * sph_core::units::AU_CM / units.length_cm,
+                max_radius: criteria.max_radius_au * sph_core::units::AU_CM / units.length_cm,
+                min_speed: criteria.min_speed_km_s * 1e5 / units.velocity_cgs(),
+                angle_fraction: criteria.angle_fraction,
+            };
+            let p = &s.particles;
+            if p.is_empty() {
+                bail!("{}: no gas particles", s.path.display());
+            }
+            let (centre, frame, sink) =
+                match s.sinks.iter().max_by(|a, b| a.mass.total_cmp(&b.mass)) {
+                    Some(sink) => (sink.position, sink.velocity, true),
+                    None => {
+                        let densest = (0..p.len())
+                            .max_by(|&a, &b| p.density[a].total_cmp(&p.density[b]))
+                            .expect("not empty");
+                        let mass: f64 = p.mass.iter().sum();
+                        let momentum =
+                            (0..p.len()).fold(Vec3::ZERO, |acc, i| acc + p.velocity[i] * p.mass[i]);
+                        (p.position[densest], momentum / mass, false)
+                    }
+                };
+            let flow = sph_analysis::outflow::measure_outflow(
+                &p.position,
+                &p.velocity,
+                &p.mass,
+                centre,
+                frame,
+                &code,
+            );
+            Ok(OutflowRow {
+                time: s.time,
+                centre,
+                sink,
+                flow,
+            })
+        })
+        .collect()
 }

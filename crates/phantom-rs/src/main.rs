@@ -1,8 +1,9 @@
 //! `phantom-rs`: set up and run SPH scenes.
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result, anyhow, bail};
 use clap::{Parser, Subcommand};
 use phantom_rs::{Format, LogFormat, LogOptions, RunEnd, RunOptions, RunSummary};
+use sph_core::Vec3;
 use sph_io::Scene;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -27,11 +28,13 @@ enum Command {
         /// turbulence | turbulence-subsonic | sod | shock-tube | sedov | blast |
         /// kelvin-helmholtz | uniform | brio-wu | alfven-wave | tensile-test |
         /// orszag-tang | mhd-rotor | field-loop | evrard | polytrope |
-        /// boss-bodenheimer (the last three self-gravitating, with a
-        /// [gravity] section; boss-bodenheimer with [units] and [sinks])
+        /// boss-bodenheimer | magnetised-collapse (the last four
+        /// self-gravitating, with a [gravity] section; the last two with
+        /// [units] and [sinks])
         problem: String,
         /// Resolution (particles across the left half of a shock tube; about
-        /// how many particles for evrard, polytrope and boss-bodenheimer;
+        /// how many particles for evrard, polytrope and boss-bodenheimer, in
+        /// the sphere for magnetised-collapse;
         /// lattice cells otherwise).
         #[arg(long)]
         resolution: Option<usize>,
@@ -108,6 +111,14 @@ enum Command {
         /// Pixels across the map.
         #[arg(long, default_value_t = 512)]
         pixels: usize,
+        /// Draw a square window of this side (code units) instead of the
+        /// whole domain (needed for an open one).
+        #[arg(long)]
+        width: Option<f64>,
+        /// The window's centre x,y,z (code units); `sink`: the most massive
+        /// sink's position (default: the origin).
+        #[arg(long)]
+        centre: Option<String>,
         /// The PNG to write.
         #[arg(short, long, default_value = "map.png")]
         output: PathBuf,
@@ -239,6 +250,29 @@ enum Analyse {
         /// Snapshots.
         #[arg(required = true)]
         snapshots: Vec<PathBuf>,
+        /// CSV table to write.
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+    },
+    /// The bipolar outflow about the first core per snapshot: speeds, mass,
+    /// momentum and opening angle above and below the disc (physical units).
+    Outflow {
+        /// Snapshots (with [units]).
+        #[arg(required = true)]
+        snapshots: Vec<PathBuf>,
+        /// Gas this far off the disc plane (au) ...
+        #[arg(long, default_value_t = 20.0)]
+        min_height: f64,
+        /// ... within this distance of the core (au; the default is about
+        /// the magnetised-collapse sphere's radius, 2674 au) ...
+        #[arg(long, default_value_t = 2500.0)]
+        max_radius: f64,
+        /// ... moving away from it faster than this (km/s) is outflow.
+        #[arg(long, default_value_t = 0.5)]
+        min_speed: f64,
+        /// The opening angle holds this fraction of the outflow's mass.
+        #[arg(long, default_value_t = 0.9)]
+        angle_fraction: f64,
         /// CSV table to write.
         #[arg(short, long)]
         output: Option<PathBuf>,
@@ -561,6 +595,69 @@ fn analyse(what: Analyse) -> Result<ExitCode> {
             })?;
             write_png(&plot, &png)?;
         }
+        Analyse::Outflow {
+            snapshots,
+            min_height,
+            max_radius,
+            min_speed,
+            angle_fraction,
+            output,
+        } => {
+            let snapshots = a::read_all(&snapshots)?;
+            let criteria = a::OutflowUnits {
+                min_height_au: min_height,
+                max_radius_au: max_radius,
+                min_speed_km_s: min_speed,
+                angle_fraction,
+            };
+            let rows = a::outflows(&snapshots, &criteria)?;
+            let mut csv = String::from(
+                "time,time_yr,centre_is_sink,above_max_km_s,above_mean_km_s,above_mass_msun,\
+                 above_angle_deg,below_max_km_s,below_mean_km_s,below_mass_msun,below_angle_deg,\
+                 momentum_msun_km_s\n",
+            );
+            for (row, snap) in rows.iter().zip(&snapshots) {
+                let u = &snap.units;
+                let kms = u.velocity_cgs() / 1e5;
+                let msun = u.mass_g / sph_core::units::SOLAR_MASS_G;
+                let (up, down) = (&row.flow.above, &row.flow.below);
+                // In the CSV's column order.
+                let values = [
+                    row.time,
+                    row.time * u.time_s / sph_core::units::YEAR_S,
+                    f64::from(u8::from(row.sink)),
+                    up.max_speed * kms,
+                    up.mean_speed * kms,
+                    up.mass * msun,
+                    up.opening_angle_degrees,
+                    down.max_speed * kms,
+                    down.mean_speed * kms,
+                    down.mass * msun,
+                    down.opening_angle_degrees,
+                    row.flow.momentum() * msun * kms,
+                ];
+                let v = |i: usize| values[i];
+                println!(
+                    "t = {:.5} ({:.0} yr): above {:.2} km/s max, {:.2} mean, {:.2e} Msun, {:.1} deg; \
+                     below {:.2} max, {:.2} mean, {:.2e} Msun, {:.1} deg",
+                    v(0),
+                    v(1),
+                    v(3),
+                    v(4),
+                    v(5),
+                    v(6),
+                    v(7),
+                    v(8),
+                    v(9),
+                    v(10),
+                );
+                let fields: Vec<String> = values.iter().map(f64::to_string).collect();
+                csv += &(fields.join(",") + "\n");
+            }
+            if let Some(path) = output {
+                write_csv(&path, &csv)?;
+            }
+        }
         Analyse::Divb { snapshots, output } => {
             let snapshots = a::read_all(&snapshots)?;
             let rows = a::divergence(&snapshots)?;
@@ -722,6 +819,8 @@ fn real_main() -> Result<ExitCode> {
             project,
             slice,
             pixels,
+            width,
+            centre,
             output,
             threads,
         } => {
@@ -743,7 +842,34 @@ fn real_main() -> Result<ExitCode> {
                 other => bail!("--project {other}: expected x, y or z"),
             };
             let snap = phantom_rs::analyse::Snapshot::read(&snapshot)?;
-            let png = phantom_rs::analyse::render(&snap, field, axis, pixels, slice)?;
+            let centre = match centre.as_deref() {
+                None => Vec3::ZERO,
+                Some("sink") => snap
+                    .sinks
+                    .iter()
+                    .max_by(|a, b| a.mass.total_cmp(&b.mass))
+                    .map(|s| s.position)
+                    .ok_or_else(|| anyhow!("--centre sink: {} has no sinks", snapshot.display()))?,
+                Some(text) => {
+                    let xyz: Vec<f64> = text
+                        .split(',')
+                        .map(|v| v.trim().parse::<f64>())
+                        .collect::<std::result::Result<_, _>>()
+                        .map_err(|e| anyhow!("--centre {text}: {e} (expected x,y,z or sink)"))?;
+                    match xyz[..] {
+                        [x, y, z] => Vec3::new(x, y, z),
+                        _ => bail!("--centre {text}: expected three numbers x,y,z or sink"),
+                    }
+                }
+            };
+            let request = phantom_rs::analyse::RenderRequest {
+                field,
+                axis,
+                pixels,
+                slice_at: slice,
+                window: width.map(|w| (centre, w)),
+            };
+            let png = phantom_rs::analyse::render(&snap, &request)?;
             write_png(&output, &png)?;
             Ok(ExitCode::SUCCESS)
         }

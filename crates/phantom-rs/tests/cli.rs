@@ -888,7 +888,54 @@ fn analyses_and_renders_the_phantom_fixture() {
         String::from_utf8_lossy(&out.stderr)
     );
 
+    // A square window about a point (the way to map an open domain).
+    let out = run(
+        &[
+            "render",
+            d,
+            "--width",
+            "0.5",
+            "--centre",
+            "0.1,0.2,0.3",
+            "--pixels",
+            "100",
+            "-o",
+            "window.png",
+        ],
+        &dir,
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(dir.join("window.png").exists());
+    // The outflow table runs on any snapshot (this box has no disc: one row).
+    let out = run(&["analyse", "outflow", d, "-o", "outflow.csv"], &dir);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let csv = std::fs::read_to_string(dir.join("outflow.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 2, "{csv}");
+    assert!(csv.starts_with("time,time_yr,centre_is_sink,above_max_km_s"));
+
     // Bad input names the culprit and leaves no file behind.
+    for (centre, culprit) in [("1,2", "--centre 1,2"), ("sink", "has no sinks")] {
+        let out = run(
+            &[
+                "render", d, "--width", "0.5", "--centre", centre, "-o", "bad.png",
+            ],
+            &dir,
+        );
+        assert!(!out.status.success());
+        assert!(
+            String::from_utf8_lossy(&out.stderr).contains(culprit),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
     let out = run(
         &["render", d, "--field", "temperature", "-o", "bad.png"],
         &dir,

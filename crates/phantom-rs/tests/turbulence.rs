@@ -62,6 +62,8 @@ fn driven_box(timesteps: Timesteps, momentum_bound: f64) {
                 kernel: scene.physics.kernel,
                 particles: sim.particles().clone(),
                 sound_speed: Some(1.0),
+                units: scene.code_units(),
+                sinks: Vec::new(),
             });
         }
     }

@@ -11,6 +11,8 @@
 //!   and the b of sigma_s^2 = ln(1 + b^2 M^2);
 //! * [`divergence`]: statistics of h|div B|/|B|;
 //! * [`map`]: column-density projections and slices with the SPH kernel;
+//! * [`outflow`]: the bipolar outflow of a collapsing core (speeds, mass,
+//!   momentum and opening angle above and below the disc);
 //! * [`plot`]: PNG maps with a colour bar and line plots (plotters with an
 //!   embedded DejaVu Sans font, so nothing is needed from the system).
 //!
@@ -46,6 +48,7 @@
 pub mod divergence;
 pub mod grid;
 pub mod map;
+pub mod outflow;
 pub mod pdf;
 pub mod plot;
 pub mod spectrum;

@@ -133,6 +133,15 @@ enum Footprint<'k> {
     Slice,
 }
 
+/// A column footprint wider than this many pixels along either axis, on a
+/// map open on both axes, is normalised by the kernel's integral (F carries
+/// unit weight: m F(r/h)/h^2 integrates to m) instead of by its own pixel
+/// sum, and visited only where it covers the map: the two normalisations
+/// differ by the midpoint rule's O((pixel/h)^2), below 1e-4 at this width,
+/// while the pixel sum of a particle 1e4 pixels across (the free surface
+/// of an open cloud seen in a small window) costs 1e8 kernel evaluations.
+const EXACT_FOOTPRINT_PIXELS: i64 = 256;
+
 /// Splats the selected particles onto the map. `coefficient` is m for a
 /// column or a density slice, (m/rho) A for a slice of A; `offset` is the
 /// distance of the particle from the slice plane (unused for columns).
@@ -176,6 +185,24 @@ fn splat<K: Kernel>(
                 let x = particles.position[a];
                 let h = particles.smoothing_length[a];
                 let [(ilo, ihi), (jlo, jhi)] = ranges[s as usize];
+                let wide = (ihi - ilo).max(jhi - jlo) >= EXACT_FOOTPRINT_PIXELS;
+                if let (Footprint::Column(column), true, false, false) =
+                    (&footprint, wide, spec.periodic[0], spec.periodic[1])
+                {
+                    let last_column = (first + columns) as i64 - 1;
+                    let last_row = spec.pixels[1] as i64 - 1;
+                    // m F(r/h)/h^2: the column density (mass per area) directly.
+                    let scale = coefficient / (h * h);
+                    for i in ilo.max(first as i64)..=ihi.min(last_column) {
+                        let px = spec.min[0] + (i as f64 + 0.5) * size[0] - x[ax];
+                        for j in jlo.max(0)..=jhi.min(last_row) {
+                            let py = spec.min[1] + (j as f64 + 0.5) * size[1] - x[ay];
+                            let w = column.value((px * px + py * py).sqrt() / h);
+                            block[[i as usize - first, j as usize]] += scale * w;
+                        }
+                    }
+                    continue;
+                }
                 weights.clear();
                 let mut sum = 0.0;
                 for i in ilo..=ihi {
@@ -319,5 +346,47 @@ mod tests {
         check(CubicM4);
         check(QuinticM6);
         check(WendlandC4);
+    }
+
+    /// A footprint wider than `EXACT_FOOTPRINT_PIXELS` takes the kernel's
+    /// own normalisation: wholly on the map it still carries its mass (to
+    /// the midpoint rule's O((pixel/h)^2): 1e-4 bound), a window over a
+    /// corner of it holds the whole map's values there, and a narrow
+    /// footprint (the pixel-sum path) carries its mass to round-off.
+    #[test]
+    fn a_wide_footprint_carries_its_mass_and_is_cut_by_a_window() {
+        let map_of = |h: f64, min: [f64; 2], length: f64, pixels: usize| {
+            let position = [sph_core::Vec3::new(0.1, -0.2, 0.0)];
+            let view = ParticleView {
+                position: &position,
+                mass: &[2.0],
+                smoothing_length: &[h],
+                density: &[1.0],
+            };
+            let spec = MapSpec {
+                axis: 2,
+                min,
+                length: [length, length],
+                pixels: [pixels, pixels],
+                periodic: [false, false],
+            };
+            let area = spec.pixel_size()[0] * spec.pixel_size()[1];
+            (column_density(CubicM4, &view, &spec).unwrap(), area)
+        };
+        // Support 2h = 0.4: 800 pixels across.
+        let (whole, area) = map_of(0.2, [-0.5, -0.6], 1.0, 1000);
+        let carried = whole.sum() * area / 2.0;
+        assert!((carried - 1.0).abs() < 1e-4, "carried {carried}");
+        let (window, _) = map_of(0.2, [0.0, -0.3], 0.1, 100);
+        for (i, j) in [(0, 0), (50, 70), (99, 99)] {
+            let expected = whole[[500 + i, 300 + j]];
+            assert!(expected > 0.0);
+            assert!(
+                (window[[i, j]] / expected - 1.0).abs() < 1e-12,
+                "pixel {i}, {j}"
+            );
+        }
+        let (narrow, area) = map_of(0.02, [-0.5, -0.6], 1.0, 1000);
+        assert!((narrow.sum() * area / 2.0 - 1.0).abs() < 1e-12);
     }
 }

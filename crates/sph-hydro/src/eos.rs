@@ -29,7 +29,8 @@ pub enum EquationOfState {
     },
     /// PHANTOM's barotropic EOS for collapse (`ieos = 8`,
     /// `eos_barotropic.f90`; PHYSICS_REFERENCE.md §11): isothermal at
-    /// `sound_speed` below the first critical density, then P ~ rho^gamma_i
+    /// `sound_speed` below the first critical density (and above the
+    /// [`WarmMedium`]'s, when there is one), then P ~ rho^gamma_i
     /// above the i-th, continuous at each:
     /// P = c0^2 rho (rho/rho_1)^(g1-1) ... for rho_1 <= rho < rho_2, and so
     /// on; c_s^2 = gamma_i P/rho (gamma_0 = 1). No energy equation. In code
@@ -43,7 +44,68 @@ pub enum EquationOfState {
         critical_densities: [f64; 3],
         /// gamma_1, gamma_2, gamma_3 above each (each >= 1).
         gammas: [f64; 3],
+        /// A warmer, thinner medium below rho_0 (`None`: isothermal at
+        /// `sound_speed` down to rho = 0).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        warm_medium: Option<WarmMedium>,
     },
+}
+
+/// The warm branch of PHANTOM's barotropic EOS (`eos_barotropic.f90`:
+/// `polyk2`, `rhocrit0`, `drhocrit`), which lets a cold cloud sit in
+/// pressure balance inside a thin medium (the sphere-in-box set-up):
+/// P/rho = c_w^2 below rho_T = rho_0 (1 - transition), the cold c0^2 from
+/// rho_0 up, and between them log(P/rho) linear in log rho. The sound
+/// speed there is sqrt(P/rho), as PHANTOM's (gamma = 1): dP/drho is
+/// negative across the transition (P falls as rho rises), so no true sound
+/// speed exists; the signal speed keeps the isothermal form.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WarmMedium {
+    /// c_w, the medium's isothermal sound speed.
+    pub sound_speed: f64,
+    /// rho_0, where the cold branch begins (below rho_1).
+    pub density: f64,
+    /// (rho_0 - rho_T)/rho_0 in [0, 1): the width of the transition (0: a
+    /// jump at rho_0). PHANTOM's default is 0.5.
+    #[serde(default = "half")]
+    pub transition: f64,
+}
+
+fn half() -> f64 {
+    0.5
+}
+
+impl WarmMedium {
+    /// P/rho at `rho` below rho_0 (`None` from rho_0 up, the cold branches'
+    /// range).
+    fn p_over_rho(&self, cold: f64, rho: f64) -> Option<f64> {
+        let warm = self.sound_speed * self.sound_speed;
+        let start = self.density * (1.0 - self.transition);
+        if rho < start {
+            Some(warm)
+        } else if rho < self.density {
+            // log(P/rho) from log c_w^2 at rho_T to log c0^2 at rho_0.
+            let fraction = (rho / start).ln() / (self.density / start).ln();
+            Some(warm * (cold / warm).powf(fraction))
+        } else {
+            None
+        }
+    }
+
+    /// The medium of the sphere-in-box set-up (PHANTOM's
+    /// `setup_sphereinbox.f90`): pressure balance with a cloud of sound
+    /// speed `cold_sound_speed` across a density contrast `contrast`
+    /// (c_w = c0 sqrt(contrast)), rho_0 = 4 rho_medium and the transition
+    /// from 2 rho_medium (PHANTOM's rho_0 = rho_medium contrast/7.5 for
+    /// contrast 30, with drhocrit = 0.5).
+    pub fn pressure_balance(cold_sound_speed: f64, contrast: f64, medium_density: f64) -> Self {
+        Self {
+            sound_speed: cold_sound_speed * contrast.sqrt(),
+            density: 4.0 * medium_density,
+            transition: 0.5,
+        }
+    }
 }
 
 impl EquationOfState {
@@ -62,6 +124,7 @@ impl EquationOfState {
             sound_speed: sound_speed_cgs / units.velocity_cgs(),
             critical_densities: [1e-14 / rho, 1e-10 / rho, 1e-3 / rho],
             gammas: [1.4, 1.1, 5.0 / 3.0],
+            warm_medium: None,
         }
     }
 
@@ -71,9 +134,13 @@ impl EquationOfState {
         sound_speed: f64,
         densities: &[f64; 3],
         gammas: &[f64; 3],
+        warm_medium: Option<&WarmMedium>,
         rho: f64,
     ) -> (f64, f64) {
         let mut p_over_rho = sound_speed * sound_speed;
+        if let Some(warm) = warm_medium.and_then(|w| w.p_over_rho(p_over_rho, rho)) {
+            return (warm, 1.0);
+        }
         let mut gamma = 1.0;
         for i in 0..3 {
             if rho < densities[i] {
@@ -112,9 +179,15 @@ impl EquationOfState {
                 sound_speed,
                 critical_densities,
                 gammas,
+                ref warm_medium,
             } => {
-                let (p_over_rho, gamma) =
-                    Self::barotropic(sound_speed, &critical_densities, &gammas, rho);
+                let (p_over_rho, gamma) = Self::barotropic(
+                    sound_speed,
+                    &critical_densities,
+                    &gammas,
+                    warm_medium.as_ref(),
+                    rho,
+                );
                 ThermoState {
                     pressure: p_over_rho * rho,
                     sound_speed: (gamma * p_over_rho).sqrt(),
@@ -140,8 +213,28 @@ impl EquationOfState {
                 sound_speed,
                 critical_densities,
                 gammas,
+                warm_medium,
             } => {
                 require_positive("sound_speed", sound_speed)?;
+                if let Some(warm) = warm_medium {
+                    require_positive("warm_medium.sound_speed", warm.sound_speed)?;
+                    require_positive("warm_medium.density", warm.density)?;
+                    if warm.density >= critical_densities[0] {
+                        return Err(ParamError::new(
+                            "warm_medium.density",
+                            format!(
+                                "{} must lie below the first critical density {}",
+                                warm.density, critical_densities[0]
+                            ),
+                        ));
+                    }
+                    if !(0.0..1.0).contains(&warm.transition) {
+                        return Err(ParamError::new(
+                            "warm_medium.transition",
+                            format!("{} must lie in [0, 1)", warm.transition),
+                        ));
+                    }
+                }
                 for (i, &rho) in critical_densities.iter().enumerate() {
                     require_positive("critical_densities", rho)?;
                     if i > 0 && rho <= critical_densities[i - 1] {
@@ -174,6 +267,7 @@ mod tests {
             sound_speed: 2.0,
             critical_densities: [1.0, 10.0, 1e4],
             gammas: [1.4, 1.1, 5.0 / 3.0],
+            warm_medium: None,
         };
         eos.validate().unwrap();
         let p = |rho: f64| eos.state(rho, 0.0).pressure;
@@ -214,6 +308,7 @@ mod tests {
             sound_speed,
             critical_densities,
             gammas,
+            ..
         } = EquationOfState::phantom_barotropic(&units, 2.19e4)
         else {
             unreachable!()
@@ -226,8 +321,67 @@ mod tests {
             sound_speed,
             critical_densities: [1.0, 0.5, 2.0],
             gammas,
+            warm_medium: None,
         };
         assert_eq!(bad.validate().unwrap_err().key, "critical_densities");
+    }
+
+    /// The warm branch: the medium of a cloud at contrast 30 has 30 times
+    /// its P/rho, so the two are in pressure balance (P equal to 1e-12);
+    /// P/rho is continuous at rho_T and rho_0 and log-linear between;
+    /// above rho_0 the cold branches are untouched; bad keys are named.
+    #[test]
+    fn the_warm_medium_balances_the_cloud_and_joins_the_cold_branch() {
+        let (cold, contrast, rho_cloud) = (0.3, 30.0, 1.0);
+        let rho_medium = rho_cloud / contrast;
+        let warm = WarmMedium::pressure_balance(cold, contrast, rho_medium);
+        let with = |warm_medium| EquationOfState::Barotropic {
+            sound_speed: cold,
+            critical_densities: [1e3, 1e7, 1e14],
+            gammas: [1.4, 1.1, 5.0 / 3.0],
+            warm_medium,
+        };
+        let eos = with(Some(warm));
+        eos.validate().unwrap();
+        let p = |rho: f64| eos.state(rho, 0.0).pressure;
+        assert!((p(rho_medium) / p(rho_cloud) - 1.0).abs() < 1e-12);
+        let p_over_rho = |rho: f64| p(rho) / rho;
+        let start = warm.density * (1.0 - warm.transition);
+        for edge in [start, warm.density] {
+            let (lo, hi) = (p_over_rho(edge * (1.0 - 1e-12)), p_over_rho(edge));
+            assert!((hi / lo - 1.0).abs() < 1e-9, "jump at {edge}");
+        }
+        let mid = (start * warm.density).sqrt();
+        let expected = (cold * cold * warm.sound_speed * warm.sound_speed).sqrt();
+        assert!((p_over_rho(mid) / expected - 1.0).abs() < 1e-12);
+        // The signal speed is sqrt(P/rho) in the transition.
+        assert!((eos.state(mid, 0.0).sound_speed.powi(2) / p_over_rho(mid) - 1.0).abs() < 1e-12);
+        let without = with(None);
+        for rho in [warm.density, 10.0, 1e4, 1e9] {
+            assert_eq!(eos.state(rho, 0.0), without.state(rho, 0.0), "rho = {rho}");
+        }
+        let key = |w| with(Some(w)).validate().unwrap_err().key;
+        assert_eq!(
+            key(WarmMedium {
+                density: 2e3,
+                ..warm
+            }),
+            "warm_medium.density"
+        );
+        assert_eq!(
+            key(WarmMedium {
+                transition: 1.0,
+                ..warm
+            }),
+            "warm_medium.transition"
+        );
+        assert_eq!(
+            key(WarmMedium {
+                sound_speed: 0.0,
+                ..warm
+            }),
+            "warm_medium.sound_speed"
+        );
     }
 
     #[test]

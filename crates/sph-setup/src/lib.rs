@@ -12,7 +12,9 @@
 //! [`KelvinHelmholtz`] shear layer and a [`Uniform`] gas; and the magnetised
 //! [`AlfvenWave`], [`TensileTest`], [`OrszagTang`], [`MhdRotor`],
 //! [`DivbAdvection`] and [`FieldLoop`]; the self-gravitating [`Sphere`]s
-//! (uniform, Evrard's 1/r, the n = 1 polytrope, Plummer's); each returns [`InitialConditions`]
+//! (uniform, Evrard's 1/r, the n = 1 polytrope, Plummer's), Boss &
+//! Bodenheimer's [`RotatingCloud`] and the [`MagnetisedCollapse`] of the
+//! seed's Fig. 1; each returns [`InitialConditions`]
 //! ([`with_planar_potentials`] adds Euler potentials to a planar field).
 //! [`riemann`] is the exact ideal-gas Riemann solver (Toro 2009 ch. 4) the
 //! shock tubes size their slab with, and the tests measure against.
@@ -56,6 +58,7 @@ pub mod riemann;
 mod rotating_cloud;
 mod sedov;
 mod spec;
+mod sphere_in_box;
 mod spheres;
 pub use mhd::{
     AlfvenWave, DivbAdvection, FieldLoop, MhdRotor, OrszagTang, TensileTest, with_planar_potentials,
@@ -67,6 +70,7 @@ pub use problems::{
 pub use rotating_cloud::RotatingCloud;
 pub use sedov::sedov_xi0;
 pub use spec::{PlanarPotential, Problem, SetupPhysics, SideState};
+pub use sphere_in_box::{MagnetisedCollapse, critical_mass_to_flux};
 pub use spheres::{RadialProfile, Sphere};
 
 use serde::{Deserialize, Serialize};

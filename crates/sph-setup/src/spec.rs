@@ -9,7 +9,7 @@ use crate::mhd::{AlfvenWave, FieldLoop, MhdRotor, OrszagTang, TensileTest};
 use crate::problems::{
     Blast, FluidState, InitialConditions, KelvinHelmholtz, Sedov, ShockTube, Uniform, invalid,
 };
-use crate::{LatticeKind, RotatingCloud, SetupError, Sphere};
+use crate::{LatticeKind, MagnetisedCollapse, RotatingCloud, SetupError, Sphere};
 use serde::{Deserialize, Serialize};
 use sph_core::Vec3;
 use sph_kernels::KernelChoice;
@@ -100,6 +100,18 @@ fn default_ot_layers() -> usize {
 }
 fn boss_bodenheimer_amplitude() -> f64 {
     0.1
+}
+fn collapse_mu() -> f64 {
+    5.0
+}
+fn collapse_contrast() -> f64 {
+    30.0
+}
+fn collapse_box() -> f64 {
+    4.0
+}
+fn collapse_omega() -> f64 {
+    MagnetisedCollapse::PTB12_ANGULAR_VELOCITY
 }
 fn boss_bodenheimer_beta() -> f64 {
     0.16
@@ -308,6 +320,27 @@ pub enum Problem {
         #[serde(default = "boss_bodenheimer_beta")]
         beta: f64,
     },
+    /// Price, Tricco & Bate's (2012) magnetised rotating cloud, M = R = G
+    /// = 1 (`MagnetisedCollapse`): a uniform sphere in solid-body rotation
+    /// about z and a uniform field along z, in a cube of a less dense
+    /// medium (needs `[gravity]`, a barotropic gas with a warm medium, and
+    /// `[mhd]` unless mu = inf).
+    MagnetisedCollapse {
+        /// About how many particles in the sphere.
+        particles: usize,
+        /// mu, the sphere's mass-to-flux ratio over the critical one (inf: no field).
+        #[serde(default = "collapse_mu")]
+        mu: f64,
+        /// rho_sphere / rho_medium.
+        #[serde(default = "collapse_contrast")]
+        density_contrast: f64,
+        /// The cube's side in sphere radii.
+        #[serde(default = "collapse_box")]
+        box_size: f64,
+        /// Omega about z in code units (default: 1.77e-13 rad/s for 1 Msun, 4e16 cm).
+        #[serde(default = "collapse_omega")]
+        angular_velocity: f64,
+    },
     /// A uniform gas in the unit periodic box, at rest or in uniform motion.
     Uniform {
         /// Lattice cells per axis.
@@ -356,6 +389,7 @@ enum Builder {
     Uniform(Uniform),
     Sphere(Sphere),
     RotatingCloud(RotatingCloud),
+    SphereInBox(MagnetisedCollapse),
 }
 
 impl Builder {
@@ -373,6 +407,7 @@ impl Builder {
             Builder::Uniform(b) => b.validate(),
             Builder::Sphere(b) => b.validate(),
             Builder::RotatingCloud(b) => b.validate(),
+            Builder::SphereInBox(b) => b.validate(),
         }
     }
 
@@ -390,6 +425,7 @@ impl Builder {
             Builder::Uniform(b) => b.build(),
             Builder::Sphere(b) => b.build(),
             Builder::RotatingCloud(b) => b.build(),
+            Builder::SphereInBox(b) => b.build(),
         }
     }
 }
@@ -411,6 +447,7 @@ impl Problem {
             Problem::Evrard { .. } => "evrard",
             Problem::Polytrope { .. } => "polytrope",
             Problem::BossBodenheimer { .. } => "boss-bodenheimer",
+            Problem::MagnetisedCollapse { .. } => "magnetised-collapse",
             Problem::BrioWu { .. } => "brio-wu",
             Problem::AlfvenWave { .. } => "alfven-wave",
             Problem::TensileTest { .. } => "tensile-test",
@@ -470,6 +507,7 @@ impl Problem {
             Problem::Sedov { magnetic_field, .. }
             | Problem::Uniform { magnetic_field, .. }
             | Problem::Blast { magnetic_field, .. } => *magnetic_field != [0.0; 3],
+            Problem::MagnetisedCollapse { mu, .. } => mu.is_finite(),
             Problem::BrioWu { .. }
             | Problem::AlfvenWave { .. }
             | Problem::TensileTest { .. }
@@ -489,7 +527,10 @@ impl Problem {
     pub fn needs_energy_equation(&self) -> bool {
         !matches!(
             self,
-            Problem::Uniform { .. } | Problem::File { .. } | Problem::BossBodenheimer { .. }
+            Problem::Uniform { .. }
+                | Problem::File { .. }
+                | Problem::BossBodenheimer { .. }
+                | Problem::MagnetisedCollapse { .. }
         )
     }
 
@@ -519,6 +560,11 @@ impl Problem {
                 "gamma",
                 "the boss-bodenheimer cloud is isothermal, then barotropic: its temperature \
                  is the EOS's sound speed (use an isothermal or barotropic eos)",
+            )),
+            Problem::MagnetisedCollapse { .. } if physics.evolves_energy => Err(invalid(
+                "gamma",
+                "the magnetised-collapse cloud is barotropic (use a barotropic eos with its \
+                 warm medium for the box)",
             )),
             _ => self.builder(&every_key).map_or(Ok(()), |b| b.validate()),
         }
@@ -626,6 +672,20 @@ impl Problem {
                 rotational_ratio: *beta,
                 ..RotatingCloud::boss_bodenheimer(*particles, hfact)
             }),
+            Problem::MagnetisedCollapse {
+                particles,
+                mu,
+                density_contrast,
+                box_size,
+                angular_velocity,
+            } => Builder::SphereInBox(MagnetisedCollapse {
+                particles: *particles,
+                density_contrast: *density_contrast,
+                box_size: *box_size,
+                angular_velocity: *angular_velocity,
+                mass_to_flux: *mu,
+                hfact,
+            }),
             Problem::KelvinHelmholtz {
                 cells,
                 thickness_cells,
@@ -723,7 +783,7 @@ impl Problem {
         const LATTICE: (&str, &str) = ("lattice", "close-packed | cubic");
         const TYPE: (&str, &str) = (
             "type",
-            "sod | shock-tube | sedov | blast | kelvin-helmholtz | uniform | brio-wu | alfven-wave | tensile-test | orszag-tang | mhd-rotor | field-loop | evrard | polytrope | boss-bodenheimer | file",
+            "sod | shock-tube | sedov | blast | kelvin-helmholtz | uniform | brio-wu | alfven-wave | tensile-test | orszag-tang | mhd-rotor | field-loop | evrard | polytrope | boss-bodenheimer | magnetised-collapse | file",
         );
         match self {
             Problem::Sod { .. } => &[TYPE, TUBE[0], TUBE[1], TUBE[2]],
@@ -837,6 +897,23 @@ impl Problem {
                     "A of rho = rho_0 (1 + A cos 2 phi) (Boss & Bodenheimer 1979: 0.1 as Bate & Burkert 1997)",
                 ),
                 ("beta", "E_rot/|E_grav| of the rotation about z (0.16)"),
+            ],
+            Problem::MagnetisedCollapse { .. } => &[
+                TYPE,
+                (
+                    "particles",
+                    "about how many in the sphere (close-packed; the medium adds ~0.48 as many)",
+                ),
+                (
+                    "mu",
+                    "mass-to-flux ratio over the critical one; B along z (inf: no field, no [mhd])",
+                ),
+                ("density_contrast", "rho_sphere / rho_medium (30)"),
+                ("box_size", "the medium's cube side in sphere radii (4)"),
+                (
+                    "angular_velocity",
+                    "Omega about z, code units (0.12291572 = 1.77e-13 rad/s for 1 Msun, 4e16 cm)",
+                ),
             ],
             Problem::Uniform { .. } => &[
                 TYPE,

@@ -22,6 +22,9 @@ impl Scene {
         if problem == "boss-bodenheimer" {
             return Some(Self::boss_bodenheimer(resolution.unwrap_or(30_000)));
         }
+        if problem == "magnetised-collapse" {
+            return Some(Self::magnetised_collapse(resolution.unwrap_or(30_000), 5.0));
+        }
         let adiabatic = EquationOfState::Adiabatic { gamma: 5.0 / 3.0 };
         let (problem, eos, end_time) = match problem {
             "sod" => (
@@ -264,6 +267,70 @@ impl Scene {
         scene
     }
 
+    /// Price, Tricco & Bate's (2012) magnetised collapse to the first core
+    /// (the seed's Fig. 1; `sph_setup::MagnetisedCollapse`), as PHANTOM's
+    /// sphere-in-box set-up runs it: M = 1 Msun, R = 4e16 cm as the code
+    /// units (G = 1: a code time is 6.94e11 s, t_ff = pi/(2 sqrt 2) = 1.111
+    /// code times = 7.71e11 s = 2.44e4 yr), `particles` in the sphere,
+    /// mass-to-flux `mu` (infinity: no field and no `[mhd]`), Omega =
+    /// 1.77e-13 rad/s, PHANTOM's barotropic EOS with c_s = 2.19e4 cm/s and
+    /// the warm medium in pressure balance (`sph_hydro::eos::WarmMedium`),
+    /// constrained cleaning with the Borve correction and a constant
+    /// alpha_B = 1 resistivity (`[mhd]`'s defaults, PHANTOM's), self-gravity,
+    /// sinks above PHANTOM's
+    /// rho_crit = 1e-10 g/cm^3 with r_acc = 5 au (a choice, as the
+    /// Boss-Bodenheimer preset's), to PHANTOM's t_max = 1.21 t_ff in blocks
+    /// (max_dt) of its dtmax = t_ff/100, a snapshot every t_ff/50.
+    pub fn magnetised_collapse(particles: usize, mu: f64) -> Self {
+        let mut scene = Self::preset("evrard", Some(particles)).expect("evrard is a preset");
+        scene.name = "magnetised-collapse".into();
+        scene.problem = Problem::MagnetisedCollapse {
+            particles,
+            mu,
+            density_contrast: 30.0,
+            box_size: 4.0,
+            angular_velocity: sph_setup::MagnetisedCollapse::PTB12_ANGULAR_VELOCITY,
+        };
+        let units = super::UnitsSection {
+            length: super::Measure::Written("4e16 cm".into()),
+            mass: super::Measure::Written("1 msun".into()),
+        };
+        let code = units.code_units().expect("the preset's units are valid");
+        scene.units = Some(units);
+        let cold_sound_speed = 2.19e4;
+        let EquationOfState::Barotropic {
+            sound_speed,
+            critical_densities,
+            gammas,
+            ..
+        } = EquationOfState::phantom_barotropic(&code, cold_sound_speed)
+        else {
+            unreachable!("phantom_barotropic is barotropic")
+        };
+        let medium_density = sph_setup::MagnetisedCollapse::sphere_density() / 30.0;
+        scene.physics.eos = EquationOfState::Barotropic {
+            sound_speed,
+            critical_densities,
+            gammas,
+            warm_medium: Some(sph_hydro::eos::WarmMedium::pressure_balance(
+                sound_speed,
+                30.0,
+                medium_density,
+            )),
+        };
+        scene.mhd = mu.is_finite().then(MhdSection::default);
+        scene.sinks = Some(sph_gravity::SinkParams {
+            density_threshold: Some(1e-10 / code.density_cgs()),
+            accretion_radius: 5.0 * sph_core::units::AU_CM / code.length_cm,
+            ..sph_gravity::SinkParams::default()
+        });
+        let free_fall = sph_setup::MagnetisedCollapse::free_fall_time();
+        scene.run.end_time = 1.21 * free_fall;
+        scene.run.max_dt = Some(free_fall / 100.0);
+        scene.run.snapshot_every = Some(free_fall / 50.0);
+        scene
+    }
+
     /// Driven isothermal supersonic turbulence (Price & Federrath 2010;
     /// seed §III; PHYSICS_REFERENCE §9): a unit periodic box of `cells`^3
     /// particles at rest, c_s = 1, rho0 = 1, Cullen-Dehnen viscosity
@@ -309,7 +376,7 @@ impl Scene {
     }
 
     /// The problem names [`Scene::preset`] knows.
-    pub const PRESETS: [&'static str; 17] = [
+    pub const PRESETS: [&'static str; 18] = [
         "turbulence",
         "turbulence-subsonic",
         "sod",
@@ -327,5 +394,6 @@ impl Scene {
         "evrard",
         "polytrope",
         "boss-bodenheimer",
+        "magnetised-collapse",
     ];
 }

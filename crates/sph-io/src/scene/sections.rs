@@ -253,7 +253,7 @@ impl PhysicsSection {
         ),
         (
             "eos",
-            "{ type = \"adiabatic\", gamma } | { type = \"isothermal\", sound_speed } | { type = \"barotropic\", sound_speed, critical_densities = [r1, r2, r3], gammas = [g1, g2, g3] } (PHANTOM's ieos 8, code units)",
+            "{ type = \"adiabatic\", gamma } | { type = \"isothermal\", sound_speed } | { type = \"barotropic\", sound_speed, critical_densities = [r1, r2, r3], gammas = [g1, g2, g3], optional warm_medium = { sound_speed, density, transition } } (PHANTOM's ieos 8, code units)",
         ),
         (
             "viscosity",

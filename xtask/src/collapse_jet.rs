@@ -1,0 +1,554 @@
+//! `cargo xtask collapse-jet`: the seed's Fig. 1 (Price, Tricco & Bate
+//! 2012, MNRAS 423, L45): a magnetised, rotating cloud collapses to the
+//! first core and launches a jet. Sets up the `magnetised-collapse`
+//! preset, runs it, measures the outflow of every snapshot
+//! (`phantom-rs analyse outflow`), draws the last state edge-on and face-on
+//! and writes DIR/report.md beside the published values. `--quick` runs a
+//! small cloud to the first core and asserts what that can show (part of
+//! `cargo xtask test`).
+
+use crate::{JobArgs, capture, cargo, deps, ev_columns, ev_last, path_str, root, run};
+use anyhow::{Context, Result, bail};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// The sphere's free-fall time in code units (M = R = G = 1): pi/(2 sqrt 2).
+const FREE_FALL: f64 = std::f64::consts::PI / (2.0 * std::f64::consts::SQRT_2);
+/// The code units of the preset (1 Msun, 4e16 cm, G = 1): density in g/cm^3.
+const DENSITY_UNIT: f64 = 1.988_409_870_698_051e33 / 6.4e49;
+/// Its length unit in au.
+const LENGTH_UNIT_AU: f64 = 4e16 / 1.495_978_707e13;
+/// PHANTOM's first critical density (isothermal below), g/cm^3.
+const FIRST_CRITICAL_DENSITY: f64 = 1e-14;
+
+/// Options of `cargo xtask collapse-jet`.
+#[derive(clap::Args)]
+pub struct CollapseArgs {
+    /// Particles in the sphere (the medium adds ~0.48 as many); default
+    /// 30000, with --quick 4000.
+    #[arg(long)]
+    particles: Option<usize>,
+    /// The sphere's mass-to-flux ratio over the critical one (`inf`: no field).
+    #[arg(long, default_value_t = 5.0)]
+    mu: f64,
+    /// How div B is controlled: cleaning (the default) | source-term (the
+    /// negative control: Borve's source term alone).
+    #[arg(long, default_value = "cleaning")]
+    divergence: String,
+    /// End time in free-fall times of the sphere (default 1.21, PHANTOM's
+    /// t_max; with --quick 1.0, just past the first core).
+    #[arg(long)]
+    t_end: Option<f64>,
+    /// A small cloud to the first core, with its checks (part of `cargo
+    /// xtask test`; its output goes to target/collapse-jet-quick).
+    #[arg(long)]
+    quick: bool,
+    #[command(flatten)]
+    job: JobArgs,
+}
+
+impl CollapseArgs {
+    /// `--quick` with every other option at its default.
+    pub fn quick() -> Self {
+        Self {
+            particles: None,
+            mu: 5.0,
+            divergence: "cleaning".into(),
+            t_end: None,
+            quick: true,
+            job: JobArgs {
+                output_dir: None,
+                threads: None,
+                analyse_only: false,
+            },
+        }
+    }
+}
+
+/// The run's outputs the report reads.
+struct CollapseRun {
+    dir: PathBuf,
+    particles: usize,
+    t_end: f64,
+    run_seconds: f64,
+    ev: String,
+    outflow_csv: String,
+}
+
+/// `cargo xtask collapse-jet`.
+pub fn collapse_jet(args: &CollapseArgs) -> Result<()> {
+    if !matches!(args.divergence.as_str(), "cleaning" | "source-term") {
+        bail!(
+            "--divergence {}: expected cleaning or source-term",
+            args.divergence
+        );
+    }
+    if args.mu.is_nan() || args.mu <= 0.0 {
+        bail!("--mu {}: must be > 0 (inf: no field)", args.mu);
+    }
+    let outputs = run_collapse(args)?;
+    let checks = quick_checks(&outputs);
+    write_report(args, &outputs, &checks)?;
+    if args.quick {
+        let failed: Vec<&Check> = checks.iter().filter(|c| !c.passed).collect();
+        if !failed.is_empty() {
+            for c in &failed {
+                eprintln!(
+                    "xtask: collapse-jet --quick: FAILED {}: {}",
+                    c.name, c.measured
+                );
+            }
+            bail!("collapse-jet --quick: {} check(s) failed", failed.len());
+        }
+        eprintln!("xtask: collapse-jet --quick: every check passed");
+    }
+    Ok(())
+}
+
+/// The binary: the optimised test build for --quick (the tests' own, so
+/// `cargo xtask test` builds nothing more), the release build otherwise.
+fn binary(quick: bool) -> Result<PathBuf> {
+    let profile = if quick { "test" } else { "release" };
+    run({
+        let mut c = cargo();
+        c.args([
+            "build",
+            "--profile",
+            profile,
+            "--locked",
+            "-p",
+            "phantom-rs",
+        ]);
+        c
+    })?;
+    let dir = if quick { "debug" } else { "release" };
+    Ok(root().join("target").join(dir).join("phantom-rs"))
+}
+
+/// Set-up and run (unless --analyse-only), then the outflow table.
+fn run_collapse(args: &CollapseArgs) -> Result<CollapseRun> {
+    deps()?;
+    let binary = binary(args.quick)?;
+    let particles = args
+        .particles
+        .unwrap_or(if args.quick { 4000 } else { 30_000 });
+    let t_end = args.t_end.unwrap_or(if args.quick { 1.0 } else { 1.21 });
+    let dir = args.job.output_dir.clone().unwrap_or_else(|| {
+        root().join("target").join(if args.quick {
+            "collapse-jet-quick"
+        } else {
+            "collapse-jet"
+        })
+    });
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    let wall_path = dir.join("run_seconds.txt");
+    let run_seconds = if args.job.analyse_only {
+        std::fs::read_to_string(&wall_path)
+            .ok()
+            .and_then(|t| t.trim().parse().ok())
+            .unwrap_or(f64::NAN)
+    } else {
+        for entry in std::fs::read_dir(&dir)? {
+            let path = entry?.path();
+            let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
+            if name.starts_with("magnetised-collapse") {
+                std::fs::remove_file(&path)
+                    .with_context(|| format!("removing {}", path.display()))?;
+            }
+        }
+        let scene_path = dir.join("magnetised-collapse.toml");
+        run({
+            let mut c = Command::new(&binary);
+            c.args([
+                "setup",
+                "magnetised-collapse",
+                "--resolution",
+                &particles.to_string(),
+                "-o",
+            ])
+            .arg(&scene_path);
+            c
+        })?;
+        let scene = std::fs::read_to_string(&scene_path)?;
+        let scene = edit_scene(&scene, args.mu, &args.divergence, t_end * FREE_FALL);
+        std::fs::write(&scene_path, scene)?;
+        let start = std::time::Instant::now();
+        let mut command = Command::new(&binary);
+        command
+            .arg("run")
+            .arg(&scene_path)
+            .arg("--output-dir")
+            .arg(&dir);
+        if let Some(n) = args.job.threads {
+            command.args(["--threads", &n.to_string()]);
+        }
+        run(command)?;
+        let run_seconds = start.elapsed().as_secs_f64();
+        std::fs::write(&wall_path, format!("{run_seconds}\n"))?;
+        run_seconds
+    };
+    let ev = std::fs::read_to_string(dir.join("magnetised-collapse.ev"))
+        .with_context(|| format!("reading the run's .ev in {}", dir.display()))?;
+    let snapshots = snapshots(&dir)?;
+    let Some(last) = snapshots.last() else {
+        bail!("no snapshots in {}", dir.display());
+    };
+    let outflow_path = dir.join("outflow.csv");
+    capture({
+        let mut c = Command::new(&binary);
+        c.args(["analyse", "outflow", "-o", &path_str(&outflow_path)])
+            .args(&snapshots);
+        c
+    })?;
+    let outflow_csv = std::fs::read_to_string(&outflow_path)?;
+    // Edge-on (looking along y) and face-on (along z) on two scales: the
+    // cloud (the sphere's diameter) and the core (1000 au, the scale of
+    // the seed's Fig. 1).
+    let core_width = 1000.0 / LENGTH_UNIT_AU;
+    for (name, axis, width) in [
+        ("edge_on_core", "y", core_width),
+        ("face_on_core", "z", core_width),
+        ("edge_on_cloud", "y", 2.0),
+    ] {
+        capture({
+            let mut c = Command::new(&binary);
+            c.arg("render")
+                .arg(last)
+                .args(["--project", axis, "--width", &width.to_string()])
+                .args(["--pixels", if args.quick { "200" } else { "512" }])
+                .args(["-o", &path_str(&dir.join(format!("{name}.png")))]);
+            if name.ends_with("core") && has_sink(&ev) {
+                c.args(["--centre", "sink"]);
+            }
+            c
+        })?;
+    }
+    Ok(CollapseRun {
+        dir,
+        particles,
+        t_end,
+        run_seconds,
+        ev,
+        outflow_csv,
+    })
+}
+
+/// The preset scene with the run's choices: `mu` (infinity: the field and
+/// the `[mhd]` tables go), the divergence control, the end time.
+fn edit_scene(scene: &str, mu: f64, divergence: &str, end_time: f64) -> String {
+    let mut out = Vec::new();
+    let mut in_mhd = false;
+    for line in scene.lines() {
+        let trimmed = line.trim_start();
+        if trimmed.starts_with('[') {
+            in_mhd = trimmed.starts_with("[mhd");
+        }
+        if in_mhd && mu.is_infinite() {
+            continue;
+        }
+        if trimmed.starts_with("end_time =") {
+            out.push(format!("end_time = {end_time}"));
+        } else if trimmed.starts_with("mu =") {
+            let value = if mu.is_infinite() {
+                "inf".to_string()
+            } else {
+                format!("{mu:?}")
+            };
+            out.push(format!("mu = {value}"));
+        } else if in_mhd && trimmed.starts_with("divergence =") {
+            out.push(format!("divergence = \"{divergence}\""));
+        } else {
+            out.push(line.to_string());
+        }
+    }
+    out.join("\n") + "\n"
+}
+
+/// The run's snapshots in order (restarts left out).
+fn snapshots(dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut found: Vec<PathBuf> = std::fs::read_dir(dir)?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            let name = p.file_name().and_then(|n| n.to_str()).unwrap_or("");
+            name.starts_with("magnetised-collapse_")
+                && name.ends_with(".h5")
+                && !name.contains("restart")
+        })
+        .collect();
+    found.sort();
+    Ok(found)
+}
+
+/// Whether a sink has formed by the end.
+fn has_sink(ev: &str) -> bool {
+    ev_last(ev, "nsink").is_some_and(|n| n > 0.0)
+}
+
+/// Every row of an .ev column as (time, value).
+fn ev_series(ev: &str, column: &str) -> Vec<(f64, f64)> {
+    let names = ev_columns(ev);
+    let (Some(index), Some(time)) = (
+        names.iter().position(|n| *n == column),
+        names.iter().position(|n| *n == "time"),
+    ) else {
+        return Vec::new();
+    };
+    ev.lines()
+        .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
+        .filter_map(|l| {
+            let v: Vec<&str> = l.split_whitespace().collect();
+            Some((v.get(time)?.parse().ok()?, v.get(index)?.parse().ok()?))
+        })
+        .collect()
+}
+
+/// One check of the quick run.
+struct Check {
+    name: &'static str,
+    measured: String,
+    passed: bool,
+}
+
+/// What a run to the first core can show (the issue's `--quick` checks):
+/// the collapse reaches PHANTOM's first critical density on the free-fall
+/// time (within 10%: the thermal and rotational support, alpha = 0.36 and
+/// beta = 0.005, delay a uniform sphere's collapse by a few per cent), a
+/// sink forms, every .ev value is finite, and mean h|div B|/|B| stays
+/// under a stability guard. The guard is not PTB12's 1e-2, which the 4000
+/// particles of --quick do not reach (docs/collapse.md: 0.25 measured at
+/// 1.0 t_ff, falling 3.4-4.4x per factor 4 in particles): it is the
+/// measured 0.255 with a 20% margin, so that a change which lets the error
+/// grow fails; the report states the published criterion beside it.
+const DIVERGENCE_GUARD: f64 = 0.3;
+
+/// PTB12's bound on the mean h|div B|/|B| (reported, not asserted here).
+const PUBLISHED_DIVERGENCE: f64 = 1e-2;
+
+fn quick_checks(run: &CollapseRun) -> Vec<Check> {
+    let mut checks = Vec::new();
+    let rho_max = ev_series(&run.ev, "rhomax");
+    let threshold = FIRST_CRITICAL_DENSITY / DENSITY_UNIT;
+    let crossing = rho_max
+        .iter()
+        .find(|(_, rho)| *rho >= threshold)
+        .map(|(t, _)| *t);
+    checks.push(Check {
+        name: "the first critical density is reached within 10% of t_ff",
+        measured: match crossing {
+            Some(t) => format!("at {:.4} t_ff", t / FREE_FALL),
+            None => format!(
+                "not reached by {:.4} t_ff (max {:.3e} g/cm^3)",
+                run.t_end,
+                rho_max.iter().map(|r| r.1).fold(0.0, f64::max) * DENSITY_UNIT
+            ),
+        },
+        passed: crossing.is_some_and(|t| (t / FREE_FALL - 1.0).abs() < 0.1),
+    });
+    let sinks = ev_last(&run.ev, "nsink").unwrap_or(0.0);
+    checks.push(Check {
+        name: "a sink forms in the first core",
+        measured: format!("{sinks} at the end"),
+        passed: sinks >= 1.0,
+    });
+    let div_b = ev_series(&run.ev, "hdivB_mean");
+    if !div_b.is_empty() {
+        let worst = div_b.iter().map(|d| d.1).fold(0.0, f64::max);
+        checks.push(Check {
+            name: "mean h|div B|/|B| stays under the stability guard 0.3",
+            measured: format!(
+                "at most {worst:.3e} (PTB12's {PUBLISHED_DIVERGENCE:e}: {})",
+                if worst < PUBLISHED_DIVERGENCE {
+                    "met"
+                } else {
+                    "not met at this resolution"
+                }
+            ),
+            passed: worst < DIVERGENCE_GUARD,
+        });
+    }
+    let finite = run
+        .ev
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .flat_map(|l| l.split_whitespace())
+        .all(|v| v.parse::<f64>().is_ok_and(f64::is_finite));
+    checks.push(Check {
+        name: "every .ev value is finite",
+        measured: if finite {
+            "yes".into()
+        } else {
+            "no: NaN or inf".into()
+        },
+        passed: finite,
+    });
+    checks
+}
+
+/// The outflow table's rows as (column name -> value) maps in order.
+fn outflow_rows(csv: &str) -> Vec<Vec<(String, f64)>> {
+    let mut lines = csv.lines();
+    let names: Vec<String> = lines
+        .next()
+        .unwrap_or("")
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    lines
+        .map(|l| {
+            names
+                .iter()
+                .cloned()
+                .zip(l.split(',').map(|v| v.parse().unwrap_or(f64::NAN)))
+                .collect()
+        })
+        .collect()
+}
+
+fn value(row: &[(String, f64)], name: &str) -> f64 {
+    row.iter()
+        .find(|(n, _)| n == name)
+        .map_or(f64::NAN, |(_, v)| *v)
+}
+
+/// DIR/report.md.
+fn write_report(args: &CollapseArgs, run: &CollapseRun, checks: &[Check]) -> Result<()> {
+    let rows = outflow_rows(&run.outflow_csv);
+    let mut table = String::from(
+        "| t (t_ff) | t (yr) | rho_max (g/cm^3) | mean h\\|div B\\|/\\|B\\| | |p| (code) | \
+         v_max above / below (km/s) | mass-weighted v above / below (km/s) | outflow mass (Msun) | \
+         opening angle above / below (deg) |\n|---|---|---|---|---|---|---|---|---|\n",
+    );
+    let rho = ev_series(&run.ev, "rhomax");
+    let div_b = ev_series(&run.ev, "hdivB_mean");
+    let momentum: Vec<(f64, f64)> = {
+        let (px, py, pz) = (
+            ev_series(&run.ev, "px"),
+            ev_series(&run.ev, "py"),
+            ev_series(&run.ev, "pz"),
+        );
+        px.iter()
+            .zip(&py)
+            .zip(&pz)
+            .map(|((x, y), z)| (x.0, (x.1 * x.1 + y.1 * y.1 + z.1 * z.1).sqrt()))
+            .collect()
+    };
+    // The .ev row nearest a snapshot's time.
+    let at = |series: &[(f64, f64)], t: f64| {
+        series
+            .iter()
+            .min_by(|a, b| (a.0 - t).abs().total_cmp(&(b.0 - t).abs()))
+            .map_or(f64::NAN, |s| s.1)
+    };
+    let mut peak_speed = 0.0f64;
+    for row in &rows {
+        let t = value(row, "time");
+        peak_speed = peak_speed.max(value(row, "above_max_km_s").max(value(row, "below_max_km_s")));
+        table += &format!(
+            "| {:.3} | {:.0} | {:.2e} | {:.2e} | {:.2e} | {:.2} / {:.2} | {:.2} / {:.2} | {:.2e} | {:.1} / {:.1} |\n",
+            t / FREE_FALL,
+            value(row, "time_yr"),
+            at(&rho, t) * DENSITY_UNIT,
+            at(&div_b, t),
+            at(&momentum, t),
+            value(row, "above_max_km_s"),
+            value(row, "below_max_km_s"),
+            value(row, "above_mean_km_s"),
+            value(row, "below_mean_km_s"),
+            value(row, "above_mass_msun") + value(row, "below_mass_msun"),
+            value(row, "above_angle_deg"),
+            value(row, "below_angle_deg"),
+        );
+    }
+    let updates = ev_last(&run.ev, "updates").unwrap_or(f64::NAN);
+    let check_lines: String = checks
+        .iter()
+        .map(|c| {
+            format!(
+                "- {} {}: {}\n",
+                if c.passed { "PASS" } else { "FAIL" },
+                c.name,
+                c.measured
+            )
+        })
+        .collect();
+    let mu = if args.mu.is_infinite() {
+        "inf (no field)".to_string()
+    } else {
+        format!("{}", args.mu)
+    };
+    let report = format!(
+        r#"# Magnetised collapse to the first core (the seed's Fig. 1): phantom-rs report
+
+Made by `cargo xtask collapse-jet --particles {n} --mu {mu_arg} --divergence {div} --t-end {t_end}{quick}`
+(this page, `outflow.csv`, the maps, the run's `magnetised-collapse.ev`, its
+scene `magnetised-collapse.toml` and snapshots `magnetised-collapse_NNNNN.h5`).
+
+Price, Tricco & Bate (2012, MNRAS 423, L45): a 1 Msun sphere of radius 4e16 cm
+in solid-body rotation (1.77e-13 rad/s) threaded by a uniform field along the
+axis (mass-to-flux ratio mu = {mu}), c_s = 2.19e4 cm/s, in a medium 30 times
+less dense; PHANTOM's barotropic EOS, self-gravity, sinks above 1e-10 g/cm^3,
+{div}. {n} particles in the sphere (PTB12: about 1e6, {gap:.0} times more).
+t_ff = 2.44e4 yr; run to {t_end} t_ff.
+
+Published (PTB12; PHYSICS_REFERENCE.md §11): a bipolar, collimated jet of 2-7
+km/s, opening angle <= 10 degrees, at 1.1-1.3 t_ff; mean h|div B|/|B| <= 1e-2.
+
+## Time series (one row per snapshot)
+
+Outflow: gas within 2500 au of the first core (the most massive sink, else
+the densest particle) and more than 20 au off its disc plane, moving away
+from it faster than 0.5 km/s in the core's frame; the opening angle holds 90% of its mass
+(`phantom-rs analyse outflow`, `sph_analysis::outflow`). |p| is the total
+momentum of gas and sinks (zero at t = 0 to round-off), code units.
+
+{table}
+Largest outflow speed seen: {peak_speed:.2} km/s.
+
+## Maps of the last snapshot
+
+Edge-on (along y) and face-on (along z), 1000 au across about the core:
+![edge-on](edge_on_core.png) ![face-on](face_on_core.png)
+
+The cloud, edge-on, 2 R across: ![cloud](edge_on_cloud.png)
+
+## Cost
+
+{wall:.0} s of wall time for {updates:.3e} particle updates: {rate:.3e} updates per second.
+
+## Checks (`--quick` asserts them)
+
+{check_lines}"#,
+        n = run.particles,
+        mu_arg = args.mu,
+        div = args.divergence,
+        t_end = run.t_end,
+        quick = if args.quick { " --quick" } else { "" },
+        gap = 1e6 / run.particles as f64,
+        wall = run.run_seconds,
+        rate = updates / run.run_seconds,
+    );
+    let path = run.dir.join("report.md");
+    std::fs::write(&path, report)?;
+    eprintln!("xtask: wrote {}", path.display());
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_scene_edits_keep_the_rest() {
+        let scene = "name = \"x\"\n[problem]\ntype = \"magnetised-collapse\"\nmu = 5.0\n\
+                     [run]\nend_time = 1.0\n[mhd]\ndivergence = \"cleaning\"\n[mhd.cleaning]\nsigma = 1.0\n\
+                     [gravity]\ntheta = 0.5\n";
+        let edited = edit_scene(scene, 10.0, "source-term", 2.0);
+        assert!(edited.contains("mu = 10.0\n"));
+        assert!(edited.contains("end_time = 2\n"));
+        assert!(edited.contains("divergence = \"source-term\"\n"));
+        let without = edit_scene(scene, f64::INFINITY, "cleaning", 2.0);
+        assert!(without.contains("mu = inf\n"));
+        assert!(!without.contains("[mhd") && !without.contains("sigma"));
+        assert!(without.contains("[gravity]\ntheta = 0.5\n"));
+    }
+}
