@@ -280,7 +280,7 @@ fn the_polytrope_stays_in_equilibrium() {
 }
 
 /// A periodic box with self-gravity is refused (no Ewald sums), naming
-/// the section.
+/// the section, unless asked for without images (`periodic = "isolated"`).
 #[test]
 fn self_gravity_refuses_a_periodic_box() {
     let ic = Sphere::evrard(500, 1.2).build().unwrap();
@@ -293,11 +293,24 @@ fn self_gravity_refuses_a_periodic_box() {
         ..GravityParams::default()
     });
     let periodic = Domain::periodic_cube(-2.0, 2.0).unwrap();
-    let error = Simulation::new(periodic, ic.particles, physics)
+    let error = Simulation::new(periodic, ic.particles.clone(), physics.clone())
         .unwrap_err()
         .to_string();
     assert!(
         error.contains("gravity") && error.contains("periodic"),
         "{error}"
     );
+    // Asked for by name, gravity without images: the same energy as in the
+    // open domain while every particle is far from the faces (to round-off:
+    // the periodic neighbour grid sums the densities in another order).
+    let mut isolated = physics.clone();
+    isolated.gravity = physics.gravity.map(|g| GravityParams {
+        periodic: sph_gravity::PeriodicGravity::Isolated,
+        ..g
+    });
+    let boxed = Simulation::new(periodic, ic.particles.clone(), isolated.clone()).unwrap();
+    let open = Simulation::new(Domain::open(), ic.particles, isolated).unwrap();
+    let energy = |s: &Simulation| s.diagnostics().gravitational_energy.unwrap();
+    let (a, b) = (energy(&boxed), energy(&open));
+    assert!((a / b - 1.0).abs() < 1e-12, "{a} in the box, {b} open");
 }

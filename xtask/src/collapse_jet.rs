@@ -315,11 +315,11 @@ struct Check {
 /// beta = 0.005, delay a uniform sphere's collapse by a few per cent), a
 /// sink forms, every .ev value is finite, and mean h|div B|/|B| stays
 /// under a stability guard. The guard is not PTB12's 1e-2, which the 4000
-/// particles of --quick do not reach (docs/collapse.md: 0.25 measured at
-/// 1.0 t_ff, falling 3.4-4.4x per factor 4 in particles): it is the
-/// measured 0.255 with a 20% margin, so that a change which lets the error
-/// grow fails; the report states the published criterion beside it.
-const DIVERGENCE_GUARD: f64 = 0.3;
+/// particles of --quick do not reach (docs/collapse.md: 0.082 measured by
+/// 1.0 t_ff, falling with resolution): it is the measured 0.082 with a 20%
+/// margin, so that a change which lets the error grow fails; the report
+/// states the published criterion beside it.
+const DIVERGENCE_GUARD: f64 = 0.1;
 
 /// PTB12's bound on the mean h|div B|/|B| (reported, not asserted here).
 const PUBLISHED_DIVERGENCE: f64 = 1e-2;
@@ -354,7 +354,7 @@ fn quick_checks(run: &CollapseRun) -> Vec<Check> {
     if !div_b.is_empty() {
         let worst = div_b.iter().map(|d| d.1).fold(0.0, f64::max);
         checks.push(Check {
-            name: "mean h|div B|/|B| stays under the stability guard 0.3",
+            name: "mean h|div B|/|B| stays under the stability guard 0.1",
             measured: format!(
                 "at most {worst:.3e} (PTB12's {PUBLISHED_DIVERGENCE:e}: {})",
                 if worst < PUBLISHED_DIVERGENCE {

@@ -11,7 +11,7 @@ use crate::{EngineError, Physics};
 use sph_core::Domain;
 use sph_core::module::{BodyForce, ParamError, SceneSection};
 use sph_driving::{Driving, DrivingParams};
-use sph_gravity::{GravityParams, SelfGravity, SinkParams};
+use sph_gravity::{GravityParams, PeriodicGravity, SelfGravity, SinkParams};
 
 /// The body forces of `physics` in `domain` as they are at `time` (a
 /// restart rebuilds a module's state at its time), in the order their
@@ -36,7 +36,8 @@ pub(crate) fn body_forces(
 /// The self-gravity module of `physics` in `domain` (`None` without
 /// `[gravity]`). Gravity is summed over the particles alone, with open
 /// boundaries: a periodic axis would need Ewald sums (not implemented),
-/// so it is refused rather than silently ignored.
+/// so it is refused rather than silently ignored, unless the scene asks
+/// for gravity without images (`periodic = "isolated"`).
 pub(crate) fn self_gravity(
     physics: &Physics,
     domain: &Domain,
@@ -44,13 +45,14 @@ pub(crate) fn self_gravity(
     let Some(params) = physics.gravity else {
         return Ok(None);
     };
-    if domain.any_periodic() {
+    if domain.any_periodic() && params.periodic == PeriodicGravity::Refuse {
         return Err(EngineError::module(
             GravityParams::SECTION,
             ParamError::new(
                 "periodic",
                 "self-gravity is for isolated systems (open boundaries on every axis): \
-                 periodic gravity (Ewald summation) is not implemented",
+                 periodic gravity (Ewald summation) is not implemented; `periodic = \
+                 \"isolated\"` sums a cloud in a periodic gas without images",
             ),
         ));
     }
@@ -59,7 +61,8 @@ pub(crate) fn self_gravity(
 
 /// The sink particles of `physics` with the initial `sinks` (`None`
 /// without `[sinks]`; initial sinks without it are refused, as is a
-/// periodic domain: sink-gas distances are not taken across a period).
+/// periodic domain unless gravity is isolated there: sink-gas distances
+/// are not taken across a period).
 pub(crate) fn sink_system(
     physics: &Physics,
     domain: &Domain,
@@ -77,13 +80,17 @@ pub(crate) fn sink_system(
             ),
         ));
     };
-    if domain.any_periodic() {
+    let isolated = physics
+        .gravity
+        .is_some_and(|g| g.periodic == PeriodicGravity::Isolated);
+    if domain.any_periodic() && !isolated {
         return Err(EngineError::module(
             SinkParams::SECTION,
             ParamError::new(
                 "periodic",
                 "sink particles need open boundaries on every axis (sink-gas gravity and \
-                 accretion are not taken across a periodic box)",
+                 accretion are not taken across a periodic box), or [gravity] periodic = \
+                 \"isolated\" (no images for either)",
             ),
         ));
     }

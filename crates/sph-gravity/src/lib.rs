@@ -23,7 +23,9 @@
 //! picks its length and mass units and the time unit follows
 //! (`sph_core::units::CodeUnits::with_unit_gravity`). Boundaries are open:
 //! periodic gravity (Ewald summation) is not here, and the engine refuses
-//! a periodic domain with self-gravity.
+//! a periodic domain with self-gravity unless the scene asks for gravity
+//! without images ([`PeriodicGravity::Isolated`]: an isolated cloud in a
+//! periodic gas, PHANTOM's sphere-in-box).
 //!
 //! Two particles of unit mass and equal h, at a separation inside the
 //! kernel, attract each other less than point masses; outside, exactly as
@@ -99,6 +101,25 @@ pub enum SofteningChoice {
     AdaptiveWithoutGradH,
 }
 
+/// What self-gravity does in a periodic box: the scene's `periodic`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PeriodicGravity {
+    /// A periodic domain is refused: periodic gravity (Ewald sums) is not
+    /// implemented.
+    #[default]
+    Refuse,
+    /// The particles are summed as they lie in the box, without periodic
+    /// images, and sinks measure distances the same way: an isolated,
+    /// self-gravitating system in a periodic gas, as PHANTOM's
+    /// sphere-in-box set-up runs a cloud. Valid only while everything that
+    /// gravity or a sink acts on strongly stays far from the faces: a
+    /// particle crossing a face moves to the far side as gravity sees it
+    /// (its potential jumps; the pairwise forces stay antisymmetric, so
+    /// the momentum does not).
+    Isolated,
+}
+
 /// The self-gravity module's parameters: the scene section `[gravity]`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -114,6 +135,8 @@ pub struct GravityParams {
     /// the smallest previous acceleration in the target leaf (tree.rs's
     /// module doc); 0: the geometric criterion alone.
     pub force_tolerance: f64,
+    /// In a periodic box: refuse, or gravity without images.
+    pub periodic: PeriodicGravity,
 }
 
 impl Default for GravityParams {
@@ -123,6 +146,7 @@ impl Default for GravityParams {
             multipoles: MultipoleChoice::Quadrupole,
             softening: SofteningChoice::Adaptive,
             force_tolerance: 0.0,
+            periodic: PeriodicGravity::Refuse,
         }
     }
 }
@@ -154,6 +178,10 @@ impl SceneSection for GravityParams {
             (
                 "force_tolerance",
                 "relative opening criterion alpha (GADGET's ErrTolForceAcc): each node taken whole errs by at most alpha |a_old| as well; 0 = theta alone",
+            ),
+            (
+                "periodic",
+                "in a periodic box: \"refuse\" (default: no Ewald sums) | \"isolated\" (no images: an isolated cloud in a periodic gas, PHANTOM's sphere-in-box; sinks too)",
             ),
         ]
     }

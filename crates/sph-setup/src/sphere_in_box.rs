@@ -22,11 +22,11 @@
 //! Both regions are close-packed lattices of equal-mass particles: the
 //! sphere's particles m = M/N and the medium's spacing set so that
 //! m / (its volume per particle) is the sphere's density over the
-//! contrast. The domain is open: self-gravity here is isolated (no Ewald
-//! sum), so the medium is a finite cube whose faces expand into vacuum at
-//! its sound speed, sqrt(contrast) c_s, from t = 0 (PHANTOM's box is
-//! periodic for the gas, with minimum-image gravity; docs/collapse.md says
-//! what the difference costs).
+//! contrast. The domain is the periodic cube, as in PHANTOM: the gas is
+//! periodic and the cloud's gravity isolated (the scene's `[gravity]
+//! periodic = "isolated"`; no Ewald sums). In an open cube the medium's
+//! faces expand into vacuum at its sound speed from t = 0, and that free
+//! surface is the larger source of div B errors (docs/collapse.md).
 
 use crate::problems::{InitialConditions, invalid, positive};
 use crate::{LatticeKind, SetupError, lattice};
@@ -140,8 +140,8 @@ impl MagnetisedCollapse {
         Ok(())
     }
 
-    /// Build the particles (open domain, no internal energy: the gas is
-    /// barotropic; a magnetic field unless mu = infinity).
+    /// Build the particles (the periodic cube, no internal energy: the gas
+    /// is barotropic; a magnetic field unless mu = infinity).
     pub fn build(&self) -> Result<InitialConditions, SetupError> {
         self.validate()?;
         // Four particles per close-packed cell of side a: N = (4 pi/3) 4/a^3.
@@ -182,10 +182,9 @@ impl MagnetisedCollapse {
         if let Some(magnetic) = particles.magnetic_mut() {
             magnetic.set_b_over_rho(b_over_rho);
         }
-        Ok(InitialConditions {
-            domain: Domain::open(),
-            particles,
-        })
+        let domain = Domain::periodic_cube(-0.5 * side, 0.5 * side)
+            .map_err(|e| invalid("box_size", e.to_string()))?;
+        Ok(InitialConditions { domain, particles })
     }
 }
 
@@ -227,6 +226,7 @@ mod tests {
         let (side, _) = cloud.medium_lattice(in_sphere.len());
         assert!((side / cloud.box_size - 1.0).abs() < 0.05, "side {side}");
         let medium_volume = side.powi(3) - 4.0 * PI / 3.0;
+        assert!(ic.domain.any_periodic() && (ic.domain.lengths().x - side).abs() < 1e-12);
         let contrast = MagnetisedCollapse::sphere_density() / (medium_mass / medium_volume);
         println!(
             "{} in the sphere, {} in the medium; contrast {contrast:.3}",

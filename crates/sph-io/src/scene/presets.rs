@@ -271,7 +271,9 @@ impl Scene {
     /// (the seed's Fig. 1; `sph_setup::MagnetisedCollapse`), as PHANTOM's
     /// sphere-in-box set-up runs it: M = 1 Msun, R = 4e16 cm as the code
     /// units (G = 1: a code time is 6.94e11 s, t_ff = pi/(2 sqrt 2) = 1.111
-    /// code times = 7.71e11 s = 2.44e4 yr), `particles` in the sphere,
+    /// code times = 7.71e11 s = 2.44e4 yr), `particles` in the sphere, the
+    /// gas periodic in the cube of side 4 R and gravity isolated in it
+    /// (`[gravity] periodic = "isolated"`),
     /// mass-to-flux `mu` (infinity: no field and no `[mhd]`), Omega =
     /// 1.77e-13 rad/s, PHANTOM's barotropic EOS with c_s = 2.19e4 cm/s and
     /// the warm medium in pressure balance (`sph_hydro::eos::WarmMedium`),
@@ -319,6 +321,11 @@ impl Scene {
             )),
         };
         scene.mhd = mu.is_finite().then(MhdSection::default);
+        // The periodic gas about an isolated cloud (PHANTOM's box).
+        scene.gravity = Some(sph_gravity::GravityParams {
+            periodic: sph_gravity::PeriodicGravity::Isolated,
+            ..sph_gravity::GravityParams::default()
+        });
         scene.sinks = Some(sph_gravity::SinkParams {
             density_threshold: Some(1e-10 / code.density_cgs()),
             accretion_radius: 5.0 * sph_core::units::AU_CM / code.length_cm,
