@@ -7,7 +7,7 @@
 //! small cloud to the first core and asserts what that can show (part of
 //! `cargo xtask test`).
 
-use crate::{JobArgs, capture, cargo, deps, ev_columns, ev_last, path_str, root, run};
+use crate::{JobArgs, capture, cargo, deps, ev_columns, ev_last, path_str, root, run, run_scene};
 use anyhow::{Context, Result, bail};
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -172,20 +172,7 @@ fn run_collapse(args: &CollapseArgs) -> Result<CollapseRun> {
         let scene = std::fs::read_to_string(&scene_path)?;
         let scene = edit_scene(&scene, args.mu, &args.divergence, t_end * FREE_FALL);
         std::fs::write(&scene_path, scene)?;
-        let start = std::time::Instant::now();
-        let mut command = Command::new(&binary);
-        command
-            .arg("run")
-            .arg(&scene_path)
-            .arg("--output-dir")
-            .arg(&dir);
-        if let Some(n) = args.job.threads {
-            command.args(["--threads", &n.to_string()]);
-        }
-        run(command)?;
-        let run_seconds = start.elapsed().as_secs_f64();
-        std::fs::write(&wall_path, format!("{run_seconds}\n"))?;
-        run_seconds
+        run_scene(&binary, &scene_path, &dir, args.job.threads)?
     };
     let ev = std::fs::read_to_string(dir.join("magnetised-collapse.ev"))
         .with_context(|| format!("reading the run's .ev in {}", dir.display()))?;

@@ -760,6 +760,21 @@ impl TurbArgs {
     }
 }
 
+/// `phantom-rs run scene --output-dir dir [--threads n]`; its wall time
+/// in seconds, also kept in dir/run_seconds.txt (for --analyse-only).
+fn run_scene(binary: &Path, scene: &Path, dir: &Path, threads: Option<usize>) -> Result<f64> {
+    let start = std::time::Instant::now();
+    let mut command = Command::new(binary);
+    command.arg("run").arg(scene).arg("--output-dir").arg(dir);
+    if let Some(n) = threads {
+        command.args(["--threads", &n.to_string()]);
+    }
+    run(command)?;
+    let run_seconds = start.elapsed().as_secs_f64();
+    std::fs::write(dir.join("run_seconds.txt"), format!("{run_seconds}\n"))?;
+    Ok(run_seconds)
+}
+
 /// Runs the binary, echoing stderr, and returns its stdout.
 fn capture(mut command: Command) -> Result<String> {
     let args: Vec<String> = command
@@ -889,20 +904,7 @@ fn turbulence_pipeline(
             .collect::<Vec<_>>()
             .join("\n");
         std::fs::write(&scene_path, scene + "\n")?;
-        let start = std::time::Instant::now();
-        let mut command = Command::new(&binary);
-        command
-            .arg("run")
-            .arg(&scene_path)
-            .arg("--output-dir")
-            .arg(dir);
-        if let Some(n) = options.threads {
-            command.args(["--threads", &n.to_string()]);
-        }
-        run(command)?;
-        let run_seconds = start.elapsed().as_secs_f64();
-        std::fs::write(&wall_path, format!("{run_seconds}\n"))?;
-        run_seconds
+        run_scene(&binary, &scene_path, dir, options.threads)?
     };
     // Steps from the last row of the .ev file.
     let ev = std::fs::read_to_string(dir.join(format!("{}.ev", job.preset)))?;

@@ -122,6 +122,11 @@ impl Snapshot {
         self.particles.mass.iter().sum::<f64>() / (l.x * l.y * l.z)
     }
 
+    /// The most massive sink (the first core of a collapse), if any.
+    pub fn heaviest_sink(&self) -> Option<&sph_core::Sink> {
+        self.sinks.iter().max_by(|a, b| a.mass.total_cmp(&b.mass))
+    }
+
     /// The sound speed for Mach numbers: the isothermal one, or 1.
     pub fn mach_sound_speed(&self) -> f64 {
         self.sound_speed.unwrap_or(1.0)
@@ -869,19 +874,18 @@ pub fn outflows(snapshots: &[Snapshot], criteria: &OutflowUnits) -> Result<Vec<O
             if p.is_empty() {
                 bail!("{}: no gas particles", s.path.display());
             }
-            let (centre, frame, sink) =
-                match s.sinks.iter().max_by(|a, b| a.mass.total_cmp(&b.mass)) {
-                    Some(sink) => (sink.position, sink.velocity, true),
-                    None => {
-                        let densest = (0..p.len())
-                            .max_by(|&a, &b| p.density[a].total_cmp(&p.density[b]))
-                            .expect("not empty");
-                        let mass: f64 = p.mass.iter().sum();
-                        let momentum =
-                            (0..p.len()).fold(Vec3::ZERO, |acc, i| acc + p.velocity[i] * p.mass[i]);
-                        (p.position[densest], momentum / mass, false)
-                    }
-                };
+            let (centre, frame, sink) = match s.heaviest_sink() {
+                Some(sink) => (sink.position, sink.velocity, true),
+                None => {
+                    let densest = (0..p.len())
+                        .max_by(|&a, &b| p.density[a].total_cmp(&p.density[b]))
+                        .expect("not empty");
+                    let mass: f64 = p.mass.iter().sum();
+                    let momentum =
+                        (0..p.len()).fold(Vec3::ZERO, |acc, i| acc + p.velocity[i] * p.mass[i]);
+                    (p.position[densest], momentum / mass, false)
+                }
+            };
             let flow = sph_analysis::outflow::measure_outflow(
                 &p.position,
                 &p.velocity,

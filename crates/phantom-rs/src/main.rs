@@ -845,9 +845,7 @@ fn real_main() -> Result<ExitCode> {
             let centre = match centre.as_deref() {
                 None => Vec3::ZERO,
                 Some("sink") => snap
-                    .sinks
-                    .iter()
-                    .max_by(|a, b| a.mass.total_cmp(&b.mass))
+                    .heaviest_sink()
                     .map(|s| s.position)
                     .ok_or_else(|| anyhow!("--centre sink: {} has no sinks", snapshot.display()))?,
                 Some(text) => {
