@@ -5,16 +5,17 @@
 //! hot one (thermally supported) none.
 
 use sph_core::{FieldGroups, Sink, Vec3};
-use sph_engine::{Physics, Simulation};
+use sph_engine::{Diagnostics, Physics, Simulation, Timesteps};
 use sph_gravity::{GravityParams, SinkParams};
 use sph_hydro::eos::EquationOfState;
+use sph_hydro::switches::ViscositySwitch;
 use sph_kernels::KernelChoice;
 use sph_setup::{RadialProfile, Sphere};
 
 /// The sound speed of the isothermal clouds: cold (c_s^2 = 1e-4 G M/R).
 const ISOTHERMAL_SOUND_SPEED: f64 = 0.01;
 
-/// A gas sphere (M_gas, R = 1) with the sinks given, global timesteps,
+/// A gas sphere (M_gas, R = 1) with the sinks given, the timesteps given,
 /// alpha = 1.
 struct Cloud {
     particles: usize,
@@ -27,6 +28,11 @@ struct Cloud {
     rotation: f64,
     self_gravity: bool,
     sinks: SinkParams,
+    timesteps: Timesteps,
+    /// Pressureless and inviscid (u = 0, alpha = beta = 0, adiabatic):
+    /// the sinks' pull is the only force, so the hydro's own momentum
+    /// error under individual steps cannot hide the sinks'.
+    dust: bool,
 }
 
 impl Cloud {
@@ -65,6 +71,11 @@ impl Cloud {
             physics.loop_form = sph_engine::LoopForm::TwoPass;
         }
         physics.sinks = Some(self.sinks);
+        physics.timesteps = self.timesteps;
+        if self.dust {
+            physics.viscosity = ViscositySwitch::Constant { alpha: 0.0 };
+            physics.force.beta = 0.0;
+        }
         Simulation::with_sinks(ic.domain, ic.particles, physics, sinks).unwrap()
     }
 }
@@ -94,28 +105,29 @@ fn totals(sim: &Simulation) -> (f64, Vec3, Vec3, f64, f64) {
     (mass, momentum, angular, p_scale, l_scale)
 }
 
-/// A slowly rotating cold cloud (N ~ 1000, M_gas = 0.5, Omega = 0.1)
-/// around a moving sink (M = 0.5, r_acc = 0.1), no self-gravity (every
-/// force pairwise: hydro and sink-gas), to t = 0.8 while over a hundred
-/// particles are accreted: mass conserved to 1e-14 (relative), momentum
-/// and angular momentum (orbital + spin) to 1e-13 of sum m|v| and sum
-/// m|x x v| at every step (measured: see the output). The spin the sink
-/// collects is far above that tolerance (so dropping it fails), and
-/// the diagnostics' totals, which include the sinks, agree.
-#[test]
-fn accretion_conserves_mass_momentum_and_angular_momentum() {
+/// A uniform cloud (N ~ 1000, M_gas = 0.5, R = 1, no self-gravity)
+/// rotating at `rotation` about z around a moving sink (M = 0.5, r_acc =
+/// 0.1, no creation).
+fn cloud_around_moving_sink(
+    rotation: f64,
+    timesteps: Timesteps,
+    dust: bool,
+    internal_energy: f64,
+) -> Simulation {
     let cloud = Cloud {
         particles: 1000,
         gas_mass: 0.5,
         profile: RadialProfile::Uniform,
-        internal_energy: Some(1e-4),
-        rotation: 0.1,
+        internal_energy: Some(internal_energy),
+        rotation,
         self_gravity: false,
         sinks: SinkParams {
             density_threshold: None,
             accretion_radius: 0.1,
             ..SinkParams::default()
         },
+        timesteps,
+        dust,
     };
     let sink = Sink {
         id: u64::MAX,
@@ -125,19 +137,47 @@ fn accretion_conserves_mass_momentum_and_angular_momentum() {
         spin: Vec3::ZERO,
         accretion_radius: 0.1,
     };
-    let mut sim = cloud.build(vec![sink]);
-    let (m0, p0, l0, _, _) = totals(&sim);
+    cloud.build(vec![sink])
+}
+
+/// The worst relative errors in mass, momentum and angular momentum of
+/// gas plus sinks (against the total mass, sum m|v| and sum m|x x v|)
+/// over the (sub)steps to `t_end`; `each_step` sees every one.
+fn worst_conservation_to(
+    sim: &mut Simulation,
+    t_end: f64,
+    mut each_step: impl FnMut(&Simulation, &Diagnostics),
+) -> (f64, f64, f64) {
+    let (m0, p0, l0, _, _) = totals(sim);
     let (mut worst_m, mut worst_p, mut worst_l): (f64, f64, f64) = (0.0, 0.0, 0.0);
-    while !sim.reached(0.8) {
-        let d = sim.step_towards(0.8).unwrap();
-        let (m, p, l, p_scale, l_scale) = totals(&sim);
+    while !sim.reached(t_end) {
+        let d = sim.step_towards(t_end).unwrap();
+        let (m, p, l, p_scale, l_scale) = totals(sim);
         worst_m = worst_m.max((m - m0).abs() / m0);
         worst_p = worst_p.max((p - p0).length() / p_scale);
         worst_l = worst_l.max((l - l0).length() / l_scale);
+        each_step(sim, &d);
+    }
+    (worst_m, worst_p, worst_l)
+}
+
+/// A slowly rotating cold cloud (Omega = 0.1, u = 1e-4) around the
+/// moving sink, every force pairwise (hydro and sink-gas, global steps),
+/// to t = 0.8 while over a hundred particles are accreted: mass conserved
+/// to 1e-14 (relative), momentum and angular momentum (orbital + spin) to
+/// 1e-13 of sum m|v| and sum m|x x v| at every step (measured: see the
+/// output). The spin the sink collects is far above that tolerance (so
+/// dropping it fails), and the diagnostics' totals, which include the
+/// sinks, agree.
+#[test]
+fn accretion_conserves_mass_momentum_and_angular_momentum() {
+    let mut sim = cloud_around_moving_sink(0.1, Timesteps::Global, false, 1e-4);
+    let (worst_m, worst_p, worst_l) = worst_conservation_to(&mut sim, 0.8, |sim, d| {
+        let (_, p, l, p_scale, l_scale) = totals(sim);
         assert!((d.linear_momentum - p).length() <= 1e-12 * p_scale);
         assert!((d.angular_momentum - l).length() <= 1e-12 * l_scale);
         assert_eq!(d.sinks.unwrap().count, 1);
-    }
+    });
     let (accreted, created) = sim.sink_events();
     let s = sim.sinks()[0];
     let (_, _, _, _, l_scale) = totals(&sim);
@@ -159,6 +199,39 @@ fn accretion_conserves_mass_momentum_and_angular_momentum() {
         s.spin.length() / l_scale > 1e-6,
         "the spin check would be vacuous"
     );
+}
+
+/// The cloud faster (Omega = 0.3) as pressureless, inviscid dust (the
+/// sinks' pull is the only force) with individual timesteps, to t = 0.8
+/// while gas is accreted: the gas close to the sink steps many times
+/// within each step of the gas far out, yet mass, momentum and angular
+/// momentum of gas plus sink stay within 1e-13 of sum m|v| and sum
+/// m|x x v| at every substep (measured 6.1e-16 and 3.0e-15), because each
+/// substep kicks every gas particle and the sink by the same pair forces
+/// at the same positions (a leapfrog of the pairs on the substep). Kicking
+/// the gas by the sink only on its own steps, the sink on every substep,
+/// left 3.7e-3 and 5.4e-4 here. The control: the bins must spread over at
+/// least three levels, or the test would be the global-step one again.
+#[test]
+fn sink_pull_stays_pairwise_with_individual_timesteps() {
+    let mut sim = cloud_around_moving_sink(0.3, Timesteps::Individual, true, 0.0);
+    sim.set_max_dt(0.1);
+    let mut deepest = 0;
+    let (worst_m, worst_p, worst_l) = worst_conservation_to(&mut sim, 0.8, |sim, _| {
+        let (occupancy, _) = sim.bin_occupancy().unwrap();
+        deepest = deepest.max(occupancy.iter().rposition(|&n| n > 0).unwrap_or(0));
+    });
+    let (accreted, _) = sim.sink_events();
+    println!(
+        "dust onto a sink, individual steps: {} substeps, bins 0..={deepest}, {accreted} accreted; \
+         worst mass {worst_m:.1e}, momentum {worst_p:.1e}, angular momentum {worst_l:.1e}",
+        sim.steps()
+    );
+    assert!(deepest >= 3, "the bins spread over only {deepest} levels");
+    assert!(accreted >= 100, "only {accreted} accreted");
+    assert!(worst_m <= 1e-14, "mass {worst_m:e}");
+    assert!(worst_p <= 1e-13, "momentum {worst_p:e}");
+    assert!(worst_l <= 1e-13, "angular momentum {worst_l:e}");
 }
 
 /// Radial free fall of a cold uniform sphere (R = G = 1, M_gas = 0.5,
@@ -199,6 +272,8 @@ fn a_cold_cloud_falls_onto_a_sink_at_the_free_fall_rate() {
                 accretion_radius: r_acc,
                 ..SinkParams::default()
             },
+            timesteps: Timesteps::Global,
+            dust: false,
         };
         let sink = Sink {
             id: u64::MAX,
@@ -273,6 +348,8 @@ fn a_cold_dense_centre_forms_a_sink_and_a_hot_one_does_not() {
             accretion_radius: r_acc,
             ..SinkParams::default()
         },
+        timesteps: Timesteps::Global,
+        dust: false,
     };
     // Threshold and radius from the initial state: half the largest
     // density, and 3 h of the densest particle (check h < r_acc/2 holds).

@@ -472,10 +472,18 @@ impl Simulation {
             }
             self.timings.gravity += started.elapsed();
         }
-        // The sinks' pull (and the gas's on them), with self-gravity's time.
+        // The sinks' pull (and the gas's on them), with self-gravity's time:
+        // part of the active gas's acceleration with global steps, kept
+        // apart for all the gas with individual ones (it is then kicked on
+        // every substep, `sinks.rs`).
+        let sink_pull_apart = self.physics.timesteps == Timesteps::Individual;
         if self.sink_system.is_some() {
             let started = Instant::now();
-            self.refresh_sink_field(active, SinkFieldUse::AddToGas);
+            if sink_pull_apart {
+                self.refresh_sink_field(None, SinkFieldUse::Record);
+            } else {
+                self.refresh_sink_field(active, SinkFieldUse::AddToGas);
+            }
             self.timings.gravity += started.elapsed();
         }
         let p = &mut self.particles;
@@ -489,10 +497,16 @@ impl Simulation {
             }
             let d = &self.results.density[i];
             let f = &self.results.force[i];
-            let mut limit =
-                self.physics
-                    .timestep
-                    .limit(d.h, f.signal_speed, p.acceleration[i].length());
+            // The force limit sees the whole pull, the sinks' part too.
+            let total = if sink_pull_apart && self.sink_system.is_some() {
+                p.acceleration[i] + self.results.sink_acceleration[i]
+            } else {
+                p.acceleration[i]
+            };
+            let mut limit = self
+                .physics
+                .timestep
+                .limit(d.h, f.signal_speed, total.length());
             // A body force's own time scale (a point mass's orbital one, as
             // PHANTOM's external forces), times C_force.
             for force in &self.body_forces {

@@ -391,8 +391,8 @@ impl Simulation {
             schedule.time_of(next)
         };
         let dt = then - now;
-        // The sinks step with every substep.
-        self.kick_sinks(0.5 * dt);
+        // The sinks and their pull on all the gas step with every substep.
+        self.kick_sink_pairs(0.5 * dt);
         self.drift(dt);
         self.drift_sinks(dt);
         self.predict_inactive_h(&schedule, next, dt);
@@ -415,7 +415,7 @@ impl Simulation {
         // Closing kicks of the steps that end now, and the next bins.
         schedule.half_steps(|s, i| s.active[i]);
         self.kick(TimeSpans::PerParticle(&schedule.kick_spans));
-        self.kick_sinks(0.5 * dt);
+        self.kick_sink_pairs(0.5 * dt);
         schedule.updates = schedule.active.iter().filter(|&&a| a).count() as u64;
         self.particle_updates += schedule.updates;
         if next == BLOCK_TICKS {

@@ -5,9 +5,12 @@
 //! both halves), accreting the bound gas inside their radius and formed
 //! where dense gas passes BBP95's checks (`sph_gravity::sinks`).
 //!
-//! * Steps: with global steps the sinks take the gas's step; with
-//!   individual ones every substep (they are evaluated whenever any gas
-//!   is). Their own limit C_force sqrt(r_acc/|a|) and the pairs'
+//! * Steps: with global steps the sinks take the gas's step and their
+//!   pull is part of the gas's acceleration; with individual ones the
+//!   sinks and their pull on all the gas are kicked every substep (their
+//!   field is evaluated at all the gas whenever any gas is), so that the
+//!   pair forces stay pairwise in time (`kick_sink_pairs`).
+//!   Their own limit C_force sqrt(r_acc/|a|) and the pairs'
 //!   C_force sqrt(r^3/(m_k + m_l)) cap the step (global) or the block.
 //! * Accretion and creation come between the drift and the evaluation,
 //!   as PHANTOM's: the gas then holds its half-step velocities, the sink
@@ -154,6 +157,33 @@ impl Simulation {
         if let Some(system) = &mut self.sink_system {
             for (s, a) in system.sinks.iter_mut().zip(&system.acceleration) {
                 s.velocity += dt * *a;
+            }
+        }
+    }
+
+    /// With individual steps: v += dt a for every sink and v += dt a_sinks
+    /// for every gas particle, a_sinks the sinks' pull at its present
+    /// position (`refresh_sink_field` over all the gas each substep). The
+    /// pair forces then act on both members over the same substep, so
+    /// the sinks' exchange of momentum and angular momentum with the gas
+    /// is exact to round-off however the gas is binned; a gas particle
+    /// kicked by the sinks only on its own step, the sinks on every
+    /// substep, left 3.7e-3 of sum m|v| in the dust test of
+    /// `tests/tests/sinks.rs`. PHANTOM likewise integrates its sinks'
+    /// pull on every particle with the sinks' own substeps
+    /// (`step_extern`). Costs N x sinks pair evaluations per substep, as
+    /// the drift costs N.
+    pub(super) fn kick_sink_pairs(&mut self, dt: f64) {
+        let Some(system) = &mut self.sink_system else {
+            return;
+        };
+        for (s, a) in system.sinks.iter_mut().zip(&system.acceleration) {
+            s.velocity += dt * *a;
+        }
+        let p = &mut self.particles;
+        for (i, a) in self.results.sink_acceleration.iter().enumerate() {
+            if !p.is_fixed(i) {
+                p.velocity[i] += dt * *a;
             }
         }
     }
