@@ -263,6 +263,7 @@ impl<F: FieldTerms> ForceTerms for Mhd<'_, F> {
         let m_b = pair.m_b;
         shared.force.acceleration += m_b * terms.acceleration;
         shared.heating.du_resistive += m_b * terms.du_resistive;
+        shared.force.diffusion_rate += m_b * terms.resistive_rate;
         sums.d_b_over_rho += m_b * terms.d_b_over_rho;
         sums.div_b_symmetric += m_b * terms.div_b_symmetric;
         sums.grad_b += terms.grad_b * m_b;
@@ -714,6 +715,7 @@ mod tests {
     const SENTINEL: ForceResult = ForceResult {
         acceleration: Vec3::splat(-1.0),
         signal_speed: -1.0,
+        diffusion_rate: -1.0,
     };
 
     /// The pass over an active subset (every third particle, with MHD):

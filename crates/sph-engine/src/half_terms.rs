@@ -97,6 +97,7 @@ pub(crate) trait HalfTerms: Sync {
     fn gather(
         &self,
         received: &Self::Reaction,
+        force: &mut ForceResult,
         heating: Option<&mut HeatingResult>,
         out: &mut Self::Out<'_>,
         slot: usize,
@@ -134,6 +135,8 @@ impl Accumulate for () {
 /// the reaction it gives b.
 pub(crate) struct HalfShares<'s, T: HalfTerms + ?Sized> {
     pub acceleration: &'s mut Vec3,
+    /// a's explicit diffusion rate (`ForceResult::diffusion_rate`).
+    pub diffusion_rate: &'s mut f64,
     pub heating: &'s mut HeatingResult,
     pub sums: &'s mut T::Sums,
     pub reaction_acceleration: &'s mut Vec3,
@@ -174,7 +177,15 @@ impl HalfTerms for HydroOnly {
     fn clear(_: &mut ()) {}
 
     #[inline]
-    fn gather(&self, _: &(), _: Option<&mut HeatingResult>, _: &mut (), _: usize) {}
+    fn gather(
+        &self,
+        _: &(),
+        _: &mut ForceResult,
+        _: Option<&mut HeatingResult>,
+        _: &mut (),
+        _: usize,
+    ) {
+    }
 
     fn split(_: &mut (), lengths: &[usize]) -> Vec<()> {
         vec![(); lengths.len()]
@@ -241,6 +252,8 @@ pub(crate) struct MhdReaction {
     d_b_over_rho: Vec3,
     div_b_symmetric: f64,
     du_resistive: f64,
+    /// The resistivity's diffusion rate before the factor rho_b.
+    diffusion_rate: f64,
 }
 
 impl Accumulate for MhdReaction {
@@ -249,6 +262,7 @@ impl Accumulate for MhdReaction {
         self.d_b_over_rho += other.d_b_over_rho;
         self.div_b_symmetric += other.div_b_symmetric;
         self.du_resistive += other.du_resistive;
+        self.diffusion_rate += other.diffusion_rate;
     }
 }
 
@@ -337,8 +351,10 @@ impl HalfTerms for MhdHalves<'_> {
         *shares.acceleration += m_b * t.acceleration;
         *shares.reaction_acceleration -= m_a * t.acceleration;
         shares.heating.du_resistive += m_b * t.du_resistive;
+        *shares.diffusion_rate += m_b * t.resistive_rate;
         let (sums, reaction) = (shares.sums, shares.reaction);
         reaction.du_resistive += m_a * t.du_resistive;
+        reaction.diffusion_rate += m_a * t.reaction_resistive_rate;
         sums.d_b_over_rho += m_b * t.d_b_over_rho;
         reaction.d_b_over_rho += m_a * t.reaction_d_b_over_rho;
         sums.div_b_symmetric += m_b * t.div_b_symmetric;
@@ -412,12 +428,15 @@ impl HalfTerms for MhdHalves<'_> {
     fn gather(
         &self,
         received: &MhdReaction,
+        force: &mut ForceResult,
         heating: Option<&mut HeatingResult>,
         out: &mut MhdWhole<'_>,
         slot: usize,
     ) {
         out.fields.evolved_rate[slot] += received.d_b_over_rho;
         out.fields.div_b[slot] += received.div_b_symmetric;
+        // Completed with rho_a where a finishes, as the rate above.
+        force.diffusion_rate += received.diffusion_rate;
         if let Some(h) = heating {
             h.du_resistive += received.du_resistive;
         }
@@ -469,6 +488,7 @@ impl HalfTerms for MhdHalves<'_> {
         slot: usize,
     ) {
         force.acceleration -= scale.tensile_factor * received.div_b_symmetric * self.field[a];
+        force.diffusion_rate += scale.density * received.diffusion_rate;
         out.fields.evolved_rate[slot] += scale.density * received.d_b_over_rho;
         if let Some(h) = heating {
             h.du_resistive += received.du_resistive;

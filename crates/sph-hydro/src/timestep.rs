@@ -23,7 +23,7 @@ pub enum CourantSignal {
     Pair,
 }
 
-/// The two timestep factors and the Courant signal speed.
+/// The timestep factors and the Courant signal speed.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TimestepFactors {
@@ -33,6 +33,17 @@ pub struct TimestepFactors {
     pub force: f64,
     /// Which signal speeds v_sig takes.
     pub signal: CourantSignal,
+    /// C_diff in dt = C_diff / lambda, lambda the rate of the explicit
+    /// diffusion terms (the artificial resistivity's, `sph_mhd::
+    /// MhdPairTerms::resistive_rate` summed over the neighbours): a
+    /// forward step of a diffusion is stable for dt lambda below about 1
+    /// (0.3, C_cour's margin; 0 turns the limit off, as PHANTOM, which
+    /// has none for its artificial resistivity). It binds where a dense
+    /// particle sits inside the kernels of diffuse neighbours that shear
+    /// past it: in the magnetised collapse, a disc about the sink, where
+    /// without it B/rho's rate flips sign and grows every step until
+    /// div B is wrong by 100 h^-1 |B| (docs/collapse.md).
+    pub diffusion: f64,
 }
 
 impl Default for TimestepFactors {
@@ -41,17 +52,36 @@ impl Default for TimestepFactors {
             courant: 0.3,
             force: 0.25,
             signal: CourantSignal::Auto,
+            diffusion: 0.3,
         }
     }
 }
 
+/// What one particle's timestep limit reads.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct TimestepInputs {
+    /// The smoothing length h.
+    pub h: f64,
+    /// The largest c + beta |v_ab . r_hat| over the approaching neighbours
+    /// (at least the particle's own c).
+    pub signal_speed: f64,
+    /// |a|.
+    pub acceleration: f64,
+    /// lambda of the explicit diffusion terms (1/time; 0 without them).
+    pub diffusion_rate: f64,
+}
+
 impl TimestepFactors {
-    /// The smaller of the Courant and force limits for one particle.
-    ///
-    /// `signal_speed` is the largest c_a + beta |v_ab . r_hat| over approaching
-    /// neighbours (at least c_a).
+    /// The smallest of the Courant, force and diffusion limits of one
+    /// particle.
     #[inline]
-    pub fn limit(&self, h: f64, signal_speed: f64, acceleration: f64) -> f64 {
+    pub fn limit(&self, inputs: &TimestepInputs) -> f64 {
+        let TimestepInputs {
+            h,
+            signal_speed,
+            acceleration,
+            diffusion_rate,
+        } = *inputs;
         let courant = if signal_speed > 0.0 {
             self.courant * h / signal_speed
         } else {
@@ -62,7 +92,12 @@ impl TimestepFactors {
         } else {
             f64::INFINITY
         };
-        courant.min(force)
+        let diffusion = if self.diffusion > 0.0 && diffusion_rate > 0.0 {
+            self.diffusion / diffusion_rate
+        } else {
+            f64::INFINITY
+        };
+        courant.min(force).min(diffusion)
     }
 
     /// Check the factors; the error names the key at fault.
@@ -71,6 +106,15 @@ impl TimestepFactors {
             if !(value > 0.0 && value <= 1.0) {
                 return Err(ParamError::new(name, format!("{value} must be in (0, 1]")));
             }
+        }
+        if !(0.0..=1.0).contains(&self.diffusion) {
+            return Err(ParamError::new(
+                "diffusion",
+                format!(
+                    "{} must be in [0, 1] (0: no diffusion limit)",
+                    self.diffusion
+                ),
+            ));
         }
         Ok(())
     }
@@ -83,9 +127,29 @@ mod tests {
     #[test]
     fn limits() {
         let f = TimestepFactors::default();
-        assert!((f.limit(0.1, 2.0, 0.0) - 0.015).abs() < 1e-15);
-        assert!((f.limit(0.1, 0.0, 10.0) - 0.025).abs() < 1e-15);
-        assert_eq!(f.limit(0.1, 0.0, 0.0), f64::INFINITY);
+        let at = |signal_speed, acceleration, diffusion_rate| TimestepInputs {
+            h: 0.1,
+            signal_speed,
+            acceleration,
+            diffusion_rate,
+        };
+        assert!((f.limit(&at(2.0, 0.0, 0.0)) - 0.015).abs() < 1e-15);
+        assert!((f.limit(&at(0.0, 10.0, 0.0)) - 0.025).abs() < 1e-15);
+        assert!((f.limit(&at(2.0, 0.0, 100.0)) - 0.003).abs() < 1e-15);
+        assert_eq!(f.limit(&at(0.0, 0.0, 0.0)), f64::INFINITY);
+        let off = TimestepFactors {
+            diffusion: 0.0,
+            ..f
+        };
+        assert!((off.limit(&at(2.0, 0.0, 100.0)) - 0.015).abs() < 1e-15);
+        assert!(
+            TimestepFactors {
+                diffusion: -0.1,
+                ..f
+            }
+            .validate()
+            .is_err_and(|e| e.key == "diffusion")
+        );
         assert!(
             TimestepFactors {
                 courant: 1.5,

@@ -128,6 +128,18 @@ pub struct MhdPairTerms {
     /// Resistive heating of a (>= 0): the magnetic energy the resistivity
     /// removes, so the total energy is conserved.
     pub du_resistive: f64,
+    /// -K_ab rho_a >= 0 (per unit m_b): the pair's part of the rate at
+    /// which the resistivity relaxes B_a towards its neighbours, since
+    /// d(B_a/rho_a)/dt = sum_b m_b K_ab (rho_a (B_a/rho_a) - B_b). Summed
+    /// over b (times m_b) it is the explicit diffusion's rate lambda_a,
+    /// and a step is stable only for dt lambda_a below about 1
+    /// (Gershgorin's bound on the operator's eigenvalues, 2 lambda_a, for
+    /// a forward step), which the engine's timestep keeps
+    /// (`sph_hydro::timestep::TimestepFactors::diffusion`). lambda_a grows
+    /// with rho_a / rho_b^2: a dense particle inside the kernels of
+    /// diffuse neighbours (a disc in a thin envelope) takes most of it
+    /// from them.
+    pub resistive_rate: f64,
 }
 
 /// The MHD terms of pair (a, b) from a's side, for the pair velocity
@@ -162,6 +174,7 @@ pub fn mhd_pair(
     let grad_w = r_hat * geometry.f_a;
     let mut d_b_over_rho = -v_ab * (ba_r * wa);
     let mut du_resistive = 0.0;
+    let mut resistive_rate = 0.0;
     let alpha = 0.5 * (a.alpha_b + b.alpha_b);
     if alpha > 0.0 {
         let v_sig = params
@@ -170,6 +183,7 @@ pub fn mhd_pair(
         let k = 0.5 * alpha * v_sig * (wa + wb);
         d_b_over_rho += k * delta_b;
         du_resistive = -0.5 * k * delta_b.length_squared();
+        resistive_rate = -k * side_a.density;
     }
     MhdPairTerms {
         acceleration: pressure + tension,
@@ -177,6 +191,7 @@ pub fn mhd_pair(
         grad_b: Mat3::from_cols(grad_w * delta_b.x, grad_w * delta_b.y, grad_w * delta_b.z),
         d_b_over_rho,
         du_resistive,
+        resistive_rate,
     }
 }
 
@@ -209,6 +224,11 @@ pub struct MhdHalfTerms {
     pub du_resistive: f64,
     /// The resistivity's half for b's d(B_b/rho_b)/dt, per unit m_a.
     pub reaction_d_b_over_rho: Vec3,
+    /// a's half of [`MhdPairTerms::resistive_rate`] (per unit m_b).
+    pub resistive_rate: f64,
+    /// b's, per unit m_a and before the factor rho_b (b's density is not
+    /// read here): b receives rho_b m_a times it.
+    pub reaction_resistive_rate: f64,
 }
 
 /// a's half of the MHD terms of pair (a, b) ([`MhdHalfTerms`]): `side_a`
@@ -234,6 +254,7 @@ pub fn mhd_half_pair(
     let mut d_b_over_rho = -v_ab * (ba_r * wa);
     let mut du_resistive = 0.0;
     let mut reaction_d_b_over_rho = Vec3::ZERO;
+    let (mut resistive_rate, mut reaction_resistive_rate) = (0.0, 0.0);
     let alpha = 0.5 * (a.alpha_b + b.alpha_b);
     if alpha > 0.0 {
         debug_assert!(params.resistive_signal_speed == ResistiveSignalSpeed::VCrossR);
@@ -242,6 +263,8 @@ pub fn mhd_half_pair(
         d_b_over_rho += k * delta_b;
         reaction_d_b_over_rho = -k * delta_b;
         du_resistive = -0.5 * k * delta_b.length_squared();
+        resistive_rate = -k * side_a.density;
+        reaction_resistive_rate = -k;
     }
     MhdHalfTerms {
         acceleration,
@@ -250,6 +273,8 @@ pub fn mhd_half_pair(
         d_b_over_rho,
         du_resistive,
         reaction_d_b_over_rho,
+        resistive_rate,
+        reaction_resistive_rate,
     }
 }
 
@@ -336,6 +361,9 @@ mod tests {
                                 pair.d_b_over_rho));
             prop_assert!(close(own.du_resistive + theirs.du_resistive, pair.du_resistive,
                                pair.du_resistive.abs()));
+            prop_assert!(close(own.resistive_rate + a.density * theirs.reaction_resistive_rate,
+                               pair.resistive_rate, pair.resistive_rate.abs()));
+            prop_assert!(pair.resistive_rate >= 0.0);
             prop_assert_eq!(own.grad_b, pair.grad_b);
         }
     }

@@ -68,6 +68,10 @@ impl DensityResult {
 pub(crate) struct ForceResult {
     pub acceleration: Vec3,
     pub signal_speed: f64,
+    /// The explicit diffusion's rate lambda (1/time) of the particle's own
+    /// value: the artificial resistivity's (`sph_mhd::MhdPairTerms::
+    /// resistive_rate` summed), which `TimestepFactors::limit` bounds.
+    pub diffusion_rate: f64,
 }
 
 /// The parts of du/dt of one particle, kept only where u is evolved (an

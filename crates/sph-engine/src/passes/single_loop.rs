@@ -370,6 +370,7 @@ fn loop_with<K: Kernel, T: HalfTerms>(
                             };
                             let shares = HalfShares {
                                 acceleration: &mut result.acceleration,
+                                diffusion_rate: &mut result.diffusion_rate,
                                 heating: &mut heat,
                                 sums: &mut sums,
                                 reaction_acceleration: &mut reaction_acceleration,
@@ -404,7 +405,13 @@ fn loop_with<K: Kernel, T: HalfTerms>(
                                             s,
                                         );
                                     } else {
-                                        terms.gather(&reaction, heat_b, &mut terms_out, s);
+                                        terms.gather(
+                                            &reaction,
+                                            &mut force[s],
+                                            heat_b,
+                                            &mut terms_out,
+                                            s,
+                                        );
                                     }
                                 }
                                 None => {
@@ -421,6 +428,7 @@ fn loop_with<K: Kernel, T: HalfTerms>(
                         // What the group gave a before it finished.
                         if direct {
                             result.acceleration += force[slot].acceleration;
+                            result.diffusion_rate += p_a.density * force[slot].diffusion_rate;
                             if let Some(h) = heating.as_deref_mut() {
                                 heat.du_resistive += h[slot].du_resistive;
                             }

@@ -6,6 +6,7 @@ use crate::parallel::RankSums;
 use crate::parallel::halo::{GhostRecords, Halo, Reach, RenumberedHalo};
 use sph_core::module::{GlobalSum, OneProcess};
 use sph_core::retain_marked;
+use sph_hydro::timestep::TimestepInputs;
 
 impl Simulation {
     /// The grid's search radius must stay below half of every periodic box
@@ -503,10 +504,12 @@ impl Simulation {
             } else {
                 p.acceleration[i]
             };
-            let mut limit = self
-                .physics
-                .timestep
-                .limit(d.h, f.signal_speed, total.length());
+            let mut limit = self.physics.timestep.limit(&TimestepInputs {
+                h: d.h,
+                signal_speed: f.signal_speed,
+                acceleration: total.length(),
+                diffusion_rate: f.diffusion_rate,
+            });
             // A body force's own time scale (a point mass's orbital one, as
             // PHANTOM's external forces), times C_force.
             for force in &self.body_forces {

@@ -270,7 +270,7 @@ impl PhysicsSection {
         ),
         (
             "timestep",
-            "dt = min(courant h / v_sig, force sqrt(h/|a|)); v_sig from signal = own (c_a) | pair (max(c_a, c_b), PHANTOM's) | auto (pair with individual timesteps)",
+            "dt = min(courant h / v_sig, force sqrt(h/|a|), diffusion / lambda); v_sig from signal = own (c_a) | pair (max(c_a, c_b), PHANTOM's) | auto (pair with individual timesteps); lambda the artificial resistivity's explicit rate (diffusion = 0: no such limit, PHANTOM's)",
         ),
         (
             "loop",
