@@ -430,12 +430,18 @@ fn write_report(args: &CollapseArgs, run: &CollapseRun, checks: &[Check]) -> Res
     for row in &rows {
         let t = value(row, "time");
         peak_speed = peak_speed.max(value(row, "above_max_km_s").max(value(row, "below_max_km_s")));
+        // Without a field (mu = inf) the .ev has no divergence column.
+        let div_b_cell = if div_b.is_empty() {
+            "-".to_string()
+        } else {
+            format!("{:.2e}", at(&div_b, t))
+        };
         table += &format!(
-            "| {:.3} | {:.0} | {:.2e} | {:.2e} | {:.2e} | {:.2} / {:.2} | {:.2} / {:.2} | {:.2e} | {:.1} / {:.1} |\n",
+            "| {:.3} | {:.0} | {:.2e} | {} | {:.2e} | {:.2} / {:.2} | {:.2} / {:.2} | {:.2e} | {:.1} / {:.1} |\n",
             t / FREE_FALL,
             value(row, "time_yr"),
             at(&rho, t) * DENSITY_UNIT,
-            at(&div_b, t),
+            div_b_cell,
             at(&momentum, t),
             value(row, "above_max_km_s"),
             value(row, "below_max_km_s"),
