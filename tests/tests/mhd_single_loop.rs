@@ -122,6 +122,13 @@ fn outputs(sim: &Simulation) -> (Named<Vec3>, Named<f64>) {
             "resistive heating",
             by_id(p, &rates.iter().map(|r| r.du_resistive).collect::<Vec<_>>()),
         ),
+        (
+            "resistive diffusion rate",
+            by_id(
+                p,
+                &rates.iter().map(|r| r.diffusion_rate).collect::<Vec<_>>(),
+            ),
+        ),
     ];
     if let Some(t) = p.thermal() {
         scalars.push(("du/dt", by_id(p, &t.internal_energy_rate)));

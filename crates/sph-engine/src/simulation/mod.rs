@@ -651,6 +651,7 @@ impl Simulation {
                     div_v: d.div_v,
                     inverse_omega: 1.0 / d.omega,
                     h_evaluations: d.evaluations,
+                    diffusion_rate: self.results.force.get(i).map_or(0.0, |f| f.diffusion_rate),
                 }
             })
             .collect()

@@ -174,12 +174,10 @@ impl Simulation {
     /// (`step_extern`). Costs N x sinks pair evaluations per substep, as
     /// the drift costs N.
     pub(super) fn kick_sink_pairs(&mut self, dt: f64) {
-        let Some(system) = &mut self.sink_system else {
+        if self.sink_system.is_none() {
             return;
-        };
-        for (s, a) in system.sinks.iter_mut().zip(&system.acceleration) {
-            s.velocity += dt * *a;
         }
+        self.kick_sinks(dt);
         let p = &mut self.particles;
         for (i, a) in self.results.sink_acceleration.iter().enumerate() {
             if !p.is_fixed(i) {

@@ -20,6 +20,9 @@ pub struct ParticleRates {
     pub inverse_omega: f64,
     /// Density evaluations in the last h solve.
     pub h_evaluations: u32,
+    /// The artificial resistivity's explicit rate lambda (1/time; zero
+    /// without it), which the timestep bounds by C_diff / lambda.
+    pub diffusion_rate: f64,
 }
 
 /// Everything besides the particles that a restart needs to continue a run
