@@ -334,3 +334,96 @@ fn orszag_tang_on_euler_potentials_with_individual_steps_matches_the_global_run(
         assert!((a - b).abs() <= 1e-3 * b, "{individual:?} vs {global:?}");
     }
 }
+
+/// The SPH impulse (`Simulation::sph_impulse`, the `.ev`'s `dpx_sph` ...:
+/// sum m dt a_SPH over the kicks) accounts for the whole momentum error
+/// where the SPH forces are the only ones: Orszag-Tang's flow (periodic, no
+/// gravity, no body force), its lattice jittered by a tenth of the spacing
+/// (on the lattice the mismatches cancel by symmetry), to t = 0.05.
+/// Measured (of sum m|v|), the diagnostic equal to the error to 4.3e-16 in
+/// every case:
+///
+/// | abs(dp) | global steps | individual steps |
+/// |---|---|---|
+/// | hydro alone | 4.2e-16 (round-off) | 6.4e-7 (the pairs' halves at different times) |
+/// | MHD with cleaning | 8.08e-6 (the tensile correction) | 8.11e-6 |
+///
+/// Asserted: hydro with individual steps above 1e-8 and 1e4 times the
+/// global steps' (the negative control: a real error to account for, and
+/// it is the individual steps'); MHD with global steps above 1e-6 (the
+/// tensile correction, TP2012 Sec. 2.3, is not pairwise); and
+/// abs(dp - impulse) below 1e-14 in all four.
+#[test]
+fn the_sph_impulse_is_the_whole_momentum_error_without_gravity() {
+    let run = |timesteps: Timesteps, mhd: bool| {
+        let ic = sph_setup::OrszagTang {
+            cells: 32,
+            layers: 8,
+            gamma: 5.0 / 3.0,
+            hfact: 1.2,
+        }
+        .build()
+        .unwrap();
+        let mut particles = ic.particles;
+        let spacing = 1.0 / 32.0;
+        let mut state = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut jitter = || {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1);
+            ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 0.1 * spacing
+        };
+        for x in &mut particles.position {
+            *x += sph_core::Vec3::new(jitter(), jitter(), 0.0);
+        }
+        let mut physics = Physics::new(
+            KernelChoice::CubicM4,
+            EquationOfState::Adiabatic { gamma: 5.0 / 3.0 },
+        );
+        if mhd {
+            let (mhd, cleaning) = sph_io::scene::MhdSection::default().params();
+            (physics.mhd, physics.cleaning) = (Some(mhd), cleaning);
+        } else {
+            let groups = sph_core::FieldGroups {
+                magnetic: false,
+                cleaning: false,
+                ..particles.groups()
+            };
+            particles = particles.with_groups(groups);
+        }
+        physics.timesteps = timesteps;
+        let mut sim = Simulation::new(ic.domain, particles, physics).unwrap();
+        sim.set_max_dt(0.01);
+        let scale: f64 = (sim.particles().mass.iter())
+            .zip(&sim.particles().velocity)
+            .map(|(m, v)| m * v.length())
+            .sum();
+        let start = sim.diagnostics().linear_momentum;
+        sim.advance_to(0.05, |_| {}).unwrap();
+        let d = sim.diagnostics();
+        let error = (d.linear_momentum - start) / scale;
+        let impulse = sim.sph_impulse() / scale;
+        if let Some(t) = d.timesteps {
+            assert_eq!(t.sph_impulse, sim.sph_impulse(), "the .ev's columns");
+        }
+        eprintln!(
+            "{timesteps:?}, MHD {mhd}: |dp| {:.3e}, |dp - SPH impulse| {:.3e} of sum m|v|",
+            error.length(),
+            (error - impulse).length()
+        );
+        assert!((error - impulse).length() <= 1e-14, "{error} vs {impulse}");
+        error.length()
+    };
+    let hydro_global = run(Timesteps::Global, false);
+    let hydro_individual = run(Timesteps::Individual, false);
+    assert!(hydro_individual > 1e-8, "no error to account for");
+    assert!(
+        hydro_individual > 1e4 * hydro_global,
+        "{hydro_individual} vs {hydro_global}"
+    );
+    assert!(
+        run(Timesteps::Global, true) > 1e-6,
+        "the tensile correction's"
+    );
+    run(Timesteps::Individual, true);
+}

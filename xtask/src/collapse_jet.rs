@@ -380,11 +380,12 @@ fn run_ev(dir: &Path) -> Result<RunEv> {
     Ok(join_ev(&legs))
 }
 
-/// One .ev from the legs of a run in order: the first leg's header, and
+/// One .ev from the legs of a run in order: the last leg's header, and
 /// each leg's rows from its first time on replacing the earlier legs'
 /// (a leg resumed from a restart older than the last rows written before
 /// it repeats their times); the updates are each leg's at its last row
-/// kept, summed.
+/// kept, summed. A leg written by a build with other columns has its rows
+/// laid out by column name (NaN where it has no such column).
 fn join_ev(legs: &[String]) -> RunEv {
     let is_row = |l: &&str| !l.starts_with('#') && !l.trim().is_empty();
     let time = |l: &str| {
@@ -393,7 +394,9 @@ fn join_ev(legs: &[String]) -> RunEv {
             .and_then(|t| t.parse::<f64>().ok())
             .unwrap_or(f64::NAN)
     };
-    let header = legs.first().and_then(|l| l.lines().next()).unwrap_or("");
+    let header_of = |leg: &str| leg.lines().next().unwrap_or("").to_string();
+    let header = legs.last().map(|l| header_of(l)).unwrap_or_default();
+    let names = ev_columns(&header);
     // Rows with the leg each came from.
     let mut rows: Vec<(usize, &str)> = Vec::new();
     for (k, leg) in legs.iter().enumerate() {
@@ -403,15 +406,32 @@ fn join_ev(legs: &[String]) -> RunEv {
         }
         rows.extend(leg_rows.into_iter().map(|l| (k, l)));
     }
-    let mut text = String::from(header);
+    let mut text = header.clone();
     text.push('\n');
-    for (_, row) in &rows {
-        text.push_str(row);
+    for &(k, row) in &rows {
+        let leg_header = header_of(&legs[k]);
+        if leg_header == header {
+            text.push_str(row);
+        } else {
+            let leg_names = ev_columns(&leg_header);
+            let values: Vec<&str> = row.split_whitespace().collect();
+            let laid_out: Vec<&str> = names
+                .iter()
+                .map(|name| {
+                    leg_names
+                        .iter()
+                        .position(|n| n == name)
+                        .and_then(|i| values.get(i).copied())
+                        .unwrap_or("NaN")
+                })
+                .collect();
+            text.push_str(&laid_out.join(" "));
+        }
         text.push('\n');
     }
     let updates = (0..legs.len())
         .filter_map(|k| rows.iter().rev().find(|(leg, _)| *leg == k))
-        .map(|(_, last)| ev_last(&format!("{header}\n{last}\n"), "updates"))
+        .map(|&(k, last)| ev_last(&format!("{}\n{last}\n", header_of(&legs[k])), "updates"))
         .sum();
     RunEv { text, updates }
 }
@@ -759,7 +779,7 @@ mod tests {
     }
 
     /// A resumed leg's rows replace the earlier legs' from its first time
-    /// on, and the header is the first leg's.
+    /// on, and the header is the last leg's.
     #[test]
     fn the_legs_of_a_run_join_into_one_ev() {
         let first = "#[01 time] [02 updates]\n0.0E0 0.0E0\n1.0E0 1.0E1\n2.0E0 2.0E1\n".to_string();
@@ -773,9 +793,19 @@ mod tests {
         // at 2.0 was replaced), and the second's own.
         assert_eq!(joined.updates, Some(40.0));
         let alone = join_ev(std::slice::from_ref(&first));
-        assert_eq!((alone.text, alone.updates), (first, Some(20.0)));
+        assert_eq!((alone.text, alone.updates), (first.clone(), Some(20.0)));
         let global = "#[01 time] [02 step]\n0.0E0 0.0E0\n".to_string();
         assert_eq!(join_ev(&[global]).updates, None);
+        // A leg from a build with a column more: the earlier rows are laid
+        // out by name under its header, NaN where they have no value.
+        let newer = "#[01 time] [02 extra] [03 updates]\n2.5E0 7.0E0 5.0E0\n".to_string();
+        let joined = join_ev(&[first, newer]);
+        assert_eq!(
+            joined.text,
+            "#[01 time] [02 extra] [03 updates]\n0.0E0 NaN 0.0E0\n1.0E0 NaN 1.0E1\n\
+             2.0E0 NaN 2.0E1\n2.5E0 7.0E0 5.0E0\n"
+        );
+        assert_eq!(joined.updates, Some(25.0));
     }
 
     #[test]

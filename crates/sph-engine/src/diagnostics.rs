@@ -85,6 +85,11 @@ pub struct TimestepDiagnostics {
     pub updates: u64,
     /// The deepest occupied bin (steps of `block / 2^bin`).
     pub deepest_bin: u8,
+    /// The net impulse of the SPH forces' kicks over the same span
+    /// ([`crate::Simulation::sph_impulse`], summed over ranks): the share
+    /// of the momentum error that the pairs' halves taken at different
+    /// times (and the tensile correction) make.
+    pub sph_impulse: Vec3,
 }
 
 impl EvColumns for TimestepDiagnostics {
@@ -92,6 +97,9 @@ impl EvColumns for TimestepDiagnostics {
         vec![
             ("updates", self.updates as f64),
             ("bin_max", f64::from(self.deepest_bin)),
+            ("dpx_sph", self.sph_impulse.x),
+            ("dpy_sph", self.sph_impulse.y),
+            ("dpz_sph", self.sph_impulse.z),
         ]
     }
 }

@@ -99,6 +99,13 @@ pub struct Simulation {
     /// Particles evaluated by the steps since the simulation was built or
     /// resumed (N per global step; the active ones per individual substep).
     particle_updates: u64,
+    /// The net impulse sum m dt a_SPH the kicks gave with the SPH forces
+    /// (hydro and MHD, the part of each acceleration the force pass makes)
+    /// since the simulation was built or resumed, summed in particle order:
+    /// the momentum error's share of the pair forces (their non-pairwise
+    /// tensile correction with any steps; with individual ones also the
+    /// pairs' halves taken at different times).
+    sph_impulse: Vec3,
     /// The other ranks of a distributed run (`None`: this process holds
     /// every particle).
     world: Option<World>,
@@ -425,6 +432,7 @@ impl Simulation {
             timings: StepTimings::default(),
             schedule: None,
             particle_updates: 0,
+            sph_impulse: Vec3::ZERO,
             world,
         };
         sim.schedule = (sim.physics.timesteps == Timesteps::Individual).then(Schedule::default);
@@ -550,6 +558,7 @@ impl Simulation {
             timings: StepTimings::default(),
             schedule: (physics_timesteps == Timesteps::Individual).then(Schedule::default),
             particle_updates: 0,
+            sph_impulse: Vec3::ZERO,
             world,
             time: state.time,
             steps: state.steps,
@@ -623,6 +632,14 @@ impl Simulation {
     /// individual substep (the measure of work that compares the two).
     pub fn particle_updates(&self) -> u64 {
         self.particle_updates
+    }
+
+    /// The net impulse the kicks gave with the SPH forces (hydro and MHD)
+    /// since the simulation was built or resumed, on this rank's particles:
+    /// zero to round-off for pair forces kicked together; what it is not,
+    /// of the total momentum's change, is gravity's and the body forces'.
+    pub fn sph_impulse(&self) -> Vec3 {
+        self.sph_impulse
     }
 
     /// The timestep the limits allow next (before `max_dt`).
@@ -910,12 +927,20 @@ impl Simulation {
     /// particle's span (fixed particles keep theirs).
     fn kick(&mut self, dt: TimeSpans<'_>) {
         let p = &mut self.particles;
+        let sph = &self.results.force;
+        let mut sph_impulse = Vec3::ZERO;
         for i in 0..p.len() {
             if p.is_fixed(i) {
                 continue;
             }
             p.velocity[i] += dt.at(i) * p.acceleration[i];
+            // The force pass's part of a (the rest is gravity's and the
+            // body forces'), as the kick gives it.
+            if let Some(f) = sph.get(i) {
+                sph_impulse += (p.mass[i] * dt.at(i)) * f.acceleration;
+            }
         }
+        self.sph_impulse += sph_impulse;
         // Every evolved field its group declares, kicked alike.
         let (fields, fixed) = p.evolved_fields_mut();
         for field in fields {
