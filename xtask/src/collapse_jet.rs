@@ -380,59 +380,90 @@ fn run_ev(dir: &Path) -> Result<RunEv> {
     Ok(join_ev(&legs))
 }
 
+/// The .ev columns that count from the start of a leg (the simulation was
+/// resumed there): the particle updates and the SPH forces' net impulse.
+/// The join makes them count from the run's start.
+const PER_LEG_COLUMNS: [&str; 4] = ["updates", "dpx_sph", "dpy_sph", "dpz_sph"];
+
 /// One .ev from the legs of a run in order: the last leg's header, and
 /// each leg's rows from its first time on replacing the earlier legs'
 /// (a leg resumed from a restart older than the last rows written before
-/// it repeats their times); the updates are each leg's at its last row
-/// kept, summed. A leg written by a build with other columns has its rows
-/// laid out by column name (NaN where it has no such column).
+/// it repeats their times). A leg's [`PER_LEG_COLUMNS`] get the earlier
+/// legs' values at its start added (their last row at or before it), so
+/// they count from the run's start; a leg written by a build with other
+/// columns has its rows laid out by column name (NaN where it has none).
+/// Rows needing neither are kept as written.
 fn join_ev(legs: &[String]) -> RunEv {
     let is_row = |l: &&str| !l.starts_with('#') && !l.trim().is_empty();
-    let time = |l: &str| {
-        l.split_whitespace()
-            .next()
-            .and_then(|t| t.parse::<f64>().ok())
-            .unwrap_or(f64::NAN)
-    };
     let header_of = |leg: &str| leg.lines().next().unwrap_or("").to_string();
     let header = legs.last().map(|l| header_of(l)).unwrap_or_default();
     let names = ev_columns(&header);
-    // Rows with the leg each came from.
-    let mut rows: Vec<(usize, &str)> = Vec::new();
-    for (k, leg) in legs.iter().enumerate() {
-        let leg_rows: Vec<&str> = leg.lines().filter(is_row).collect();
-        if let Some(start) = leg_rows.first().map(|l| time(l)) {
-            rows.retain(|(_, l)| time(l) < start);
+    let counted: Vec<usize> = PER_LEG_COLUMNS
+        .iter()
+        .filter_map(|c| names.iter().position(|n| n == c))
+        .collect();
+    // Each row: its values laid out under `header`, and its text where it
+    // is kept as written.
+    let mut rows: Vec<(Vec<f64>, Option<&str>)> = Vec::new();
+    for leg in legs {
+        let leg_header = header_of(leg);
+        let leg_names = ev_columns(&leg_header);
+        let leg_rows: Vec<(Vec<f64>, &str)> = leg
+            .lines()
+            .filter(is_row)
+            .map(|line| {
+                let values: Vec<f64> = line
+                    .split_whitespace()
+                    .map(|v| v.parse().unwrap_or(f64::NAN))
+                    .collect();
+                let laid_out = names
+                    .iter()
+                    .map(|name| {
+                        leg_names
+                            .iter()
+                            .position(|n| n == name)
+                            .and_then(|i| values.get(i).copied())
+                            .unwrap_or(f64::NAN)
+                    })
+                    .collect();
+                (laid_out, line)
+            })
+            .collect();
+        let Some(start) = leg_rows.first().map(|(v, _)| v[0]) else {
+            continue;
+        };
+        let before = rows.iter().rev().find(|(v, _)| v[0] <= start);
+        let offsets: Vec<f64> = counted
+            .iter()
+            .map(|&c| before.map_or(0.0, |(v, _)| v[c]))
+            .collect();
+        rows.retain(|(v, _)| v[0] < start);
+        let verbatim = leg_header == header && offsets.iter().all(|&o| o == 0.0);
+        for (mut values, line) in leg_rows {
+            for (&c, offset) in counted.iter().zip(&offsets) {
+                values[c] += offset;
+            }
+            rows.push((values, verbatim.then_some(line)));
         }
-        rows.extend(leg_rows.into_iter().map(|l| (k, l)));
     }
     let mut text = header.clone();
     text.push('\n');
-    for &(k, row) in &rows {
-        let leg_header = header_of(&legs[k]);
-        if leg_header == header {
-            text.push_str(row);
-        } else {
-            let leg_names = ev_columns(&leg_header);
-            let values: Vec<&str> = row.split_whitespace().collect();
-            let laid_out: Vec<&str> = names
-                .iter()
-                .map(|name| {
-                    leg_names
-                        .iter()
-                        .position(|n| n == name)
-                        .and_then(|i| values.get(i).copied())
-                        .unwrap_or("NaN")
-                })
-                .collect();
-            text.push_str(&laid_out.join(" "));
+    for (values, line) in &rows {
+        match line {
+            Some(line) => text.push_str(line),
+            None => {
+                let cells: Vec<String> = values.iter().map(|v| format!("{v:18.10E}")).collect();
+                text.push(' ');
+                text.push_str(&cells.join(" "));
+            }
         }
         text.push('\n');
     }
-    let updates = (0..legs.len())
-        .filter_map(|k| rows.iter().rev().find(|(leg, _)| *leg == k))
-        .map(|&(k, last)| ev_last(&format!("{}\n{last}\n", header_of(&legs[k])), "updates"))
-        .sum();
+    let updates = names
+        .iter()
+        .position(|n| *n == "updates")
+        .and_then(|c| rows.last().map(|(v, _)| v[c]))
+        .filter(|u| u.is_finite());
     RunEv { text, updates }
 }
 
@@ -582,6 +613,37 @@ fn value(row: &[(String, f64)], name: &str) -> f64 {
         .map_or(f64::NAN, |(_, v)| *v)
 }
 
+/// The momentum's change over the run split into the SPH forces' net
+/// impulse (the `.ev`'s `dpx_sph` ..., with individual steps) and the rest
+/// (gravity: the tree's non-pairwise forces and the sinks'); empty
+/// without those columns.
+fn momentum_budget(ev: &str) -> String {
+    let last = |c: &str| ev_series(ev, c).last().map_or(f64::NAN, |s| s.1);
+    let first = |c: &str| ev_series(ev, c).first().map_or(f64::NAN, |s| s.1);
+    if !ev_columns(ev).contains(&"dpx_sph") {
+        return String::new();
+    }
+    let change: Vec<f64> = ["px", "py", "pz"].map(|c| last(c) - first(c)).to_vec();
+    let sph: Vec<f64> = ["dpx_sph", "dpy_sph", "dpz_sph"].map(last).to_vec();
+    let length = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let rest: Vec<f64> = change.iter().zip(&sph).map(|(c, s)| c - s).collect();
+    if sph.iter().all(|v| v.is_finite()) {
+        format!(
+            " Of the momentum's change over the run (|p - p(0)| = {:.2e} code units) the SPH \
+             forces' net impulse is {:.2e} (the pairs' halves taken at different times with \
+             individual steps, and the tensile correction) and the rest {:.2e} (gravity: the \
+             tree's non-pairwise forces, the sinks').",
+            length(&change),
+            length(&sph),
+            length(&rest)
+        )
+    } else {
+        " The SPH forces' share of the momentum's change is unknown (a leg written without the \
+         `dpx_sph` columns)."
+            .to_string()
+    }
+}
+
 /// DIR/report.md.
 fn write_report(args: &CollapseArgs, run: &CollapseRun, checks: &[Check]) -> Result<()> {
     let rows = outflow_rows(&run.outflow_csv);
@@ -669,6 +731,7 @@ fn write_report(args: &CollapseArgs, run: &CollapseRun, checks: &[Check]) -> Res
         ),
         None => "No outflow, so no momentum criterion to judge.".to_string(),
     };
+    let budget_line = momentum_budget(&run.ev);
     let field_line = match last_field {
         Some([up, down, up_ratio, down_ratio]) if up.is_finite() || down.is_finite() => format!(
             " Its field there: the toroidal share of its magnetic energy {up:.2} above, \
@@ -735,7 +798,7 @@ momentum of gas and sinks (zero at t = 0 to round-off), code units
 ({velocity_unit:.3} km/s each, against the outflow's momentum in the last column).
 
 {table}
-Largest outflow speed seen: {peak_speed:.2} km/s. {momentum_line}{field_line}
+Largest outflow speed seen: {peak_speed:.2} km/s. {momentum_line}{budget_line}{field_line}
 
 ## Maps of the last snapshot
 
@@ -778,34 +841,93 @@ mod tests {
         assert!((v / 0.57600 - 1.0).abs() < 1e-4, "{v} km/s");
     }
 
+    /// The rows of an .ev text as numbers (NaN compared as equal).
+    fn rows_of(text: &str) -> Vec<Vec<String>> {
+        text.lines()
+            .skip(1)
+            .map(|l| {
+                l.split_whitespace()
+                    .map(|v| format!("{:e}", v.parse::<f64>().unwrap()))
+                    .collect()
+            })
+            .collect()
+    }
+
+    fn rows(table: &[&[f64]]) -> Vec<Vec<String>> {
+        table
+            .iter()
+            .map(|r| r.iter().map(|v| format!("{v:e}")).collect())
+            .collect()
+    }
+
     /// A resumed leg's rows replace the earlier legs' from its first time
-    /// on, and the header is the last leg's.
+    /// on; its per-leg counts continue the earlier legs' (their last row at
+    /// or before its start); the header is the last leg's.
     #[test]
     fn the_legs_of_a_run_join_into_one_ev() {
         let first = "#[01 time] [02 updates]\n0.0E0 0.0E0\n1.0E0 1.0E1\n2.0E0 2.0E1\n".to_string();
         let second = "#[01 time] [02 updates]\n1.5E0 0.0E0\n3.0E0 3.0E1\n".to_string();
         let joined = join_ev(&[first.clone(), second]);
-        assert_eq!(
-            joined.text,
-            "#[01 time] [02 updates]\n0.0E0 0.0E0\n1.0E0 1.0E1\n1.5E0 0.0E0\n3.0E0 3.0E1\n"
-        );
+        assert!(joined.text.starts_with("#[01 time] [02 updates]\n"));
         // The first leg's updates up to the second's start (10; its row
-        // at 2.0 was replaced), and the second's own.
+        // at 2.0 was replaced), then the second's own on top.
+        assert_eq!(
+            rows_of(&joined.text),
+            rows(&[&[0.0, 0.0], &[1.0, 10.0], &[1.5, 10.0], &[3.0, 40.0]])
+        );
         assert_eq!(joined.updates, Some(40.0));
+        // One leg: kept as written.
         let alone = join_ev(std::slice::from_ref(&first));
         assert_eq!((alone.text, alone.updates), (first.clone(), Some(20.0)));
         let global = "#[01 time] [02 step]\n0.0E0 0.0E0\n".to_string();
         assert_eq!(join_ev(&[global]).updates, None);
-        // A leg from a build with a column more: the earlier rows are laid
-        // out by name under its header, NaN where they have no value.
-        let newer = "#[01 time] [02 extra] [03 updates]\n2.5E0 7.0E0 5.0E0\n".to_string();
-        let joined = join_ev(&[first, newer]);
+        // Resumed from a restart at a row's time (as a run's restarts are):
+        // that row's count is the offset.
+        let at_row = "#[01 time] [02 updates]\n1.0E0 0.0E0\n3.0E0 5.0E0\n".to_string();
+        let joined = join_ev(&[first.clone(), at_row]);
         assert_eq!(
-            joined.text,
-            "#[01 time] [02 extra] [03 updates]\n0.0E0 NaN 0.0E0\n1.0E0 NaN 1.0E1\n\
-             2.0E0 NaN 2.0E1\n2.5E0 7.0E0 5.0E0\n"
+            rows_of(&joined.text),
+            rows(&[&[0.0, 0.0], &[1.0, 10.0], &[3.0, 15.0]])
+        );
+        // A leg from a build with columns more (the SPH impulse): the
+        // earlier rows are laid out by name under its header, NaN where
+        // they have no value, and the run's impulse is unknown (NaN).
+        let newer = "#[01 time] [02 dpx_sph] [03 updates]\n2.5E0 7.0E0 5.0E0\n".to_string();
+        let joined = join_ev(&[first, newer]);
+        assert!(
+            joined
+                .text
+                .starts_with("#[01 time] [02 dpx_sph] [03 updates]\n")
+        );
+        let nan = f64::NAN;
+        assert_eq!(
+            rows_of(&joined.text),
+            rows(&[
+                &[0.0, nan, 0.0],
+                &[1.0, nan, 10.0],
+                &[2.0, nan, 20.0],
+                &[2.5, nan, 25.0]
+            ])
         );
         assert_eq!(joined.updates, Some(25.0));
+    }
+
+    /// The report's momentum budget: the change of p against the SPH
+    /// impulse, the rest as the difference; nothing for global steps; an
+    /// unknown share where a leg lacked the columns.
+    #[test]
+    fn the_momentum_budget_splits_the_change_of_p() {
+        let ev = "#[01 time] [02 px] [03 py] [04 pz] [05 dpx_sph] [06 dpy_sph] [07 dpz_sph]\n\
+                  0.0E0 1.0E0 0.0E0 0.0E0 0.0E0 0.0E0 0.0E0\n\
+                  1.0E0 4.0E0 4.0E0 0.0E0 3.0E0 0.0E0 0.0E0\n";
+        let line = momentum_budget(ev);
+        // |dp| = |(3, 4, 0)| = 5; the SPH forces' 3; the rest |(0, 4, 0)| = 4.
+        assert!(line.contains("= 5.00e0 code units"), "{line}");
+        assert!(line.contains("impulse is 3.00e0"), "{line}");
+        assert!(line.contains("rest 4.00e0"), "{line}");
+        assert_eq!(momentum_budget("#[01 time] [02 px]\n0.0E0 0.0E0\n"), "");
+        let unknown = ev.replace("3.0E0 0.0E0 0.0E0\n", "NaN 0.0E0 0.0E0\n");
+        assert!(momentum_budget(&unknown).contains("unknown"));
     }
 
     #[test]
