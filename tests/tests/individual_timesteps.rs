@@ -351,7 +351,8 @@ fn orszag_tang_on_euler_potentials_with_individual_steps_matches_the_global_run(
 /// Asserted: hydro with individual steps above 1e-8 and 1e4 times the
 /// global steps' (the negative control: a real error to account for, and
 /// it is the individual steps'); MHD with global steps above 1e-6 (the
-/// tensile correction, TP2012 Sec. 2.3, is not pairwise); and
+/// tensile correction, Price 2012 Sec. II-C Eqs. 10-11, is not pairwise);
+/// and
 /// abs(dp - impulse) below 1e-14 in all four.
 #[test]
 fn the_sph_impulse_is_the_whole_momentum_error_without_gravity() {

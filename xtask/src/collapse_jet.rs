@@ -402,6 +402,15 @@ fn join_ev(legs: &[String]) -> RunEv {
         .iter()
         .filter_map(|c| names.iter().position(|n| n == c))
         .collect();
+    // A row's time (NaN where the header names none: such rows are dropped
+    // by any later leg, never a panic).
+    let time_column = names.iter().position(|n| *n == "time");
+    let time = |v: &[f64]| {
+        time_column
+            .and_then(|i| v.get(i))
+            .copied()
+            .unwrap_or(f64::NAN)
+    };
     // Each row: its values laid out under `header`, and its text where it
     // is kept as written.
     let mut rows: Vec<(Vec<f64>, Option<&str>)> = Vec::new();
@@ -429,15 +438,15 @@ fn join_ev(legs: &[String]) -> RunEv {
                 (laid_out, line)
             })
             .collect();
-        let Some(start) = leg_rows.first().map(|(v, _)| v[0]) else {
+        let Some(start) = leg_rows.first().map(|(v, _)| time(v)) else {
             continue;
         };
-        let before = rows.iter().rev().find(|(v, _)| v[0] <= start);
+        let before = rows.iter().rev().find(|(v, _)| time(v) <= start);
         let offsets: Vec<f64> = counted
             .iter()
             .map(|&c| before.map_or(0.0, |(v, _)| v[c]))
             .collect();
-        rows.retain(|(v, _)| v[0] < start);
+        rows.retain(|(v, _)| time(v) < start);
         let verbatim = leg_header == header && offsets.iter().all(|&o| o == 0.0);
         for (mut values, line) in leg_rows {
             for (&c, offset) in counted.iter().zip(&offsets) {
@@ -618,7 +627,7 @@ fn value(row: &[(String, f64)], name: &str) -> f64 {
 /// (gravity: the tree's non-pairwise forces and the sinks'); empty
 /// without those columns.
 fn momentum_budget(ev: &str) -> String {
-    let last = |c: &str| ev_series(ev, c).last().map_or(f64::NAN, |s| s.1);
+    let last = |c: &str| ev_last(ev, c).unwrap_or(f64::NAN);
     let first = |c: &str| ev_series(ev, c).first().map_or(f64::NAN, |s| s.1);
     if !ev_columns(ev).contains(&"dpx_sph") {
         return String::new();
@@ -910,6 +919,9 @@ mod tests {
             ])
         );
         assert_eq!(joined.updates, Some(25.0));
+        // A leg with no header (a truncated file): no panic.
+        let headless = join_ev(&["".to_string(), "1.0E0 2.0E0\n".to_string()]);
+        assert_eq!(headless.updates, None);
     }
 
     /// The report's momentum budget: the change of p against the SPH
