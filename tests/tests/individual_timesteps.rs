@@ -404,9 +404,8 @@ fn the_sph_impulse_is_the_whole_momentum_error_without_gravity() {
         let d = sim.diagnostics();
         let error = (d.linear_momentum - start) / scale;
         let impulse = sim.sph_impulse() / scale;
-        if let Some(t) = d.timesteps {
-            assert_eq!(t.sph_impulse, sim.sph_impulse(), "the .ev's columns");
-        }
+        // The .ev's columns, in both forms.
+        assert_eq!(d.impulse.map(|i| i.sph_impulse), Some(sim.sph_impulse()));
         eprintln!(
             "{timesteps:?}, MHD {mhd}: |dp| {:.3e}, |dp - SPH impulse| {:.3e} of sum m|v|",
             error.length(),

@@ -102,6 +102,9 @@ struct CollapseRun {
     /// The scene's `[run] timesteps`.
     timesteps: String,
     outflow_csv: String,
+    /// `analyse divb --min-density` of the gas above the first critical
+    /// density (`None` without a field).
+    dense_divergence_csv: Option<String>,
 }
 
 /// `cargo xtask collapse-jet`.
@@ -240,6 +243,22 @@ fn run_collapse(args: &CollapseArgs) -> Result<CollapseRun> {
         c
     })?;
     let outflow_csv = std::fs::read_to_string(&outflow_path)?;
+    // The divergence error where the jet is launched: the core and its
+    // disc, a few per cent of the gas, whose mean the envelope's would hide.
+    let dense_divergence_csv = if args.mu.is_finite() {
+        let path = dir.join("divb_dense.csv");
+        capture({
+            let mut c = Command::new(&binary);
+            c.args(["analyse", "divb", "--min-density"])
+                .arg(FIRST_CRITICAL_DENSITY.to_string())
+                .args(["-o", &path_str(&path)])
+                .args(&snapshots);
+            c
+        })?;
+        Some(std::fs::read_to_string(&path)?)
+    } else {
+        None
+    };
     // Edge-on (looking along y) and face-on (along z) on two scales: the
     // cloud (the sphere's diameter) and the core (1000 au, the scale of
     // the seed's Fig. 1).
@@ -271,6 +290,7 @@ fn run_collapse(args: &CollapseArgs) -> Result<CollapseRun> {
         updates,
         timesteps,
         outflow_csv,
+        dense_divergence_csv,
     })
 }
 
@@ -514,6 +534,17 @@ fn ev_series(ev: &str, column: &str) -> Vec<(f64, f64)> {
         .collect()
 }
 
+/// The length of the vector of three `.ev` columns, as (time, length);
+/// empty without them.
+fn ev_length_series(ev: &str, columns: [&str; 3]) -> Vec<(f64, f64)> {
+    let [x, y, z] = columns.map(|c| ev_series(ev, c));
+    x.iter()
+        .zip(&y)
+        .zip(&z)
+        .map(|((x, y), z)| (x.0, (x.1 * x.1 + y.1 * y.1 + z.1 * z.1).sqrt()))
+        .collect()
+}
+
 /// One check of the quick run.
 struct Check {
     name: &'static str,
@@ -596,8 +627,9 @@ fn quick_checks(run: &CollapseRun) -> Vec<Check> {
     checks
 }
 
-/// The outflow table's rows as (column name -> value) maps in order.
-fn outflow_rows(csv: &str) -> Vec<Vec<(String, f64)>> {
+/// A CSV table's rows (`analyse outflow`'s, `analyse divb`'s) as
+/// (column name -> value) maps in order.
+fn csv_rows(csv: &str) -> Vec<Vec<(String, f64)>> {
     let mut lines = csv.lines();
     let names: Vec<String> = lines
         .next()
@@ -623,7 +655,7 @@ fn value(row: &[(String, f64)], name: &str) -> f64 {
 }
 
 /// The momentum's change over the run split into the SPH forces' net
-/// impulse (the `.ev`'s `dpx_sph` ..., with individual steps) and the rest
+/// impulse (the `.ev`'s `dpx_sph` ..., with either steps) and the rest
 /// (gravity: the tree's non-pairwise forces and the sinks'); empty
 /// without those columns.
 fn momentum_budget(ev: &str) -> String {
@@ -655,27 +687,25 @@ fn momentum_budget(ev: &str) -> String {
 
 /// DIR/report.md.
 fn write_report(args: &CollapseArgs, run: &CollapseRun, checks: &[Check]) -> Result<()> {
-    let rows = outflow_rows(&run.outflow_csv);
-    let mut table = String::from(
-        "| t (t_ff) | t (yr) | rho_max (g/cm^3) | mean h\\|div B\\|/\\|B\\| | \\|p\\| (code) | \
+    let rows = csv_rows(&run.outflow_csv);
+    let mut table = format!(
+        "| t (t_ff) | t (yr) | rho_max (g/cm^3) | mean h\\|div B\\|/\\|B\\| | the same above {FIRST_CRITICAL_DENSITY:e} g/cm^3 | \\|p\\| (code) | the SPH forces' share \\|dp_sph\\| | \
          v_max above / below (km/s) | mass-weighted v above / below (km/s) | outflow mass (Msun) | \
          opening angle above / below (deg) | \\|p\\| / outflow momentum |\n\
-         |---|---|---|---|---|---|---|---|---|---|\n",
+         |---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let rho = ev_series(&run.ev, "rhomax");
     let div_b = ev_series(&run.ev, "hdivB_mean");
-    let momentum: Vec<(f64, f64)> = {
-        let (px, py, pz) = (
-            ev_series(&run.ev, "px"),
-            ev_series(&run.ev, "py"),
-            ev_series(&run.ev, "pz"),
-        );
-        px.iter()
-            .zip(&py)
-            .zip(&pz)
-            .map(|((x, y), z)| (x.0, (x.1 * x.1 + y.1 * y.1 + z.1 * z.1).sqrt()))
-            .collect()
-    };
+    let dense_div_b: Vec<(f64, f64)> = run
+        .dense_divergence_csv
+        .as_deref()
+        .map(csv_rows)
+        .unwrap_or_default()
+        .iter()
+        .map(|r| (value(r, "time"), value(r, "mean")))
+        .collect();
+    let momentum = ev_length_series(&run.ev, ["px", "py", "pz"]);
+    let sph_impulse = ev_length_series(&run.ev, ["dpx_sph", "dpy_sph", "dpz_sph"]);
     // The .ev row nearest a snapshot's time.
     let at = |series: &[(f64, f64)], t: f64| {
         series
@@ -692,7 +722,13 @@ fn write_report(args: &CollapseArgs, run: &CollapseRun, checks: &[Check]) -> Res
         let t = value(row, "time");
         let outflow_momentum = value(row, "momentum_msun_km_s");
         let ratio = at(&momentum, t) * velocity_unit_km_s() / outflow_momentum;
-        let ratio_cell = if outflow_momentum > 0.0 {
+        // Before the first core the centre is the densest particle of a
+        // nearly uniform sphere, anywhere in it: what moves away from it is
+        // the cloud's own flow, not an outflow (0.52 km/s at 0.08 t_ff in
+        // the no-field run at 30000), so it is not counted.
+        let has_core = value(row, "centre_is_sink") > 0.0
+            || at(&rho, t) * DENSITY_UNIT >= FIRST_CRITICAL_DENSITY;
+        let ratio_cell = if has_core && outflow_momentum > 0.0 {
             last_ratio = Some((t, ratio));
             last_field = Some(
                 [
@@ -707,27 +743,46 @@ fn write_report(args: &CollapseArgs, run: &CollapseRun, checks: &[Check]) -> Res
         } else {
             "-".to_string()
         };
-        peak_speed = peak_speed.max(value(row, "above_max_km_s").max(value(row, "below_max_km_s")));
-        // Without a field (mu = inf) the .ev has no divergence column.
-        let div_b_cell = if div_b.is_empty() {
-            "-".to_string()
+        let outflow_cells = if has_core {
+            peak_speed =
+                peak_speed.max(value(row, "above_max_km_s").max(value(row, "below_max_km_s")));
+            format!(
+                "{:.2} / {:.2} | {:.2} / {:.2} | {:.2e} | {:.1} / {:.1}",
+                value(row, "above_max_km_s"),
+                value(row, "below_max_km_s"),
+                value(row, "above_mean_km_s"),
+                value(row, "below_mean_km_s"),
+                value(row, "above_mass_msun") + value(row, "below_mass_msun"),
+                value(row, "above_angle_deg"),
+                value(row, "below_angle_deg"),
+            )
         } else {
-            format!("{:.2e}", at(&div_b, t))
+            "- | - | - | -".to_string()
         };
+        // NaN ("-"): no such column (without a field, mu = inf, no
+        // divergence; a leg written before dp*_sph) or no gas that dense yet.
+        let cell = |value: f64| {
+            if value.is_finite() {
+                format!("{value:.2e}")
+            } else {
+                "-".to_string()
+            }
+        };
+        let (div_b_cell, dense_cell, sph_cell) = (
+            cell(at(&div_b, t)),
+            cell(at(&dense_div_b, t)),
+            cell(at(&sph_impulse, t)),
+        );
         table += &format!(
-            "| {:.3} | {:.0} | {:.2e} | {} | {:.2e} | {:.2} / {:.2} | {:.2} / {:.2} | {:.2e} | {:.1} / {:.1} | {} |\n",
+            "| {:.3} | {:.0} | {:.2e} | {} | {} | {:.2e} | {} | {} | {} |\n",
             t / FREE_FALL,
             value(row, "time_yr"),
             at(&rho, t) * DENSITY_UNIT,
             div_b_cell,
+            dense_cell,
             at(&momentum, t),
-            value(row, "above_max_km_s"),
-            value(row, "below_max_km_s"),
-            value(row, "above_mean_km_s"),
-            value(row, "below_mean_km_s"),
-            value(row, "above_mass_msun") + value(row, "below_mass_msun"),
-            value(row, "above_angle_deg"),
-            value(row, "below_angle_deg"),
+            sph_cell,
+            outflow_cells,
             ratio_cell,
         );
     }
@@ -801,10 +856,18 @@ km/s, opening angle <= 10 degrees, at 1.1-1.3 t_ff; mean h|div B|/|B| <= 1e-2.
 
 Outflow: gas within 2500 au of the first core (the most massive sink, else
 the densest particle) and more than 20 au off its disc plane, moving away
-from it faster than 0.5 km/s in the core's frame; the opening angle holds 90% of its mass
+from it faster than 0.5 km/s in the core's frame; the opening angle holds 90% of its mass;
+none is counted before the first core (no sink, rho_max below {critical:e} g/cm^3: "-")
 (`phantom-rs analyse outflow`, `sph_analysis::outflow`). |p| is the total
 momentum of gas and sinks (zero at t = 0 to round-off), code units
-({velocity_unit:.3} km/s each, against the outflow's momentum in the last column).
+({velocity_unit:.3} km/s each, against the outflow's momentum in the last column);
+|dp_sph| the net impulse the SPH forces' kicks gave since t = 0 (the `.ev`'s
+`dp*_sph`: the tensile correction's, and with individual steps the pairs'
+halves taken at different times; the rest of |p| is gravity's).
+The divergence error is the mean over all the gas (the `.ev`'s) and over the
+gas above the first critical density, {critical:e} g/cm^3 (the first core and its
+disc, where the outflow is launched; `phantom-rs analyse divb
+--min-density`, `divb_dense.csv`).
 
 {table}
 Largest outflow speed seen: {peak_speed:.2} km/s. {momentum_line}{budget_line}{field_line}
@@ -831,6 +894,7 @@ The cloud, edge-on, 2 R across: ![cloud](edge_on_cloud.png)
         t_end = run.t_end,
         quick = if args.quick { " --quick" } else { "" },
         gap = 1e6 / run.particles as f64,
+        critical = FIRST_CRITICAL_DENSITY,
     );
     let path = run.dir.join("report.md");
     std::fs::write(&path, report)?;

@@ -591,10 +591,28 @@ impl PdfReport {
     }
 }
 
-/// h|div B|/|B| per snapshot: (time, statistics).
+/// Which gas `divergence` counts.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum GasSelection {
+    /// Every gas particle (the `.ev`'s `hdivB_mean`).
+    All,
+    /// The gas denser than this, in g/cm^3 (a snapshot with none gives no
+    /// statistics): in a collapse the first core and its disc, where the
+    /// mean over all the gas, most of it the quiet envelope, says little.
+    DenserThan {
+        /// The density, g/cm^3 (by the snapshot's units).
+        g_cm3: f64,
+    },
+}
+
+/// h|div B|/|B| per snapshot over the `selection`: (time, statistics, or
+/// `None` where no particle is selected). The field floor (1e-3 of the
+/// largest |B|, `sph_core::divergence`) is taken among the selected
+/// particles.
 pub fn divergence(
     snapshots: &[Snapshot],
-) -> Result<Vec<(f64, sph_analysis::divergence::DivergenceStatistics)>> {
+    selection: GasSelection,
+) -> Result<Vec<(f64, Option<sph_analysis::divergence::DivergenceStatistics>)>> {
     snapshots
         .iter()
         .map(|s| {
@@ -603,16 +621,28 @@ pub fn divergence(
                 .magnetic()
                 .ok_or_else(|| anyhow!("{}: no magnetic field", s.path.display()))?;
             let density = &s.particles.density;
-            let b: Vec<Vec3> = (0..density.len())
-                .map(|i| magnetic.field(i, density[i]))
+            let threshold = match selection {
+                GasSelection::All => f64::NEG_INFINITY,
+                GasSelection::DenserThan { g_cm3 } => g_cm3 / s.units.density_cgs(),
+            };
+            let chosen: Vec<usize> = (0..density.len())
+                .filter(|&i| density[i] > threshold)
+                .collect();
+            if chosen.is_empty() && selection != GasSelection::All {
+                return Ok((s.time, None));
+            }
+            let pick = |values: &[f64]| chosen.iter().map(|&i| values[i]).collect::<Vec<_>>();
+            let b: Vec<Vec3> = chosen
+                .iter()
+                .map(|&i| magnetic.field(i, density[i]))
                 .collect();
             let stats = sph_analysis::divergence::divergence_statistics(
-                &s.particles.smoothing_length,
-                &magnetic.div_b,
+                &pick(&s.particles.smoothing_length),
+                &pick(&magnetic.div_b),
                 &b,
             )
             .with_context(|| s.path.display().to_string())?;
-            Ok((s.time, stats))
+            Ok((s.time, Some(stats)))
         })
         .collect()
 }

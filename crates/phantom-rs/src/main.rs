@@ -250,6 +250,10 @@ enum Analyse {
         /// Snapshots.
         #[arg(required = true)]
         snapshots: Vec<PathBuf>,
+        /// Count only the gas denser than this (g/cm^3; e.g. a collapse's
+        /// first core and disc): a snapshot with none gets NaN and 0.
+        #[arg(long)]
+        min_density: Option<f64>,
         /// CSV table to write.
         #[arg(short, long)]
         output: Option<PathBuf>,
@@ -666,16 +670,30 @@ fn analyse(what: Analyse) -> Result<ExitCode> {
                 write_csv(&path, &csv)?;
             }
         }
-        Analyse::Divb { snapshots, output } => {
+        Analyse::Divb {
+            snapshots,
+            min_density,
+            output,
+        } => {
             let snapshots = a::read_all(&snapshots)?;
-            let rows = a::divergence(&snapshots)?;
+            let selection = match min_density {
+                Some(g_cm3) if g_cm3.is_finite() && g_cm3 >= 0.0 => {
+                    a::GasSelection::DenserThan { g_cm3 }
+                }
+                Some(g_cm3) => bail!("--min-density {g_cm3}: must be a density >= 0 in g/cm^3"),
+                None => a::GasSelection::All,
+            };
+            let rows = a::divergence(&snapshots, selection)?;
             let mut csv = String::from("time,mean,max,counted\n");
             for (t, s) in &rows {
+                let (mean, max, counted) = s
+                    .as_ref()
+                    .map_or((f64::NAN, f64::NAN, 0), |s| (s.mean, s.max, s.counted));
                 println!(
-                    "t = {t:.5}: mean h|div B|/|B| = {:.4e}, max = {:.4e} ({} particles with B)",
-                    s.mean, s.max, s.counted
+                    "t = {t:.5}: mean h|div B|/|B| = {mean:.4e}, max = {max:.4e} ({counted} \
+                     particles with B)"
                 );
-                csv += &format!("{t},{:.8e},{:.8e},{}\n", s.mean, s.max, s.counted);
+                csv += &format!("{t},{mean:.8e},{max:.8e},{counted}\n");
             }
             if let Some(path) = output {
                 write_csv(&path, &csv)?;

@@ -20,6 +20,18 @@ fn run(args: &[&str], dir: &Path) -> std::process::Output {
     binary().args(args).current_dir(dir).output().unwrap()
 }
 
+/// `run` of `args` then `extra`, which must succeed (its stderr the message).
+fn run_ok(args: &[&str], extra: &[&str], dir: &Path) -> std::process::Output {
+    let all: Vec<&str> = args.iter().chain(extra).copied().collect();
+    let out = run(&all, dir);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
 #[test]
 fn setup_then_run_writes_an_ev_file() {
     let dir = scratch("sod");
@@ -341,14 +353,7 @@ fn a_batch_job_logs_progress_lines_and_a_timing_summary() {
     let dir = scratch("batch-log");
     short_scene(&dir, "sedov", 12, "s.toml");
     let log = |extra: &[&str], out_dir: &str| {
-        let mut args = vec!["run", "s.toml", "--output-dir", out_dir];
-        args.extend_from_slice(extra);
-        let out = run(&args, &dir);
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        let out = run_ok(&["run", "s.toml", "--output-dir", out_dir], extra, &dir);
         String::from_utf8(out.stderr).unwrap()
     };
     let human = log(&["--progress-every", "1e-3"], "human");
@@ -779,11 +784,47 @@ fn an_mhd_scene_runs_and_writes_its_fields() {
     );
     let ev = std::fs::read_to_string(dir.join("out/brio-wu.ev")).unwrap();
     let header = ev.lines().next().unwrap();
-    // Cleaning is the default divergence control: its energy is logged.
+    // Cleaning is the default divergence control: its energy is logged; and
+    // the SPH forces' impulse (with MHD the tensile correction's).
     assert!(header.contains("emag") && header.contains("epsi"), "{ev}");
+    assert!(header.contains("dpz_sph"), "{header}");
     assert!(text.contains("divergence = \"cleaning\""));
     let (_, particles) = sph_io::snapshot::read(&dir.join("out/brio-wu_00001.h5")).unwrap();
     assert!(particles.magnetic().is_some() && particles.cleaning().is_some());
+    // The divergence error over all the gas or the dense gas only (Brio-Wu's
+    // left state, rho = 1 against 0.125; code units are cgs here).
+    let counted = |extra: &[&str]| {
+        let args = ["analyse", "divb", "out/brio-wu_00001.h5", "-o", "divb.csv"];
+        run_ok(&args, extra, &dir);
+        let csv = std::fs::read_to_string(dir.join("divb.csv")).unwrap();
+        let row: Vec<String> = csv
+            .lines()
+            .nth(1)
+            .unwrap()
+            .split(',')
+            .map(String::from)
+            .collect();
+        (row[1].clone(), row[3].parse::<usize>().unwrap())
+    };
+    let (_, all) = counted(&[]);
+    let (_, every_density) = counted(&["--min-density", "0"]);
+    let (_, dense) = counted(&["--min-density", "0.5"]);
+    assert_eq!(every_density, all);
+    assert!(dense > 0 && dense < all, "{dense} of {all}");
+    // None that dense: NaN, not an error (a collapse before its core).
+    let (mean, none) = counted(&["--min-density", "1e30"]);
+    assert_eq!((mean.as_str(), none), ("NaN", 0));
+    let out = run(
+        &[
+            "analyse",
+            "divb",
+            "out/brio-wu_00001.h5",
+            "--min-density=-1",
+        ],
+        &dir,
+    );
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--min-density -1"));
     // Without [mhd] the field would be dropped silently: refused instead.
     let without = text.split("[mhd]").next().unwrap().to_string();
     std::fs::write(dir.join("hydro.toml"), without).unwrap();

@@ -52,9 +52,12 @@ pub struct Diagnostics {
     /// The cleaning module's: the psi energy (not in the total energy, as
     /// in PHANTOM), when the physics cleans.
     pub cleaning: Option<CleaningDiagnostics>,
-    /// With individual timesteps: the last substep's particle updates and
-    /// the deepest occupied bin.
+    /// With individual timesteps: the particle updates and the deepest
+    /// occupied bin.
     pub timesteps: Option<TimestepDiagnostics>,
+    /// The SPH forces' net impulse (always, from a simulation; `None` in a
+    /// default record).
+    pub impulse: Option<ImpulseDiagnostics>,
     /// The sinks' count and mass, with `[sinks]` (their kinetic energy,
     /// momenta and potential energy are in the totals above).
     pub sinks: Option<SinkDiagnostics>,
@@ -85,11 +88,6 @@ pub struct TimestepDiagnostics {
     pub updates: u64,
     /// The deepest occupied bin (steps of `block / 2^bin`).
     pub deepest_bin: u8,
-    /// The net impulse of the SPH forces' kicks over the same span
-    /// ([`crate::Simulation::sph_impulse`], summed over ranks): the share
-    /// of the momentum error that the pairs' halves taken at different
-    /// times (and the tensile correction) make.
-    pub sph_impulse: Vec3,
 }
 
 impl EvColumns for TimestepDiagnostics {
@@ -97,6 +95,26 @@ impl EvColumns for TimestepDiagnostics {
         vec![
             ("updates", self.updates as f64),
             ("bin_max", f64::from(self.deepest_bin)),
+        ]
+    }
+}
+
+/// The momentum budget's `.ev` columns: what the SPH forces' kicks gave.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ImpulseDiagnostics {
+    /// The net impulse sum m dt a_SPH of the SPH (hydro and MHD) forces'
+    /// kicks since the simulation was created or resumed
+    /// ([`crate::Simulation::sph_impulse`], summed over ranks): the share
+    /// of the momentum error that is not gravity's or a body force's. The
+    /// pair forces cancel, so it is what is not pairwise: the tensile
+    /// correction with MHD (Price 2012 Sec. II-C), and with individual
+    /// steps the pairs' halves taken at different times.
+    pub sph_impulse: Vec3,
+}
+
+impl EvColumns for ImpulseDiagnostics {
+    fn ev_columns(&self) -> Vec<(&'static str, f64)> {
+        vec![
             ("dpx_sph", self.sph_impulse.x),
             ("dpy_sph", self.sph_impulse.y),
             ("dpz_sph", self.sph_impulse.z),
@@ -136,10 +154,11 @@ impl Diagnostics {
             .into_iter()
             .chain(self.gravitational_energy.map(|w| ("egrav", w)))
             .collect();
-        let modules: [Option<&dyn EvColumns>; 4] = [
+        let modules: [Option<&dyn EvColumns>; 5] = [
             self.magnetic.as_ref().map(|m| m as &dyn EvColumns),
             self.cleaning.as_ref().map(|c| c as &dyn EvColumns),
             self.timesteps.as_ref().map(|t| t as &dyn EvColumns),
+            self.impulse.as_ref().map(|i| i as &dyn EvColumns),
             self.sinks.as_ref().map(|s| s as &dyn EvColumns),
         ];
         for module in modules.into_iter().flatten() {

@@ -49,7 +49,9 @@ mod physics;
 mod simulation;
 pub mod time_bins;
 
-pub use diagnostics::{Diagnostics, SinkDiagnostics, StepTimings, TimestepDiagnostics};
+pub use diagnostics::{
+    Diagnostics, ImpulseDiagnostics, SinkDiagnostics, StepTimings, TimestepDiagnostics,
+};
 pub use error::EngineError;
 pub use physics::{
     LoopChoice, LoopForm, MagneticVariableChoice, Physics, TimestepChoice, Timesteps,

@@ -148,15 +148,16 @@ impl Simulation {
         d.h_evaluations_mean = evaluations / count;
         d.neighbours_mean = neighbours / count;
         let mut sph_impulse = self.sph_impulse;
-        if let (Some(comm), Some(_)) = (comm, &self.schedule) {
+        if let Some(comm) = comm {
             let mut sums = sph_impulse.to_array();
             parallel::sum_in_rank_order(comm, &mut sums);
             sph_impulse = Vec3::from_array(sums);
         }
+        d.impulse = Some(ImpulseDiagnostics { sph_impulse });
         d.timesteps = self
             .schedule
             .as_ref()
-            .map(|s| s.diagnostics(self.particle_updates, sph_impulse));
+            .map(|s| s.diagnostics(self.particle_updates));
         d
     }
 

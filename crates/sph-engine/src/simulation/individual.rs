@@ -185,16 +185,11 @@ impl Schedule {
     }
 
     /// The `.ev` columns of the schedule, with the simulation's particle
-    /// updates and SPH impulse so far.
-    pub(super) fn diagnostics(
-        &self,
-        particle_updates: u64,
-        sph_impulse: Vec3,
-    ) -> TimestepDiagnostics {
+    /// updates so far.
+    pub(super) fn diagnostics(&self, particle_updates: u64) -> TimestepDiagnostics {
         TimestepDiagnostics {
             updates: particle_updates,
             deepest_bin: self.bin.iter().copied().max().unwrap_or(0),
-            sph_impulse,
         }
     }
 

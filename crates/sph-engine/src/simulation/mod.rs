@@ -27,7 +27,10 @@ use crate::passes::{
     PassInputs, PassOutputs, PassPhysics, PredictedVelocity, TRIAL_HEADROOM, TimeSpans,
     density_pass, force_pass, single_loop,
 };
-use crate::{Diagnostics, EngineError, LoopForm, Physics, SinkDiagnostics, StepTimings, Timesteps};
+use crate::{
+    Diagnostics, EngineError, ImpulseDiagnostics, LoopForm, Physics, SinkDiagnostics, StepTimings,
+    Timesteps,
+};
 use sph_core::module::BodyForce;
 use sph_core::{
     Domain, EvolvedField, FieldGroups, MagneticFields, MagneticVariable, Particles, Vec3,
