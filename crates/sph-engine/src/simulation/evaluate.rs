@@ -386,22 +386,42 @@ impl Simulation {
         Some(gravity.evaluate_sources(&sources, previous_acceleration, active))
     }
 
+    /// Whether the sinks' pull on the gas is kept apart from the gas's
+    /// acceleration: with individual steps it is kicked on every substep
+    /// (`sinks.rs`), with global steps it joins the acceleration.
+    fn sink_pull_kept_apart(&self) -> bool {
+        self.sink_system.is_some() && self.physics.timesteps == Timesteps::Individual
+    }
+
+    /// Each particle's whole |a| as it stands (its last evaluation's, the
+    /// sinks' pull included however it is kicked), into `out`: what the
+    /// gravity tree's relative opening criterion measures the error against
+    /// (GADGET-2's "total acceleration obtained in the last timestep",
+    /// Springel 2005 Eq. 18), so the criterion reads the same |a| with
+    /// either steps.
+    fn whole_accelerations(&self, out: &mut Vec<f64>) {
+        out.clear();
+        let a = &self.particles.acceleration;
+        if self.sink_pull_kept_apart() {
+            let sinks = &self.results.sink_acceleration;
+            out.extend(a.iter().zip(sinks).map(|(a, s)| (*a + *s).length()));
+        } else {
+            out.extend(a.iter().map(|a| a.length()));
+        }
+    }
+
     /// Copy the pass results of the particles `active` marks (all when
     /// `None`) into the particles, and find each one's timestep limit and
     /// the smallest of them. An inactive particle keeps the acceleration
     /// and rates of its last evaluation (its step's opening kick used them).
     fn store(&mut self, active: Option<&[bool]>, switch_dt: TimeSpans<'_>) {
-        // The total |a| each particle had before this evaluation: what the
-        // gravity tree's relative opening criterion measures errors against
-        // (GADGET-2's "total acceleration obtained in the last timestep").
         let relative = self
             .gravity
             .as_ref()
             .is_some_and(|g| g.params.force_tolerance > 0.0);
         let mut previous_acceleration = std::mem::take(&mut self.scratch.previous_acceleration);
         if relative {
-            previous_acceleration.clear();
-            previous_acceleration.extend(self.particles.acceleration.iter().map(|a| a.length()));
+            self.whole_accelerations(&mut previous_acceleration);
         }
         let p = &mut self.particles;
         let is_active = |i: usize| active.is_none_or(|active| active[i]);
@@ -477,7 +497,7 @@ impl Simulation {
         // part of the active gas's acceleration with global steps, kept
         // apart for all the gas with individual ones (it is then kicked on
         // every substep, `sinks.rs`).
-        let sink_pull_apart = self.physics.timesteps == Timesteps::Individual;
+        let sink_pull_apart = self.sink_pull_kept_apart();
         if self.sink_system.is_some() {
             let started = Instant::now();
             if sink_pull_apart {
@@ -499,7 +519,7 @@ impl Simulation {
             let d = &self.results.density[i];
             let f = &self.results.force[i];
             // The force limit sees the whole pull, the sinks' part too.
-            let total = if sink_pull_apart && self.sink_system.is_some() {
+            let total = if sink_pull_apart {
                 p.acceleration[i] + self.results.sink_acceleration[i]
             } else {
                 p.acceleration[i]
@@ -837,6 +857,77 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// The tree's relative opening criterion reads the same |a| with
+    /// either steps when a sink pulls the gas: with individual steps the
+    /// pull, kept apart for the substeps' kicks, is added back. From the
+    /// same initial evaluation (the same sums in the same order) the two
+    /// agree bit for bit; the gas's own |a| alone (the criterion's input
+    /// before) differs from it: the negative control.
+    #[test]
+    fn the_relative_criterion_sees_the_sinks_pull_with_either_steps() {
+        let build = |timesteps: Timesteps| {
+            let ic = sph_setup::Sphere::evrard(800, 1.2).build().unwrap();
+            let mut physics = Physics::new(
+                sph_kernels::KernelChoice::CubicM4,
+                sph_hydro::eos::EquationOfState::Adiabatic { gamma: 5.0 / 3.0 },
+            );
+            physics.gravity = Some(sph_gravity::GravityParams {
+                force_tolerance: 0.005,
+                ..sph_gravity::GravityParams::default()
+            });
+            physics.loop_form = LoopForm::TwoPass;
+            physics.sinks = Some(sph_gravity::SinkParams {
+                density_threshold: None,
+                accretion_radius: 0.05,
+                ..sph_gravity::SinkParams::default()
+            });
+            physics.timesteps = timesteps;
+            let sink = sph_core::Sink {
+                id: u64::MAX,
+                position: Vec3::new(0.3, -0.2, 0.1),
+                velocity: Vec3::ZERO,
+                mass: 2.0,
+                spin: Vec3::ZERO,
+                accretion_radius: 0.05,
+            };
+            Simulation::with_sinks(ic.domain, ic.particles, physics, vec![sink]).unwrap()
+        };
+        let whole = |sim: &Simulation| {
+            let mut out = Vec::new();
+            sim.whole_accelerations(&mut out);
+            out
+        };
+        let global = build(Timesteps::Global);
+        let individual = build(Timesteps::Individual);
+        assert!(individual.sink_pull_kept_apart() && !global.sink_pull_kept_apart());
+        let (a, b) = (whole(&individual), whole(&global));
+        assert_eq!(a.len(), b.len());
+        let differ: Vec<usize> = (0..a.len()).filter(|&i| a[i] != b[i]).collect();
+        assert!(
+            differ.is_empty(),
+            "{} of {} |a| differ, the first at particle {}: {:e} (individual) against {:e}",
+            differ.len(),
+            a.len(),
+            differ[0],
+            a[differ[0]],
+            b[differ[0]]
+        );
+        let own: Vec<f64> = individual
+            .particles
+            .acceleration
+            .iter()
+            .map(|a| a.length())
+            .collect();
+        let largest_change = own
+            .iter()
+            .zip(whole(&global))
+            .fold(0.0f64, |m, (o, w)| m.max((o - w).abs() / w));
+        assert!(
+            largest_change > 0.1,
+            "the sink must change some |a| by more than 10%: {largest_change:e}"
+        );
     }
 
     /// The density pass's zeta/Omega (the engine's `GravityDensity`)
